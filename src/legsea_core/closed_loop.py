@@ -1,0 +1,104 @@
+"""In-process sampled-data closed loop, without FMI (verification and baseline).
+
+It reproduces, call for call, what the co-simulation master does with the
+three FMUs (docs/cosim.md):
+
+- ``gauss-seidel`` (default), order reference -> plant -> controller: the
+  plant integrates [t_k, t_k+1] with U_k held; the controller then receives
+  r(t_k+1), X(t_k+1), advances its state and outputs U_k+1 from them.
+- ``jacobi``: all FMUs receive the outputs at t_k and step in parallel; the
+  controller's U is therefore one communication step late.
+"""
+from __future__ import annotations
+
+import math
+from typing import Callable, Dict, List, Optional, Tuple
+
+from . import controller as ctl
+from . import plant as pl
+from .params import ControllerParams, PlantParams, ReferenceParams
+from .reference import fourier
+
+RefFn = Callable[[float], Tuple[float, float, float]]
+
+PLANT_OUT = pl.PlantOutputs._fields
+CTRL_OUT = ctl.ControllerOutputs._fields
+REF_OUT = ("r", "r_dot", "r_ddot")
+
+
+def columns() -> List[str]:
+    """Column names, as the master writes them (``instance.variable``)."""
+    return (["time"] + [f"reference.{n}" for n in REF_OUT] + [f"plant.{n}" for n in PLANT_OUT]
+            + [f"controller.{n}" for n in CTRL_OUT])
+
+
+def simulate(plant: PlantParams = PlantParams(), control: Optional[ControllerParams] = None,
+             reference: Optional[RefFn] = None, *, step: float = 1e-3, stop: float = 10.0,
+             start: float = 0.0, phi0: float = 0.2, phi_dot0: float = 0.0, tau0: float = 0.0,
+             tau_dot0: float = 0.0, max_internal_step: float = 1e-3,
+             tau_D: Callable[[float], float] = lambda t: 0.0, scheme: str = "gauss-seidel",
+             ) -> Dict[str, List[float]]:
+    """Run the closed loop on the grid t_k = start + k*step; return columns of floats.
+
+    Stops early (and says so in ``result['status']``) if a state becomes non-finite.
+    """
+    if not step > 0.0:
+        raise ValueError(f"`step` must be positive, got {step!r}")
+    if not stop > start:
+        raise ValueError(f"`stop` must be greater than `start`, got {stop!r} <= {start!r}")
+    if scheme not in ("gauss-seidel", "jacobi"):
+        raise ValueError(f"`scheme` must be 'gauss-seidel' or 'jacobi', got {scheme!r}")
+    control = control if control is not None else ControllerParams()
+    ref = reference if reference is not None else (lambda t, p=ReferenceParams(): fourier(p, t))
+    pc = plant.derived()
+    cc = ctl.constants(control)
+    n_steps = int(round((stop - start) / step))
+
+    x = pl.initial_state(pc, phi0, phi_dot0, tau0, tau_dot0)
+    s = ctl.initial_state(control)
+    y_ref = ref(start)
+    y_pl = pl.outputs(x, pc)
+    u_c = list(y_ref) + [y_pl.phi, y_pl.phi_dot, y_pl.tau_sea, y_pl.tau_sea_dot]
+    y_c = ctl.outputs(cc, s, u_c)
+
+    cols = columns()
+    data: Dict[str, List[float]] = {k: [] for k in cols}
+    rows = data  # alias for readability below
+
+    def record(t):
+        rows["time"].append(t)
+        for n, v in zip(REF_OUT, y_ref):
+            rows[f"reference.{n}"].append(v)
+        for n, v in zip(PLANT_OUT, y_pl):
+            rows[f"plant.{n}"].append(v)
+        for n, v in zip(CTRL_OUT, y_c):
+            rows[f"controller.{n}"].append(v)
+
+    record(start)
+    status = "ok"
+    for k in range(n_steps):
+        t = start + k * step
+        t1 = start + (k + 1) * step
+        if scheme == "gauss-seidel":
+            y_ref = ref(t1)
+            x = pl.advance(x, (y_c.U_eq, tau_D(t)), pc, t, step, max_internal_step)
+            y_pl = pl.outputs(x, pc)
+            s = ctl.latch(s, u_c)
+            u_c = list(y_ref) + [y_pl.phi, y_pl.phi_dot, y_pl.tau_sea, y_pl.tau_sea_dot]
+            s = ctl.step(cc, s, u_c, step)
+            y_c = ctl.outputs(cc, s, u_c)
+        else:
+            u_new = list(y_ref) + [y_pl.phi, y_pl.phi_dot, y_pl.tau_sea, y_pl.tau_sea_dot]
+            s = ctl.latch(s, u_c)
+            u_c = u_new
+            x = pl.advance(x, (y_c.U_eq, tau_D(t)), pc, t, step, max_internal_step)
+            s = ctl.step(cc, s, u_c, step)
+            y_ref = ref(t1)
+            y_pl = pl.outputs(x, pc)
+            y_c = ctl.outputs(cc, s, u_c)
+        record(t1)
+        if not all(math.isfinite(v) for v in x) or not math.isfinite(y_c.U_eq):
+            status = f"non-finite state at t={t1!r}"
+            break
+    data["status"] = status  # type: ignore[assignment]
+    return data

@@ -1,0 +1,226 @@
+"""MRAC with back-stepping (Section 3): reference model, adaptive law, control.
+
+The controller is a sampled-data system. Per sample it reads the inputs
+(r, r', r'', x1, x2, z1, z2), computes U_eq from its state and the inputs
+(direct feedthrough), and on :func:`step` advances its own state over the
+communication step by forward Euler with the inputs held:
+
+- reference model X_m' = A_m X_m + B_m r, Eq. (34);
+- adaptive gains K_x' = -gamma_x X e^T P B, K_r' = -gamma_r r e^T P B,
+  Theta' = -gamma_theta Phi(X) e^T P B, Eq. (45), e = X - X_m (Eq. 39);
+- MRAC law v_x = K_x^T X + K_r r + Theta^T Phi(X), Eq. (35), Phi = [sin x1, 1];
+- pseudo-control v_1 = v_x' - 2 e^T P B Lambda - k1 (z1 - v_x), Eq. (54);
+- control U_eq = G [-f2 + v_1' - k2 (z2 - v_1) - (z1 - v_x)], Eq. (58),
+  1/g2 = G (Eq. 55), f2 of Eq. (30) or of Eq. (55).
+
+The time derivatives v_x', v_1', G', G'' are computed analytically by the
+chain rule (docs/model.md, "Implicit terms"); they need phi'' and phi''',
+taken from the controller's *nominal* plant model (Eq. 28, tau_D = 0) or,
+for phi'', from a backward difference of the measured x2 (optionally
+low-pass filtered), chosen by ``ControllerParams.derivative_mode``.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import List, NamedTuple, Sequence, Tuple
+
+from .geometry import G_derivatives, gravity_force_term
+from .params import ControllerParams, Matrix2, PlantConstants
+
+# input indices
+R, R_DOT, R_DDOT, X1, X2, Z1, Z2 = range(7)
+INPUT_NAMES = ("r", "r_dot", "r_ddot", "x1", "x2", "z1", "z2")
+
+# state indices
+XM1, XM2, KX1, KX2, KR, TH1, TH2, MEM_X2, MEM_VALID, FILT_X2DOT, FILT_PENDING, DT = range(12)
+STATE_NAMES = ("xm1", "xm2", "Kx1", "Kx2", "Kr", "Theta1", "Theta2",
+               "mem_x2", "mem_valid", "filt_x2dot", "filt_pending", "dt")
+
+
+def solve_lyapunov(Am: Matrix2, Q: Matrix2) -> Matrix2:
+    """Solve Am^T P + P Am = -Q for symmetric P (Eq. 40), 2x2 in closed form.
+
+    Unknowns (p11, p12, p22) satisfy the 3x3 linear system
+    2 a p11 + 2 c p12 = -q11; b p11 + (a + d) p12 + c p22 = -q12;
+    2 b p12 + 2 d p22 = -q22, with Am = [[a, b], [c, d]].
+    """
+    (a, b), (c, d) = Am
+    M = [[2 * a, 2 * c, 0.0], [b, a + d, c], [0.0, 2 * b, 2 * d]]
+    y = [-Q[0][0], -0.5 * (Q[0][1] + Q[1][0]), -Q[1][1]]
+    # Gaussian elimination with partial pivoting
+    for col in range(3):
+        piv = max(range(col, 3), key=lambda r: abs(M[r][col]))
+        if abs(M[piv][col]) < 1e-14:
+            raise ValueError("Lyapunov equation is singular for this Am")
+        M[col], M[piv] = M[piv], M[col]
+        y[col], y[piv] = y[piv], y[col]
+        for r in range(col + 1, 3):
+            f = M[r][col] / M[col][col]
+            for k in range(col, 3):
+                M[r][k] -= f * M[col][k]
+            y[r] -= f * y[col]
+    p = [0.0, 0.0, 0.0]
+    for r in (2, 1, 0):
+        p[r] = (y[r] - sum(M[r][k] * p[k] for k in range(r + 1, 3))) / M[r][r]
+    return ((p[0], p[1]), (p[1], p[2]))
+
+
+@dataclass(frozen=True)
+class ControllerConstants:
+    """Resolved constants: P B, Lambda = 1/(m d3^2) (Section 3.1) and the nominal plant."""
+    params: ControllerParams
+    nominal: PlantConstants
+    PB: Tuple[float, float]
+    Lam: float
+    P: Matrix2
+
+
+def constants(p: ControllerParams) -> ControllerConstants:
+    nominal = p.nominal.derived()
+    P = p.lyapunov_P()
+    return ControllerConstants(params=p, nominal=nominal, PB=(P[0][1], P[1][1]),
+                               Lam=1.0 / nominal.J, P=P)
+
+
+def initial_state(p: ControllerParams) -> List[float]:
+    return [p.xm0[0], p.xm0[1], p.Kx0[0], p.Kx0[1], p.Kr0, p.Theta0[0], p.Theta0[1],
+            0.0, 0.0, 0.0, 0.0, 0.0]
+
+
+class ControllerOutputs(NamedTuple):
+    U_eq: float
+    v_x: float
+    v_1: float
+    xm1: float
+    xm2: float
+    e1: float
+    e2: float
+    Kx1: float
+    Kx2: float
+    Kr: float
+    Theta1: float
+    Theta2: float
+
+
+class _Eval(NamedTuple):
+    out: ControllerOutputs
+    dstate: Tuple[float, ...]   # derivatives of xm1, xm2, Kx1, Kx2, Kr, Th1, Th2
+    x2dot: float                # phi'' estimate used
+
+
+def _mv(m: Matrix2, v0: float, v1: float) -> Tuple[float, float]:
+    return m[0][0] * v0 + m[0][1] * v1, m[1][0] * v0 + m[1][1] * v1
+
+
+def evaluate(cc: ControllerConstants, s: Sequence[float], u: Sequence[float], h: float) -> _Eval:
+    """Outputs and state derivatives at the current sample.
+
+    ``h`` is the sample interval for the difference estimate of phi''
+    (ignored in ``model`` mode and while no previous sample exists).
+    """
+    p = cc.params
+    c = cc.nominal
+    r, rd, rdd, x1, x2, z1, z2 = u[0], u[1], u[2], u[3], u[4], u[5], u[6]
+    xm1, xm2 = s[XM1], s[XM2]
+    th = (s[KX1], s[KX2], s[KR], s[TH1], s[TH2])
+    PB0, PB1 = cc.PB
+    Lam = cc.Lam
+    sx, cx = math.sin(x1), math.cos(x1)
+
+    # phi'' from the nominal model, Eq. (28) with tau_D = 0
+    x2dot_model = (-c.D * x2 - c.m * c.g * c.d3 * sx + z1) / c.J
+    mode = p.derivative_mode
+    if mode == "model" or s[MEM_VALID] < 0.5 or h <= 0.0:
+        x2dot = x2dot_model
+    else:
+        raw = (x2 - s[MEM_X2]) / h
+        if mode == "difference":
+            x2dot = raw
+        else:  # filtered: first-order low pass, time constant derivative_tau
+            a = h / (p.derivative_tau + h)
+            x2dot = s[FILT_X2DOT] + a * (raw - s[FILT_X2DOT])
+    # phi''' from the time derivative of Eq. (28)
+    x2ddot = (-c.D * x2dot - c.m * c.g * c.d3 * cx * x2 + z2) / c.J
+
+    # reference model, Eq. (34), and its derivatives
+    Am, Bm = p.Am, p.Bm
+    xm_d = _mv(Am, xm1, xm2)
+    xm_d = (xm_d[0] + Bm[0] * r, xm_d[1] + Bm[1] * r)
+    xm_dd = _mv(Am, xm_d[0], xm_d[1])
+    xm_dd = (xm_dd[0] + Bm[0] * rd, xm_dd[1] + Bm[1] * rd)
+
+    # tracking error, Eq. (39), and sigma = e^T P B with derivatives
+    e1, e2 = x1 - xm1, x2 - xm2
+    sig = PB0 * e1 + PB1 * e2
+    sig_d = PB0 * (x2 - xm_d[0]) + PB1 * (x2dot - xm_d[1])
+
+    # regressor psi with v_x = theta . psi, Eq. (35)
+    psi = (x1, x2, r, sx, 1.0)
+    psi_d = (x2, x2dot, rd, cx * x2, 0.0)
+    psi_dd = (x2dot, x2ddot, rdd, -sx * x2 * x2 + cx * x2dot, 0.0)
+
+    # adaptation laws, Eq. (45), and their time derivatives
+    gx, gr, gt = p.gamma_x, p.gamma_r, p.gamma_theta
+    kx_d = _mv(gx, -x1 * sig, -x2 * sig)
+    kr_d = -gr * r * sig
+    th_d_ = _mv(gt, -sx * sig, -sig)
+    th_d = (kx_d[0], kx_d[1], kr_d, th_d_[0], th_d_[1])
+    kx_dd = _mv(gx, -(x2 * sig + x1 * sig_d), -(x2dot * sig + x2 * sig_d))
+    kr_dd = -gr * (rd * sig + r * sig_d)
+    tt_dd = _mv(gt, -(cx * x2 * sig + sx * sig_d), -sig_d)
+    th_dd = (kx_dd[0], kx_dd[1], kr_dd, tt_dd[0], tt_dd[1])
+
+    v_x = sum(th[i] * psi[i] for i in range(5))
+    v_x_d = sum(th_d[i] * psi[i] + th[i] * psi_d[i] for i in range(5))
+    v_x_dd = sum(th_dd[i] * psi[i] + 2.0 * th_d[i] * psi_d[i] + th[i] * psi_dd[i]
+                 for i in range(5))
+
+    # back-stepping, Eq. (54) and its derivative
+    v_1 = v_x_d - 2.0 * sig * Lam - p.k1 * (z1 - v_x)
+    v_1_d = v_x_dd - 2.0 * sig_d * Lam - p.k1 * (z2 - v_x_d)
+
+    # f2 of Eq. (30) (default) or Eq. (55), with G' and G'' by the chain rule
+    G0, G1, G2 = G_derivatives(c, x1)
+    Gd = G1 * x2
+    Gdd = G2 * x2 * x2 + G1 * x2dot
+    grav = gravity_force_term(c, x1)
+    if p.f2_mode == "eq30":
+        f2 = (-z2 * (2.0 * Gd + c.zeta * G0)
+              - z1 * (Gdd + c.omega2 * G0 + c.zeta * Gd) - grav) / G0
+    else:
+        f2 = (-2.0 * z2 * Gd - z1 * (Gdd + c.omega2 * G0) - grav) / G0
+    # final law, Eq. (58), with 1/g2 = G
+    U = G0 * (-f2 + v_1_d - p.k2 * (z2 - v_1) - (z1 - v_x))
+
+    out = ControllerOutputs(U, v_x, v_1, xm1, xm2, e1, e2, *th)
+    return _Eval(out, (xm_d[0], xm_d[1]) + th_d, x2dot)
+
+
+def outputs(cc: ControllerConstants, s: Sequence[float], u: Sequence[float]) -> ControllerOutputs:
+    """Outputs at the current inputs, using the last step size as sample interval."""
+    return evaluate(cc, s, u, s[DT]).out
+
+
+def step(cc: ControllerConstants, s: Sequence[float], u: Sequence[float], h: float) -> List[float]:
+    """Advance the controller state over a communication step ``h`` (forward Euler)."""
+    ev = evaluate(cc, s, u, h)
+    new = list(s)
+    for i, d in enumerate(ev.dstate):
+        new[i] = s[i] + h * d
+    new[FILT_PENDING] = ev.x2dot   # becomes the filter state at the next latch
+    new[DT] = h
+    return new
+
+
+def latch(s: Sequence[float], previous_inputs: Sequence[float]) -> List[float]:
+    """Remember the previous sample (the inputs before a new sample is set).
+
+    Called once per sample, before the new inputs overwrite the old ones;
+    it feeds the backward difference of x2 (``difference``/``filtered``).
+    """
+    new = list(s)
+    new[MEM_X2] = previous_inputs[X2]
+    new[FILT_X2DOT] = s[FILT_PENDING]
+    new[MEM_VALID] = 1.0
+    return new

@@ -1,0 +1,100 @@
+"""Leg + SEA plant: right-hand side, RK4 integration, outputs.
+
+State ``x`` (indices below): link angle phi, its rate, spring deflection
+Delta = x_C - x_0 (Eq. 22) and its rate. Inputs ``u``: the SEA control
+U_eq (Eq. 22, units m/s^2 after the scaling of Eqs. 19-21) and the
+disturbance torque tau_D (Eq. 1).
+
+Equations:
+- link, Eq. (28) (= Eq. (5) with Eq. (23)):
+  phi'' = (-D phi' - m g d3 sin phi + tau_D + tau_SEA) / (m d3^2)
+- SEA, Eq. (22) with F_R of Eq. (9):
+  Delta'' = U_eq - F_R/m_C - zeta Delta' - omega^2 Delta, omega^2 = k / m_C
+- torque from deflection, Eqs. (23)-(24): tau_SEA = Delta / G(phi),
+  and its rate from Eq. (25): tau_SEA' = (Delta' - tau_SEA G' phi') / G.
+"""
+from __future__ import annotations
+
+import math
+from typing import NamedTuple, Sequence, Tuple
+
+from .geometry import G_derivatives, L_sea
+from .params import PlantConstants
+
+# state indices
+PHI, PHI_DOT, DELTA, DELTA_DOT = 0, 1, 2, 3
+STATE_NAMES = ("phi", "phi_dot", "delta", "delta_dot")
+# input indices
+U_EQ, TAU_D = 0, 1
+INPUT_NAMES = ("U_eq", "tau_D")
+
+HALF_PI = 0.5 * math.pi
+
+
+def rhs(t: float, x: Sequence[float], u: Sequence[float], c: PlantConstants) -> Tuple[float, float, float, float]:
+    """dx/dt = f(t, x, u, p): Eqs. (28), (22), (9), (23). ``t`` is unused (autonomous)."""
+    phi, w, dl, dld = x[0], x[1], x[2], x[3]
+    b = c.alpha + phi
+    L = math.sqrt(c.d4 * c.d4 + c.d5 * c.d5 + c.d6 * c.d6
+                  + 2.0 * c.d6 * (c.d4 * math.sin(b) - c.d5 * math.cos(b)))      # Eq. (10)
+    arm = c.d6 * c.d7 * math.sin(phi + c.alpha + HALF_PI - c.sigma) / L         # Eq. (4)
+    tau = -c.k * dl * arm                                                       # Eq. (23)
+    sphi = math.sin(phi)
+    phi_dd = (-c.D * w - c.m * c.g * c.d3 * sphi + u[1] + tau) / c.J            # Eq. (28)
+    fr_over_mc = (c.m / c.m_C) * c.g * c.d3 * sphi / arm                         # Eq. (9) / m_C
+    dl_dd = u[0] - fr_over_mc - c.zeta * dld - c.omega2 * dl                    # Eq. (22)
+    return w, phi_dd, dld, dl_dd
+
+
+def rk4_step(x: Sequence[float], u: Sequence[float], c: PlantConstants, t: float, h: float):
+    """One classical Runge-Kutta step of :func:`rhs` with ``u`` held (zero-order hold)."""
+    k1 = rhs(t, x, u, c)
+    x2 = [x[i] + 0.5 * h * k1[i] for i in range(4)]
+    k2 = rhs(t + 0.5 * h, x2, u, c)
+    x3 = [x[i] + 0.5 * h * k2[i] for i in range(4)]
+    k3 = rhs(t + 0.5 * h, x3, u, c)
+    x4 = [x[i] + h * k3[i] for i in range(4)]
+    k4 = rhs(t + h, x4, u, c)
+    return [x[i] + (h / 6.0) * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]) for i in range(4)]
+
+
+def substeps(step: float, max_internal_step: float) -> int:
+    """Number of equal RK4 substeps so that none exceeds ``max_internal_step``."""
+    return max(1, int(math.ceil(step / max_internal_step - 1e-9)))
+
+
+def advance(x: Sequence[float], u: Sequence[float], c: PlantConstants, t: float,
+            step: float, max_internal_step: float):
+    """Integrate over one communication step of any size with inputs held."""
+    n = substeps(step, max_internal_step)
+    h = step / n
+    for i in range(n):
+        x = rk4_step(x, u, c, t + i * h, h)
+    return x
+
+
+class PlantOutputs(NamedTuple):
+    """Measured outputs of the plant (the controller's x1, x2, z1, z2 and more)."""
+    phi: float          # x1, rad
+    phi_dot: float      # x2, rad/s
+    tau_sea: float      # z1, N.m (Eq. 24)
+    tau_sea_dot: float  # z2, N.m/s (Eq. 25)
+    delta: float        # spring deflection Delta = x_C - x_0, m
+    L_sea: float        # SEA length, m (Eq. 10)
+    F_sea: float        # SEA force -k Delta, N (Eq. 7)
+
+
+def outputs(x: Sequence[float], c: PlantConstants) -> PlantOutputs:
+    """Outputs from the state: Eqs. (7), (10), (23)-(25)."""
+    phi, w, dl, dld = x[0], x[1], x[2], x[3]
+    g0, g1, _ = G_derivatives(c, phi)
+    tau = dl / g0
+    tau_dot = (dld - tau * g1 * w) / g0
+    return PlantOutputs(phi, w, tau, tau_dot, dl, L_sea(c, phi), -c.k * dl)
+
+
+def initial_state(c: PlantConstants, phi0: float, phi_dot0: float, tau0: float,
+                  tau_dot0: float):
+    """State from the paper's initial values (x1, x2, z1, z2), Eqs. (24)-(25) forward."""
+    g0, g1, _ = G_derivatives(c, phi0)
+    return [phi0, phi_dot0, tau0 * g0, tau_dot0 * g0 + tau0 * g1 * phi_dot0]

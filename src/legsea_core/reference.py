@@ -1,0 +1,114 @@
+"""Gait reference r(t), r'(t), r''(t) for the hip angle (Section 4, docs/model.md).
+
+Two sources:
+- :func:`fourier`: the four-harmonic fit of normative hip flexion
+  (``shared/data/hip_flexion_normative.csv``), periodic with period T;
+- :class:`Table`: a user's recorded gait (time [s], angle [rad]) through a
+  natural cubic spline (C2, so r'' is continuous); outside the table's time
+  range the end values are held with zero rate.
+"""
+from __future__ import annotations
+
+import bisect
+import csv
+import math
+from typing import List, Sequence, Tuple
+
+from .errors import ParameterError
+from .params import ReferenceParams
+
+TWO_PI = 2.0 * math.pi
+DEG = math.pi / 180.0
+
+
+def fourier(p: ReferenceParams, t: float) -> Tuple[float, float, float]:
+    """(r, r', r'') in rad, rad/s, rad/s^2 from the Fourier fit."""
+    w = TWO_PI / p.period
+    th, thd, thdd = p.c0, 0.0, 0.0
+    for n, (a, b) in enumerate(zip(p.a, p.b), start=1):
+        wn = n * w
+        cs, sn = math.cos(wn * t), math.sin(wn * t)
+        th += a * cs + b * sn
+        thd += wn * (-a * sn + b * cs)
+        thdd += -wn * wn * (a * cs + b * sn)
+    k = p.scale * DEG
+    return p.offset + k * th, k * thd, k * thdd
+
+
+class Table:
+    """Natural cubic spline through (t_i, y_i); strictly increasing times."""
+
+    def __init__(self, times: Sequence[float], values: Sequence[float], source: str = "table"):
+        if len(times) != len(values):
+            raise ParameterError(f"{source}: {len(times)} times but {len(values)} values")
+        if len(times) < 2:
+            raise ParameterError(f"{source}: a reference table needs at least 2 rows, got {len(times)}")
+        for i in range(len(times)):
+            if not (math.isfinite(times[i]) and math.isfinite(values[i])):
+                raise ParameterError(f"{source}: row {i + 1} is not finite ({times[i]!r}, {values[i]!r})")
+            if i and not times[i] > times[i - 1]:
+                raise ParameterError(
+                    f"{source}: time must be strictly increasing, row {i + 1} has "
+                    f"{times[i]!r} after {times[i - 1]!r}")
+        self.t = [float(v) for v in times]
+        self.y = [float(v) for v in values]
+        self.m = _natural_spline_second_derivatives(self.t, self.y)
+
+    def __call__(self, t: float) -> Tuple[float, float, float]:
+        ts, ys, ms = self.t, self.y, self.m
+        if t <= ts[0]:
+            return ys[0], 0.0, 0.0
+        if t >= ts[-1]:
+            return ys[-1], 0.0, 0.0
+        i = bisect.bisect_right(ts, t) - 1
+        h = ts[i + 1] - ts[i]
+        a = (ts[i + 1] - t) / h
+        b = (t - ts[i]) / h
+        y = a * ys[i] + b * ys[i + 1] + ((a ** 3 - a) * ms[i] + (b ** 3 - b) * ms[i + 1]) * h * h / 6.0
+        yd = (ys[i + 1] - ys[i]) / h + (-(3 * a * a - 1) * ms[i] + (3 * b * b - 1) * ms[i + 1]) * h / 6.0
+        ydd = a * ms[i] + b * ms[i + 1]
+        return y, yd, ydd
+
+    @classmethod
+    def from_csv(cls, path: str) -> "Table":
+        """Read ``time,angle`` rows (s, rad); a header row and ``#`` comments are allowed."""
+        times: List[float] = []
+        values: List[float] = []
+        try:
+            with open(path, newline="") as f:
+                for lineno, row in enumerate(csv.reader(f), start=1):
+                    if not row or row[0].lstrip().startswith("#"):
+                        continue
+                    if len(row) < 2:
+                        raise ParameterError(f"{path}:{lineno}: expected 2 columns (time, angle), got {row!r}")
+                    try:
+                        t, y = float(row[0]), float(row[1])
+                    except ValueError:
+                        if not times:  # header
+                            continue
+                        raise ParameterError(f"{path}:{lineno}: not numbers: {row[:2]!r}") from None
+                    times.append(t)
+                    values.append(y)
+        except OSError as exc:
+            raise ParameterError(f"reference file {path!r} cannot be read: {exc.strerror}") from None
+        return cls(times, values, source=path)
+
+
+def _natural_spline_second_derivatives(t: Sequence[float], y: Sequence[float]) -> List[float]:
+    """Second derivatives of the natural cubic spline (tridiagonal Thomas solve)."""
+    n = len(t)
+    m = [0.0] * n
+    if n < 3:
+        return m
+    c = [0.0] * n
+    d = [0.0] * n
+    for i in range(1, n - 1):
+        h0, h1 = t[i] - t[i - 1], t[i + 1] - t[i]
+        diag = 2.0 * (h0 + h1)
+        rhs = 6.0 * ((y[i + 1] - y[i]) / h1 - (y[i] - y[i - 1]) / h0)
+        denom = diag - h0 * c[i - 1]
+        c[i] = h1 / denom
+        d[i] = (rhs - h0 * d[i - 1]) / denom
+    for i in range(n - 2, 0, -1):
+        m[i] = d[i] - c[i] * m[i + 1]
+    return m
