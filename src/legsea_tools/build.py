@@ -1,0 +1,109 @@
+"""Build the project's FMUs into ``fmus/`` from their sources (``cosim build``).
+
+Each FMU bundles its slave module and the packages ``legsea_core`` (the
+paper's math) and ``legsea_fmi`` (slave helpers) in ``resources/``, with the
+docs in ``documentation/``. A stamp file records a digest of every source an
+FMU is made of; an FMU is rebuilt only when that digest changes (or
+``force``). Each build runs in a fresh interpreter so that nothing the build
+imports leaks into the calling process.
+"""
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import subprocess
+import sys
+from pathlib import Path
+from typing import Dict, List, Optional, Tuple
+
+from . import ROOT
+
+SLAVES: Dict[str, str] = {
+    "LegSeaPlant": "src/plant_fmu/legsea_plant_slave.py",
+    "MracBacksteppingController": "src/controller_fmu/legsea_mrac_slave.py",
+    "GaitReference": "src/reference_fmu/legsea_gait_slave.py",
+}
+BUNDLED = ("src/legsea_core", "src/legsea_fmi")
+DOCS = "docs/fmu"
+
+
+class BuildError(RuntimeError):
+    pass
+
+
+def _files(name: str) -> List[Path]:
+    files = [ROOT / SLAVES[name]]
+    for pkg in BUNDLED:
+        files += sorted(p for p in (ROOT / pkg).rglob("*.py") if "__pycache__" not in p.parts)
+    docs = ROOT / DOCS
+    if docs.is_dir():
+        files += sorted(p for p in docs.rglob("*") if p.is_file())
+    return files
+
+
+def digest(name: str) -> str:
+    import pythonfmu
+    h = hashlib.sha256(f"pythonfmu {pythonfmu.__version__}\n".encode())
+    for f in _files(name):
+        h.update(str(f.relative_to(ROOT)).encode() + b"\0" + f.read_bytes() + b"\0")
+    return h.hexdigest()
+
+
+def _stamp(dest: Path, name: str) -> Path:
+    return dest / f".build-stamp-{name}.json"
+
+
+def is_current(name: str, dest: Path) -> bool:
+    fmu, stamp = dest / f"{name}.fmu", _stamp(dest, name)
+    if not (fmu.is_file() and stamp.is_file()):
+        return False
+    try:
+        return json.loads(stamp.read_text()).get("digest") == digest(name)
+    except (OSError, ValueError):
+        return False
+
+
+def build(dest: Optional[Path] = None, force: bool = False, names: Optional[List[str]] = None,
+          log=print) -> List[Tuple[str, Path, bool]]:
+    """Build what is out of date; return (name, path, rebuilt) per FMU."""
+    dest = Path(dest) if dest is not None else ROOT / "fmus"
+    dest.mkdir(parents=True, exist_ok=True)
+    out = []
+    for name in names or list(SLAVES):
+        if name not in SLAVES:
+            raise BuildError(f"unknown FMU {name!r}; known: {', '.join(SLAVES)}")
+        path = dest / f"{name}.fmu"
+        if not force and is_current(name, dest):
+            out.append((name, path, False))
+            continue
+        log(f"building {path.relative_to(ROOT) if path.is_relative_to(ROOT) else path}")
+        proc = subprocess.run([sys.executable, "-m", "legsea_tools.build", "--one", name,
+                               "--dest", str(dest)], capture_output=True, text=True)
+        if proc.returncode != 0:
+            tail = (proc.stderr or proc.stdout).strip().splitlines()[-1:] or ["no output"]
+            raise BuildError(f"building {name} failed: {tail[0]}")
+        out.append((name, path, True))
+    return out
+
+
+def _build_one(name: str, dest: Path) -> Path:
+    from pythonfmu import FmuBuilder
+    script = ROOT / SLAVES[name]
+    docs = ROOT / DOCS
+    path = FmuBuilder.build_FMU(script, dest=dest, project_files=[ROOT / p for p in BUNDLED],
+                                documentation_folder=docs if docs.is_dir() else None,
+                                canGetAndSetFMUstate=True, canSerializeFMUstate=True)
+    built = Path(path)
+    if built.name != f"{name}.fmu":
+        raise BuildError(f"{script} produced {built.name}, expected {name}.fmu")
+    _stamp(dest, name).write_text(json.dumps({"digest": digest(name)}) + "\n")
+    return built
+
+
+if __name__ == "__main__":
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--one", required=True)
+    ap.add_argument("--dest", required=True)
+    a = ap.parse_args()
+    _build_one(a.one, Path(a.dest))
