@@ -107,6 +107,9 @@ class _Eval(NamedTuple):
     out: ControllerOutputs
     dstate: Tuple[float, ...]   # derivatives of xm1, xm2, Kx1, Kx2, Kr, Th1, Th2
     x2dot: float                # phi'' estimate used
+    v_x_dot: float              # analytic time derivative of v_x (Eq. 54 needs it)
+    v_1_dot: float              # analytic time derivative of v_1 (Eq. 58 needs it)
+    f2: float                   # f2 of Eq. (30) or (55); z1'' = f2 + U_eq / G
 
 
 def _mv(m: Matrix2, v0: float, v1: float) -> Tuple[float, float]:
@@ -194,7 +197,7 @@ def evaluate(cc: ControllerConstants, s: Sequence[float], u: Sequence[float], h:
     U = G0 * (-f2 + v_1_d - p.k2 * (z2 - v_1) - (z1 - v_x))
 
     out = ControllerOutputs(U, v_x, v_1, xm1, xm2, e1, e2, *th)
-    return _Eval(out, (xm_d[0], xm_d[1]) + th_d, x2dot)
+    return _Eval(out, (xm_d[0], xm_d[1]) + th_d, x2dot, v_x_d, v_1_d, f2)
 
 
 def outputs(cc: ControllerConstants, s: Sequence[float], u: Sequence[float]) -> ControllerOutputs:

@@ -22,6 +22,12 @@ def delta(c: PlantConstants, phi: float) -> float:
     return phi + c.alpha + 0.5 * math.pi - c.sigma
 
 
+def singular_angle(c: PlantConstants) -> float:
+    """The angle where delta = 0: the SEA lines up with CE, its lever arm (Eq. 4) vanishes
+    and G (Eq. 24) is infinite. About -0.549 rad with Table I; the model holds above it."""
+    return c.sigma - c.alpha - 0.5 * math.pi
+
+
 def L_sea(c: PlantConstants, phi: float) -> float:
     """Total SEA length L_SEA(phi), Eq. (10)."""
     b = c.alpha + phi

@@ -133,7 +133,8 @@ class PlantParams(_Validated):
     def __post_init__(self):
         for name in ("m", "D", "k", "d1", "d2", "d3", "d4", "d5", "g"):
             object.__setattr__(self, name, _check_number(name, getattr(self, name),
-                                                         positive=name != "D", nonnegative=True))
+                                                         positive=name not in ("D", "g"),
+                                                         nonnegative=True))
         object.__setattr__(self, "zeta", _check_number("zeta", self.zeta, nonnegative=True))
         for name in ("m_C", "d6", "d7"):
             v = getattr(self, name)

@@ -9,7 +9,10 @@ import dataclasses
 
 from pythonfmu import Fmi2Slave
 
+import math
+
 import legsea_fmi as fmi
+from legsea_core import geometry
 from legsea_core import plant as core
 from legsea_core.params import PlantParams
 
@@ -78,6 +81,12 @@ class LegSeaPlant(Fmi2Slave):
         self._out = list(core.outputs(self.x, self._pc))
 
     def _step(self, t, h):
-        self.x = core.advance(self.x, (self.U_eq, self.tau_D), self._pc, t, h, self.max_internal_step)
+        x = core.advance(self.x, (self.U_eq, self.tau_D), self._pc, t, h, self.max_internal_step)
+        lever = math.sin(geometry.delta(self._pc, x[core.PHI]))
+        if math.isfinite(lever) and lever <= 1e-3:   # non-finite states are reported by the caller
+            self._fail(f"at t={t + h!r} the link angle phi={x[core.PHI]!r} rad reached the SEA's "
+                       f"geometric singularity (no lever arm at phi={geometry.singular_angle(self._pc):.4f} rad)")
+            return False
+        self.x = x
         self.t = t + h
         return True

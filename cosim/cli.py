@@ -1,0 +1,225 @@
+"""Command line: ``cosim {run,check,validate,build,stability,bench}``.
+
+``run``, ``check`` and ``validate`` are generic (any FMI 2.0 co-simulation
+FMUs). ``build``, ``stability``, ``bench``, the default system of ``run`` and
+the walking metrics/plots come from this project's tooling (legsea_tools),
+imported only here. Flags are the keyword arguments of :func:`cosim.simulate`.
+
+Exit codes: 0 success; 1 the simulation ran but failed (the rows computed so
+far are written); 2 bad input (one line on stderr, no traceback); 3 internal error.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from typing import List, Optional
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that reports a usage error in one line."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
+
+
+def _add_run_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="INST.VAR=VALUE",
+                   help="set a parameter or input start value, e.g. --set plant.D=0.8 (repeatable)")
+    p.add_argument("--allow-unconnected", action="store_true",
+                   help="let inputs that are neither connected nor set keep their start values")
+
+
+def _parser() -> argparse.ArgumentParser:
+    ap = _Parser(prog="cosim", description="FMI 2.0 co-simulation master (fmpy) and the legsea "
+                 "project's tools. Run `cosim COMMAND --help` for each command.")
+    sub = ap.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+
+    r = sub.add_parser("run", help="run a system (.ssd/.ssp); default: the walking scenario")
+    r.add_argument("system", nargs="?", help="SSP system file; default scenarios/walking.ssd")
+    r.add_argument("--start", type=float, help="start time [s] (default: the .ssd's, else 0)")
+    r.add_argument("--stop", type=float, help="stop time [s] (default: the .ssd's DefaultExperiment)")
+    r.add_argument("--step", type=float, help="communication step size [s] (default: the .ssd's)")
+    r.add_argument("--algorithm", choices=("gauss-seidel", "jacobi"), help="master algorithm")
+    r.add_argument("--output-interval", type=float, help="recording interval [s], a multiple of --step")
+    r.add_argument("--order", help="Gauss-Seidel stepping order, comma separated component names")
+    r.add_argument("--out", help="CSV to write (default results/<system name>.csv); a .json sidecar "
+                   "is written next to it")
+    r.add_argument("--no-plots", action="store_true", help="do not write the PNG figures")
+    r.add_argument("--transient", type=float, default=2.0, help="seconds excluded from the metrics")
+    r.add_argument("--quiet", action="store_true", help="no progress and no metrics")
+    _add_run_options(r)
+
+    c = sub.add_parser("check", help="check a system without running it; report every problem")
+    c.add_argument("system")
+    _add_run_options(c)
+
+    v = sub.add_parser("validate", help="validate FMUs (fmpy's checks of the modelDescription)")
+    v.add_argument("fmus", nargs="+")
+
+    b = sub.add_parser("build", help="build the project's FMUs into fmus/ (only what changed)")
+    b.add_argument("--force", action="store_true", help="rebuild even if up to date")
+
+    s = sub.add_parser("stability", help="find the largest stable communication step of the walking loop")
+    s.add_argument("--stop", type=float, default=10.0, help="simulated time per run [s]")
+    s.add_argument("--fmu", action="store_true",
+                   help="confirm the boundary by co-simulating the FMUs just inside and outside it")
+    s.add_argument("--bound", type=float, default=0.1,
+                   help="a run is stable if finite and max |x1 - xm1| after 2 s stays below this [rad]")
+
+    be = sub.add_parser("bench", help="time the walking co-simulation against the same loop in-process")
+    be.add_argument("--repeats", type=int, default=5)
+    be.add_argument("--stop", type=float, default=10.0)
+    be.add_argument("--step", type=float, default=1e-3)
+    return ap
+
+
+def _progress(quiet: bool):
+    if quiet:
+        return None
+    tty = sys.stderr.isatty()
+    last = [-1]
+
+    def show(t, stop):
+        pct = int(100 * t / stop) if stop else 100
+        if tty:
+            sys.stderr.write(f"\r  t = {t:8.3f} s  {pct:3d} %")
+            if pct >= 100:
+                sys.stderr.write("\n")
+        elif pct // 25 != last[0]:
+            last[0] = pct // 25
+            sys.stderr.write(f"  t = {t:.3f} s ({pct} %)\n")
+        sys.stderr.flush()
+    return show
+
+
+def _cmd_run(a) -> int:
+    from . import load_system, simulate
+    from .master import parse_overrides
+    from .results import write_csv, write_sidecar
+
+    project = None
+    try:
+        import legsea_tools.scenario as project
+    except ImportError:
+        pass
+    system = a.system
+    if system is None:
+        if project is None:
+            raise _Usage("no system given (and the project's default scenario is not installed)")
+        system = str(project.WALKING_SSD)
+    spec = load_system(system)
+    if project is not None and any(_inside(c.source, project.ROOT / "fmus") for c in spec.components):
+        project.ensure_fmus(log=lambda m: print(m, file=sys.stderr))
+    overrides = parse_overrides(a.overrides)
+    out = a.out or os.path.join("results", f"{spec.name or 'result'}.csv")
+    result = simulate(spec, start=a.start, stop=a.stop, step=a.step, algorithm=a.algorithm,
+                      output_interval=a.output_interval, overrides=overrides,
+                      allow_unconnected=a.allow_unconnected,
+                      order=[n.strip() for n in a.order.split(",")] if a.order else None,
+                      progress=_progress(a.quiet))
+    for w in result.warnings:
+        print(f"cosim: warning: {w}", file=sys.stderr)
+    if not result.rows:
+        print(f"cosim: error: {result.message}", file=sys.stderr)
+        return 1
+    write_csv(result, out)
+    side = write_sidecar(result, out)
+    st = result.settings
+    print(f"{'ran' if result.ok else 'FAILED after'} {result.steps} steps of {st['step']:g} s "
+          f"({st['algorithm']}) in {result.wall_time:.2f} s wall; wrote {out} and {side}")
+    if not result.ok:
+        print(f"cosim: error: {result.message}", file=sys.stderr)
+        return 1
+    if project is not None and not a.quiet:
+        project.report(result.df, out, plots=not a.no_plots, transient=a.transient)
+    return 0
+
+
+def _inside(path: str, folder) -> bool:
+    try:
+        return os.path.commonpath([os.path.abspath(path), os.path.abspath(folder)]) == os.path.abspath(folder)
+    except ValueError:
+        return False
+
+
+def _cmd_check(a) -> int:
+    from . import load_system
+    from .master import check_system, parse_overrides, stepping_order
+    spec = load_system(a.system)
+    cs = check_system(spec, parse_overrides(a.overrides), a.allow_unconnected)
+    for w in cs.warnings:
+        print(f"cosim: warning: {w}", file=sys.stderr)
+    print(f"{a.system}: OK: {len(spec.components)} components, {len(spec.connections)} connections; "
+          f"Gauss-Seidel order {', '.join(stepping_order(cs, spec.order))}")
+    return 0
+
+
+def _cmd_validate(a) -> int:
+    from fmpy.validation import validate_fmu
+    bad = 0
+    for f in a.fmus:
+        if not os.path.isfile(f):
+            print(f"{f}: error: no such file", file=sys.stderr)
+            bad += 1
+            continue
+        problems = validate_fmu(f)
+        if problems:
+            bad += 1
+            print(f"{f}: {len(problems)} problem(s)")
+            for p in problems:
+                print(f"  - {p}")
+        else:
+            print(f"{f}: no problems found")
+    return 1 if bad else 0
+
+
+class _Usage(Exception):
+    pass
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    ap = _parser()
+    a = ap.parse_args(argv)
+    if a.command is None:
+        ap.print_help()
+        return 2
+    from .errors import CosimError
+    known: tuple = (CosimError, _Usage)
+    try:
+        from legsea_core.errors import ParameterError
+        from legsea_tools.build import BuildError
+        known += (ParameterError, BuildError)
+    except ImportError:
+        pass
+    try:
+        if a.command == "run":
+            return _cmd_run(a)
+        if a.command == "check":
+            return _cmd_check(a)
+        if a.command == "validate":
+            return _cmd_validate(a)
+        if a.command == "build":
+            from legsea_tools.build import build
+            for name, path, rebuilt in build(force=a.force, log=lambda m: None):
+                print(f"{'built' if rebuilt else 'up to date'}: {path}")
+            return 0
+        if a.command == "stability":
+            from legsea_tools.stability import main as stability_main
+            return stability_main(stop=a.stop, fmu=a.fmu, bound=a.bound)
+        if a.command == "bench":
+            from legsea_tools.bench import main as bench_main
+            return bench_main(repeats=a.repeats, stop=a.stop, step=a.step)
+    except known as exc:
+        print(f"cosim {a.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("cosim: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:  # a bug: still one line, the traceback on request
+        if os.environ.get("COSIM_DEBUG"):
+            raise
+        print(f"cosim {a.command}: internal error: {type(exc).__name__}: {exc} "
+              "(set COSIM_DEBUG=1 for the traceback)", file=sys.stderr)
+        return 3
+    return 2

@@ -1,0 +1,54 @@
+"""Benchmark of the walking co-simulation (``cosim bench``): measures and prints, asserts nothing.
+
+Runs, interleaved ``repeats`` times, (a) the three FMUs in the master and
+(b) the same loop in-process without FMI, and prints medians, the real-time
+factor, their ratio, and the cost per communication step of each FMU
+(set inputs + doStep + get outputs, from one extra profiled run).
+"""
+from __future__ import annotations
+
+import statistics
+import time
+
+
+def main(repeats: int = 5, stop: float = 10.0, step: float = 1e-3) -> int:
+    from cosim import load_system, simulate
+    from legsea_core.closed_loop import simulate as in_process
+    from .scenario import WALKING_SSD, ensure_fmus
+
+    if repeats < 1:
+        raise ValueError(f"`repeats` must be at least 1, got {repeats!r}")
+    ensure_fmus()
+    spec = load_system(str(WALKING_SSD))
+    n = int(round(stop / step))
+    fmu_t, ip_t = [], []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        r = simulate(spec, stop=stop, step=step)
+        fmu_t.append(time.perf_counter() - t0)
+        if not r.ok:
+            print(f"co-simulation failed: {r.message}")
+            return 1
+        t0 = time.perf_counter()
+        in_process(step=step, stop=stop)
+        ip_t.append(time.perf_counter() - t0)
+    prof = simulate(spec, stop=stop, step=step, profile=True)
+    mf, mi = statistics.median(fmu_t), statistics.median(ip_t)
+    print(f"walking scenario: {stop:g} s simulated, step {step * 1e3:g} ms, {n} steps, "
+          f"{repeats} interleaved repeats (median; min-max)")
+    print(f"  FMU co-simulation (fmpy master): {mf:.3f} s  ({min(fmu_t):.3f}-{max(fmu_t):.3f})  "
+          f"real-time factor {stop / mf:.1f}x")
+    print(f"  in-process, no FMI:              {mi:.3f} s  ({min(ip_t):.3f}-{max(ip_t):.3f})  "
+          f"real-time factor {stop / mi:.1f}x")
+    print(f"  ratio FMU / in-process:          {mf / mi:.2f}")
+    print("  cost per communication step (profiled run, includes timer overhead):")
+    total = 0.0
+    for name, c in prof.step_cost.items():
+        total += c
+        print(f"    {name:<12} {c * 1e6:7.1f} us")
+    per_step = mf / n
+    print(f"    master and recording {max(0.0, per_step - total) * 1e6:7.1f} us "
+          f"(median wall per step {per_step * 1e6:.1f} us)")
+    target = 20.0
+    print(f"  target >= {target:g}x real time at 1 ms: {'met' if stop / mf >= target else 'NOT met'}")
+    return 0

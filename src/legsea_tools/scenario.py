@@ -1,0 +1,33 @@
+"""The default walking scenario: build what changed, run walking.ssd, write CSV, JSON, plots."""
+from __future__ import annotations
+
+from pathlib import Path
+
+from . import ROOT
+
+WALKING_SSD = ROOT / "scenarios" / "walking.ssd"
+RESULTS = ROOT / "results"
+
+
+def ensure_fmus(log=print) -> None:
+    """Rebuild every FMU whose sources changed since its last build."""
+    from .build import build
+    build(log=log)
+
+
+def report(df, csv_path: str, plots: bool = True, transient: float = 2.0, log=print) -> dict:
+    """Metrics (printed) and plots next to the CSV, if the result is a walking loop."""
+    from . import analysis
+    missing = analysis.missing_columns(df)
+    if missing:
+        log(f"(no walking metrics: the result has no {', '.join(missing[:3])}...)")
+        return {}
+    m = analysis.metrics(df, transient)
+    log("metrics:")
+    log(analysis.format_metrics(m))
+    if plots:
+        out = Path(csv_path).parent
+        stem = Path(csv_path).stem
+        for p in analysis.plot(df, str(out), prefix=stem):
+            log(f"wrote {p}")
+    return m

@@ -1,0 +1,39 @@
+import importlib.util
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def load_slave(rel: str):
+    """Import a slave script by path (pythonfmu's own tests instantiate slaves directly)."""
+    path = ROOT / rel
+    name = path.stem
+    if name in sys.modules:
+        return sys.modules[name]
+    spec = importlib.util.spec_from_file_location(name, path)
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[name] = mod
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.fixture(scope="session")
+def built_fmus(tmp_path_factory):
+    """The three FMUs built from the sources into a temporary folder (once per session)."""
+    from legsea_tools.build import build
+    dest = tmp_path_factory.mktemp("fmus")
+    build(dest=dest, force=True, log=lambda m: None)
+    return dest
+
+
+@pytest.fixture(scope="session")
+def walking_ssd(built_fmus, tmp_path_factory):
+    """walking.ssd with its FMU sources pointed at the freshly built FMUs."""
+    text = (ROOT / "scenarios" / "walking.ssd").read_text()
+    text = text.replace('source="../fmus/', f'source="{built_fmus}/')
+    p = tmp_path_factory.mktemp("ssd") / "walking.ssd"
+    p.write_text(text)
+    return p

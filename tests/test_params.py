@@ -1,0 +1,68 @@
+import math
+
+import pytest
+
+from legsea_core import ParameterError
+from legsea_core.params import ControllerParams, PlantParams, ReferenceParams
+
+
+def test_table_I_defaults_and_guide_geometry():
+    p = PlantParams()
+    assert (p.m, p.D, p.k) == (2.0, 0.5, 20000.0)
+    assert (p.d1, p.d2, p.d3, p.d4, p.d5) == (0.028, 0.0525, 0.0525, 0.035, 0.118)
+    c = p.derived()
+    # values quoted in the GUIDE's reconstruction (docs/model.md)
+    assert c.d6 == pytest.approx(math.sqrt(0.028 ** 2 + 0.105 ** 2), rel=1e-15)
+    assert c.d6 == pytest.approx(0.10867, abs=5e-6)
+    assert c.d7 == pytest.approx(0.12308, abs=5e-6)
+    assert c.alpha == pytest.approx(0.2606, abs=5e-5)
+    assert c.sigma == pytest.approx(1.2824, abs=1e-4)  # GUIDE truncates 1.28245
+    assert c.L0 == pytest.approx(0.0643, abs=5e-5)
+    assert c.m_C == 2.0 and c.omega2 == pytest.approx(10000.0)
+    assert c.J == pytest.approx(2.0 * 0.0525 ** 2)
+
+
+def test_derived_geometry_can_be_overridden():
+    c = PlantParams(d6=0.11, d7=0.125, alpha=0.25, sigma=1.3, m_C=1.5).derived()
+    assert (c.d6, c.d7, c.alpha, c.sigma, c.m_C) == (0.11, 0.125, 0.25, 1.3, 1.5)
+    assert c.omega2 == pytest.approx(20000.0 / 1.5)
+
+
+@pytest.mark.parametrize("name, value, text", [
+    ("m", -1.0, "`m` must be positive, got -1.0"),
+    ("k", 0.0, "`k` must be positive"),
+    ("d3", float("nan"), "`d3` must be finite"),
+    ("D", -0.1, "`D` must be non-negative"),
+    ("m", "2", "`m` must be a number"),
+])
+def test_invalid_plant_values_name_the_parameter(name, value, text):
+    with pytest.raises(ParameterError, match=text.replace("(", r"\(").replace(")", r"\)")):
+        PlantParams(**{name: value})
+
+
+def test_misspelled_parameter_is_an_error():
+    with pytest.raises(ParameterError, match="unknown PlantParams parameter.*'mass'"):
+        PlantParams.from_mapping({"mass": 2.0})
+    with pytest.raises(ParameterError, match="'dampning'"):
+        PlantParams().replace(dampning=1.0)
+    assert PlantParams().replace(D=0.8).D == 0.8
+
+
+def test_controller_validation():
+    with pytest.raises(ParameterError, match="`Am` must be Hurwitz"):
+        ControllerParams(Am=((0.0, 1.0), (6.0, -4.0)))
+    with pytest.raises(ParameterError, match="`Q` must be positive definite"):
+        ControllerParams(Q=((3.0, 1.75), (1.75, 1.0)))
+    with pytest.raises(ParameterError, match="`f2_mode`"):
+        ControllerParams(f2_mode="eq31")
+    with pytest.raises(ParameterError, match="`derivative_mode`"):
+        ControllerParams(derivative_mode="spline")
+    with pytest.raises(ParameterError, match="`gamma_x` must be symmetric"):
+        ControllerParams(gamma_x=((1.0, 2.0), (0.0, 1.0)))
+
+
+def test_reference_validation():
+    with pytest.raises(ParameterError, match="`period` must be positive"):
+        ReferenceParams(period=0.0)
+    with pytest.raises(ParameterError, match="same length"):
+        ReferenceParams(a=(1.0,), b=(1.0, 2.0))
