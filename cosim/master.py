@@ -31,6 +31,42 @@ from .ssp import ComponentSpec, ConnectionSpec, SystemSpec
 ALGORITHMS = ("gauss-seidel", "jacobi")
 STATUS = ["ok", "warning", "discard", "error", "fatal", "pending"]
 
+# fmpy's C logger proxy (which formats the printf-style messages) keeps a single
+# callback per process, so one logger routes every message by its instance name.
+_ACTIVE: Dict[str, "_Instance"] = {}
+_LOGGER_CB = None
+
+
+def _route_log(env, instance_name, status, category, message) -> None:
+    name = instance_name.decode("utf-8", "replace") if instance_name else ""
+    inst = _ACTIVE.get(name)
+    if inst is not None:
+        inst.logger(env, instance_name, status, category, message)
+
+
+def _callbacks():
+    global _LOGGER_CB
+    from fmpy import calloc, free
+    from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                           fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+    if _LOGGER_CB is None:
+        _LOGGER_CB = fmi2CallbackLoggerTYPE(_route_log)
+    cb = fmi2CallbackFunctions()
+    cb.logger = _LOGGER_CB
+    cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+    cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+    try:
+        from fmpy.logging import addLoggerProxy
+        addLoggerProxy(ctypes.byref(cb))
+    except Exception:
+        pass
+    return cb
+
+
+def _t(t: float) -> str:
+    # a grid time for messages: 0.3, not 0.30000000000000004
+    return repr(round(t, 12))
+
 
 # ----------------------------------------------------------------------------- checking
 
@@ -428,9 +464,6 @@ def simulate(spec: SystemSpec, *, start: Optional[float] = None, stop: Optional[
     """Check and run ``spec``. Misuse raises ConfigError; an FMU failing mid-run returns
     a Result with ``status='failed'``, a message naming the FMU and time, and the rows so far."""
     from fmpy import extract
-    from fmpy.fmi2 import fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, \
-        fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE
-    from fmpy import calloc, free
 
     start, stop, step, algorithm, every, n_steps = _resolve_settings(
         spec, start, stop, step, algorithm, output_interval)
@@ -477,22 +510,15 @@ def simulate(spec: SystemSpec, *, start: Optional[float] = None, stop: Optional[
             inst.wire(ins, srcs)
 
         for inst in seq:
-            cb = fmi2CallbackFunctions()
-            cb.logger = fmi2CallbackLoggerTYPE(inst.logger)
-            cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-            cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-            try:
-                from fmpy.logging import addLoggerProxy
-                addLoggerProxy(ctypes.byref(cb))
-            except Exception:
-                pass
-            keep_alive.append(cb)
-            inst.fmu.instantiate(callbacks=cb, loggingOn=False)
+            keep_alive.append(_callbacks())
+            cb = keep_alive[-1]
+            _ACTIVE[inst.name] = inst
+            inst.fmu.instantiate(callbacks=cb, loggingOn=True)
             inst.bind()
 
         def fail(inst: _Instance, what: str, t: float, st: int) -> str:
             detail = inst.last_error()
-            return (f"component {inst.name!r} failed in {what} at t={t!r} with "
+            return (f"component {inst.name!r} failed in {what} at t={_t(t)} with "
                     f"fmi2{STATUS[st].capitalize() if 0 <= st < len(STATUS) else st}"
                     + (f": {detail}" if detail else ""))
 
@@ -565,6 +591,8 @@ def simulate(spec: SystemSpec, *, start: Optional[float] = None, stop: Optional[
     except _StepFailure as exc:
         status, message = "failed", str(exc)
     finally:
+        for name in list(instances):
+            _ACTIVE.pop(name, None)
         for inst in instances.values():
             try:
                 if inst.initialized:

@@ -176,14 +176,14 @@ def load_system(path: str) -> SystemSpec:
         if con.start_element is None or con.end_element is None:
             problems.append(f"{where}:{con.line}: connections to the system's own connectors "
                             "are not supported (startElement and endElement are required)")
-        lt = e.find("ssd:LinearTransformation", NS)
+        lt = e.find("ssc:LinearTransformation", NS)
         if lt is not None:
             factor = _float_attr(lt, "factor", where, problems)
             offset = _float_attr(lt, "offset", where, problems)
             con.factor = 1.0 if factor is None else factor
             con.offset = 0.0 if offset is None else offset
-        for other in ("ssd:BooleanMappingTransformation", "ssd:IntegerMappingTransformation",
-                      "ssd:EnumerationMappingTransformation"):
+        for other in ("ssc:BooleanMappingTransformation", "ssc:IntegerMappingTransformation",
+                      "ssc:EnumerationMappingTransformation"):
             if e.find(other, NS) is not None:
                 problems.append(f"{where}:{con.line}: {other.split(':')[1]} is not supported")
         connections.append(con)

@@ -1,0 +1,77 @@
+"""The command line, as a user runs it: one line on bad input, exit codes, files written."""
+import json
+import subprocess
+import sys
+
+import pytest
+
+pytestmark = pytest.mark.fmu
+
+
+def cosim(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "cosim", *map(str, args)], capture_output=True,
+                          text=True, cwd=cwd)
+
+
+def _one_clean_line(p):
+    lines = [l for l in p.stderr.splitlines() if l.strip() and not l.startswith("  t = ")]  # progress
+    assert len(lines) == 1, p.stderr
+    assert "Traceback" not in p.stderr
+    return lines[0]
+
+
+@pytest.mark.parametrize("args, text", [
+    (["run", "no/such.ssd"], "does not exist"),
+    (["run", "{ssd}", "--set", "plant.mass=3"], "'plant' has no variable 'mass'"),
+    (["run", "{ssd}", "--step", "0"], "`step` must be positive"),
+    (["run", "{ssd}", "--step=-1e-3"], "`step` must be positive"),
+    (["run", "{ssd}", "--start", "1", "--stop", "0.5"], "`stop` must be greater than `start`"),
+    (["run", "{ssd}", "--step", "abc"], "invalid float value: 'abc'"),
+    (["run", "{bad}"], "not well-formed XML"),
+    (["check", "{ssd}", "--set", "plant.D"], "INSTANCE.VARIABLE=VALUE"),
+])
+def test_bad_input_gives_one_line_and_exit_2(walking_ssd, tmp_path, args, text):
+    bad = tmp_path / "bad.ssd"
+    bad.write_text("<ssd:System")
+    args = [a.format(ssd=walking_ssd, bad=bad) for a in args]
+    p = cosim(*args, "--out", tmp_path / "x.csv") if args[0] == "run" else cosim(*args)
+    assert p.returncode == 2
+    assert text in _one_clean_line(p)
+
+
+def test_non_positive_mass_is_refused(walking_ssd, tmp_path):
+    p = cosim("run", walking_ssd, "--set", "plant.m=-1", "--stop", "0.1", "--out", tmp_path / "x.csv")
+    assert p.returncode == 1
+    assert "`m` must be positive, got -1.0" in _one_clean_line(p)
+
+
+def test_run_writes_fmpy_readable_csv_and_sidecar(walking_ssd, tmp_path):
+    out = tmp_path / "res" / "w.csv"
+    p = cosim("run", walking_ssd, "--stop", "0.5", "--out", out, "--no-plots")
+    assert p.returncode == 0, p.stderr
+    header = out.read_text().splitlines()[0]
+    assert header.startswith('"time","reference.r"')
+    from fmpy.util import read_csv
+    data = read_csv(str(out))
+    assert len(data) == 501 and "plant.phi" in data.dtype.names
+    side = json.loads((tmp_path / "res" / "w.json").read_text())
+    assert side["status"] == "ok" and len(side["components"]["plant"]["sha256"]) == 64
+    assert side["settings"]["step"] == 1e-3 and "fmpy" in side["versions"]
+    assert "max |x1 - xm1|" in p.stdout
+
+
+def test_failure_mid_run_writes_the_rows_so_far(walking_ssd, tmp_path):
+    out = tmp_path / "f.csv"
+    p = cosim("run", walking_ssd, "--step", "0.05", "--stop", "5", "--out", out)
+    assert p.returncode == 1
+    assert "failed in fmi2DoStep at t=" in _one_clean_line(p)
+    rows = out.read_text().splitlines()
+    assert 2 < len(rows) < 102
+    assert json.loads((tmp_path / "f.json").read_text())["status"] == "failed"
+
+
+def test_check_and_validate(walking_ssd, built_fmus):
+    p = cosim("check", walking_ssd)
+    assert p.returncode == 0 and "order reference, plant, controller" in p.stdout
+    p = cosim("validate", built_fmus / "LegSeaPlant.fmu")
+    assert p.returncode == 0 and "no problems found" in p.stdout
