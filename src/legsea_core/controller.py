@@ -25,7 +25,6 @@ import math
 from dataclasses import dataclass
 from typing import List, NamedTuple, Sequence, Tuple
 
-from .geometry import G_derivatives, gravity_force_term
 from .params import ControllerParams, Matrix2, PlantConstants
 
 # input indices
@@ -112,82 +111,100 @@ class _Eval(NamedTuple):
     f2: float                   # f2 of Eq. (30) or (55); z1'' = f2 + U_eq / G
 
 
-def _mv(m: Matrix2, v0: float, v1: float) -> Tuple[float, float]:
-    return m[0][0] * v0 + m[0][1] * v1, m[1][0] * v0 + m[1][1] * v1
-
-
 def evaluate(cc: ControllerConstants, s: Sequence[float], u: Sequence[float], h: float) -> _Eval:
     """Outputs and state derivatives at the current sample.
 
     ``h`` is the sample interval for the difference estimate of phi''
     (ignored in ``model`` mode and while no previous sample exists).
+    Written out scalar by scalar: this is the hot path of the co-simulation.
     """
     p = cc.params
     c = cc.nominal
     r, rd, rdd, x1, x2, z1, z2 = u[0], u[1], u[2], u[3], u[4], u[5], u[6]
     xm1, xm2 = s[XM1], s[XM2]
-    th = (s[KX1], s[KX2], s[KR], s[TH1], s[TH2])
+    kx1, kx2, kr, t1, t2 = s[KX1], s[KX2], s[KR], s[TH1], s[TH2]
     PB0, PB1 = cc.PB
     Lam = cc.Lam
     sx, cx = math.sin(x1), math.cos(x1)
+    mgd = c.m * c.g * c.d3
 
-    # phi'' from the nominal model, Eq. (28) with tau_D = 0
-    x2dot_model = (-c.D * x2 - c.m * c.g * c.d3 * sx + z1) / c.J
+    # phi'' from the nominal model, Eq. (28) with tau_D = 0, or from the measured x2
+    x2dot = (-c.D * x2 - mgd * sx + z1) / c.J
     mode = p.derivative_mode
-    if mode == "model" or s[MEM_VALID] < 0.5 or h <= 0.0:
-        x2dot = x2dot_model
-    else:
+    if mode != "model" and s[MEM_VALID] > 0.5 and h > 0.0:
         raw = (x2 - s[MEM_X2]) / h
         if mode == "difference":
             x2dot = raw
         else:  # filtered: first-order low pass, time constant derivative_tau
-            a = h / (p.derivative_tau + h)
-            x2dot = s[FILT_X2DOT] + a * (raw - s[FILT_X2DOT])
+            f = s[FILT_X2DOT]
+            x2dot = f + h / (p.derivative_tau + h) * (raw - f)
     # phi''' from the time derivative of Eq. (28)
-    x2ddot = (-c.D * x2dot - c.m * c.g * c.d3 * cx * x2 + z2) / c.J
+    x2ddot = (-c.D * x2dot - mgd * cx * x2 + z2) / c.J
 
-    # reference model, Eq. (34), and its derivatives
-    Am, Bm = p.Am, p.Bm
-    xm_d = _mv(Am, xm1, xm2)
-    xm_d = (xm_d[0] + Bm[0] * r, xm_d[1] + Bm[1] * r)
-    xm_dd = _mv(Am, xm_d[0], xm_d[1])
-    xm_dd = (xm_dd[0] + Bm[0] * rd, xm_dd[1] + Bm[1] * rd)
+    # reference model, Eq. (34), and its derivative
+    (a11, a12), (a21, a22) = p.Am
+    b1, b2 = p.Bm
+    xmd1 = a11 * xm1 + a12 * xm2 + b1 * r
+    xmd2 = a21 * xm1 + a22 * xm2 + b2 * r
+    xmdd1 = a11 * xmd1 + a12 * xmd2 + b1 * rd
+    xmdd2 = a21 * xmd1 + a22 * xmd2 + b2 * rd
 
-    # tracking error, Eq. (39), and sigma = e^T P B with derivatives
+    # tracking error, Eq. (39), and sig = e^T P B with its derivative
     e1, e2 = x1 - xm1, x2 - xm2
     sig = PB0 * e1 + PB1 * e2
-    sig_d = PB0 * (x2 - xm_d[0]) + PB1 * (x2dot - xm_d[1])
+    sig_d = PB0 * (x2 - xmd1) + PB1 * (x2dot - xmd2)
 
-    # regressor psi with v_x = theta . psi, Eq. (35)
-    psi = (x1, x2, r, sx, 1.0)
-    psi_d = (x2, x2dot, rd, cx * x2, 0.0)
-    psi_dd = (x2dot, x2ddot, rdd, -sx * x2 * x2 + cx * x2dot, 0.0)
-
-    # adaptation laws, Eq. (45), and their time derivatives
-    gx, gr, gt = p.gamma_x, p.gamma_r, p.gamma_theta
-    kx_d = _mv(gx, -x1 * sig, -x2 * sig)
+    # adaptation laws, Eq. (45) (theta' = -Gamma psi sig), and their derivatives
+    (gx11, gx12), (gx21, gx22) = p.gamma_x
+    (gt11, gt12), (gt21, gt22) = p.gamma_theta
+    gr = p.gamma_r
+    kx1_d = -(gx11 * x1 + gx12 * x2) * sig
+    kx2_d = -(gx21 * x1 + gx22 * x2) * sig
     kr_d = -gr * r * sig
-    th_d_ = _mv(gt, -sx * sig, -sig)
-    th_d = (kx_d[0], kx_d[1], kr_d, th_d_[0], th_d_[1])
-    kx_dd = _mv(gx, -(x2 * sig + x1 * sig_d), -(x2dot * sig + x2 * sig_d))
+    t1_d = -(gt11 * sx + gt12) * sig
+    t2_d = -(gt21 * sx + gt22) * sig
+    # d/dt (psi sig) for psi = (x1, x2, r, sin x1, 1)
+    q1 = x2 * sig + x1 * sig_d
+    q2 = x2dot * sig + x2 * sig_d
+    q4 = cx * x2 * sig + sx * sig_d
+    kx1_dd = -(gx11 * q1 + gx12 * q2)
+    kx2_dd = -(gx21 * q1 + gx22 * q2)
     kr_dd = -gr * (rd * sig + r * sig_d)
-    tt_dd = _mv(gt, -(cx * x2 * sig + sx * sig_d), -sig_d)
-    th_dd = (kx_dd[0], kx_dd[1], kr_dd, tt_dd[0], tt_dd[1])
+    t1_dd = -(gt11 * q4 + gt12 * sig_d)
+    t2_dd = -(gt21 * q4 + gt22 * sig_d)
 
-    v_x = sum(th[i] * psi[i] for i in range(5))
-    v_x_d = sum(th_d[i] * psi[i] + th[i] * psi_d[i] for i in range(5))
-    v_x_dd = sum(th_dd[i] * psi[i] + 2.0 * th_d[i] * psi_d[i] + th[i] * psi_dd[i]
-                 for i in range(5))
+    # MRAC law, Eq. (35): v_x = theta . psi, and its first two time derivatives
+    p4d = cx * x2
+    p4dd = -sx * x2 * x2 + cx * x2dot
+    v_x = kx1 * x1 + kx2 * x2 + kr * r + t1 * sx + t2
+    v_x_d = (kx1_d * x1 + kx2_d * x2 + kr_d * r + t1_d * sx + t2_d
+             + kx1 * x2 + kx2 * x2dot + kr * rd + t1 * p4d)
+    v_x_dd = (kx1_dd * x1 + kx2_dd * x2 + kr_dd * r + t1_dd * sx + t2_dd
+              + 2.0 * (kx1_d * x2 + kx2_d * x2dot + kr_d * rd + t1_d * p4d)
+              + kx1 * x2dot + kx2 * x2ddot + kr * rdd + t1 * p4dd)
 
     # back-stepping, Eq. (54) and its derivative
     v_1 = v_x_d - 2.0 * sig * Lam - p.k1 * (z1 - v_x)
     v_1_d = v_x_dd - 2.0 * sig_d * Lam - p.k1 * (z2 - v_x_d)
 
-    # f2 of Eq. (30) (default) or Eq. (55), with G' and G'' by the chain rule
-    G0, G1, G2 = G_derivatives(c, x1)
+    # G, G', G'' (Eq. 24) and F_R/m_C (Eq. 9) of the nominal geometry, in one pass
+    b = c.alpha + x1
+    sb, cb = math.sin(b), math.cos(b)
+    L = math.sqrt(c.d4 * c.d4 + c.d5 * c.d5 + c.d6 * c.d6 + 2.0 * c.d6 * (c.d4 * sb - c.d5 * cb))
+    L1 = c.d6 * (c.d4 * cb + c.d5 * sb) / L
+    L2 = (c.d6 * (c.d5 * cb - c.d4 * sb) - L1 * L1) / L
+    dl = x1 + c.alpha + 0.5 * math.pi - c.sigma
+    sd, qd = math.sin(dl), math.cos(dl)
+    kappa = -1.0 / (c.k * c.d6 * c.d7)
+    nn = L1 * sd - L * qd
+    G0 = kappa * L / sd
+    G1 = kappa * nn / (sd * sd)
+    G2 = kappa * ((L2 + L) * sd * sd - 2.0 * qd * nn) / (sd * sd * sd)
+    grav = (c.m / c.m_C) * c.g * c.d3 * sx * L / (c.d6 * c.d7 * sd)
     Gd = G1 * x2
     Gdd = G2 * x2 * x2 + G1 * x2dot
-    grav = gravity_force_term(c, x1)
+
+    # f2 of Eq. (30) (default) or Eq. (55)
     if p.f2_mode == "eq30":
         f2 = (-z2 * (2.0 * Gd + c.zeta * G0)
               - z1 * (Gdd + c.omega2 * G0 + c.zeta * Gd) - grav) / G0
@@ -196,8 +213,9 @@ def evaluate(cc: ControllerConstants, s: Sequence[float], u: Sequence[float], h:
     # final law, Eq. (58), with 1/g2 = G
     U = G0 * (-f2 + v_1_d - p.k2 * (z2 - v_1) - (z1 - v_x))
 
-    out = ControllerOutputs(U, v_x, v_1, xm1, xm2, e1, e2, *th)
-    return _Eval(out, (xm_d[0], xm_d[1]) + th_d, x2dot, v_x_d, v_1_d, f2)
+    out = ControllerOutputs(U, v_x, v_1, xm1, xm2, e1, e2, kx1, kx2, kr, t1, t2)
+    return _Eval(out, (xmd1, xmd2, kx1_d, kx2_d, kr_d, t1_d, t2_d), x2dot, v_x_d, v_1_d, f2)
+
 
 
 def outputs(cc: ControllerConstants, s: Sequence[float], u: Sequence[float]) -> ControllerOutputs:

@@ -18,7 +18,7 @@ from __future__ import annotations
 import math
 from typing import NamedTuple, Sequence, Tuple
 
-from .geometry import G_derivatives, L_sea
+from .geometry import G_derivatives
 from .params import PlantConstants
 
 # state indices
@@ -48,14 +48,16 @@ def rhs(t: float, x: Sequence[float], u: Sequence[float], c: PlantConstants) -> 
 
 def rk4_step(x: Sequence[float], u: Sequence[float], c: PlantConstants, t: float, h: float):
     """One classical Runge-Kutta step of :func:`rhs` with ``u`` held (zero-order hold)."""
-    k1 = rhs(t, x, u, c)
-    x2 = [x[i] + 0.5 * h * k1[i] for i in range(4)]
-    k2 = rhs(t + 0.5 * h, x2, u, c)
-    x3 = [x[i] + 0.5 * h * k2[i] for i in range(4)]
-    k3 = rhs(t + 0.5 * h, x3, u, c)
-    x4 = [x[i] + h * k3[i] for i in range(4)]
-    k4 = rhs(t + h, x4, u, c)
-    return [x[i] + (h / 6.0) * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]) for i in range(4)]
+    x0, x1, x2, x3 = x[0], x[1], x[2], x[3]
+    h2 = 0.5 * h
+    a0, a1, a2, a3 = rhs(t, x, u, c)
+    b0, b1, b2, b3 = rhs(t + h2, (x0 + h2 * a0, x1 + h2 * a1, x2 + h2 * a2, x3 + h2 * a3), u, c)
+    c0, c1, c2, c3 = rhs(t + h2, (x0 + h2 * b0, x1 + h2 * b1, x2 + h2 * b2, x3 + h2 * b3), u, c)
+    d0, d1, d2, d3 = rhs(t + h, (x0 + h * c0, x1 + h * c1, x2 + h * c2, x3 + h * c3), u, c)
+    h6 = h / 6.0
+    return [x0 + h6 * (a0 + 2.0 * b0 + 2.0 * c0 + d0), x1 + h6 * (a1 + 2.0 * b1 + 2.0 * c1 + d1),
+            x2 + h6 * (a2 + 2.0 * b2 + 2.0 * c2 + d2), x3 + h6 * (a3 + 2.0 * b3 + 2.0 * c3 + d3)]
+
 
 
 def substeps(step: float, max_internal_step: float) -> int:
@@ -85,12 +87,20 @@ class PlantOutputs(NamedTuple):
 
 
 def outputs(x: Sequence[float], c: PlantConstants) -> PlantOutputs:
-    """Outputs from the state: Eqs. (7), (10), (23)-(25)."""
+    """Outputs from the state: Eqs. (7), (10), (23)-(25), in one pass over the geometry."""
     phi, w, dl, dld = x[0], x[1], x[2], x[3]
-    g0, g1, _ = G_derivatives(c, phi)
+    b = c.alpha + phi
+    sb, cb = math.sin(b), math.cos(b)
+    L = math.sqrt(c.d4 * c.d4 + c.d5 * c.d5 + c.d6 * c.d6 + 2.0 * c.d6 * (c.d4 * sb - c.d5 * cb))
+    L1 = c.d6 * (c.d4 * cb + c.d5 * sb) / L
+    d = phi + c.alpha + HALF_PI - c.sigma
+    sd, qd = math.sin(d), math.cos(d)
+    kappa = -1.0 / (c.k * c.d6 * c.d7)
+    g0 = kappa * L / sd                               # Eq. (24)
+    g1 = kappa * (L1 * sd - L * qd) / (sd * sd)       # dG/dphi
     tau = dl / g0
-    tau_dot = (dld - tau * g1 * w) / g0
-    return PlantOutputs(phi, w, tau, tau_dot, dl, L_sea(c, phi), -c.k * dl)
+    tau_dot = (dld - tau * g1 * w) / g0               # Eq. (25)
+    return PlantOutputs(phi, w, tau, tau_dot, dl, L, -c.k * dl)
 
 
 def initial_state(c: PlantConstants, phi0: float, phi_dot0: float, tau0: float,

@@ -38,6 +38,8 @@ def _init_registry(sl) -> None:
         sl._sample_open = True  # inputs may be set without starting a new sample
         sl._error = None
         sl._params_changed = True
+        sl._vr_out = {}         # output value reference -> index in sl._out
+        sl._vr_in = {}          # input value reference -> attribute name
 
 
 def real(sl, name: str, *, causality: str, description: str, unit: str = "",
@@ -65,6 +67,8 @@ def real(sl, name: str, *, causality: str, description: str, unit: str = "",
     sl.register_variable(var, nested=False)
     sl._meta[name] = {"unit": unit, "causality": causality, "attr": attr}
     sl._getters[var.value_reference] = var.getter
+    if causality == "input":
+        sl._vr_in[var.value_reference] = attr
 
 
 def string(sl, name: str, *, description: str, attr: Optional[str] = None) -> None:
@@ -95,6 +99,7 @@ def output(sl, name, description, unit="", index=None):
     """An output read from ``sl._out[index]`` (the cache filled by ``_refresh``)."""
     real(sl, name, causality="output", description=description, unit=unit,
          getter=lambda: sl._out[index])
+    sl._vr_out[len(sl.vars) - 1] = index
 
 
 # ----------------------------------------------------------------------------------------
@@ -168,16 +173,23 @@ def _fail(self, message: str) -> None:
 
 
 def _get_real(self, vrs: Sequence[int]):
-    self._ensure_fresh()
-    g = self._getters
-    return [float(g[vr]()) for vr in vrs]
+    if self._stale or self._params_changed:
+        self._ensure_fresh()
+    out, idx, g = self._out, self._vr_out, self._getters
+    return [out[idx[vr]] if vr in idx else float(g[vr]()) for vr in vrs]
 
 
 def _set_real(self, vrs, values):
     if not self._sample_open:
         self._sample_open = True
         self._on_new_sample()
-    Fmi2Slave.set_real(self, vrs, values)
+    inputs = self._vr_in
+    for vr, v in zip(vrs, values):
+        attr = inputs.get(vr)
+        if attr is not None:
+            setattr(self, attr, float(v))
+        else:                       # parameters: type check and change flag
+            Fmi2Slave.set_real(self, [vr], [v])
     self._stale = True
 
 
@@ -193,22 +205,24 @@ def _exit_initialization_mode(self):
 
 
 def _do_step(self, current_time: float, step_size: float) -> bool:
-    self._ensure_fresh()
+    if self._stale or self._params_changed:
+        self._ensure_fresh()
     if self._error is not None:
         self.log(f"{self.instance_name}: cannot step at t={current_time!r}: {self._error}",
                  Fmi2Status.error)
         return False
+    self._sample_open = False
     try:
-        ok = self._step(current_time, step_size)
+        if self._step(current_time, step_size) is False:
+            self._stale = True
+            return False
+        self._refresh()             # outputs at the end of the step, from the new state
     except Exception as exc:
+        self._stale = True
         self._fail(f"step at t={current_time!r} failed: {exc}")
         return False
-    self._stale = True
-    self._sample_open = False
-    if ok is False:
-        return False
-    self._ensure_fresh()
-    if not all(math.isfinite(v) for v in self._out):
+    self._stale = False
+    if not math.isfinite(math.fsum(self._out)):
         self._fail(f"non-finite output after the step at t={current_time!r} (h={step_size!r})")
         return False
     return True
