@@ -101,7 +101,7 @@ def test_singularity_stops_the_plant_with_a_message():
     s.exit_initialization_mode()
     ok = all(s.do_step(k * 1e-3, 1e-3) for k in range(20))
     assert not ok
-    assert any("geometric singularity" in m.msg for m in s.log_queue)
+    assert any("left the SEA's working range (-0.5489, 2.5926) rad" in m.msg for m in s.log_queue)
 
 
 def test_reference_slave_fourier_and_table(tmp_path):

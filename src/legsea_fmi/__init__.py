@@ -208,7 +208,7 @@ def _do_step(self, current_time: float, step_size: float) -> bool:
     if self._stale or self._params_changed:
         self._ensure_fresh()
     if self._error is not None:
-        self.log(f"{self.instance_name}: cannot step at t={current_time!r}: {self._error}",
+        self.log(f"{self.instance_name}: cannot step at t={round(current_time, 12)!r}: {self._error}",
                  Fmi2Status.error)
         return False
     self._sample_open = False
@@ -219,11 +219,11 @@ def _do_step(self, current_time: float, step_size: float) -> bool:
         self._refresh()             # outputs at the end of the step, from the new state
     except Exception as exc:
         self._stale = True
-        self._fail(f"step at t={current_time!r} failed: {exc}")
+        self._fail(f"step at t={round(current_time, 12)!r} failed: {exc}")
         return False
     self._stale = False
     if not math.isfinite(math.fsum(self._out)):
-        self._fail(f"non-finite output after the step at t={current_time!r} (h={step_size!r})")
+        self._fail(f"non-finite output after the step at t={round(current_time, 12)!r} (h={step_size!r})")
         return False
     return True
 

@@ -84,8 +84,10 @@ class LegSeaPlant(Fmi2Slave):
         x = core.advance(self.x, (self.U_eq, self.tau_D), self._pc, t, h, self.max_internal_step)
         lever = math.sin(geometry.delta(self._pc, x[core.PHI]))
         if math.isfinite(lever) and lever <= 1e-3:   # non-finite states are reported by the caller
-            self._fail(f"at t={t + h!r} the link angle phi={x[core.PHI]!r} rad reached the SEA's "
-                       f"geometric singularity (no lever arm at phi={geometry.singular_angle(self._pc):.4f} rad)")
+            lo = geometry.singular_angle(self._pc)
+            self._fail(f"at t={round(t + h, 12)!r} the link angle phi={x[core.PHI]:.6g} rad left the "
+                       f"SEA's working range ({lo:.4f}, {lo + math.pi:.4f}) rad, where its lever arm "
+                       "d6 d7 sin(delta)/L is positive")
             return False
         self.x = x
         self.t = t + h

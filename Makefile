@@ -1,0 +1,41 @@
+# One command sets everything up and runs the walking co-simulation: `make run`.
+# One command sets everything up and runs the tests: `make test`.
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed-stamp
+
+.PHONY: setup build run test stability bench figure clean
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e ".[test]"
+	touch $(STAMP)
+
+setup: $(STAMP)
+
+build: $(STAMP)
+	$(BIN)/cosim build
+
+# rebuilds any FMU whose sources changed, runs scenarios/walking.ssd, writes results/
+run: $(STAMP)
+	$(BIN)/cosim run
+
+# pytest's exit 5 (no tests collected) is a failure too
+test: $(STAMP)
+	@$(BIN)/python -m pytest -q; s=$$?; \
+	if [ $$s -eq 5 ]; then echo "make test: pytest collected no tests" >&2; exit 1; fi; exit $$s
+
+stability: $(STAMP)
+	$(BIN)/cosim stability --fmu
+
+bench: $(STAMP)
+	$(BIN)/cosim bench
+
+# the README's figure, from a fresh run
+figure: run
+	mkdir -p docs/img && cp results/walking_fig2_angle.png docs/img/walking_fig2_angle.png
+
+clean:
+	rm -rf results fmus/*.fmu fmus/.build-stamp-*
