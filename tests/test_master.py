@@ -106,3 +106,41 @@ def test_linear_transformation_is_applied(built_fmus, tmp_path):
     # a constant 0.25 N.m disturbance from rest accelerates the link by 0.25/J initially
     phi_dot = r.df["p.phi_dot"].to_numpy()
     assert phi_dot[1] > 0
+
+
+def test_zipped_ssp_with_fmus_inside_runs(built_fmus, tmp_path):
+    import zipfile
+    from pathlib import Path
+    text = (Path(__file__).resolve().parents[1] / "scenarios" / "walking.ssd").read_text()
+    text = text.replace('source="../fmus/', 'source="resources/')
+    ssp = tmp_path / "walking.ssp"
+    with zipfile.ZipFile(ssp, "w") as zf:
+        zf.writestr("SystemStructure.ssd", text)
+        for name in ("LegSeaPlant", "MracBacksteppingController", "GaitReference"):
+            zf.write(built_fmus / f"{name}.fmu", f"resources/{name}.fmu")
+    spec = load_system(str(ssp))
+    assert spec.step_size == 1e-3 and spec.stop_time == 10.0 and spec.algorithm == "gauss-seidel"
+    r = simulate(spec, stop=0.2)
+    assert r.ok and len(r.rows) == 201
+
+
+def test_ssp_and_loose_ssd_give_identical_results(built_fmus, walking_ssd, tmp_path):
+    import zipfile
+    text = walking_ssd.read_text().replace(f'source="{built_fmus}/', 'source="resources/')
+    ssp = tmp_path / "w.ssp"
+    with zipfile.ZipFile(ssp, "w") as zf:
+        zf.writestr("SystemStructure.ssd", text)
+        for f in built_fmus.glob("*.fmu"):
+            zf.write(f, f"resources/{f.name}")
+    a = simulate(load_system(str(ssp)), stop=0.2)
+    b = simulate(load_system(str(walking_ssd)), stop=0.2)
+    assert np.array_equal(a.df.to_numpy(), b.df.to_numpy())
+
+
+def test_ssp_without_system_structure_is_reported(tmp_path):
+    import zipfile
+    ssp = tmp_path / "empty.ssp"
+    with zipfile.ZipFile(ssp, "w") as zf:
+        zf.writestr("readme.txt", "nothing")
+    with pytest.raises(ConfigError, match="has no SystemStructure.ssd"):
+        load_system(str(ssp))
