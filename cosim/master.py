@@ -562,17 +562,37 @@ def simulate(spec: SystemSpec, *, start: Optional[float] = None, stop: Optional[
         gs = algorithm == "gauss-seidel"
         for k in range(n_steps):
             t = start + k * step
-            if gs:
+            if gs and not profile:
+                # the hot loop: _exchange and _read written out (same calls, same checks)
                 for inst in seq:
-                    t0 = perf() if profile else 0.0
+                    c = inst.c
+                    if inst.n_in:
+                        vals = inst.in_vals
+                        j = 0
+                        for si, so, f, o in inst.inputs:
+                            vals[j] = f * seq[si].values[so] + o
+                            j += 1
+                        st = inst.set_real(c, inst.in_vr, inst.n_in, vals)
+                        if st > 1:
+                            raise _call_failed(inst, "fmi2SetReal", st)
+                    st = inst.do_step(c, t, step, 1)
+                    if st > 1:
+                        raise _StepFailure(fail(inst, "fmi2DoStep", t, st))
+                    if inst.n_out:
+                        st = inst.get_real(c, inst.out_vr, inst.n_out, inst.out_vals)
+                        if st > 1:
+                            raise _call_failed(inst, "fmi2GetReal", st)
+                        inst.values = inst.out_vals[:inst.n_out]
+            elif gs:
+                for inst in seq:
+                    t0 = perf()
                     if inst.n_in:
                         _exchange(seq, inst)
                     st = inst.do_step(inst.c, t, step, 1)
                     if st > 1:
                         raise _StepFailure(fail(inst, "fmi2DoStep", t, st))
                     _read(inst)
-                    if profile:
-                        cost[inst.name] += perf() - t0
+                    cost[inst.name] += perf() - t0
             else:
                 for inst in seq:
                     if inst.n_in:
@@ -615,6 +635,13 @@ class _StepFailure(Exception):
     pass
 
 
+def _call_failed(inst: "_Instance", function: str, st: int) -> _StepFailure:
+    label = STATUS[st].capitalize() if 0 <= st < len(STATUS) else str(st)
+    detail = inst.last_error()
+    return _StepFailure(f"component {inst.name!r} failed in {function} with fmi2{label}"
+                        + (f": {detail}" if detail else ""))
+
+
 def _exchange(seq: List[_Instance], inst: _Instance) -> None:
     vals = inst.in_vals
     for j, (si, so, f, o) in enumerate(inst.inputs):
@@ -622,14 +649,12 @@ def _exchange(seq: List[_Instance], inst: _Instance) -> None:
     if inst.n_in:
         st = inst.set_real(inst.c, inst.in_vr, inst.n_in, vals)
         if st > 1:
-            raise _StepFailure(f"component {inst.name!r} failed in fmi2SetReal with status {st}"
-                               + (f": {inst.last_error()}" if inst.last_error() else ""))
+            raise _call_failed(inst, "fmi2SetReal", st)
 
 
 def _read(inst: _Instance) -> None:
     if inst.n_out:
         st = inst.get_real(inst.c, inst.out_vr, inst.n_out, inst.out_vals)
         if st > 1:
-            raise _StepFailure(f"component {inst.name!r} failed in fmi2GetReal with status {st}"
-                               + (f": {inst.last_error()}" if inst.last_error() else ""))
+            raise _call_failed(inst, "fmi2GetReal", st)
         inst.values = inst.out_vals[:inst.n_out]

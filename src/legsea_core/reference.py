@@ -25,9 +25,11 @@ def fourier(p: ReferenceParams, t: float) -> Tuple[float, float, float]:
     """(r, r', r'') in rad, rad/s, rad/s^2 from the Fourier fit."""
     w = TWO_PI / p.period
     th, thd, thdd = p.c0, 0.0, 0.0
+    c1, s1 = math.cos(w * t), math.sin(w * t)
+    cs, sn = 1.0, 0.0
     for n, (a, b) in enumerate(zip(p.a, p.b), start=1):
+        cs, sn = cs * c1 - sn * s1, sn * c1 + cs * s1      # cos(n w t), sin(n w t) by angle addition
         wn = n * w
-        cs, sn = math.cos(wn * t), math.sin(wn * t)
         th += a * cs + b * sn
         thd += wn * (-a * sn + b * cs)
         thdd += -wn * wn * (a * cs + b * sn)
