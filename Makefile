@@ -5,7 +5,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 
-.PHONY: setup build run test stability bench figure clean
+.PHONY: setup build run test stability bench figure references clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -32,6 +32,10 @@ stability: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/cosim bench
+
+# regression references of the shipped scenarios (tests/data), regenerated, never edited
+references: $(STAMP)
+	$(BIN)/python -m legsea_tools.references
 
 # the README's figure, from a fresh run
 figure: run

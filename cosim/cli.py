@@ -57,6 +57,28 @@ def _parser() -> argparse.ArgumentParser:
     v = sub.add_parser("validate", help="validate FMUs (fmpy's checks of the modelDescription)")
     v.add_argument("fmus", nargs="+")
 
+    cp = sub.add_parser("compare", help="compare a result CSV with a reference inside a tube; "
+                        "exit 0 all pass, 1 some fail, 2 error")
+    cp.add_argument("test", help="test result: FMPy CSV, csv-compare ';' CSV, libcosim CSV or folder")
+    cp.add_argument("reference", help="reference result, same formats")
+    cp.add_argument("--rtol-t", type=float, default=0.002, help="relative time tolerance (of the time span)")
+    cp.add_argument("--atol-t", type=float, default=0.0, help="absolute time tolerance [s]")
+    cp.add_argument("--rtol-y", type=float, default=0.002, help="relative value tolerance")
+    cp.add_argument("--atol-y", type=float, default=0.0, help="absolute value tolerance")
+    cp.add_argument("--nominal", type=float, default=0.001, help="floor of the value scale")
+    cp.add_argument("--tol", dest="signal_tols", action="append", default=[], metavar="GLOB:KEY=V,...",
+                    help="tolerances for matching signals, e.g. 'controller.K*:rtol_y=0.01,atol_y=1e-6'")
+    cp.add_argument("--signals", action="append", default=[], metavar="GLOB",
+                    help="compare only reference signals matching GLOB (repeatable)")
+    cp.add_argument("--window", metavar="T0:T1", help="compare only t in [T0, T1] (either may be empty)")
+    cp.add_argument("--map", dest="maps", action="append", default=[], metavar="TEST=REF",
+                    help="rename a test signal to the reference's name (repeatable)")
+    cp.add_argument("--nominals-from", metavar="SIDECAR.json",
+                    help="use the FMUs' nominal attributes (FMUs named in a run's sidecar) as floors")
+    cp.add_argument("--report", metavar="DIR", help="write summary.json, a CSV and PNG per signal, index.html")
+    cp.add_argument("--failed-only", action="store_true", help="report files for failed signals only")
+    cp.add_argument("--no-plots", action="store_true", help="no PNG files in the report")
+
     b = sub.add_parser("build", help="build the project's FMUs into fmus/ (only what changed)")
     b.add_argument("--force", action="store_true", help="rebuild even if up to date")
 
@@ -174,6 +196,56 @@ def _cmd_validate(a) -> int:
     return 1 if bad else 0
 
 
+def _parse_tol(items, base):
+    from .compare import CompareError, Tolerance
+    out = []
+    for it in items:
+        pattern, sep, spec = it.rpartition(":")
+        if not sep or not pattern:
+            raise CompareError(f"--tol {it!r}: expected GLOB:KEY=VALUE[,KEY=VALUE]")
+        values = base.__dict__.copy()
+        for kv in spec.split(","):
+            k, eq, v = kv.partition("=")
+            k = k.strip().replace("-", "_")
+            if not eq or k not in values:
+                raise CompareError(f"--tol {it!r}: unknown or malformed {kv!r}; keys: {', '.join(values)}")
+            try:
+                values[k] = float(v)
+            except ValueError:
+                raise CompareError(f"--tol {it!r}: {v!r} is not a number") from None
+        out.append((pattern, Tolerance(**values)))
+    return out
+
+
+def _cmd_compare(a) -> int:
+    from .compare import CompareError, Tolerance, compare_files, format_table, nominals_from_fmus, write_report
+    base = Tolerance(a.rtol_t, a.atol_t, a.rtol_y, a.atol_y, a.nominal)
+    window = (None, None)
+    if a.window:
+        lo, sep, hi = a.window.partition(":")
+        try:
+            window = (float(lo) if lo.strip() else None, float(hi) if hi.strip() else None)
+        except ValueError:
+            raise CompareError(f"--window {a.window!r}: expected T0:T1 with numbers") from None
+        if not sep:
+            raise CompareError(f"--window {a.window!r}: expected T0:T1")
+    mapping = {}
+    for m in a.maps:
+        k, eq, v = m.partition("=")
+        if not eq or not k or not v:
+            raise CompareError(f"--map {m!r}: expected TEST_NAME=REFERENCE_NAME")
+        mapping[k.strip()] = v.strip()
+    nominals = nominals_from_fmus(a.nominals_from) if a.nominals_from else None
+    c = compare_files(a.test, a.reference, mapping=mapping, tolerance=base,
+                      per_signal=_parse_tol(a.signal_tols, base), signals=a.signals or None,
+                      window=window, nominals=nominals, keep_arrays=bool(a.report))
+    print(format_table(c))
+    if a.report:
+        index = write_report(c, a.report, failed_only=a.failed_only, plots=not a.no_plots)
+        print(f"report: {index}")
+    return 0 if c.passed else 1
+
+
 class _Usage(Exception):
     pass
 
@@ -199,6 +271,8 @@ def main(argv: Optional[List[str]] = None) -> int:
             return _cmd_check(a)
         if a.command == "validate":
             return _cmd_validate(a)
+        if a.command == "compare":
+            return _cmd_compare(a)
         if a.command == "build":
             from legsea_tools.build import build
             for name, path, rebuilt in build(force=a.force, log=lambda m: None):

@@ -27,15 +27,18 @@ def test_default_scenario_meets_the_papers_error(default_run):
 
 
 def test_adaptive_gains_settle_and_stay_bounded():
-    d = simulate(step=1e-3, stop=60.0)
+    # over 120 s every gain stays bounded and its drift between 30 s windows shrinks
+    # (measured: Theta2 -0.151, -0.171, -0.190, ... -> -0.199 at 300 s; docs/model.md)
+    d = simulate(step=1e-3, stop=120.0)
     t = np.asarray(d["time"])
     for g in ("Kx1", "Kx2", "Kr", "Theta1", "Theta2"):
         a = np.asarray(d[f"controller.{g}"])
-        late, later = a[(t >= 30) & (t < 45)], a[t >= 45]
         assert np.max(np.abs(a)) < 5.0
-        # the band of the last 15 s lies inside that of the 15 s before (no drift)
-        span = max(np.ptp(late), 1e-3)
-        assert later.min() >= late.min() - 0.1 * span and later.max() <= late.max() + 0.1 * span
+        means = [a[(t >= w) & (t < w + 30)].mean() for w in (30, 60, 90)]
+        steps = [abs(means[1] - means[0]), abs(means[2] - means[1])]
+        assert steps[1] <= steps[0] + 1e-4, (g, means)
+    e1 = _after(d, "plant.phi", 90.0) - _after(d, "controller.xm1", 90.0)
+    assert np.max(np.abs(e1)) < 1e-3
 
 
 def test_converges_in_communication_step():
@@ -64,7 +67,7 @@ def test_difference_derivative_diverges_at_the_papers_10_ms():
 
 
 def test_model_derivative_is_stable_at_10_ms():
-    d = simulate(step=1e-2, stop=10.0)
+    d = simulate(control=ControllerParams(derivative_mode="model"), step=1e-2, stop=10.0)
     e1 = _after(d, "plant.phi") - _after(d, "controller.xm1")
     assert d["status"] == "ok" and np.max(np.abs(e1)) < 0.03
 
@@ -72,6 +75,21 @@ def test_model_derivative_is_stable_at_10_ms():
 def test_jacobi_lags_one_step_and_is_less_stable():
     assert simulate(step=3e-3, stop=5.0, scheme="jacobi")["status"] == "ok"
     assert simulate(step=5e-3, stop=5.0, scheme="jacobi")["status"] != "ok"
+    assert simulate(step=5e-3, stop=5.0, scheme="gauss-seidel")["status"] == "ok"
+
+
+@pytest.mark.parametrize("D", [0.6, 1.0])
+def test_default_derivative_is_robust_to_a_damping_mismatch(D):
+    # the plant's D differs from the controller's nominal 0.5: measured phi'' keeps e1 small,
+    # the nominal-model phi'' lets the gains wander far (docs/model.md, "Implicit terms")
+    from legsea_core.params import PlantParams
+    t0 = 10.0
+    d = simulate(plant=PlantParams(D=D), step=1e-3, stop=20.0)
+    e1 = _after(d, "plant.phi", t0) - _after(d, "controller.xm1", t0)
+    assert d["status"] == "ok" and np.max(np.abs(e1)) < 0.01
+    m = simulate(plant=PlantParams(D=D), control=ControllerParams(derivative_mode="model"), step=1e-3, stop=20.0)
+    em = _after(m, "plant.phi", t0) - _after(m, "controller.xm1", t0)
+    assert np.max(np.abs(em)) > 3 * np.max(np.abs(e1))
 
 
 def test_eq55_option_runs():

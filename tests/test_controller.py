@@ -110,7 +110,7 @@ def test_difference_mode_estimates_phi_ddot_from_the_previous_sample():
     s = ctl.latch(ctl.initial_state(cc.params), [0, 0, 0, 0.1, 0.5, 0, 0])
     ev = ctl.evaluate(cc, s, [0, 0, 0, 0.1, 0.52, 0.0, 0], 1e-3)
     assert ev.x2dot == pytest.approx(20.0)
-    cc_m = ctl.constants(ControllerParams())
+    cc_m = ctl.constants(ControllerParams(derivative_mode="model"))
     ev_m = ctl.evaluate(cc_m, s, [0, 0, 0, 0.1, 0.52, 0.0, 0], 1e-3)
     assert ev_m.x2dot == pytest.approx((-0.5 * 0.52 - 2 * 9.81 * 0.0525 * math.sin(0.1)) / (2 * 0.0525 ** 2))
 

@@ -221,7 +221,7 @@ class ControllerParams(_Validated):
     nominal: PlantParams = field(default_factory=PlantParams,
                                  metadata=_meta("", "controller's nominal plant model"))
     f2_mode: str = field(default="eq30", metadata=_meta("", "f2 of Eq. (30) (with zeta terms) or Eq. (55)"))
-    derivative_mode: str = field(default="model", metadata=_meta(
+    derivative_mode: str = field(default="difference", metadata=_meta(
         "", "how v_x', v_1', G', G'' and phi'' are obtained: model | difference | filtered"))
     derivative_tau: float = field(default=0.002, metadata=_meta(
         "s", "time constant of the filtered derivative (derivative_mode='filtered')"))

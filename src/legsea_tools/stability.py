@@ -5,7 +5,7 @@ closed loop is run in-process (same equations and call order as the FMU
 co-simulation, see legsea_core.closed_loop) on a grid of step sizes; a run
 is *stable* when every signal stays finite and max |x1 - xm1| after 2 s is
 below ``bound``. The boundary is the largest grid step below which every
-grid step is stable. ``--fmu`` confirms the default case's boundary by
+grid step is stable. ``--fmu`` confirms the default configuration's boundary by
 co-simulating the real FMUs at the boundary step and the next grid step.
 """
 from __future__ import annotations
@@ -64,7 +64,9 @@ def main(stop: float = 10.0, fmu: bool = False, bound: float = 0.1) -> int:
             print(f"{mode:<11} {scheme:<13} " + " ".join(cells) + f"   {b if b else '<1'} ms")
     print("(cells: max |x1 - xm1| after 2 s in rad; 'div' = diverged or over the bound)")
     if fmu:
-        b = found[("model", "gauss-seidel")]
+        from legsea_core.params import ControllerParams
+        default_mode = ControllerParams().derivative_mode   # what the FMU runs by default
+        b = found[(default_mode, "gauss-seidel")]
         if b is None:
             print("no stable grid step for the default configuration; nothing to confirm")
             return 1
@@ -82,7 +84,7 @@ def main(stop: float = 10.0, fmu: bool = False, bound: float = 0.1) -> int:
             df = r.df
             ok, worst = verdict(df["time"], df["plant.phi"], df["controller.xm1"], bound) if r.ok \
                 else (False, math.inf)
-            print(f"FMU co-simulation, model / gauss-seidel, step {h:g} ms: "
+            print(f"FMU co-simulation, {default_mode} (default) / gauss-seidel, step {h:g} ms: "
                   f"{'stable' if ok else 'NOT stable'} (max |x1 - xm1| after 2 s = {worst:.4f} rad"
                   + ("" if r.ok else f"; {r.message}") + ")")
     return 0

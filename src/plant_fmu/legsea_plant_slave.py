@@ -85,7 +85,7 @@ class LegSeaPlant(Fmi2Slave):
         lever = math.sin(geometry.delta(self._pc, x[core.PHI]))
         if math.isfinite(lever) and lever <= 1e-3:   # non-finite states are reported by the caller
             lo = geometry.singular_angle(self._pc)
-            self._fail(f"at t={round(t + h, 12)!r} the link angle phi={x[core.PHI]:.6g} rad left the "
+            self._fail(f"after the step to t={round(t + h, 12)!r} the link angle phi={x[core.PHI]:.6g} rad left the "
                        f"SEA's working range ({lo:.4f}, {lo + math.pi:.4f}) rad, where its lever arm "
                        "d6 d7 sin(delta)/L is positive")
             return False

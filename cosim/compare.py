@@ -1,0 +1,460 @@
+"""Compare CSV results with a tube (csv-compare / funnel style), on numpy and pandas.
+
+Generic analysis (layer 4): it reads result files and knows nothing of the
+master or of SEAs. Algorithm (docs/compare.md), for reference samples
+(t_k, r_k) with piecewise-linear interpolant r(t), duplicate times marking
+events:
+
+- dt = max(atol_t, rtol_t (t_N - t_0))
+- dy = max(atol_y, rtol_y max(r_max - r_min, |r_min|, nominal))
+- U(t) = max r(s) over s in [t - dt, t + dt] n [t_0, t_N], plus dy; L(t) the min, minus dy
+- error at a test sample: max(0, y - U(t)) + max(0, L(t) - y)
+
+A signal passes when every test sample in the overlap of the two time
+ranges has zero error. A missing signal, a NaN, or a test that does not
+cover the reference's time range fails, with the reason. Defaults are those
+of csv-compare 2.1.1: relative tolerance 0.002 in time and value, floor
+(nominal) 0.001. The envelope is exact for the piecewise-linear reference:
+the extremum over a window is at its ends or at a knot inside, found with a
+sparse table in O(1) per sample, all vectorised.
+"""
+from __future__ import annotations
+
+import fnmatch
+import json
+import math
+import os
+import re
+from dataclasses import asdict, dataclass, field
+from typing import Dict, Iterable, List, Mapping, Optional, Sequence, Tuple
+
+import numpy as np
+
+from .errors import CosimError
+
+
+class CompareError(CosimError):
+    """A file cannot be read as claimed, or the comparison cannot be made."""
+
+
+@dataclass(frozen=True)
+class Tolerance:
+    rtol_t: float = 0.002
+    atol_t: float = 0.0
+    rtol_y: float = 0.002
+    atol_y: float = 0.0
+    nominal: float = 0.001
+
+    def __post_init__(self):
+        for k, v in asdict(self).items():
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+                raise CompareError(f"tolerance `{k}` must be a non-negative number, got {v!r}")
+
+    def widened(self, factor: float) -> "Tolerance":
+        return Tolerance(self.rtol_t * factor, self.atol_t * factor, self.rtol_y * factor,
+                         self.atol_y * factor, self.nominal * factor)
+
+
+# ------------------------------------------------------------------------------ reading
+
+_LIBCOSIM_STAMP = re.compile(r"_\d{8}_\d{6}_\d+$")
+
+
+def read_result(path: str, mapping: Optional[Mapping[str, str]] = None):
+    """Read a result into a pandas DataFrame with a first column ``time``.
+
+    Accepted: FMPy-style CSV (``"time","a.b",...``), csv-compare's ``;``-separated
+    files, a libcosim per-instance CSV (``Time,StepCount,name [..],...``; columns
+    become ``instance.name`` with the instance from the file name), or a folder of
+    libcosim files (merged on time). ``mapping`` renames columns {old: new}.
+    """
+    import pandas as pd
+    if os.path.isdir(path):
+        files = sorted(f for f in os.listdir(path) if f.endswith(".csv"))
+        if not files:
+            raise CompareError(f"{path}: folder has no .csv files")
+        frames = [read_result(os.path.join(path, f)) for f in files]
+        df = frames[0]
+        for other in frames[1:]:
+            if len(other) != len(df) or not np.allclose(other["time"].to_numpy(), df["time"].to_numpy(),
+                                                        rtol=0, atol=1e-9):
+                raise CompareError(f"{path}: the files do not share one time column")
+            df = pd.concat([df, other.drop(columns=["time"])], axis=1)
+        return _rename(df, mapping, path)
+    if not os.path.isfile(path):
+        raise CompareError(f"{path}: no such file")
+    with open(path, "r", newline="") as f:
+        first = f.readline()
+    if not first.strip():
+        raise CompareError(f"{path}: empty file, expected a CSV with a header row")
+    head = first.strip()
+    try:
+        if head.startswith("Time,StepCount"):
+            df = pd.read_csv(path)
+            inst = _LIBCOSIM_STAMP.sub("", os.path.splitext(os.path.basename(path))[0])
+            cols = {"Time": "time"}
+            for c in df.columns[2:]:
+                cols[c] = f"{inst}.{c.split(' [')[0].strip()}"
+            df = df.rename(columns=cols).drop(columns=["StepCount"])
+        else:
+            sep = ";" if head.count(";") > head.count(",") else ","
+            df = pd.read_csv(path, sep=sep)
+    except (ValueError, pd.errors.ParserError) as exc:
+        raise CompareError(f"{path}: not a readable CSV: {exc}") from None
+    df.columns = [str(c).strip() for c in df.columns]
+    first_col = df.columns[0]
+    if first_col.lower() != "time":
+        raise CompareError(f"{path}: the first column is {first_col!r}, expected 'time'")
+    df = df.rename(columns={first_col: "time"})
+    bad = [c for c in df.columns if not np.issubdtype(df[c].dtype, np.number)]
+    if bad:
+        raise CompareError(f"{path}: non-numeric column(s) {', '.join(bad[:5])}")
+    t = df["time"].to_numpy(dtype=float)
+    if len(t) < 1 or not np.all(np.isfinite(t)):
+        raise CompareError(f"{path}: the time column is empty or not finite")
+    if np.any(np.diff(t) < 0):
+        i = int(np.argmax(np.diff(t) < 0)) + 1
+        raise CompareError(f"{path}: time decreases at row {i + 2} ({t[i - 1]!r} -> {t[i]!r})")
+    return _rename(df, mapping, path)
+
+
+def _rename(df, mapping, path):
+    if not mapping:
+        return df
+    missing = [k for k in mapping if k not in df.columns]
+    if missing:
+        raise CompareError(f"{path}: --map names column(s) not in the file: {', '.join(missing)}")
+    return df.rename(columns=dict(mapping))
+
+
+# ------------------------------------------------------------------------------ the tube
+
+def tube_size(t_ref: np.ndarray, y_ref: np.ndarray, tol: Tolerance) -> Tuple[float, float]:
+    dt = max(tol.atol_t, tol.rtol_t * float(t_ref[-1] - t_ref[0]))
+    rmin, rmax = float(np.min(y_ref)), float(np.max(y_ref))
+    dy = max(tol.atol_y, tol.rtol_y * max(rmax - rmin, abs(rmin), tol.nominal))
+    return dt, dy
+
+
+class _RangeExtremum:
+    """O(1) max/min of y[i0:i1] (sparse table), vectorised over many (i0, i1)."""
+
+    def __init__(self, y: np.ndarray):
+        n = len(y)
+        levels = max(1, int(math.floor(math.log2(n))) + 1) if n else 1
+        self.mx = np.full((levels, n), -np.inf)
+        self.mn = np.full((levels, n), np.inf)
+        self.mx[0], self.mn[0] = y, y
+        k = 1
+        for j in range(1, levels):
+            self.mx[j, :n - 2 * k + 1] = np.maximum(self.mx[j - 1, :n - 2 * k + 1], self.mx[j - 1, k:n - k + 1])
+            self.mn[j, :n - 2 * k + 1] = np.minimum(self.mn[j - 1, :n - 2 * k + 1], self.mn[j - 1, k:n - k + 1])
+            k *= 2
+
+    def query(self, i0: np.ndarray, i1: np.ndarray):
+        length = i1 - i0
+        ok = length > 0
+        j = np.zeros_like(length)
+        j[ok] = np.floor(np.log2(length[ok])).astype(length.dtype)
+        a = np.where(ok, i0, 0)
+        b = np.where(ok, i1 - (1 << j), 0)
+        mx = np.where(ok, np.maximum(self.mx[j, a], self.mx[j, b]), -np.inf)
+        mn = np.where(ok, np.minimum(self.mn[j, a], self.mn[j, b]), np.inf)
+        return mx, mn
+
+
+def _interp(t_ref, y_ref, t, side):
+    """Piecewise-linear r(t); at a duplicate time (event) take the left or right value."""
+    i = np.searchsorted(t_ref, t, side="right" if side == "right" else "left")
+    i = np.clip(i, 1, len(t_ref) - 1)
+    t0, t1 = t_ref[i - 1], t_ref[i]
+    y0, y1 = y_ref[i - 1], y_ref[i]
+    w = np.where(t1 > t0, (t - t0) / np.where(t1 > t0, t1 - t0, 1.0), 1.0)
+    return y0 + np.clip(w, 0.0, 1.0) * (y1 - y0)
+
+
+def envelope(t_ref: np.ndarray, y_ref: np.ndarray, t: np.ndarray, dt: float, dy: float):
+    """Lower and upper tube limits L(t), U(t) at times ``t``."""
+    t_ref = np.asarray(t_ref, dtype=float)
+    y_ref = np.asarray(y_ref, dtype=float)
+    t = np.asarray(t, dtype=float)
+    if len(t_ref) == 1:
+        return np.full_like(t, y_ref[0] - dy), np.full_like(t, y_ref[0] + dy)
+    a = np.clip(t - dt, t_ref[0], t_ref[-1])
+    b = np.clip(t + dt, t_ref[0], t_ref[-1])
+    ra = _interp(t_ref, y_ref, a, "left")
+    rb = _interp(t_ref, y_ref, b, "right")
+    i0 = np.searchsorted(t_ref, a, side="left")
+    i1 = np.searchsorted(t_ref, b, side="right")
+    kmax, kmin = _RangeExtremum(y_ref).query(i0, i1)
+    upper = np.maximum(np.maximum(ra, rb), kmax) + dy
+    lower = np.minimum(np.minimum(ra, rb), kmin) - dy
+    return lower, upper
+
+
+# ------------------------------------------------------------------------------ results
+
+@dataclass
+class SignalResult:
+    name: str
+    passed: bool
+    reason: str = ""
+    violations: int = 0
+    samples: int = 0
+    fraction_outside: float = 0.0
+    max_error: float = 0.0
+    max_error_time: Optional[float] = None
+    integrated_error: float = 0.0
+    delta_t: float = 0.0
+    delta_y: float = 0.0
+    tolerance: Dict[str, float] = field(default_factory=dict)
+    # arrays for reports (not in the JSON summary)
+    time: Optional[np.ndarray] = field(default=None, repr=False)
+    test: Optional[np.ndarray] = field(default=None, repr=False)
+    reference: Optional[np.ndarray] = field(default=None, repr=False)
+    lower: Optional[np.ndarray] = field(default=None, repr=False)
+    upper: Optional[np.ndarray] = field(default=None, repr=False)
+    error: Optional[np.ndarray] = field(default=None, repr=False)
+
+    def summary(self) -> Dict[str, object]:
+        d = {k: v for k, v in asdict(self).items()
+             if k not in ("time", "test", "reference", "lower", "upper", "error")}
+        d["verdict"] = "pass" if self.passed else "fail"
+        return d
+
+
+@dataclass
+class Comparison:
+    test_path: str
+    reference_path: str
+    signals: List[SignalResult]
+    window: Tuple[Optional[float], Optional[float]] = (None, None)
+
+    @property
+    def passed(self) -> bool:
+        return all(s.passed for s in self.signals)
+
+    @property
+    def failed(self) -> List[SignalResult]:
+        return [s for s in self.signals if not s.passed]
+
+    def summary(self) -> Dict[str, object]:
+        return {"test": self.test_path, "reference": self.reference_path,
+                "window": list(self.window), "passed": self.passed,
+                "signals": [s.summary() for s in self.signals]}
+
+
+def compare_signal(name: str, t_test, y_test, t_ref, y_ref, tol: Tolerance = Tolerance(),
+                   window: Tuple[Optional[float], Optional[float]] = (None, None),
+                   keep_arrays: bool = False) -> SignalResult:
+    t_test = np.asarray(t_test, dtype=float)
+    y_test = np.asarray(y_test, dtype=float)
+    t_ref = np.asarray(t_ref, dtype=float)
+    y_ref = np.asarray(y_ref, dtype=float)
+    res = SignalResult(name=name, passed=False, tolerance=asdict(tol))
+    lo_w, hi_w = window
+    if lo_w is not None or hi_w is not None:
+        lo = -np.inf if lo_w is None else lo_w
+        hi = np.inf if hi_w is None else hi_w
+        m = (t_ref >= lo) & (t_ref <= hi)
+        t_ref, y_ref = t_ref[m], y_ref[m]
+        m = (t_test >= lo) & (t_test <= hi)
+        t_test, y_test = t_test[m], y_test[m]
+    if len(t_ref) == 0 or len(t_test) == 0:
+        res.reason = "no samples in the time window"
+        return res
+    if not np.all(np.isfinite(y_ref)):
+        k = int(np.argmax(~np.isfinite(y_ref)))
+        res.reason = f"the reference has a non-finite value at t={t_ref[k]!r}"
+        return res
+    dt, dy = tube_size(t_ref, y_ref, tol)
+    res.delta_t, res.delta_y = dt, dy
+    if t_test[0] > t_ref[0] + dt or t_test[-1] < t_ref[-1] - dt:
+        res.reason = (f"the test covers [{t_test[0]!r}, {t_test[-1]!r}] but the reference spans "
+                      f"[{t_ref[0]!r}, {t_ref[-1]!r}]")
+        return res
+    m = (t_test >= t_ref[0]) & (t_test <= t_ref[-1])
+    t, y = t_test[m], y_test[m]
+    res.samples = int(len(t))
+    if not np.all(np.isfinite(y)):
+        k = int(np.argmax(~np.isfinite(y)))
+        res.reason = f"the test has a non-finite value at t={t[k]!r}"
+        res.max_error_time = float(t[k])
+        res.max_error = math.inf
+        res.violations = int(np.sum(~np.isfinite(y)))
+        return res
+    lower, upper = envelope(t_ref, y_ref, t, dt, dy)
+    err = np.maximum(0.0, y - upper) + np.maximum(0.0, lower - y)
+    res.violations = int(np.count_nonzero(err > 0))
+    res.fraction_outside = res.violations / len(t) if len(t) else 0.0
+    k = int(np.argmax(err)) if len(err) else 0
+    res.max_error = float(err[k]) if len(err) else 0.0
+    res.max_error_time = float(t[k]) if res.violations else None
+    res.integrated_error = float(np.sum(0.5 * (err[1:] + err[:-1]) * np.diff(t))) if len(t) > 1 else 0.0
+    res.passed = res.violations == 0
+    if not res.passed:
+        res.reason = f"{res.violations} sample(s) outside the tube, the worst by {res.max_error:.3g} at t={t[k]!r}"
+    if keep_arrays:
+        res.time, res.test, res.lower, res.upper, res.error = t, y, lower, upper, err
+        res.reference = _interp(t_ref, y_ref, t, "left")
+    return res
+
+
+def _tolerance_for(name: str, default: Tolerance, per_signal: Sequence[Tuple[str, Tolerance]]) -> Tolerance:
+    tol = default
+    for pattern, t in per_signal:       # the last matching pattern wins
+        if fnmatch.fnmatchcase(name, pattern):
+            tol = t
+    return tol
+
+
+def compare_frames(test, ref, *, tolerance: Tolerance = Tolerance(),
+                   per_signal: Sequence[Tuple[str, Tolerance]] = (),
+                   signals: Optional[Iterable[str]] = None,
+                   window: Tuple[Optional[float], Optional[float]] = (None, None),
+                   nominals: Optional[Mapping[str, float]] = None,
+                   keep_arrays: bool = False, test_path: str = "test",
+                   reference_path: str = "reference") -> Comparison:
+    """Compare every reference signal (or those matching ``signals`` globs) with the test."""
+    ref_cols = [c for c in ref.columns if c != "time"]
+    if signals:
+        pats = list(signals)
+        ref_cols = [c for c in ref_cols if any(fnmatch.fnmatchcase(c, p) for p in pats)]
+        if not ref_cols:
+            raise CompareError(f"no reference signal matches {', '.join(pats)}")
+    common = [c for c in ref_cols if c in test.columns]
+    if not common:
+        raise CompareError(f"{test_path} and {reference_path} have no signal in common "
+                           f"(reference has {', '.join(ref_cols[:5])}...)")
+    t_test = test["time"].to_numpy(dtype=float)
+    t_ref = ref["time"].to_numpy(dtype=float)
+    out = []
+    for name in ref_cols:
+        tol = _tolerance_for(name, tolerance, per_signal)
+        if nominals and name in nominals:
+            tol = Tolerance(tol.rtol_t, tol.atol_t, tol.rtol_y, tol.atol_y, max(tol.nominal, abs(nominals[name])))
+        if name not in test.columns:
+            out.append(SignalResult(name=name, passed=False, reason="missing in the test result",
+                                    tolerance=asdict(tol)))
+            continue
+        out.append(compare_signal(name, t_test, test[name].to_numpy(dtype=float), t_ref,
+                                  ref[name].to_numpy(dtype=float), tol, window, keep_arrays))
+    return Comparison(test_path, reference_path, out, window)
+
+
+def compare_files(test_path: str, reference_path: str, *, mapping: Optional[Mapping[str, str]] = None,
+                  **kw) -> Comparison:
+    """Read both files (see :func:`read_result`) and compare them; ``mapping`` renames test columns."""
+    test = read_result(test_path, mapping)
+    ref = read_result(reference_path)
+    return compare_frames(test, ref, test_path=test_path, reference_path=reference_path, **kw)
+
+
+def nominals_from_fmus(sidecar_json: str) -> Dict[str, float]:
+    """``nominal`` attributes of the FMUs named in a run's JSON sidecar, as {instance.var: nominal}."""
+    from fmpy import read_model_description
+    with open(sidecar_json) as f:
+        side = json.load(f)
+    out = {}
+    for inst, info in side.get("components", {}).items():
+        try:
+            md = read_model_description(info["source"])
+        except Exception:
+            continue
+        for v in md.modelVariables:
+            if getattr(v, "nominal", None) is not None:
+                out[f"{inst}.{v.name}"] = float(v.nominal)
+    return out
+
+
+# ------------------------------------------------------------------------------ reports
+
+def format_table(c: Comparison) -> str:
+    rows = [("signal", "verdict", "violations", "outside", "max error", "at t")]
+    for s in c.signals:
+        rows.append((s.name, "pass" if s.passed else "FAIL", str(s.violations),
+                     f"{100 * s.fraction_outside:.2f} %", f"{s.max_error:.3g}",
+                     "" if s.max_error_time is None else f"{s.max_error_time:.6g}"))
+    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
+    lines = ["  ".join(r[i].ljust(widths[i]) for i in range(len(r))) for r in rows]
+    lines.insert(1, "  ".join("-" * w for w in widths))
+    for s in c.signals:
+        if not s.passed and s.reason:
+            lines.append(f"{s.name}: {s.reason}")
+    n_fail = len(c.failed)
+    lines.append(f"{len(c.signals) - n_fail} of {len(c.signals)} signals pass")
+    return "\n".join(lines)
+
+
+def write_report(c: Comparison, outdir: str, failed_only: bool = False, plots: bool = True) -> str:
+    """JSON summary, a CSV per signal, PNG plots and an HTML index; returns the index path."""
+    os.makedirs(outdir, exist_ok=True)
+    with open(os.path.join(outdir, "summary.json"), "w") as f:
+        json.dump(c.summary(), f, indent=2, default=float)
+        f.write("\n")
+    chosen = [s for s in c.signals if (not failed_only or not s.passed)]
+    entries = []
+    for s in chosen:
+        safe = re.sub(r"[^A-Za-z0-9_.-]", "_", s.name)
+        files = {}
+        if s.time is not None:
+            csv_path = os.path.join(outdir, f"{safe}.csv")
+            with open(csv_path, "w") as f:
+                f.write("time,reference,test,lower,upper,error\n")
+                for row in zip(s.time, s.reference, s.test, s.lower, s.upper, s.error):
+                    f.write(",".join(map(repr, map(float, row))) + "\n")
+            files["csv"] = os.path.basename(csv_path)
+            if plots:
+                files["png"] = _plot_signal(s, os.path.join(outdir, f"{safe}.png"))
+        entries.append((s, files))
+    index = os.path.join(outdir, "index.html")
+    with open(index, "w") as f:
+        f.write("<!DOCTYPE html><html><head><meta charset='utf-8'><title>cosim compare</title>"
+                "<style>body{font-family:sans-serif}td,th{padding:2px 8px}.fail{color:#b00}</style>"
+                "</head><body>")
+        f.write(f"<h1>{'PASS' if c.passed else 'FAIL'}: {_esc(c.test_path)} vs {_esc(c.reference_path)}</h1>")
+        f.write("<p><a href='summary.json'>summary.json</a></p><table><tr><th>signal</th><th>verdict</th>"
+                "<th>violations</th><th>outside</th><th>max error</th><th>at t</th><th>files</th></tr>")
+        for s, files in entries:
+            cls = "" if s.passed else " class='fail'"
+            links = " ".join(f"<a href='{_esc(v)}'>{k}</a>" for k, v in files.items())
+            f.write(f"<tr{cls}><td>{_esc(s.name)}</td><td>{'pass' if s.passed else 'FAIL'}</td>"
+                    f"<td>{s.violations}</td><td>{100 * s.fraction_outside:.2f} %</td>"
+                    f"<td>{s.max_error:.3g}</td><td>{'' if s.max_error_time is None else f'{s.max_error_time:.6g}'}</td>"
+                    f"<td>{links}</td></tr>")
+            if s.reason and not s.passed:
+                f.write(f"<tr{cls}><td colspan='7'>{_esc(s.reason)}</td></tr>")
+        f.write("</table>")
+        for s, files in entries:
+            if "png" in files:
+                f.write(f"<h2>{_esc(s.name)}</h2><img src='{_esc(files['png'])}' width='800'>")
+        f.write("</body></html>\n")
+    return index
+
+
+def _esc(text: str) -> str:
+    return (str(text).replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;")
+            .replace("'", "&#39;"))
+
+
+def _plot_signal(s: SignalResult, path: str) -> str:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 5), sharex=True, gridspec_kw={"height_ratios": [3, 1]})
+    a1.fill_between(s.time, s.lower, s.upper, color="C0", alpha=0.2, label="tube")
+    a1.plot(s.time, s.reference, color="C0", lw=1, label="reference")
+    a1.plot(s.time, s.test, color="C1", lw=1, ls="--", label="test")
+    bad = s.error > 0
+    if np.any(bad):
+        a1.plot(s.time[bad], s.test[bad], "rx", ms=4, label="outside")
+    a1.set_title(f"{s.name}: {'pass' if s.passed else 'FAIL'}")
+    a1.legend(loc="best")
+    a2.plot(s.time, s.error, color="C3")
+    a2.set(xlabel="time [s]", ylabel="error")
+    for a in (a1, a2):
+        a.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return os.path.basename(path)
