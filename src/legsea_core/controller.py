@@ -15,9 +15,11 @@ communication step by forward Euler with the inputs held:
 
 The time derivatives v_x', v_1', G', G'' are computed analytically by the
 chain rule (docs/model.md, "Implicit terms"); they need phi'' and phi''',
-taken from the controller's *nominal* plant model (Eq. 28, tau_D = 0) or,
-for phi'', from a backward difference of the measured x2 (optionally
-low-pass filtered), chosen by ``ControllerParams.derivative_mode``.
+phi'' by default from a backward difference of the measured x2
+(``difference``; ``filtered`` adds a low pass), or from the controller's
+*nominal* plant model (``model``, Eq. 28 with tau_D = 0), chosen by
+``ControllerParams.derivative_mode``; phi''' from the nominal model's time
+derivative. docs/model.md says why the default measures phi''.
 """
 from __future__ import annotations
 
