@@ -89,10 +89,12 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--bound", type=float, default=0.1,
                    help="a run is stable if finite and max |x1 - xm1| after 2 s stays below this [rad]")
 
-    be = sub.add_parser("bench", help="time the walking co-simulation against the same loop in-process")
+    be = sub.add_parser("bench", help="time the walking co-simulation (against the same loop "
+                        "in-process) and the CSV comparison")
     be.add_argument("--repeats", type=int, default=5)
     be.add_argument("--stop", type=float, default=10.0)
     be.add_argument("--step", type=float, default=1e-3)
+    be.add_argument("--only", choices=("walking", "compare"), help="run one benchmark (default both)")
     return ap
 
 
@@ -282,8 +284,14 @@ def main(argv: Optional[List[str]] = None) -> int:
             from legsea_tools.stability import main as stability_main
             return stability_main(stop=a.stop, fmu=a.fmu, bound=a.bound)
         if a.command == "bench":
-            from legsea_tools.bench import main as bench_main
-            return bench_main(repeats=a.repeats, stop=a.stop, step=a.step)
+            rc = 0
+            if a.only in (None, "walking"):
+                from legsea_tools.bench import main as bench_main
+                rc = bench_main(repeats=a.repeats, stop=a.stop, step=a.step)
+            if a.only in (None, "compare"):
+                from .compare import benchmark
+                rc = rc or benchmark(repeats=a.repeats)
+            return rc
     except known as exc:
         print(f"cosim {a.command}: error: {exc}", file=sys.stderr)
         return 2

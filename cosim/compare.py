@@ -106,7 +106,7 @@ def read_result(path: str, mapping: Optional[Mapping[str, str]] = None):
     if first_col.lower() != "time":
         raise CompareError(f"{path}: the first column is {first_col!r}, expected 'time'")
     df = df.rename(columns={first_col: "time"})
-    bad = [c for c in df.columns if not np.issubdtype(df[c].dtype, np.number)]
+    bad = [c for c in df.columns if not pd.api.types.is_numeric_dtype(df[c])]
     if bad:
         raise CompareError(f"{path}: non-numeric column(s) {', '.join(bad[:5])}")
     t = df["time"].to_numpy(dtype=float)
@@ -265,20 +265,20 @@ def compare_signal(name: str, t_test, y_test, t_ref, y_ref, tol: Tolerance = Tol
         return res
     if not np.all(np.isfinite(y_ref)):
         k = int(np.argmax(~np.isfinite(y_ref)))
-        res.reason = f"the reference has a non-finite value at t={t_ref[k]!r}"
+        res.reason = f"the reference has a non-finite value at t={float(t_ref[k])!r}"
         return res
     dt, dy = tube_size(t_ref, y_ref, tol)
     res.delta_t, res.delta_y = dt, dy
     if t_test[0] > t_ref[0] + dt or t_test[-1] < t_ref[-1] - dt:
-        res.reason = (f"the test covers [{t_test[0]!r}, {t_test[-1]!r}] but the reference spans "
-                      f"[{t_ref[0]!r}, {t_ref[-1]!r}]")
+        res.reason = (f"the test covers [{float(t_test[0])!r}, {float(t_test[-1])!r}] but the "
+                      f"reference spans [{float(t_ref[0])!r}, {float(t_ref[-1])!r}]")
         return res
     m = (t_test >= t_ref[0]) & (t_test <= t_ref[-1])
     t, y = t_test[m], y_test[m]
     res.samples = int(len(t))
     if not np.all(np.isfinite(y)):
         k = int(np.argmax(~np.isfinite(y)))
-        res.reason = f"the test has a non-finite value at t={t[k]!r}"
+        res.reason = f"the test has a non-finite value at t={float(t[k])!r}"
         res.max_error_time = float(t[k])
         res.max_error = math.inf
         res.violations = int(np.sum(~np.isfinite(y)))
@@ -293,7 +293,8 @@ def compare_signal(name: str, t_test, y_test, t_ref, y_ref, tol: Tolerance = Tol
     res.integrated_error = float(np.sum(0.5 * (err[1:] + err[:-1]) * np.diff(t))) if len(t) > 1 else 0.0
     res.passed = res.violations == 0
     if not res.passed:
-        res.reason = f"{res.violations} sample(s) outside the tube, the worst by {res.max_error:.3g} at t={t[k]!r}"
+        res.reason = (f"{res.violations} sample(s) outside the tube, the worst by {res.max_error:.3g} "
+                      f"at t={float(t[k])!r}")
     if keep_arrays:
         res.time, res.test, res.lower, res.upper, res.error = t, y, lower, upper, err
         res.reference = _interp(t_ref, y_ref, t, "left")
@@ -458,3 +459,39 @@ def _plot_signal(s: SignalResult, path: str) -> str:
     fig.savefig(path, dpi=100)
     plt.close(fig)
     return os.path.basename(path)
+
+
+def benchmark(rows: int = 100_000, signals: int = 20, repeats: int = 5, folder: Optional[str] = None) -> int:
+    """Time reading and comparing two ``rows`` x ``signals`` CSV files; prints, asserts nothing."""
+    import statistics
+    import tempfile
+    import time as _time
+    import pandas as pd
+    folder = folder or tempfile.mkdtemp(prefix="cosim_bench_compare_")
+    t = np.linspace(0.0, 100.0, rows)
+    rng = np.random.default_rng(1)
+    ref = {"time": t}
+    test = {"time": t}
+    for i in range(signals):
+        y = np.sin((i + 1) * 0.37 * t) + 0.1 * i
+        ref[f"inst.s{i}"] = y
+        test[f"inst.s{i}"] = y + 1e-4 * rng.standard_normal(rows)
+    ref_path, test_path = os.path.join(folder, "ref.csv"), os.path.join(folder, "test.csv")
+    pd.DataFrame(ref).to_csv(ref_path, index=False)
+    pd.DataFrame(test).to_csv(test_path, index=False)
+    total, tube = [], []
+    for _ in range(repeats):
+        t0 = _time.perf_counter()
+        a, b = read_result(test_path), read_result(ref_path)
+        t1 = _time.perf_counter()
+        c = compare_frames(a, b)
+        t2 = _time.perf_counter()
+        total.append(t2 - t0)
+        tube.append(t2 - t1)
+    mt = statistics.median(total)
+    print(f"compare: {rows} rows x {signals} signals, {repeats} repeats (median; min-max)")
+    print(f"  read both files + compare: {mt:.3f} s ({min(total):.3f}-{max(total):.3f})")
+    print(f"  compare only (tube):       {statistics.median(tube):.3f} s "
+          f"({min(tube):.3f}-{max(tube):.3f}); {sum(s.passed for s in c.signals)} of {signals} pass")
+    print(f"  target < 2 s: {'met' if mt < 2.0 else 'NOT met'}")
+    return 0
