@@ -237,3 +237,27 @@ def test_cli_exit_codes(tmp_path):
     assert p.returncode == 2 and "no such file" in p.stderr and "Traceback" not in p.stderr
     p = run(ok, ref, "--tol", "x:rtol_q=1")
     assert p.returncode == 2 and "rtol_q" in p.stderr
+
+
+def test_fmu_nominal_attributes_serve_as_floors(tmp_path):
+    import zipfile
+    from cosim.compare import nominals_from_fmus
+    fmu = tmp_path / "n.fmu"
+    with zipfile.ZipFile(fmu, "w") as zf:
+        zf.writestr("modelDescription.xml", '''<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="2.0" modelName="n" guid="{0}">
+  <CoSimulation modelIdentifier="n"/>
+  <ModelVariables>
+    <ScalarVariable name="y" valueReference="0" causality="output"><Real nominal="5.0"/></ScalarVariable>
+  </ModelVariables>
+  <ModelStructure><Outputs><Unknown index="1"/></Outputs></ModelStructure>
+</fmiModelDescription>''')
+    side = tmp_path / "run.json"
+    side.write_text(json.dumps({"components": {"inst": {"source": str(fmu)}}}))
+    nominals = nominals_from_fmus(str(side))
+    assert nominals == {"inst.y": 5.0}
+    z = np.zeros_like(T)
+    ref = pd.DataFrame({"time": T, "inst.y": z})
+    test = pd.DataFrame({"time": T, "inst.y": z + 0.005})
+    assert not compare_frames(test, ref).passed                      # floor 0.001 -> dy = 2e-6
+    assert compare_frames(test, ref, nominals=nominals).passed       # floor 5 -> dy = 0.01
