@@ -79,6 +79,10 @@ def _parser() -> argparse.ArgumentParser:
     cp.add_argument("--failed-only", action="store_true", help="report files for failed signals only")
     cp.add_argument("--no-plots", action="store_true", help="no PNG files in the report")
 
+    dr = sub.add_parser("doctor", help="check an FMU and print what a host process needs to load it")
+    dr.add_argument("fmu", help=".fmu file or unzipped FMU folder")
+    dr.add_argument("--env", action="store_true", help="print only the KEY=VALUE lines a non-Python host needs")
+
     b = sub.add_parser("build", help="build the project's FMUs into fmus/ (only what changed)")
     b.add_argument("--force", action="store_true", help="rebuild even if up to date")
 
@@ -273,6 +277,9 @@ def main(argv: Optional[List[str]] = None) -> int:
             return _cmd_check(a)
         if a.command == "validate":
             return _cmd_validate(a)
+        if a.command == "doctor":
+            from .doctor import main as doctor_main
+            return doctor_main(a.fmu, env_only=a.env)
         if a.command == "compare":
             return _cmd_compare(a)
         if a.command == "build":

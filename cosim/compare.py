@@ -96,6 +96,8 @@ def read_result(path: str, mapping: Optional[Mapping[str, str]] = None):
             for c in df.columns[2:]:
                 cols[c] = f"{inst}.{c.split(' [')[0].strip()}"
             df = df.rename(columns=cols).drop(columns=["StepCount"])
+            # libcosim logs String variables too (parameters such as modes): not signals
+            df = df[[c for c in df.columns if pd.api.types.is_numeric_dtype(df[c])]]
         else:
             sep = ";" if head.count(";") > head.count(",") else ","
             df = pd.read_csv(path, sep=sep)

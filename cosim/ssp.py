@@ -4,7 +4,8 @@ What is read: the components (FMU ``source`` paths, relative to the .ssd's
 folder, or to the root of a .ssp archive), their inline parameter bindings
 (ssv:Real/Integer/Boolean/String), the connections by variable name, the
 DefaultExperiment start/stop time, and this master's settings annotation
-(``type="org.legsea.cosim"``: stepSize, algorithm, order). The file is first
+(``type="org.legsea.cosim"``: stepSize, algorithm, order; else the step of
+libcosim's ``com.opensimulationplatform`` FixedStepAlgorithm). The file is first
 validated against the SSP 1.0 XML schema shipped with fmpy; every problem is
 reported with its line.
 """
@@ -24,6 +25,9 @@ NS = {
     "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
 }
 ANNOTATION_TYPE = "org.legsea.cosim"
+# libcosim's annotation for the master's base step (read when ours is absent)
+OSP_ANNOTATION_TYPE = "com.opensimulationplatform"
+OSP_NS = "http://opensimulationplatform.com/SSP/OSPAnnotations"
 Value = Union[float, int, bool, str]
 
 
@@ -194,7 +198,13 @@ def load_system(path: str) -> SystemSpec:
     if de is not None:
         spec.start_time = _float_attr(de, "startTime", where, problems)
         spec.stop_time = _float_attr(de, "stopTime", where, problems)
+    osp_step = None
     for ann in root.iter(f"{{{NS['ssc']}}}Annotation"):
+        if ann.get("type") == OSP_ANNOTATION_TYPE:
+            for fs in ann.iter(f"{{{OSP_NS}}}FixedStepAlgorithm"):
+                if fs.get("baseStepSize"):
+                    osp_step = _float_attr(fs, "baseStepSize", where, problems)
+            continue
         if ann.get("type") != ANNOTATION_TYPE:
             continue
         for s in ann:
@@ -203,6 +213,8 @@ def load_system(path: str) -> SystemSpec:
                 spec.algorithm = s.get("algorithm")
             if s.get("order"):
                 spec.order = [n.strip() for n in s.get("order").split(",") if n.strip()]
+    if spec.step_size is None:
+        spec.step_size = osp_step
     if problems:
         raise ConfigError(problems, where)
     return spec

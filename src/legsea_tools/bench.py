@@ -3,7 +3,8 @@
 Runs, interleaved ``repeats`` times, (a) the three FMUs in the master and
 (b) the same loop in-process without FMI, and prints medians, the real-time
 factor, their ratio, and the cost per communication step of each FMU
-(set inputs + doStep + get outputs, from one extra profiled run).
+(set inputs + doStep + get outputs, from one extra profiled run); then the
+same .ssd in our master (Jacobi) and in libcosim, if libcosimpy is installed.
 """
 from __future__ import annotations
 
@@ -51,4 +52,36 @@ def main(repeats: int = 5, stop: float = 10.0, step: float = 1e-3) -> int:
           f"(median wall per step {per_step * 1e6:.1f} us)")
     target = 20.0
     print(f"  target >= {target:g}x real time at 1 ms: {'met' if stop / mf >= target else 'NOT met'}")
+    _libcosim(spec, repeats, stop, step)
     return 0
+
+
+def _libcosim(spec, repeats: int, stop: float, step: float) -> None:
+    """Our master against libcosim on the same .ssd, FMUs and step, interleaved."""
+    import tempfile
+    from cosim import simulate
+    from cosim.errors import CosimError
+    from cosim.libcosim import run
+    try:
+        import libcosimpy  # noqa: F401
+    except ImportError:
+        print("libcosim: libcosimpy not installed, skipped")
+        return
+    ours, lc_rec, lc_bare = [], [], []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        r = simulate(spec, stop=stop, step=step, algorithm="jacobi")
+        ours.append(time.perf_counter() - t0)
+        try:
+            with tempfile.TemporaryDirectory() as d:
+                lc_rec.append(run(spec.path, stop, d, step))
+            lc_bare.append(run(spec.path, stop, None, step))
+        except CosimError as exc:
+            print(f"libcosim: {exc}")
+            return
+    mo, mr, mb = (statistics.median(x) for x in (ours, lc_rec, lc_bare))
+    print(f"walking scenario in our master and in libcosim (same FMUs, Jacobi, step {step * 1e3:g} ms, "
+          f"{repeats} interleaved repeats, median):")
+    print(f"  cosim (fmpy), rows kept in memory:        {mo:.3f} s")
+    print(f"  libcosim, file observer (every variable): {mr:.3f} s   ratio libcosim/cosim {mr / mo:.2f}")
+    print(f"  libcosim, no observer:                    {mb:.3f} s   ratio libcosim/cosim {mb / mo:.2f}")

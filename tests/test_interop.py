@@ -1,0 +1,194 @@
+"""Our FMUs in other hosts: libcosim (C++, its own SSP reader) and a C program."""
+import json
+import os
+import shutil
+import subprocess
+import sys
+import zipfile
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from cosim import load_system, simulate
+from cosim.compare import Tolerance, compare_frames, read_result
+from cosim.results import write_csv
+
+pytestmark = pytest.mark.fmu
+NAMES = ("LegSeaPlant", "MracBacksteppingController", "GaitReference")
+
+
+# ------------------------------------------------------------------------------------ libcosim
+
+@pytest.fixture(scope="module")
+def libcosim_walking(walking_ssd, tmp_path_factory):
+    pytest.importorskip("libcosimpy")
+    out = tmp_path_factory.mktemp("libcosim")
+    p = subprocess.run([sys.executable, "-m", "cosim.libcosim", str(walking_ssd), "--stop", "2.0",
+                        "--out", str(out)], capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    return read_result(str(out)), json.loads(p.stdout.strip().splitlines()[-1])
+
+
+def test_libcosim_runs_walking_ssd_and_agrees_with_our_jacobi(walking_ssd, libcosim_walking):
+    lc, _ = libcosim_walking
+    ours = simulate(load_system(str(walking_ssd)), stop=2.0, algorithm="jacobi").df
+    c = compare_frames(lc, ours, test_path="libcosim", reference_path="cosim jacobi")
+    assert len(c.signals) == 22
+    assert c.passed, [(s.name, s.reason) for s in c.failed]
+
+
+def test_how_far_gauss_seidel_is_from_libcosim(walking_ssd, libcosim_walking, capsys):
+    lc, _ = libcosim_walking
+    gs = simulate(load_system(str(walking_ssd)), stop=2.0).df
+    c = compare_frames(lc, gs)
+    d_phi = float(np.max(np.abs(lc["plant.phi"].to_numpy() - gs["plant.phi"].to_numpy())))
+    d_u = float(np.max(np.abs(lc["controller.U_eq"].to_numpy() - gs["controller.U_eq"].to_numpy())))
+    with capsys.disabled():
+        print(f"\n  Gauss-Seidel vs libcosim (Jacobi), 2 s: {len(c.failed)} of {len(c.signals)} signals "
+              f"outside the default tube, max |d phi| = {d_phi:.3g} rad, max |d U_eq| = {d_u:.3g}")
+    # GS has no one-step delay of U_eq: it differs, but stays close (same loop, same step)
+    assert not c.passed and 1e-4 < d_phi < 0.02
+
+
+# ------------------------------------------------------------------------------------ C host
+
+@pytest.fixture(scope="module")
+def chost(tmp_path_factory):
+    from cosim.chost import compile_host
+    if not (shutil.which("cc") or shutil.which("gcc") or os.environ.get("CC")):
+        pytest.skip("no C compiler")
+    return compile_host(str(tmp_path_factory.mktemp("chost")))
+
+
+def _doctor_env(fmu):
+    p = subprocess.run([sys.executable, "-m", "cosim", "doctor", "--env", str(fmu)],
+                       capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    return dict(line.split("=", 1) for line in p.stdout.strip().splitlines())
+
+
+def _inputs(name, tmp_path):
+    """A CSV of inputs for each FMU (ZOH samples every 5 ms, inside the loop's stable step)."""
+    from legsea_core.closed_loop import simulate as loop
+    t = np.round(np.arange(0.0, 0.5 + 1e-12, 0.005), 12)
+    if name == "LegSeaPlant":
+        df = pd.DataFrame({"time": t, "U_eq": 0.5 * np.sin(7 * t), "tau_D": 0.02 * np.cos(3 * t)})
+    elif name == "MracBacksteppingController":
+        d = loop(step=0.005, stop=0.5)
+        assert d["status"] == "ok"
+        df = pd.DataFrame({"time": t, "r": d["reference.r"], "r_dot": d["reference.r_dot"],
+                           "r_ddot": d["reference.r_ddot"], "x1": d["plant.phi"], "x2": d["plant.phi_dot"],
+                           "z1": d["plant.tau_sea"], "z2": d["plant.tau_sea_dot"]})
+    else:
+        df = pd.DataFrame({"time": t})
+    path = tmp_path / f"{name}_in.csv"
+    df.to_csv(path, index=False, float_format="%.17g")
+    return path, df
+
+
+def _fmpy_like_the_host(fmu, inputs, step, stop, sets):
+    """fmpy driving the same FMU with the same calls as fmi2host.c."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+    md = read_model_description(str(fmu))
+    var = {v.name: v for v in md.modelVariables}
+    outs = [v for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
+    ins = [c for c in inputs.columns if c != "time"]
+    f = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(fmu)),
+                  modelIdentifier=md.coSimulation.modelIdentifier, instanceName="fmpy")
+    f.instantiate()
+    f.setupExperiment(startTime=0.0, stopTime=stop)
+    f.enterInitializationMode()
+    for k, v in sets.items():
+        f.setReal([var[k].valueReference], [v])
+    rows, times = [], inputs["time"].to_numpy()
+    n = int(round(stop / step))
+    for k in range(n + 1):
+        t = k * step
+        i = int(np.searchsorted(times, t + 1e-9 * step, side="right")) - 1
+        if ins:
+            f.setReal([var[c].valueReference for c in ins], list(inputs[ins].to_numpy()[max(i, 0)]))
+        if k == 0:
+            f.exitInitializationMode()
+        rows.append([t] + f.getReal([v.valueReference for v in outs]))
+        if k == n:
+            break
+        f.doStep(t, step)
+    f.terminate()
+    f.freeInstance()
+    return pd.DataFrame(rows, columns=["time"] + [v.name for v in outs])
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_c_host_runs_each_fmu_like_fmpy_with_the_doctors_environment(name, built_fmus, chost, tmp_path):
+    fmu = built_fmus / f"{name}.fmu"
+    folder = tmp_path / name
+    with zipfile.ZipFile(fmu) as zf:
+        zf.extractall(folder)
+    env = _doctor_env(fmu)
+    assert set(env) == {"PYTHONHOME", "LD_PRELOAD"}
+    in_csv, inputs = _inputs(name, tmp_path)
+    out_csv = tmp_path / f"{name}_out.csv"
+    sets = {"phi0": 0.25} if name == "LegSeaPlant" else {}
+    cmd = [str(chost), str(folder), str(in_csv), str(out_csv), "--step", "0.001", "--stop", "0.5"]
+    for k, v in sets.items():
+        cmd += ["--set", f"{k}={v!r}"]
+    # exactly the environment cosim doctor printed, nothing inherited
+    p = subprocess.run(cmd, capture_output=True, text=True, env={"PATH": "/usr/bin:/bin", **env})
+    assert p.returncode == 0, p.stderr
+    host = read_result(str(out_csv))
+    ref = _fmpy_like_the_host(fmu, inputs, 0.001, 0.5, sets)
+    assert len(host) == len(ref) == 501
+    for c in ref.columns:
+        np.testing.assert_allclose(host[c].to_numpy(), ref[c].to_numpy(), rtol=1e-14, atol=1e-300,
+                                   err_msg=f"{name}.{c}")
+
+
+def test_c_host_without_the_environment_fails_clearly(built_fmus, chost, tmp_path):
+    folder = tmp_path / "plant"
+    with zipfile.ZipFile(built_fmus / "LegSeaPlant.fmu") as zf:
+        zf.extractall(folder)
+    in_csv, _ = _inputs("LegSeaPlant", tmp_path)
+    p = subprocess.run([str(chost), str(folder), str(in_csv), str(tmp_path / "o.csv"), "--step", "0.001",
+                        "--stop", "0.01"], capture_output=True, text=True, env={"PATH": "/usr/bin:/bin"})
+    assert p.returncode == 2 and "undefined symbol" in p.stderr
+
+
+# ------------------------------------------------------------------------------------ doctor
+
+def _broken(built_fmus, tmp_path, drop=None, replace=None):
+    src = built_fmus / "LegSeaPlant.fmu"
+    dst = tmp_path / "broken.fmu"
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w") as zout:
+        for item in zin.infolist():
+            if drop and item.filename.startswith(drop):
+                continue
+            data = zin.read(item.filename)
+            if replace and item.filename == replace[0]:
+                data = replace[1]
+            zout.writestr(item, data)
+    return dst
+
+
+@pytest.mark.parametrize("kind, expected", [
+    (dict(drop="binaries/linux64/"), "no binary binaries/linux64/LegSeaPlant.so"),
+    (dict(replace=("modelDescription.xml", b"<fmiModelDescription fmiVersion='2.0'")),
+     "modelDescription.xml cannot be read"),
+    (dict(drop="resources/legsea_core/"), "does not import with only the standard library"),
+    (dict(drop="resources/slavemodule.txt"), "resources/slavemodule.txt is missing"),
+])
+def test_doctor_names_what_is_wrong(built_fmus, tmp_path, kind, expected):
+    bad = _broken(built_fmus, tmp_path, **kind)
+    p = subprocess.run([sys.executable, "-m", "cosim", "doctor", str(bad)], capture_output=True, text=True)
+    assert p.returncode != 0
+    assert expected in p.stdout, p.stdout
+    assert "Traceback" not in p.stderr
+
+
+def test_doctor_on_good_fmus(built_fmus):
+    for name in NAMES:
+        p = subprocess.run([sys.executable, "-m", "cosim", "doctor", str(built_fmus / f"{name}.fmu")],
+                           capture_output=True, text=True)
+        assert p.returncode == 0, p.stdout + p.stderr
+        assert "self-contained" in p.stdout and "export LD_PRELOAD=" in p.stdout
