@@ -5,7 +5,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 
-.PHONY: setup build run test stability bench figure references clean
+.PHONY: setup build run test stability bench study scenarios figure references clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -32,6 +32,14 @@ stability: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/cosim bench
+
+# MRAC vs PID in the named scenarios: results/study
+study: $(STAMP)
+	$(BIN)/cosim study
+
+# the shipped system files, written from one description (legsea_tools/ssd.py)
+scenarios: $(STAMP)
+	$(BIN)/python -m legsea_tools.ssd
 
 # regression references of the shipped scenarios (tests/data), regenerated, never edited
 references: $(STAMP)

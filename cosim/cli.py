@@ -93,6 +93,10 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--bound", type=float, default=0.1,
                    help="a run is stable if finite and max |x1 - xm1| after 2 s stays below this [rad]")
 
+    stu = sub.add_parser("study", help="MRAC vs PID in named scenarios: CSV and Markdown tables, plots")
+    stu.add_argument("--out", default="results/study", help="output folder")
+    stu.add_argument("--stop", type=float, default=10.0, help="simulated time per run [s]")
+
     be = sub.add_parser("bench", help="time the walking co-simulation (against the same loop "
                         "in-process) and the CSV comparison")
     be.add_argument("--repeats", type=int, default=5)
@@ -290,6 +294,9 @@ def main(argv: Optional[List[str]] = None) -> int:
         if a.command == "stability":
             from legsea_tools.stability import main as stability_main
             return stability_main(stop=a.stop, fmu=a.fmu, bound=a.bound)
+        if a.command == "study":
+            from legsea_tools.study import main as study_main
+            return study_main(out=a.out, stop=a.stop)
         if a.command == "bench":
             rc = 0
             if a.only in (None, "walking"):

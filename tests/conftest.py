@@ -37,3 +37,16 @@ def walking_ssd(built_fmus, tmp_path_factory):
     p = tmp_path_factory.mktemp("ssd") / "walking.ssd"
     p.write_text(text)
     return p
+
+
+@pytest.fixture(scope="session")
+def scenario_ssd(built_fmus, tmp_path_factory):
+    """A shipped scenario (walking, walking_pid, walking_native) pointed at the built FMUs."""
+    folder = tmp_path_factory.mktemp("scenarios")
+
+    def make(name):
+        text = (ROOT / "scenarios" / f"{name}.ssd").read_text()
+        p = folder / f"{name}.ssd"
+        p.write_text(text.replace('source="../fmus/', f'source="{built_fmus}/'))
+        return p
+    return make

@@ -14,25 +14,27 @@ from __future__ import annotations
 import math
 from typing import Callable, Dict, List, Optional, Tuple
 
-from . import controller as ctl
+from . import controller as mrac
+from . import pid as pid_mod
 from . import plant as pl
 from .params import ControllerParams, PlantParams, ReferenceParams
+from .pid import PidParams
 from .reference import fourier
 
 RefFn = Callable[[float], Tuple[float, float, float]]
 
 PLANT_OUT = pl.PlantOutputs._fields
-CTRL_OUT = ctl.ControllerOutputs._fields
+CTRL_OUT = mrac.ControllerOutputs._fields
 REF_OUT = ("r", "r_dot", "r_ddot")
 
 
-def columns() -> List[str]:
+def columns(ctrl_out=CTRL_OUT) -> List[str]:
     """Column names, as the master writes them (``instance.variable``)."""
     return (["time"] + [f"reference.{n}" for n in REF_OUT] + [f"plant.{n}" for n in PLANT_OUT]
-            + [f"controller.{n}" for n in CTRL_OUT])
+            + [f"controller.{n}" for n in ctrl_out])
 
 
-def simulate(plant: PlantParams = PlantParams(), control: Optional[ControllerParams] = None,
+def simulate(plant: PlantParams = PlantParams(), control=None,
              reference: Optional[RefFn] = None, *, step: float = 1e-3, stop: float = 10.0,
              start: float = 0.0, phi0: float = 0.2, phi_dot0: float = 0.0, tau0: float = 0.0,
              tau_dot0: float = 0.0, max_internal_step: float = 1e-3,
@@ -40,6 +42,7 @@ def simulate(plant: PlantParams = PlantParams(), control: Optional[ControllerPar
              ) -> Dict[str, List[float]]:
     """Run the closed loop on the grid t_k = start + k*step; return columns of floats.
 
+    ``control`` is a ControllerParams (MRAC back-stepping, default) or a PidParams.
     Stops early (and says so in ``result['status']``) if a state becomes non-finite.
     """
     if not step > 0.0:
@@ -49,6 +52,7 @@ def simulate(plant: PlantParams = PlantParams(), control: Optional[ControllerPar
     if scheme not in ("gauss-seidel", "jacobi"):
         raise ValueError(f"`scheme` must be 'gauss-seidel' or 'jacobi', got {scheme!r}")
     control = control if control is not None else ControllerParams()
+    ctl = pid_mod if isinstance(control, PidParams) else mrac
     ref = reference if reference is not None else (lambda t, p=ReferenceParams(): fourier(p, t))
     pc = plant.derived()
     cc = ctl.constants(control)
@@ -61,7 +65,8 @@ def simulate(plant: PlantParams = PlantParams(), control: Optional[ControllerPar
     u_c = list(y_ref) + [y_pl.phi, y_pl.phi_dot, y_pl.tau_sea, y_pl.tau_sea_dot]
     y_c = ctl.outputs(cc, s, u_c)
 
-    cols = columns()
+    ctrl_out = type(y_c)._fields
+    cols = columns(ctrl_out)
     data: Dict[str, List[float]] = {k: [] for k in cols}
     rows = data  # alias for readability below
 
@@ -71,7 +76,7 @@ def simulate(plant: PlantParams = PlantParams(), control: Optional[ControllerPar
             rows[f"reference.{n}"].append(v)
         for n, v in zip(PLANT_OUT, y_pl):
             rows[f"plant.{n}"].append(v)
-        for n, v in zip(CTRL_OUT, y_c):
+        for n, v in zip(ctrl_out, y_c):
             rows[f"controller.{n}"].append(v)
 
     record(start)

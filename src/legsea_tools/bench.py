@@ -52,8 +52,33 @@ def main(repeats: int = 5, stop: float = 10.0, step: float = 1e-3) -> int:
           f"(median wall per step {per_step * 1e6:.1f} us)")
     target = 20.0
     print(f"  target >= {target:g}x real time at 1 ms: {'met' if stop / mf >= target else 'NOT met'}")
+    _native(repeats, stop, step)
     _libcosim(spec, repeats, stop, step)
     return 0
+
+
+def _native(repeats: int, stop: float, step: float) -> None:
+    """The walking scenario with the Python plant and with the C plant, interleaved."""
+    from cosim import load_system, simulate
+    from . import ROOT
+    specs = {k: load_system(str(ROOT / "scenarios" / f)) for k, f in
+             (("python plant", "walking.ssd"), ("native plant", "walking_native.ssd"))}
+    times = {k: [] for k in specs}
+    for _ in range(repeats):
+        for k, sp in specs.items():
+            t0 = time.perf_counter()
+            r = simulate(sp, stop=stop, step=step)
+            times[k].append(time.perf_counter() - t0)
+            if not r.ok:
+                print(f"{k}: failed: {r.message}")
+                return
+    med = {k: statistics.median(v) for k, v in times.items()}
+    print(f"walking scenario with the Python plant and with the C plant ({repeats} interleaved repeats, median):")
+    for k in specs:
+        prof = simulate(specs[k], stop=stop, step=step, profile=True).step_cost
+        costs = ", ".join(f"{n} {c * 1e6:.1f} us" for n, c in prof.items())
+        print(f"  {k}: {med[k]:.3f} s, real-time factor {stop / med[k]:.1f}x; per step: {costs}")
+    print(f"  ratio native / python: {med['native plant'] / med['python plant']:.2f}")
 
 
 def _libcosim(spec, repeats: int, stop: float, step: float) -> None:

@@ -23,6 +23,8 @@ SLAVES: Dict[str, str] = {
     "LegSeaPlant": "src/plant_fmu/legsea_plant_slave.py",
     "MracBacksteppingController": "src/controller_fmu/legsea_mrac_slave.py",
     "GaitReference": "src/reference_fmu/legsea_gait_slave.py",
+    "PidController": "src/controller_fmu/legsea_pid_slave.py",
+    "SignalSource": "src/signal_fmu/legsea_signal_slave.py",
 }
 BUNDLED = ("src/legsea_core", "src/legsea_fmi")
 DOCS = "docs/fmu"
@@ -33,7 +35,7 @@ class BuildError(RuntimeError):
 
 
 def _files(name: str) -> List[Path]:
-    files = [ROOT / SLAVES[name]]
+    files = [ROOT / SLAVES[name]]  # pythonfmu FMUs only; native ones: native.source_digest
     for pkg in BUNDLED:
         files += sorted(p for p in (ROOT / pkg).rglob("*.py") if "__pycache__" not in p.parts)
     docs = ROOT / DOCS
@@ -42,7 +44,13 @@ def _files(name: str) -> List[Path]:
     return files
 
 
+NATIVE = ("LegSeaPlantNative",)   # C FMUs, built after the pythonfmu ones they mirror
+
+
 def digest(name: str) -> str:
+    if name in NATIVE:
+        from .native import source_digest
+        return source_digest(digest("LegSeaPlant"))
     import pythonfmu
     h = hashlib.sha256(f"pythonfmu {pythonfmu.__version__}\n".encode())
     for f in _files(name):
@@ -70,9 +78,12 @@ def build(dest: Optional[Path] = None, force: bool = False, names: Optional[List
     dest = Path(dest) if dest is not None else ROOT / "fmus"
     dest.mkdir(parents=True, exist_ok=True)
     out = []
-    for name in names or list(SLAVES):
+    for name in names or list(SLAVES) + list(NATIVE):
+        if name in NATIVE:
+            out.append(_build_native(name, dest, force, log))
+            continue
         if name not in SLAVES:
-            raise BuildError(f"unknown FMU {name!r}; known: {', '.join(SLAVES)}")
+            raise BuildError(f"unknown FMU {name!r}; known: {', '.join(list(SLAVES) + list(NATIVE))}")
         path = dest / f"{name}.fmu"
         if not force and is_current(name, dest):
             out.append((name, path, False))
@@ -85,6 +96,23 @@ def build(dest: Optional[Path] = None, force: bool = False, names: Optional[List
             raise BuildError(f"building {name} failed: {tail[0]}")
         out.append((name, path, True))
     return out
+
+
+def _build_native(name: str, dest: Path, force: bool, log) -> Tuple[str, Path, bool]:
+    from .native import NativeBuildError, build as build_native
+    path = dest / f"{name}.fmu"
+    if not force and is_current(name, dest):
+        return name, path, False
+    base = dest / "LegSeaPlant.fmu"
+    if not is_current("LegSeaPlant", dest):
+        build(dest, force=False, names=["LegSeaPlant"], log=log)
+    log(f"building {path.relative_to(ROOT) if path.is_relative_to(ROOT) else path}")
+    try:
+        build_native(base, dest, digest(name))
+    except NativeBuildError as exc:
+        raise BuildError(f"building {name} failed: {exc}") from None
+    _stamp(dest, name).write_text(json.dumps({"digest": digest(name)}) + "\n")
+    return name, path, True
 
 
 def _build_one(name: str, dest: Path) -> Path:

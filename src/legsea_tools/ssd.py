@@ -1,0 +1,114 @@
+"""Write the walking system files (SSP 1.0 .ssd) from one description.
+
+    python -m legsea_tools.ssd          (or: make scenarios)
+
+writes scenarios/walking.ssd (MRAC + Python plant), walking_pid.ssd (the PID
+controller swapped in) and walking_native.ssd (the C plant swapped in). The
+comparison study writes variants of them (plant parameters off, a disturbance
+source on tau_D) into its output folder. The test suite checks that the shipped
+files are what this module writes.
+"""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Dict, Mapping, Optional
+from xml.sax.saxutils import quoteattr
+
+from . import ROOT
+
+CONTROLLERS = {"mrac": "MracBacksteppingController", "pid": "PidController"}
+PLANTS = {"python": "LegSeaPlant", "native": "LegSeaPlantNative"}
+CONTROLLER_IN = ("r", "r_dot", "r_ddot", "x1", "x2", "z1", "z2")
+WIRES = [("reference", "r", "controller", "r"), ("reference", "r_dot", "controller", "r_dot"),
+         ("reference", "r_ddot", "controller", "r_ddot"), ("plant", "phi", "controller", "x1"),
+         ("plant", "phi_dot", "controller", "x2"), ("plant", "tau_sea", "controller", "z1"),
+         ("plant", "tau_sea_dot", "controller", "z2"), ("controller", "U_eq", "plant", "U_eq")]
+SHIPPED = {"walking.ssd": dict(controller="mrac", plant="python"),
+           "walking_pid.ssd": dict(controller="pid", plant="python"),
+           "walking_native.ssd": dict(controller="mrac", plant="native")}
+
+
+def walking_ssd(controller: str = "mrac", plant: str = "python", fmu_dir: str = "../fmus",
+                parameters: Optional[Mapping[str, Mapping[str, float]]] = None,
+                disturbance: Optional[Mapping[str, float]] = None, stop: float = 10.0,
+                step: float = 1e-3, name: str = "walking") -> str:
+    """The .ssd text. ``disturbance``: SignalSource parameters wired to plant.tau_D."""
+    params: Dict[str, Dict[str, float]] = {"reference": {"period": 1.0}, "controller": {},
+                                           "plant": {"phi0": 0.2}}
+    if disturbance is None:
+        params["plant"]["tau_D"] = 0.0
+    for comp, values in (parameters or {}).items():
+        params.setdefault(comp, {}).update(values)
+    comps = [("reference", "GaitReference", [("r", "output"), ("r_dot", "output"), ("r_ddot", "output")]),
+             ("controller", CONTROLLERS[controller],
+              [(n, "input") for n in CONTROLLER_IN] + [("U_eq", "output"), ("xm1", "output"), ("e1", "output")]),
+             ("plant", PLANTS[plant], [("U_eq", "input"), ("tau_D", "input"), ("phi", "output"),
+                                       ("phi_dot", "output"), ("tau_sea", "output"), ("tau_sea_dot", "output")])]
+    wires = list(WIRES)
+    if disturbance is not None:
+        comps.append(("disturbance", "SignalSource", [("y", "output")]))
+        params["disturbance"] = dict(disturbance)
+        wires.append(("disturbance", "y", "plant", "tau_D"))
+    what = {"mrac": "MRAC back-stepping controller", "pid": "cascade PID controller"}[controller]
+    out = ['<?xml version="1.0" encoding="UTF-8"?>',
+           f"<!-- Written by legsea_tools.ssd ({name}): gait reference -> {what} <-> leg + SEA plant "
+           f"({'C' if plant == 'native' else 'Python'}).",
+           "     FMU sources are relative to this file; build them with `cosim build`. -->",
+           f'<ssd:SystemStructureDescription version="1.0" name={quoteattr(name)}',
+           '    xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription"',
+           '    xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon"',
+           '    xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues"',
+           '    xmlns:osp="http://opensimulationplatform.com/SSP/OSPAnnotations"',
+           '    xmlns:cosim="urn:legsea:cosim">',
+           f"  <ssd:System name={quoteattr(name)}>", "    <ssd:Elements>"]
+    for cname, fmu, connectors in comps:
+        out.append(f'      <ssd:Component name="{cname}" type="application/x-fmu-sharedlibrary" '
+                   f'source="{fmu_dir}/{fmu}.fmu">')
+        out.append("        <ssd:Connectors>")
+        out += [f'          <ssd:Connector name="{c}" kind="{k}"><ssc:Real/></ssd:Connector>' for c, k in connectors]
+        out.append("        </ssd:Connectors>")
+        values = params.get(cname) or {}
+        if values:
+            out += ["        <ssd:ParameterBindings>", "          <ssd:ParameterBinding>",
+                    "            <ssd:ParameterValues>",
+                    f'              <ssv:ParameterSet version="1.0" name="{cname}">',
+                    "                <ssv:Parameters>"]
+            out += [f'                  <ssv:Parameter name="{p}"><ssv:Real value="{float(v)!r}"/></ssv:Parameter>'
+                    for p, v in values.items()]
+            out += ["                </ssv:Parameters>", "              </ssv:ParameterSet>",
+                    "            </ssd:ParameterValues>", "          </ssd:ParameterBinding>",
+                    "        </ssd:ParameterBindings>"]
+        out.append("      </ssd:Component>")
+    out += ["    </ssd:Elements>", "    <ssd:Connections>"]
+    out += [f'      <ssd:Connection startElement="{a}" startConnector="{b}" endElement="{c}" endConnector="{d}"/>'
+            for a, b, c, d in wires]
+    out += ["    </ssd:Connections>", "  </ssd:System>",
+            f'  <ssd:DefaultExperiment startTime="0.0" stopTime="{float(stop)!r}">',
+            "    <ssd:Annotations>",
+            '      <ssc:Annotation type="org.legsea.cosim">',
+            f'        <cosim:Settings stepSize="{float(step)!r}" algorithm="gauss-seidel"/>',
+            "      </ssc:Annotation>",
+            "      <!-- the same step for libcosim (Open Simulation Platform), which steps FMUs as a Jacobi master.",
+            "           libcosim's reader needs the osp namespace declared on the root element. -->",
+            '      <ssc:Annotation type="com.opensimulationplatform">',
+            "        <osp:Algorithm>",
+            f'          <osp:FixedStepAlgorithm baseStepSize="{float(step)!r}"/>',
+            "        </osp:Algorithm>",
+            "      </ssc:Annotation>",
+            "    </ssd:Annotations>",
+            "  </ssd:DefaultExperiment>",
+            "</ssd:SystemStructureDescription>"]
+    return "\n".join(out) + "\n"
+
+
+def main() -> int:
+    for fname, kw in SHIPPED.items():
+        path = ROOT / "scenarios" / fname
+        path.write_text(walking_ssd(name=Path(fname).stem, **kw))
+        print(f"wrote {path.relative_to(ROOT)}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,124 @@
+"""MRAC against PID in a set of scenarios (``cosim study``): tables and overlay plots.
+
+Each scenario runs both controllers through the FMUs in the master (1 ms, 10 s):
+
+- ``nominal``: the plant is the controllers' nominal model;
+- ``mismatch``: the plant's damping D x2 and mass m x1.2, the controllers keep
+  their nominal values;
+- ``step``: a disturbance torque step of 0.3 N.m at t = 5 s;
+- ``periodic``: a disturbance torque 0.2 sin(2 pi 2 t) N.m.
+
+Metrics after the transient (2 s): max and RMS |x1 - r| and |x1 - xm1|, peak
+|tau_SEA| over the run, and the control effort RMS U_eq. Output: study.csv,
+study.md, one overlay PNG per scenario, and the .ssd files that were run.
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Dict, List
+
+import numpy as np
+
+from . import ROOT
+
+SCENARIOS = {
+    "nominal": dict(),
+    "mismatch": dict(parameters={"plant": {"D": 1.0, "m": 2.4}}),
+    "step": dict(disturbance={"step_height": 0.3, "step_time": 5.0}),
+    "periodic": dict(disturbance={"amplitude": 0.2, "frequency": 2.0}),
+}
+CONTROLLERS = ("mrac", "pid")
+
+
+def metrics(df, transient: float = 2.0) -> Dict[str, float]:
+    t = df["time"].to_numpy()
+    a = t >= t[0] + transient
+    x1 = df["plant.phi"].to_numpy()
+    er = (x1 - df["reference.r"].to_numpy())[a]
+    em = (x1 - df["controller.xm1"].to_numpy())[a]
+    u = df["controller.U_eq"].to_numpy()[a]
+    rms = lambda v: float(np.sqrt(np.mean(v * v)))
+    return {"max_abs_x1_minus_r": float(np.max(np.abs(er))), "rms_x1_minus_r": rms(er),
+            "max_abs_x1_minus_xm1": float(np.max(np.abs(em))), "rms_x1_minus_xm1": rms(em),
+            "peak_abs_tau_sea": float(np.max(np.abs(df["plant.tau_sea"].to_numpy()))),
+            "rms_U_eq": rms(u)}
+
+
+COLUMNS = ("max_abs_x1_minus_r", "rms_x1_minus_r", "max_abs_x1_minus_xm1", "rms_x1_minus_xm1",
+           "peak_abs_tau_sea", "rms_U_eq")
+HEADERS = ("max \\|x1−r\\| [rad]", "RMS \\|x1−r\\| [rad]", "max \\|x1−xm1\\| [rad]", "RMS \\|x1−xm1\\| [rad]",
+           "peak \\|τ_SEA\\| [N·m]", "RMS U_eq [m/s²]")
+
+
+def run(out: str = "results/study", stop: float = 10.0, step: float = 1e-3, log=print) -> List[Dict[str, object]]:
+    from cosim import load_system, simulate
+    from .scenario import ensure_fmus
+    from .ssd import walking_ssd
+    ensure_fmus(log=log)
+    out_dir = Path(out)
+    (out_dir / "ssd").mkdir(parents=True, exist_ok=True)
+    rows, runs = [], {}
+    for scen, kw in SCENARIOS.items():
+        for ctl in CONTROLLERS:
+            path = out_dir / "ssd" / f"{scen}_{ctl}.ssd"
+            path.write_text(walking_ssd(controller=ctl, fmu_dir=str(ROOT / "fmus"), stop=stop, step=step,
+                                        name=f"{scen}_{ctl}", **kw))
+            r = simulate(load_system(str(path)), stop=stop, step=step)
+            row: Dict[str, object] = {"scenario": scen, "controller": ctl, "status": r.status}
+            if r.ok:
+                row.update(metrics(r.df))
+                runs[(scen, ctl)] = r.df
+            else:
+                row["message"] = r.message
+            rows.append(row)
+            log(f"  {scen:<9} {ctl:<5} {r.status}" + ("" if r.ok else f": {r.message}"))
+    _write_tables(rows, out_dir)
+    _plots(runs, out_dir)
+    return rows
+
+
+def _write_tables(rows, out_dir: Path) -> None:
+    import pandas as pd
+    pd.DataFrame(rows).to_csv(out_dir / "study.csv", index=False)
+    lines = ["| scenario | controller | " + " | ".join(HEADERS) + " |",
+             "|---|---|" + "---|" * len(HEADERS)]
+    for r in rows:
+        cells = [f"{r[c]:.4g}" if c in r else "failed" for c in COLUMNS]
+        lines.append(f"| {r['scenario']} | {r['controller'].upper()} | " + " | ".join(cells) + " |")
+    (out_dir / "study.md").write_text("\n".join(lines) + "\n")
+
+
+def _plots(runs, out_dir: Path) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    for scen in SCENARIOS:
+        if not all((scen, c) in runs for c in CONTROLLERS):
+            continue
+        fig, (a1, a2) = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+        ref = runs[(scen, "mrac")]
+        t = ref["time"].to_numpy()
+        a1.plot(t, ref["reference.r"], "k--", lw=1, label="r")
+        a1.plot(t, ref["controller.xm1"], color="0.5", lw=1, label="$x_{m1}$")
+        for ctl, color in zip(CONTROLLERS, ("C0", "C3")):
+            df = runs[(scen, ctl)]
+            a1.plot(t, df["plant.phi"], color=color, lw=1.2, label=f"$x_1$ {ctl.upper()}")
+            a2.plot(t, df["plant.phi"] - df["controller.xm1"], color=color, lw=1, label=f"{ctl.upper()}")
+        a1.set(ylabel="angle [rad]", title=f"scenario {scen}: MRAC back-stepping vs cascade PID")
+        a2.set(xlabel="time [s]", ylabel="$x_1 - x_{m1}$ [rad]")
+        a2.set_ylim(-0.1, 0.1)
+        for a in (a1, a2):
+            a.grid(alpha=0.3)
+            a.legend(loc="upper right", fontsize=8)
+        fig.tight_layout()
+        fig.savefig(out_dir / f"{scen}.png", dpi=100)
+        plt.close(fig)
+
+
+def main(out: str = "results/study", stop: float = 10.0) -> int:
+    rows = run(out, stop)
+    print((Path(out) / "study.md").read_text())
+    print(f"wrote {os.path.join(out, 'study.csv')}, {os.path.join(out, 'study.md')} and "
+          f"{', '.join(s + '.png' for s in SCENARIOS)}")
+    return 0 if all(r["status"] == "ok" for r in rows) else 1
