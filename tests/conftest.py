@@ -50,3 +50,44 @@ def scenario_ssd(built_fmus, tmp_path_factory):
         p.write_text(text.replace('source="../fmus/', f'source="{built_fmus}/'))
         return p
     return make
+
+
+def fmu_rollback(path: str, instance: str = "rollback"):
+    """Through the binary: step, save (and serialize) the state, step on, restore, step again.
+
+    Returns (outputs after the first step from the saved state, the same after restoring the
+    saved state, the same after restoring the deserialized state); a correct FMU gives three
+    identical lists.
+    """
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+    md = read_model_description(path)
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    f = FMU2Slave(guid=md.guid, unzipDirectory=extract(path),
+                  modelIdentifier=md.coSimulation.modelIdentifier, instanceName=instance)
+    f.instantiate()
+    f.setupExperiment(startTime=0.0)
+    f.enterInitializationMode()
+    f.exitInitializationMode()
+    outs = [vr[n] for n in ("phi", "phi_dot", "tau_sea", "tau_sea_dot")]
+    f.setReal([vr["U_eq"]], [0.4])
+    f.doStep(0.0, 1e-3)
+    state = f.getFMUstate()
+    blob = f.serializeFMUstate(state)
+    f.doStep(1e-3, 1e-3)
+    first = f.getReal(outs)
+    f.setReal([vr["U_eq"]], [-3.0])
+    f.doStep(2e-3, 1e-3)
+    f.setFMUstate(state)
+    f.setReal([vr["U_eq"]], [0.4])
+    f.doStep(1e-3, 1e-3)
+    restored = f.getReal(outs)
+    f.doStep(2e-3, 1e-3)
+    f.setFMUstate(f.deSerializeFMUstate(blob))
+    f.setReal([vr["U_eq"]], [0.4])
+    f.doStep(1e-3, 1e-3)
+    deserialized = f.getReal(outs)
+    f.freeFMUstate(state)
+    f.terminate()
+    f.freeInstance()
+    return first, restored, deserialized

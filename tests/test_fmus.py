@@ -47,38 +47,10 @@ def test_parameter_override_reaches_the_plant(walking_ssd):
 
 
 def test_fmu_state_rollback_through_the_binary(built_fmus):
-    from fmpy import extract, read_model_description
-    from fmpy.fmi2 import FMU2Slave
-    path = str(built_fmus / "LegSeaPlant.fmu")
-    md = read_model_description(path)
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(path),
-                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName="p")
-    fmu.instantiate()
-    fmu.setupExperiment(startTime=0.0)
-    fmu.enterInitializationMode()
-    fmu.exitInitializationMode()
-    fmu.setReal([vr["U_eq"]], [0.4])
-    fmu.doStep(0.0, 1e-3)
-    state = fmu.getFMUstate()
-    blob = fmu.serializeFMUstate(state)
-    outs = [vr[n] for n in ("phi", "phi_dot", "tau_sea", "tau_sea_dot")]
-    fmu.doStep(1e-3, 1e-3)
-    first = fmu.getReal(outs)
-    fmu.setReal([vr["U_eq"]], [-3.0])
-    fmu.doStep(2e-3, 1e-3)
-    fmu.setFMUstate(state)
-    fmu.setReal([vr["U_eq"]], [0.4])
-    fmu.doStep(1e-3, 1e-3)
-    assert fmu.getReal(outs) == first
-    fmu.doStep(2e-3, 1e-3)
-    fmu.setFMUstate(fmu.deSerializeFMUstate(blob))
-    fmu.setReal([vr["U_eq"]], [0.4])
-    fmu.doStep(1e-3, 1e-3)
-    assert fmu.getReal(outs) == first
-    fmu.freeFMUstate(state)
-    fmu.terminate()
-    fmu.freeInstance()
+    from conftest import fmu_rollback
+    first, restored, deserialized = fmu_rollback(str(built_fmus / "LegSeaPlant.fmu"))
+    assert restored == first
+    assert deserialized == first
 
 
 def test_fmus_are_self_contained(walking_ssd):

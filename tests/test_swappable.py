@@ -77,8 +77,8 @@ def test_native_plant_in_closed_loop_matches_the_python_plant(scenario_ssd):
 
 
 def test_native_fmu_validates_and_rolls_back(built_fmus):
-    from fmpy import extract, read_model_description
-    from fmpy.fmi2 import FMU2Slave
+    from conftest import fmu_rollback
+    from fmpy import read_model_description
     from fmpy.validation import validate_fmu
     path = str(built_fmus / "LegSeaPlantNative.fmu")
     assert validate_fmu(path) == []
@@ -86,28 +86,9 @@ def test_native_fmu_validates_and_rolls_back(built_fmus):
     py = read_model_description(str(built_fmus / "LegSeaPlant.fmu"))
     same = lambda m: [(v.name, v.valueReference, v.causality, v.variability, v.unit, v.start) for v in m.modelVariables]
     assert same(md) == same(py)
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    f = FMU2Slave(guid=md.guid, unzipDirectory=extract(path), modelIdentifier="LegSeaPlantNative", instanceName="n")
-    f.instantiate()
-    f.setupExperiment(startTime=0.0)
-    f.enterInitializationMode()
-    f.exitInitializationMode()
-    f.setReal([vr["U_eq"]], [0.4])
-    f.doStep(0.0, 1e-3)
-    st = f.getFMUstate()
-    blob = f.serializeFMUstate(st)
-    outs = [vr["phi"], vr["tau_sea"], vr["tau_sea_dot"]]
-    f.doStep(1e-3, 1e-3)
-    first = f.getReal(outs)
-    f.setReal([vr["U_eq"]], [-2.0])
-    f.doStep(2e-3, 1e-3)
-    f.setFMUstate(f.deSerializeFMUstate(blob))
-    f.setReal([vr["U_eq"]], [0.4])
-    f.doStep(1e-3, 1e-3)
-    assert f.getReal(outs) == first
-    f.freeFMUstate(st)
-    f.terminate()
-    f.freeInstance()
+    first, restored, deserialized = fmu_rollback(path)
+    assert restored == first
+    assert deserialized == first
 
 
 def test_native_plant_refuses_a_bad_mass_with_the_same_message(scenario_ssd):

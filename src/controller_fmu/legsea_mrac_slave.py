@@ -5,16 +5,12 @@ z2 = tau_SEA_dot (measurements); outputs U_eq and the controller's signals.
 U_eq depends directly on the inputs (direct feedthrough, declared in the
 ModelStructure). Its states are advanced per communication step.
 """
-import dataclasses
-
 from pythonfmu import Fmi2Slave
 
 import legsea_fmi as fmi
 from legsea_core import controller as core
-from legsea_core.params import ControllerParams, PlantParams
+from legsea_core.params import ControllerParams
 
-_PHYS = [f.name for f in dataclasses.fields(PlantParams)]
-_DERIVED = ("m_C", "d6", "d7", "alpha", "sigma")
 _MATRICES = {"gamma_x": "adaptation gain gamma_x (Eq. 45)",
              "gamma_theta": "adaptation gain gamma_theta (Eq. 45)",
              "Am": "reference model matrix A_m (Eq. 34)",
@@ -28,10 +24,6 @@ _VECTORS = {"Bm": ("reference model input B_m (Eq. 34)", "1"),
             "Kx0": ("initial K_x estimate", "1"),
             "Theta0": ("initial Theta estimate", "1"),
             "xm0": ("reference model initial state", "1")}
-_INPUTS = (("r", "reference angle", "rad"), ("r_dot", "reference rate", "rad/s"),
-           ("r_ddot", "reference acceleration", "rad/s2"), ("x1", "measured link angle phi", "rad"),
-           ("x2", "measured link rate", "rad/s"), ("z1", "measured SEA torque", "N.m"),
-           ("z2", "measured SEA torque rate", "N.m/s"))
 _OUTPUTS = (("U_eq", "control input of the SEA (Eq. 58)", "m/s2"),
             ("v_x", "MRAC torque command (Eq. 35)", "N.m"),
             ("v_1", "back-stepping pseudo-control (Eq. 54)", "N.m/s"),
@@ -44,7 +36,7 @@ _OUTPUTS = (("U_eq", "control input of the SEA (Eq. 58)", "m/s2"),
             ("Kr", "adaptive gain K_r (Eq. 45)", "1"),
             ("Theta1", "adaptive gain Theta_1 (Eq. 45)", "1"),
             ("Theta2", "adaptive gain Theta_2 (Eq. 45)", "1"))
-_ALL_IN = tuple(n for n, _, _ in _INPUTS)
+_ALL_IN = tuple(n for n, _, _ in fmi.CONTROLLER_INPUTS)
 
 
 @fmi.slave
@@ -53,7 +45,7 @@ class MracBacksteppingController(Fmi2Slave):
     description = ("Model reference adaptive control with back-stepping for the SEA-driven leg: "
                    "Eqs. (33)-(58) of Luu et al.; P solved from Q (Eq. 40) unless P11, P12, P22 are set.")
 
-    _state_attrs = ("s", "_prev_inputs")
+    _state_attrs = ("s",)
     _output_dependencies = {"U_eq": _ALL_IN, "v_1": _ALL_IN, "v_x": ("r", "x1", "x2"),
                             "e1": ("x1",), "e2": ("x2",)}
 
@@ -80,26 +72,17 @@ class MracBacksteppingController(Fmi2Slave):
         for attr in ("P11", "P12", "P22"):
             setattr(self, attr, 0.0)
             fmi.parameter(self, attr, "Lyapunov matrix P element; all three 0 -> solve Eq. (40) from Q", "1")
-        for name in _PHYS:
-            meta = PlantParams.meta(name)
-            value = getattr(d.nominal, name)
-            attr = f"nominal_{name}"
-            setattr(self, attr, 0.0 if value is None else float(value))
-            desc = "controller's nominal " + meta["description"] + (
-                "; 0 -> derived" if name in _DERIVED else "")
-            fmi.parameter(self, f"nominal.{name}", desc, meta["unit"], attr=attr)
+        fmi.plant_parameters(self, d.nominal, name_prefix="nominal.", attr_prefix="nominal_",
+                             description_prefix="controller's nominal ")
         self.f2_mode, self.derivative_mode = d.f2_mode, d.derivative_mode
         fmi.string(self, "f2_mode", description="f2 of Eq. (30) 'eq30' (model-consistent) or Eq. (55) 'eq55'")
         fmi.string(self, "derivative_mode", description=(
             "phi'' for v_x', v_1', G'': 'model' (nominal Eq. 28), 'difference' or 'filtered' (of x2)"))
-        for name, desc, unit in _INPUTS:
-            setattr(self, name, 0.0)
-            fmi.input_(self, name, desc, unit)
+        fmi.controller_inputs(self)
         self._out = [0.0] * len(_OUTPUTS)
         for i, (name, desc, unit) in enumerate(_OUTPUTS):
             fmi.output(self, name, desc, unit, index=i)
         self.s = None
-        self._prev_inputs = None
         self._cc = None
         self._initialized = False
 
@@ -110,14 +93,11 @@ class MracBacksteppingController(Fmi2Slave):
         mat = {n: ((getattr(self, f"{n}11"), getattr(self, f"{n}12")),
                    (getattr(self, f"{n}21"), getattr(self, f"{n}22"))) for n in _MATRICES}
         vec = {n: (getattr(self, f"{n}_1"), getattr(self, f"{n}_2")) for n in _VECTORS}
-        nominal = {n: getattr(self, f"nominal_{n}") for n in _PHYS}
-        for n in _DERIVED:
-            nominal[n] = fmi.zero_is_none(nominal[n])
         P = None
         if (self.P11, self.P12, self.P22) != (0.0, 0.0, 0.0):
             P = ((self.P11, self.P12), (self.P12, self.P22))
         return ControllerParams(**mat, **vec, **{n: getattr(self, n) for n in _SCALARS}, P=P,
-                                nominal=PlantParams(**nominal), f2_mode=self.f2_mode,
+                                nominal=fmi.plant_params(self, "nominal_"), f2_mode=self.f2_mode,
                                 derivative_mode=self.derivative_mode)
 
     def _configure(self, keep_state=False):

@@ -3,30 +3,21 @@
 The same inputs as MracBacksteppingController (r, r_dot, r_ddot, x1, x2, z1, z2)
 and its U_eq output, so walking_pid.ssd swaps it in with the same connections.
 """
-import dataclasses
-
 from pythonfmu import Fmi2Slave
 
 import legsea_fmi as fmi
 from legsea_core import pid as core
-from legsea_core.params import PlantParams
 from legsea_core.pid import PidParams
 
-_PHYS = [f.name for f in dataclasses.fields(PlantParams)]
-_DERIVED = ("m_C", "d6", "d7", "alpha", "sigma")
 _SCALARS = ("Kp_angle", "Ki_angle", "Kd_angle", "Kp_torque", "Ki_torque", "Kd_torque",
             "gravity_ff", "tau_max", "U_max")
-_INPUTS = (("r", "reference angle", "rad"), ("r_dot", "reference rate", "rad/s"),
-           ("r_ddot", "reference acceleration", "rad/s2"), ("x1", "measured link angle phi", "rad"),
-           ("x2", "measured link rate", "rad/s"), ("z1", "measured SEA torque", "N.m"),
-           ("z2", "measured SEA torque rate", "N.m/s"))
 _OUTPUTS = (("U_eq", "control input of the SEA (Eq. 22)", "m/s2"),
             ("tau_ref", "torque demand of the angle loop", "N.m"),
             ("xm1", "reference model angle (Eq. 34)", "rad"),
             ("xm2", "reference model rate (Eq. 34)", "rad/s"),
             ("e1", "x1 - xm1", "rad"), ("e2", "x2 - xm2", "rad/s"),
             ("I_angle", "angle loop integral", "rad.s"), ("I_torque", "torque loop integral", "N.m.s"))
-_ALL_IN = tuple(n for n, _, _ in _INPUTS)
+_ALL_IN = tuple(n for n, _, _ in fmi.CONTROLLER_INPUTS)
 
 
 @fmi.slave
@@ -58,18 +49,11 @@ class PidController(Fmi2Slave):
                 setattr(self, attr, float(getattr(d, name)[i]))
                 fmi.parameter(self, attr, f"{desc}, element {i + 1}", "1",
                               "fixed" if name == "xm0" else "tunable")
-        for name in _PHYS:
-            meta = PlantParams.meta(name)
-            value = getattr(d.nominal, name)
-            attr = f"nominal_{name}"
-            setattr(self, attr, 0.0 if value is None else float(value))
-            fmi.parameter(self, f"nominal.{name}", "controller's nominal " + meta["description"]
-                          + ("; 0 -> derived" if name in _DERIVED else ""), meta["unit"], attr=attr)
+        fmi.plant_parameters(self, d.nominal, name_prefix="nominal.", attr_prefix="nominal_",
+                             description_prefix="controller's nominal ")
         self.track = d.track
         fmi.string(self, "track", description="follow 'reference_model' (Eq. 34, as the MRAC) or 'reference' r")
-        for name, desc, unit in _INPUTS:
-            setattr(self, name, 0.0)
-            fmi.input_(self, name, desc, unit)
+        fmi.controller_inputs(self)
         self._out = [0.0] * len(_OUTPUTS)
         for i, (name, desc, unit) in enumerate(_OUTPUTS):
             fmi.output(self, name, desc, unit, index=i)
@@ -81,12 +65,9 @@ class PidController(Fmi2Slave):
         return [self.r, self.r_dot, self.r_ddot, self.x1, self.x2, self.z1, self.z2]
 
     def _configure(self, keep_state=False):
-        nominal = {n: getattr(self, f"nominal_{n}") for n in _PHYS}
-        for n in _DERIVED:
-            nominal[n] = fmi.zero_is_none(nominal[n])
         p = PidParams(**{n: getattr(self, n) for n in _SCALARS}, track=self.track,
                       Am=((self.Am11, self.Am12), (self.Am21, self.Am22)), Bm=(self.Bm_1, self.Bm_2),
-                      xm0=(self.xm0_1, self.xm0_2), nominal=PlantParams(**nominal))
+                      xm0=(self.xm0_1, self.xm0_2), nominal=fmi.plant_params(self, "nominal_"))
         self._pc = core.constants(p)
         if not keep_state and not self._initialized:
             self.s = core.initial_state(p)

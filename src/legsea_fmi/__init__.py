@@ -27,7 +27,8 @@ from xml.etree.ElementTree import Element, SubElement
 from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Real, String
 from pythonfmu.enums import Fmi2Status
 
-__all__ = ["slave", "real", "string", "parameter", "output", "input_", "zero_is_none"]
+__all__ = ["slave", "real", "string", "parameter", "output", "input_", "zero_is_none",
+           "plant_parameters", "plant_params", "controller_inputs", "CONTROLLER_INPUTS"]
 
 
 def _init_registry(sl) -> None:
@@ -279,3 +280,47 @@ def slave(cls):
 def zero_is_none(value: float) -> Optional[float]:
     """FMU convention for derived parameters: 0 means 'derive it' (core: None)."""
     return None if value == 0.0 else value
+
+
+# ----------------------------------------------------------------------------------------
+# what several slaves register the same way
+
+# the measurements and reference every controller FMU takes (same names, so they swap)
+CONTROLLER_INPUTS = (("r", "reference angle", "rad"), ("r_dot", "reference rate", "rad/s"),
+                     ("r_ddot", "reference acceleration", "rad/s2"), ("x1", "measured link angle phi", "rad"),
+                     ("x2", "measured link rate", "rad/s"), ("z1", "measured SEA torque", "N.m"),
+                     ("z2", "measured SEA torque rate", "N.m/s"))
+
+
+def controller_inputs(sl) -> None:
+    for name, desc, unit in CONTROLLER_INPUTS:
+        setattr(sl, name, 0.0)
+        input_(sl, name, desc, unit)
+
+
+def plant_parameters(sl, defaults, name_prefix: str = "", attr_prefix: str = "",
+                     description_prefix: str = "", derived_note: str = "; 0 -> derived") -> None:
+    """Register every field of a PlantParams as a tunable Real parameter.
+
+    The optional (derived) fields have start value 0, which means "derive it"
+    (:func:`zero_is_none`); read them back with :func:`plant_params`.
+    """
+    import dataclasses
+    for f in dataclasses.fields(defaults):
+        value = getattr(defaults, f.name)
+        attr = attr_prefix + f.name
+        setattr(sl, attr, 0.0 if value is None else float(value))
+        derived = f.default is None
+        parameter(sl, name_prefix + f.name, description_prefix + f.metadata["description"]
+                  + (derived_note if derived else ""), f.metadata["unit"], attr=attr)
+
+
+def plant_params(sl, attr_prefix: str = ""):
+    """The PlantParams held in the attributes registered by :func:`plant_parameters` (validated)."""
+    import dataclasses
+    from legsea_core.params import PlantParams
+    values = {}
+    for f in dataclasses.fields(PlantParams):
+        v = getattr(sl, attr_prefix + f.name)
+        values[f.name] = zero_is_none(v) if f.default is None else v
+    return PlantParams(**values)

@@ -5,7 +5,6 @@ F_sea. Fixed-step RK4 with ``max_internal_step``: each communication step is
 split into the fewest equal substeps not larger than it, so any
 communication step size works. No physics here: see legsea_core.plant.
 """
-import dataclasses
 
 from pythonfmu import Fmi2Slave
 
@@ -15,9 +14,6 @@ import legsea_fmi as fmi
 from legsea_core import geometry
 from legsea_core import plant as core
 from legsea_core.params import PlantParams
-
-_PHYS = [f.name for f in dataclasses.fields(PlantParams)]
-_DERIVED = ("m_C", "d6", "d7", "alpha", "sigma")
 
 
 @fmi.slave
@@ -32,13 +28,7 @@ class LegSeaPlant(Fmi2Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        defaults = PlantParams()
-        for name in _PHYS:
-            meta = PlantParams.meta(name)
-            value = getattr(defaults, name)
-            setattr(self, name, 0.0 if value is None else float(value))
-            desc = meta["description"] + ("; 0 -> derived (docs/model.md)" if name in _DERIVED else "")
-            fmi.parameter(self, name, desc, meta["unit"])
+        fmi.plant_parameters(self, PlantParams(), derived_note="; 0 -> derived (docs/model.md)")
         self.phi0, self.phi_dot0, self.tau0, self.tau_dot0 = 0.2, 0.0, 0.0, 0.0
         fmi.parameter(self, "phi0", "initial link angle x1(0) (Section 4)", "rad", "fixed")
         fmi.parameter(self, "phi_dot0", "initial link rate x2(0)", "rad/s", "fixed")
@@ -68,10 +58,7 @@ class LegSeaPlant(Fmi2Slave):
         self.t = float(start_time)
 
     def _configure(self, keep_state=False):
-        values = {n: getattr(self, n) for n in _PHYS}
-        for n in _DERIVED:
-            values[n] = fmi.zero_is_none(values[n])
-        self._pc = PlantParams(**values).derived()
+        self._pc = fmi.plant_params(self).derived()
         if not self.max_internal_step > 0.0:
             raise ValueError(f"`max_internal_step` must be positive, got {self.max_internal_step!r}")
         if not keep_state and not self._initialized:

@@ -118,27 +118,30 @@ static void rk4(const consts_t *c, double *x, const double *u, double h) {
     for (int i = 0; i < 4; i++) x[i] = x[i] + h6 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
 }
 
-/* Eqs. (7), (10), (24), (25): same as legsea_core.plant.outputs */
-static void outputs(const consts_t *c, const double *x, double *y) {
-    double phi = x[0], w = x[1], dl = x[2], dld = x[3];
+/* L_SEA (Eq. 10), G and dG/dphi (Eq. 24) in one pass, as legsea_core.plant.outputs does */
+static void geometry_G(const consts_t *c, double phi, double *L, double *g0, double *g1) {
     double b = c->alpha + phi, sb = sin(b), cb = cos(b);
-    double L = sqrt(c->d4 * c->d4 + c->d5 * c->d5 + c->d6 * c->d6 + 2.0 * c->d6 * (c->d4 * sb - c->d5 * cb));
-    double L1 = c->d6 * (c->d4 * cb + c->d5 * sb) / L;
+    double l = sqrt(c->d4 * c->d4 + c->d5 * c->d5 + c->d6 * c->d6 + 2.0 * c->d6 * (c->d4 * sb - c->d5 * cb));
+    double l1 = c->d6 * (c->d4 * cb + c->d5 * sb) / l;
     double dd = phi + c->alpha + 0.5 * M_PI - c->sigma, sd = sin(dd), qd = cos(dd);
     double kappa = -1.0 / (c->k * c->d6 * c->d7);
-    double g0 = kappa * L / sd, g1 = kappa * (L1 * sd - L * qd) / (sd * sd);
+    *L = l;
+    *g0 = kappa * l / sd;
+    *g1 = kappa * (l1 * sd - l * qd) / (sd * sd);
+}
+
+/* Eqs. (7), (10), (24), (25): same as legsea_core.plant.outputs */
+static void outputs(const consts_t *c, const double *x, double *y) {
+    double phi = x[0], w = x[1], dl = x[2], dld = x[3], L, g0, g1;
+    geometry_G(c, phi, &L, &g0, &g1);
     double tau = dl / g0;
     y[0] = phi; y[1] = w; y[2] = tau; y[3] = (dld - tau * g1 * w) / g0; y[4] = dl; y[5] = L; y[6] = -c->k * dl;
 }
 
+/* the paper's initial values (x1, x2, z1, z2) as a state, Eqs. (24)-(25) */
 static void initial_state(const consts_t *c, const double *v, double *x) {
-    double phi0 = v[VR_phi0], w0 = v[VR_phi_dot0], t0 = v[VR_tau0], td0 = v[VR_tau_dot0];
-    double b = c->alpha + phi0, sb = sin(b), cb = cos(b);
-    double L = sqrt(c->d4 * c->d4 + c->d5 * c->d5 + c->d6 * c->d6 + 2.0 * c->d6 * (c->d4 * sb - c->d5 * cb));
-    double L1 = c->d6 * (c->d4 * cb + c->d5 * sb) / L;
-    double dd = phi0 + c->alpha + 0.5 * M_PI - c->sigma, sd = sin(dd), qd = cos(dd);
-    double kappa = -1.0 / (c->k * c->d6 * c->d7);
-    double g0 = kappa * L / sd, g1 = kappa * (L1 * sd - L * qd) / (sd * sd);
+    double phi0 = v[VR_phi0], w0 = v[VR_phi_dot0], t0 = v[VR_tau0], td0 = v[VR_tau_dot0], L, g0, g1;
+    geometry_G(c, phi0, &L, &g0, &g1);
     x[0] = phi0; x[1] = w0; x[2] = t0 * g0; x[3] = td0 * g0 + t0 * g1 * w0;
 }
 
