@@ -47,9 +47,9 @@ def main(repeats: int = 5, stop: float = 10.0, step: float = 1e-3) -> int:
     for name, c in prof.step_cost.items():
         total += c
         print(f"    {name:<12} {c * 1e6:7.1f} us")
-    per_step = mf / n
-    print(f"    master and recording {max(0.0, per_step - total) * 1e6:7.1f} us "
-          f"(median wall per step {per_step * 1e6:.1f} us)")
+    prof_step = prof.wall_time / n
+    print(f"    master and recording {(prof_step - total) * 1e6:7.1f} us "
+          f"(of {prof_step * 1e6:.1f} us per step in that run; median unprofiled {mf / n * 1e6:.1f} us)")
     target = 20.0
     print(f"  target >= {target:g}x real time at 1 ms: {'met' if stop / mf >= target else 'NOT met'}")
     _native(repeats, stop, step)
