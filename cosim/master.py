@@ -20,7 +20,6 @@ import ctypes
 import hashlib
 import math
 import os
-import sys
 import time as _time
 from dataclasses import dataclass, field
 from typing import Callable, Dict, List, Mapping, Optional, Sequence, Tuple
@@ -510,8 +509,8 @@ def simulate(spec: SystemSpec, *, start: Optional[float] = None, stop: Optional[
             inst.wire(ins, srcs)
 
         for inst in seq:
-            keep_alive.append(_callbacks())
-            cb = keep_alive[-1]
+            cb = _callbacks()
+            keep_alive.append(cb)          # ctypes callbacks must outlive the instance
             _ACTIVE[inst.name] = inst
             inst.fmu.instantiate(callbacks=cb, loggingOn=True)
             inst.bind()

@@ -1,6 +1,5 @@
 """cosim compare: the tube on analytic cases, properties, readers, reports, and fmpy's band."""
 import json
-import math
 import subprocess
 import sys
 

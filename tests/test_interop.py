@@ -11,8 +11,7 @@ import pandas as pd
 import pytest
 
 from cosim import load_system, simulate
-from cosim.compare import Tolerance, compare_frames, read_result
-from cosim.results import write_csv
+from cosim.compare import compare_frames, read_result
 
 pytestmark = pytest.mark.fmu
 NAMES = ("LegSeaPlant", "MracBacksteppingController", "GaitReference")

@@ -67,8 +67,7 @@ def simulate(plant: PlantParams = PlantParams(), control=None,
 
     ctrl_out = type(y_c)._fields
     cols = columns(ctrl_out)
-    data: Dict[str, List[float]] = {k: [] for k in cols}
-    rows = data  # alias for readability below
+    rows: Dict[str, List[float]] = {k: [] for k in cols}
 
     def record(t):
         rows["time"].append(t)
@@ -105,5 +104,5 @@ def simulate(plant: PlantParams = PlantParams(), control=None,
         if not all(math.isfinite(v) for v in x) or not math.isfinite(y_c.U_eq):
             status = f"non-finite state at t={t1!r}"
             break
-    data["status"] = status  # type: ignore[assignment]
-    return data
+    rows["status"] = status  # type: ignore[assignment]
+    return rows

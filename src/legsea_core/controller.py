@@ -143,13 +143,11 @@ def evaluate(cc: ControllerConstants, s: Sequence[float], u: Sequence[float], h:
     # phi''' from the time derivative of Eq. (28)
     x2ddot = (-c.D * x2dot - mgd * cx * x2 + z2) / c.J
 
-    # reference model, Eq. (34), and its derivative
+    # reference model, Eq. (34): X_m' (enough for e' and sig'; no higher derivative is needed)
     (a11, a12), (a21, a22) = p.Am
     b1, b2 = p.Bm
     xmd1 = a11 * xm1 + a12 * xm2 + b1 * r
     xmd2 = a21 * xm1 + a22 * xm2 + b2 * r
-    xmdd1 = a11 * xmd1 + a12 * xmd2 + b1 * rd
-    xmdd2 = a21 * xmd1 + a22 * xmd2 + b2 * rd
 
     # tracking error, Eq. (39), and sig = e^T P B with its derivative
     e1, e2 = x1 - xm1, x2 - xm2

@@ -100,7 +100,7 @@ class _Eval(NamedTuple):
 
 def evaluate(pc: PidConstants, s: Sequence[float], u: Sequence[float]) -> _Eval:
     p, c = pc.params, pc.nominal
-    r, rd, rdd, x1, x2, z1, z2 = u[0], u[1], u[2], u[3], u[4], u[5], u[6]
+    r, rd, x1, x2, z1, z2 = u[0], u[1], u[3], u[4], u[5], u[6]
     xm1, xm2 = s[XM1], s[XM2]
     (a11, a12), (a21, a22) = p.Am
     xmd1 = a11 * xm1 + a12 * xm2 + p.Bm[0] * r

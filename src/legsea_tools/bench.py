@@ -88,7 +88,7 @@ def _libcosim(spec, repeats: int, stop: float, step: float) -> None:
     from cosim.errors import CosimError
     from cosim.libcosim import run
     try:
-        import libcosimpy  # noqa: F401
+        import libcosimpy  # noqa: F401  (only: is it installed?)
     except ImportError:
         print("libcosim: libcosimpy not installed, skipped")
         return
@@ -97,6 +97,9 @@ def _libcosim(spec, repeats: int, stop: float, step: float) -> None:
         t0 = time.perf_counter()
         r = simulate(spec, stop=stop, step=step, algorithm="jacobi")
         ours.append(time.perf_counter() - t0)
+        if not r.ok:
+            print(f"co-simulation (jacobi) failed: {r.message}")
+            return
         try:
             with tempfile.TemporaryDirectory() as d:
                 lc_rec.append(run(spec.path, stop, d, step))
