@@ -27,6 +27,7 @@ import math
 from dataclasses import dataclass
 from typing import List, NamedTuple, Sequence, Tuple
 
+from .geometry import gravity_term, kernel
 from .params import ControllerParams, Matrix2, PlantConstants
 
 # input indices
@@ -188,19 +189,8 @@ def evaluate(cc: ControllerConstants, s: Sequence[float], u: Sequence[float], h:
     v_1_d = v_x_dd - 2.0 * sig_d * Lam - p.k1 * (z2 - v_x_d)
 
     # G, G', G'' (Eq. 24) and F_R/m_C (Eq. 9) of the nominal geometry, in one pass
-    b = c.alpha + x1
-    sb, cb = math.sin(b), math.cos(b)
-    L = math.sqrt(c.d4 * c.d4 + c.d5 * c.d5 + c.d6 * c.d6 + 2.0 * c.d6 * (c.d4 * sb - c.d5 * cb))
-    L1 = c.d6 * (c.d4 * cb + c.d5 * sb) / L
-    L2 = (c.d6 * (c.d5 * cb - c.d4 * sb) - L1 * L1) / L
-    dl = x1 + c.alpha + 0.5 * math.pi - c.sigma
-    sd, qd = math.sin(dl), math.cos(dl)
-    kappa = -1.0 / (c.k * c.d6 * c.d7)
-    nn = L1 * sd - L * qd
-    G0 = kappa * L / sd
-    G1 = kappa * nn / (sd * sd)
-    G2 = kappa * ((L2 + L) * sd * sd - 2.0 * qd * nn) / (sd * sd * sd)
-    grav = (c.m / c.m_C) * c.g * c.d3 * sx * L / (c.d6 * c.d7 * sd)
+    L, _, _, sd, _, G0, G1, G2 = kernel(c, x1)
+    grav = gravity_term(c, sx, L, sd)
     Gd = G1 * x2
     Gdd = G2 * x2 * x2 + G1 * x2dot
 

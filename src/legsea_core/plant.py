@@ -18,7 +18,7 @@ from __future__ import annotations
 import math
 from typing import NamedTuple, Sequence, Tuple
 
-from .geometry import G_derivatives
+from .geometry import G_derivatives, kernel
 from .params import PlantConstants
 
 # state indices
@@ -28,16 +28,12 @@ STATE_NAMES = ("phi", "phi_dot", "delta", "delta_dot")
 U_EQ, TAU_D = 0, 1
 INPUT_NAMES = ("U_eq", "tau_D")
 
-HALF_PI = 0.5 * math.pi
-
 
 def rhs(t: float, x: Sequence[float], u: Sequence[float], c: PlantConstants) -> Tuple[float, float, float, float]:
     """dx/dt = f(t, x, u, p): Eqs. (28), (22), (9), (23). ``t`` is unused (autonomous)."""
     phi, w, dl, dld = x[0], x[1], x[2], x[3]
-    b = c.alpha + phi
-    L = math.sqrt(c.d4 * c.d4 + c.d5 * c.d5 + c.d6 * c.d6
-                  + 2.0 * c.d6 * (c.d4 * math.sin(b) - c.d5 * math.cos(b)))      # Eq. (10)
-    arm = c.d6 * c.d7 * math.sin(phi + c.alpha + HALF_PI - c.sigma) / L         # Eq. (4)
+    L, sd = kernel(c, phi, 0)                                                   # Eqs. (10), (3)
+    arm = c.d6 * c.d7 * sd / L                                                  # Eq. (4)
     tau = -c.k * dl * arm                                                       # Eq. (23)
     sphi = math.sin(phi)
     phi_dd = (-c.D * w - c.m * c.g * c.d3 * sphi + u[1] + tau) / c.J            # Eq. (28)
@@ -89,15 +85,7 @@ class PlantOutputs(NamedTuple):
 def outputs(x: Sequence[float], c: PlantConstants) -> PlantOutputs:
     """Outputs from the state: Eqs. (7), (10), (23)-(25), in one pass over the geometry."""
     phi, w, dl, dld = x[0], x[1], x[2], x[3]
-    b = c.alpha + phi
-    sb, cb = math.sin(b), math.cos(b)
-    L = math.sqrt(c.d4 * c.d4 + c.d5 * c.d5 + c.d6 * c.d6 + 2.0 * c.d6 * (c.d4 * sb - c.d5 * cb))
-    L1 = c.d6 * (c.d4 * cb + c.d5 * sb) / L
-    d = phi + c.alpha + HALF_PI - c.sigma
-    sd, qd = math.sin(d), math.cos(d)
-    kappa = -1.0 / (c.k * c.d6 * c.d7)
-    g0 = kappa * L / sd                               # Eq. (24)
-    g1 = kappa * (L1 * sd - L * qd) / (sd * sd)       # dG/dphi
+    L, _, _, _, _, g0, g1, _ = kernel(c, phi)         # Eqs. (10), (24) and dG/dphi
     tau = dl / g0
     tau_dot = (dld - tau * g1 * w) / g0               # Eq. (25)
     return PlantOutputs(phi, w, tau, tau_dot, dl, L, -c.k * dl)
