@@ -26,6 +26,7 @@ def native_lib(built_fmus, tmp_path_factory):
     dp = ctypes.POINTER(ctypes.c_double)
     lib.legsea_plant_rhs.argtypes = [dp, dp, dp, dp]
     lib.legsea_plant_outputs.argtypes = [dp, dp, dp]
+    lib.legsea_plant_kernel.argtypes = [dp, ctypes.c_double, dp]
     return lib
 
 
@@ -65,6 +66,25 @@ def test_native_and_python_right_hand_sides_agree_on_random_cases(native_lib):
         for a, b in zip(y, pl.outputs(x, c)):
             assert a == pytest.approx(b, rel=1e-12, abs=1e-300)
     assert worst < 1e-12
+
+
+def test_native_geometry_kernel_is_the_python_kernel(native_lib):
+    # the one C mirror of legsea_core.geometry.kernel: L, L', L'', sin/cos delta, G, G', G''
+    from legsea_core import geometry
+    rng = random.Random(11)
+    vars_ = [0.0] * len(PARAMS)
+    p = PlantParams()
+    for k in ("m", "D", "k", "d1", "d2", "d3", "d4", "d5", "zeta", "g"):
+        vars_[PARAMS.index(k)] = getattr(p, k)
+    vars_[PARAMS.index("max_internal_step")] = 1e-3
+    c = p.derived()
+    lo = geometry.singular_angle(c)
+    for _ in range(300):
+        phi = rng.uniform(lo + 0.05, lo + 3.0)
+        out = _arr([0.0] * 8)
+        assert native_lib.legsea_plant_kernel(_arr(vars_), phi, out) == 0
+        for a, b in zip(out, geometry.kernel(c, phi)):
+            assert a == pytest.approx(b, rel=1e-12, abs=1e-300)
 
 
 def test_native_plant_in_closed_loop_matches_the_python_plant(scenario_ssd):

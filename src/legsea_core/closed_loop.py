@@ -1,7 +1,8 @@
 """In-process sampled-data closed loop, without FMI (verification and baseline).
 
 It reproduces, call for call, what the co-simulation master does with the
-three FMUs (docs/cosim.md):
+reference, controller and plant FMUs (docs/cosim.md), wired as
+:data:`legsea_core.components.WIRES` says (the same wires the system files use):
 
 - ``gauss-seidel`` (default), order reference -> plant -> controller: the
   plant integrates [t_k, t_k+1] with U_k held; the controller then receives
@@ -17,15 +18,28 @@ from typing import Callable, Dict, List, Optional, Tuple
 from . import controller as mrac
 from . import pid as pid_mod
 from . import plant as pl
+from .components import GAIT, MRAC, PID, PLANT, WIRES
 from .params import ControllerParams, PlantParams, ReferenceParams
 from .pid import PidParams
 from .reference import fourier
 
 RefFn = Callable[[float], Tuple[float, float, float]]
 
-PLANT_OUT = pl.PlantOutputs._fields
-CTRL_OUT = mrac.ControllerOutputs._fields
-REF_OUT = ("r", "r_dot", "r_ddot")
+PLANT_OUT = PLANT.output_names()
+CTRL_OUT = MRAC.output_names()
+REF_OUT = GAIT.output_names()
+
+
+def _plan(controller):
+    """Per controller input, where it comes from: (0 = reference, 1 = plant, output index)."""
+    src = {(b, i): (a, o) for a, o, b, i in WIRES}
+    roles = {"reference": (0, GAIT), "plant": (1, PLANT)}
+    plan = []
+    for name in controller.input_names():
+        role, out = src[("controller", name)]
+        k, comp = roles[role]
+        plan.append((k, comp.output_names().index(out)))
+    return plan
 
 
 def columns(ctrl_out=CTRL_OUT) -> List[str]:
@@ -52,7 +66,13 @@ def simulate(plant: PlantParams = PlantParams(), control=None,
     if scheme not in ("gauss-seidel", "jacobi"):
         raise ValueError(f"`scheme` must be 'gauss-seidel' or 'jacobi', got {scheme!r}")
     control = control if control is not None else ControllerParams()
-    ctl = pid_mod if isinstance(control, PidParams) else mrac
+    ctl, decl = (pid_mod, PID) if isinstance(control, PidParams) else (mrac, MRAC)
+    plan = _plan(decl)
+    i_u = decl.output_names().index(next(o for a, o, b, i in WIRES if a == "controller" and i == "U_eq"))
+
+    def measure(y_ref, y_pl):
+        ys = (y_ref, y_pl)
+        return [ys[k][j] for k, j in plan]
     ref = reference if reference is not None else (lambda t, p=ReferenceParams(): fourier(p, t))
     pc = plant.derived()
     cc = ctl.constants(control)
@@ -62,7 +82,7 @@ def simulate(plant: PlantParams = PlantParams(), control=None,
     s = ctl.initial_state(control)
     y_ref = ref(start)
     y_pl = pl.outputs(x, pc)
-    u_c = list(y_ref) + [y_pl.phi, y_pl.phi_dot, y_pl.tau_sea, y_pl.tau_sea_dot]
+    u_c = measure(y_ref, y_pl)
     y_c = ctl.outputs(cc, s, u_c)
 
     ctrl_out = type(y_c)._fields
@@ -85,17 +105,17 @@ def simulate(plant: PlantParams = PlantParams(), control=None,
         t1 = start + (k + 1) * step
         if scheme == "gauss-seidel":
             y_ref = ref(t1)
-            x = pl.advance(x, (y_c.U_eq, tau_D(t)), pc, t, step, max_internal_step)
+            x = pl.advance(x, (y_c[i_u], tau_D(t)), pc, t, step, max_internal_step)
             y_pl = pl.outputs(x, pc)
             s = ctl.latch(s, u_c)
-            u_c = list(y_ref) + [y_pl.phi, y_pl.phi_dot, y_pl.tau_sea, y_pl.tau_sea_dot]
+            u_c = measure(y_ref, y_pl)
             s = ctl.step(cc, s, u_c, step)
             y_c = ctl.outputs(cc, s, u_c)
         else:
-            u_new = list(y_ref) + [y_pl.phi, y_pl.phi_dot, y_pl.tau_sea, y_pl.tau_sea_dot]
+            u_new = measure(y_ref, y_pl)
             s = ctl.latch(s, u_c)
             u_c = u_new
-            x = pl.advance(x, (y_c.U_eq, tau_D(t)), pc, t, step, max_internal_step)
+            x = pl.advance(x, (y_c[i_u], tau_D(t)), pc, t, step, max_internal_step)
             s = ctl.step(cc, s, u_c, step)
             y_ref = ref(t1)
             y_pl = pl.outputs(x, pc)

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 from typing import List, NamedTuple, Sequence, Tuple
 
 from .geometry import gravity_term, kernel
+from .lyapunov import solve_lyapunov  # noqa: F401  (public name: legsea_core.controller.solve_lyapunov)
 from .params import ControllerParams, Matrix2, PlantConstants
 
 # input indices
@@ -38,34 +39,6 @@ INPUT_NAMES = ("r", "r_dot", "r_ddot", "x1", "x2", "z1", "z2")
 XM1, XM2, KX1, KX2, KR, TH1, TH2, MEM_X2, MEM_VALID, FILT_X2DOT, FILT_PENDING, DT = range(12)
 STATE_NAMES = ("xm1", "xm2", "Kx1", "Kx2", "Kr", "Theta1", "Theta2",
                "mem_x2", "mem_valid", "filt_x2dot", "filt_pending", "dt")
-
-
-def solve_lyapunov(Am: Matrix2, Q: Matrix2) -> Matrix2:
-    """Solve Am^T P + P Am = -Q for symmetric P (Eq. 40), 2x2 in closed form.
-
-    Unknowns (p11, p12, p22) satisfy the 3x3 linear system
-    2 a p11 + 2 c p12 = -q11; b p11 + (a + d) p12 + c p22 = -q12;
-    2 b p12 + 2 d p22 = -q22, with Am = [[a, b], [c, d]].
-    """
-    (a, b), (c, d) = Am
-    M = [[2 * a, 2 * c, 0.0], [b, a + d, c], [0.0, 2 * b, 2 * d]]
-    y = [-Q[0][0], -0.5 * (Q[0][1] + Q[1][0]), -Q[1][1]]
-    # Gaussian elimination with partial pivoting
-    for col in range(3):
-        piv = max(range(col, 3), key=lambda r: abs(M[r][col]))
-        if abs(M[piv][col]) < 1e-14:
-            raise ValueError("Lyapunov equation is singular for this Am")
-        M[col], M[piv] = M[piv], M[col]
-        y[col], y[piv] = y[piv], y[col]
-        for r in range(col + 1, 3):
-            f = M[r][col] / M[col][col]
-            for k in range(col, 3):
-                M[r][k] -= f * M[col][k]
-            y[r] -= f * y[col]
-    p = [0.0, 0.0, 0.0]
-    for r in (2, 1, 0):
-        p[r] = (y[r] - sum(M[r][k] * p[k] for k in range(r + 1, 3))) / M[r][r]
-    return ((p[0], p[1]), (p[1], p[2]))
 
 
 @dataclass(frozen=True)
@@ -215,7 +188,11 @@ def outputs(cc: ControllerConstants, s: Sequence[float], u: Sequence[float]) -> 
 
 def step(cc: ControllerConstants, s: Sequence[float], u: Sequence[float], h: float) -> List[float]:
     """Advance the controller state over a communication step ``h`` (forward Euler)."""
-    ev = evaluate(cc, s, u, h)
+    return step_with(s, h, evaluate(cc, s, u, h))
+
+
+def step_with(s: Sequence[float], h: float, ev: _Eval) -> List[float]:
+    """:func:`step` from ``evaluate(cc, s, u, h)`` already made (the FMU reuses it)."""
     new = list(s)
     for i, d in enumerate(ev.dstate):
         new[i] = s[i] + h * d

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from typing import Mapping, Optional, Tuple
 
 from .errors import ParameterError
+from .lyapunov import solve_lyapunov
 
 Matrix2 = Tuple[Tuple[float, float], Tuple[float, float]]
 Vector2 = Tuple[float, float]
@@ -25,8 +26,16 @@ UNIT = "unit"
 DESC = "description"
 
 
-def _meta(unit: str, description: str) -> dict:
-    return {UNIT: unit, DESC: description}
+def _meta(unit, description: str, **extra) -> dict:
+    """Field metadata read by the component declarations (legsea_core.component.flatten).
+
+    ``unit`` (a str, or a tuple with one unit per vector element) and ``description``;
+    optional ``variability`` ("tunable" default, or "fixed"), ``derived`` (for a field
+    whose default None means "derived": what it is derived as), ``shape`` (of a derived
+    matrix), ``symmetric``, ``sep`` (vector element separator) and ``prefix`` (of a
+    nested group's descriptions).
+    """
+    return {UNIT: unit, DESC: description, **extra}
 
 
 def _check_number(name: str, value, *, positive=False, nonnegative=False) -> float:
@@ -124,11 +133,11 @@ class PlantParams(_Validated):
     d5: float = field(default=0.1180, metadata=_meta("m", "AB = d5 (Table I)"))
     zeta: float = field(default=47.535, metadata=_meta("1/s", "SEA velocity coefficient zeta (Eqs. 20-22)"))
     g: float = field(default=9.81, metadata=_meta("m/s2", "gravitational acceleration g"))
-    m_C: Optional[float] = field(default=None, metadata=_meta("kg", "SEA pseudo-mass m_C (Eq. 6); None -> m"))
-    d6: Optional[float] = field(default=None, metadata=_meta("m", "CE = d6; None -> sqrt(d1^2+(d2+d3)^2)"))
-    d7: Optional[float] = field(default=None, metadata=_meta("m", "EB = d7; None -> sqrt(d4^2+d5^2)"))
-    alpha: Optional[float] = field(default=None, metadata=_meta("rad", "fixed angle alpha; None -> atan2(d1, d2+d3)"))
-    sigma: Optional[float] = field(default=None, metadata=_meta("rad", "fixed angle sigma; None -> atan2(d5, d4)"))
+    m_C: Optional[float] = field(default=None, metadata=_meta("kg", "SEA pseudo-mass m_C (Eq. 6)", derived="m"))
+    d6: Optional[float] = field(default=None, metadata=_meta("m", "CE = d6", derived="sqrt(d1^2+(d2+d3)^2)"))
+    d7: Optional[float] = field(default=None, metadata=_meta("m", "EB = d7", derived="sqrt(d4^2+d5^2)"))
+    alpha: Optional[float] = field(default=None, metadata=_meta("rad", "fixed angle alpha", derived="atan2(d1, d2+d3)"))
+    sigma: Optional[float] = field(default=None, metadata=_meta("rad", "fixed angle sigma", derived="atan2(d5, d4)"))
 
     def __post_init__(self):
         for name in ("m", "D", "k", "d1", "d2", "d3", "d4", "d5", "g"):
@@ -217,18 +226,21 @@ class ControllerParams(_Validated):
     Bm: Vector2 = field(default=(0.0, 6.0), metadata=_meta("1", "reference model B_m (Eq. 34)"))
     Q: Matrix2 = field(default=((3.0, 0.0), (0.0, 1.0)),
                        metadata=_meta("1", "Lyapunov weight Q (Eq. 40)"))
-    P: Optional[Matrix2] = field(default=None, metadata=_meta("1", "Lyapunov matrix P; None -> solve Eq. (40)"))
+    P: Optional[Matrix2] = field(default=None, metadata=_meta(
+        "1", "Lyapunov matrix P", derived="solve Eq. (40) from Q", shape=(2, 2), symmetric=True))
     nominal: PlantParams = field(default_factory=PlantParams,
-                                 metadata=_meta("", "controller's nominal plant model"))
-    f2_mode: str = field(default="eq30", metadata=_meta("", "f2 of Eq. (30) (with zeta terms) or Eq. (55)"))
+                                 metadata=_meta("", "controller's nominal plant model", prefix="controller's nominal "))
+    f2_mode: str = field(default="eq30", metadata=_meta(
+        "", "f2 of Eq. (30) 'eq30' (model-consistent, with zeta terms) or Eq. (55) 'eq55'"))
     derivative_mode: str = field(default="difference", metadata=_meta(
-        "", "how v_x', v_1', G', G'' and phi'' are obtained: model | difference | filtered"))
+        "", "phi'' for v_x', v_1', G'': 'model' (nominal Eq. 28), 'difference' or 'filtered' (of x2)"))
     derivative_tau: float = field(default=0.002, metadata=_meta(
         "s", "time constant of the filtered derivative (derivative_mode='filtered')"))
-    Kx0: Vector2 = field(default=(0.0, 0.0), metadata=_meta("1", "initial K_x estimate"))
+    Kx0: Vector2 = field(default=(0.0, 0.0), metadata=_meta("1", "initial K_x estimate", variability="fixed"))
     Kr0: float = field(default=0.0, metadata=_meta("1", "initial K_r estimate"))
-    Theta0: Vector2 = field(default=(0.0, 0.0), metadata=_meta("1", "initial Theta estimate"))
-    xm0: Vector2 = field(default=(0.0, 0.0), metadata=_meta("rad, rad/s", "reference model initial state"))
+    Theta0: Vector2 = field(default=(0.0, 0.0), metadata=_meta("1", "initial Theta estimate", variability="fixed"))
+    xm0: Vector2 = field(default=(0.0, 0.0), metadata=_meta(("rad", "rad/s"), "reference model initial state",
+                                                            variability="fixed"))
 
     def __post_init__(self):
         for name in ("gamma_x", "gamma_theta", "Am", "Q"):
@@ -261,7 +273,6 @@ class ControllerParams(_Validated):
 
     def lyapunov_P(self) -> Matrix2:
         """P of Eq. (40): the given one, or the solution for Q."""
-        from .controller import solve_lyapunov  # local: controller imports params
         return self.P if self.P is not None else solve_lyapunov(self.Am, self.Q)
 
 
@@ -275,11 +286,11 @@ class ReferenceParams(_Validated):
     period: float = field(default=1.0, metadata=_meta("s", "gait cycle period T"))
     scale: float = field(default=1.0, metadata=_meta("1", "amplitude scale of the hip angle"))
     offset: float = field(default=0.0, metadata=_meta("rad", "offset added to the hip angle"))
-    c0: float = field(default=15.39888, metadata=_meta("deg", "Fourier mean"))
+    c0: float = field(default=15.39888, metadata=_meta("deg", "Fourier mean of the hip angle"))
     a: Tuple[float, ...] = field(default=(22.20865, -2.66477, -1.15822, 0.26384),
-                                 metadata=_meta("deg", "Fourier cosine coefficients"))
+                                 metadata=_meta("deg", "Fourier cosine coefficient", sep=""))
     b: Tuple[float, ...] = field(default=(-0.62615, -2.63287, 1.49471, -0.07066),
-                                 metadata=_meta("deg", "Fourier sine coefficients"))
+                                 metadata=_meta("deg", "Fourier sine coefficient", sep=""))
 
     def __post_init__(self):
         object.__setattr__(self, "period", _check_number("period", self.period, positive=True))
@@ -292,3 +303,21 @@ class ReferenceParams(_Validated):
             raise ParameterError(f"`a` and `b` must have the same length, got {len(a)} and {len(b)}")
         object.__setattr__(self, "a", a)
         object.__setattr__(self, "b", b)
+
+
+@dataclass(frozen=True)
+class PlantSetup(_Validated):
+    """How the plant FMU starts and integrates: initial values (Section 4) and the RK4 substep."""
+    phi0: float = field(default=0.2, metadata=_meta("rad", "initial link angle x1(0) (Section 4)",
+                                                    variability="fixed"))
+    phi_dot0: float = field(default=0.0, metadata=_meta("rad/s", "initial link rate x2(0)", variability="fixed"))
+    tau0: float = field(default=0.0, metadata=_meta("N.m", "initial SEA torque z1(0)", variability="fixed"))
+    tau_dot0: float = field(default=0.0, metadata=_meta("N.m/s", "initial SEA torque rate z2(0)",
+                                                        variability="fixed"))
+    max_internal_step: float = field(default=1e-3, metadata=_meta("s", "largest RK4 substep", variability="fixed"))
+
+    def __post_init__(self):
+        for name in ("phi0", "phi_dot0", "tau0", "tau_dot0"):
+            object.__setattr__(self, name, _check_number(name, getattr(self, name)))
+        if not (isinstance(self.max_internal_step, (int, float)) and self.max_internal_step > 0.0):
+            raise ParameterError(f"`max_internal_step` must be positive, got {self.max_internal_step!r}")

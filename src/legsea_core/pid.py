@@ -47,11 +47,14 @@ class PidParams(_Validated):
     gravity_ff: float = field(default=1.0, metadata=_meta("1", "weight of the gravity feed-forward, 0..1"))
     tau_max: float = field(default=5.0, metadata=_meta("N.m", "limit of the torque demand"))
     U_max: float = field(default=200.0, metadata=_meta("m/s2", "limit of U_eq"))
-    track: str = field(default="reference_model", metadata=_meta("", "reference_model or reference"))
+    track: str = field(default="reference_model", metadata=_meta(
+        "", "follow 'reference_model' (Eq. 34, as the MRAC) or 'reference' r"))
     Am: Matrix2 = field(default=((0.0, 1.0), (-6.0, -4.0)), metadata=_meta("1", "reference model A_m (Eq. 34)"))
     Bm: Vector2 = field(default=(0.0, 6.0), metadata=_meta("1", "reference model B_m (Eq. 34)"))
-    xm0: Vector2 = field(default=(0.0, 0.0), metadata=_meta("rad, rad/s", "reference model initial state"))
-    nominal: PlantParams = field(default_factory=PlantParams, metadata=_meta("", "nominal plant model"))
+    xm0: Vector2 = field(default=(0.0, 0.0), metadata=_meta(("rad", "rad/s"), "reference model initial state",
+                                                            variability="fixed"))
+    nominal: PlantParams = field(default_factory=PlantParams, metadata=_meta(
+        "", "nominal plant model", prefix="controller's nominal "))
 
     def __post_init__(self):
         for name in ("Kp_angle", "Ki_angle", "Kd_angle", "Kp_torque", "Ki_torque", "Kd_torque"):
@@ -70,6 +73,7 @@ class PidParams(_Validated):
 
 @dataclass(frozen=True)
 class PidConstants:
+    """Resolved PID constants (``kc`` in the functions below; ``pc`` is the plant's elsewhere)."""
     params: PidParams
     nominal: object   # PlantConstants
 
@@ -98,8 +102,8 @@ class _Eval(NamedTuple):
     dstate: tuple
 
 
-def evaluate(pc: PidConstants, s: Sequence[float], u: Sequence[float]) -> _Eval:
-    p, c = pc.params, pc.nominal
+def evaluate(kc: PidConstants, s: Sequence[float], u: Sequence[float]) -> _Eval:
+    p, c = kc.params, kc.nominal
     r, rd, x1, x2, z1, z2 = u[0], u[1], u[3], u[4], u[5], u[6]
     xm1, xm2 = s[XM1], s[XM2]
     (a11, a12), (a21, a22) = p.Am
@@ -125,12 +129,16 @@ def evaluate(pc: PidConstants, s: Sequence[float], u: Sequence[float]) -> _Eval:
     return _Eval(out, (xmd1, xmd2, ia, it))
 
 
-def outputs(pc: PidConstants, s: Sequence[float], u: Sequence[float]) -> PidOutputs:
-    return evaluate(pc, s, u).out
+def outputs(kc: PidConstants, s: Sequence[float], u: Sequence[float]) -> PidOutputs:
+    return evaluate(kc, s, u).out
 
 
-def step(pc: PidConstants, s: Sequence[float], u: Sequence[float], h: float) -> List[float]:
-    ev = evaluate(pc, s, u)
+def step(kc: PidConstants, s: Sequence[float], u: Sequence[float], h: float) -> List[float]:
+    return step_with(s, h, evaluate(kc, s, u))
+
+
+def step_with(s: Sequence[float], h: float, ev: _Eval) -> List[float]:
+    """:func:`step` from an evaluation at (s, u) already made (the FMU reuses its output evaluation)."""
     return [s[i] + h * d for i, d in enumerate(ev.dstate)]
 
 

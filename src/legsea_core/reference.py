@@ -12,10 +12,11 @@ from __future__ import annotations
 import bisect
 import csv
 import math
+from dataclasses import dataclass, field
 from typing import List, Sequence, Tuple
 
 from .errors import ParameterError
-from .params import ReferenceParams
+from .params import ReferenceParams, _Validated, _meta
 
 TWO_PI = 2.0 * math.pi
 DEG = math.pi / 180.0
@@ -114,3 +115,22 @@ def _natural_spline_second_derivatives(t: Sequence[float], y: Sequence[float]) -
     for i in range(n - 2, 0, -1):
         m[i] = d[i] - c[i] * m[i + 1]
     return m
+
+
+@dataclass(frozen=True)
+class TableSource(_Validated):
+    """Where the GaitReference FMU takes its angle from: a CSV table, or the Fourier fit."""
+    table_file: str = field(default="", metadata=_meta(
+        "", "CSV of time [s], angle [rad] to use instead of the Fourier fit; empty -> Fourier fit"))
+
+
+def source(p: ReferenceParams, src: TableSource):
+    """t -> (r, r', r''): the table scaled and offset by ``p``, or the Fourier fit of ``p``."""
+    if src.table_file:
+        table = Table.from_csv(src.table_file)
+
+        def fn(t, _tb=table, _p=p):
+            y, yd, ydd = _tb(t)
+            return _p.offset + _p.scale * y, _p.scale * yd, _p.scale * ydd
+        return fn
+    return lambda t, _p=p: fourier(_p, t)

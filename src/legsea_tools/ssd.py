@@ -17,13 +17,26 @@ from xml.sax.saxutils import quoteattr
 
 from . import ROOT
 
-CONTROLLERS = {"mrac": "MracBacksteppingController", "pid": "PidController"}
-PLANTS = {"python": "LegSeaPlant", "native": "LegSeaPlantNative"}
-CONTROLLER_IN = ("r", "r_dot", "r_ddot", "x1", "x2", "z1", "z2")
-WIRES = [("reference", "r", "controller", "r"), ("reference", "r_dot", "controller", "r_dot"),
-         ("reference", "r_ddot", "controller", "r_ddot"), ("plant", "phi", "controller", "x1"),
-         ("plant", "phi_dot", "controller", "x2"), ("plant", "tau_sea", "controller", "z1"),
-         ("plant", "tau_sea_dot", "controller", "z2"), ("controller", "U_eq", "plant", "U_eq")]
+from legsea_core.components import GAIT, MRAC, PID, PLANT, SIGNAL, WIRES as _CORE_WIRES
+
+# everything below comes from the component declarations (legsea_core.components)
+CONTROLLERS = {"mrac": MRAC.name, "pid": PID.name}
+PLANTS = {"python": PLANT.name, "native": "LegSeaPlantNative"}   # the C plant mirrors PLANT's variables
+_DECL = {"mrac": MRAC, "pid": PID}
+CONTROLLER_IN = MRAC.input_names()
+WIRES = [tuple(w) for w in _CORE_WIRES]
+# outputs listed as connectors although nothing is wired to them (recorded for the plots)
+EXTRA_CONNECTORS = {"controller": ("xm1", "e1")}
+
+
+def _connectors(role, component, wires):
+    """All inputs of the component, then its outputs that are wired or listed as extra, in declared order."""
+    wired = {o for a, o, _, _ in wires if a == role}
+    extra = EXTRA_CONNECTORS.get(role, ())
+    return ([(s.name, "input") for s in component.inputs]
+            + [(s.name, "output") for s in component.outputs if s.name in wired or s.name in extra])
+
+
 SHIPPED = {"walking.ssd": dict(controller="mrac", plant="python"),
            "walking_pid.ssd": dict(controller="pid", plant="python"),
            "walking_native.ssd": dict(controller="mrac", plant="native")}
@@ -40,16 +53,15 @@ def walking_ssd(controller: str = "mrac", plant: str = "python", fmu_dir: str = 
         params["plant"]["tau_D"] = 0.0
     for comp, values in (parameters or {}).items():
         params.setdefault(comp, {}).update(values)
-    comps = [("reference", "GaitReference", [("r", "output"), ("r_dot", "output"), ("r_ddot", "output")]),
-             ("controller", CONTROLLERS[controller],
-              [(n, "input") for n in CONTROLLER_IN] + [("U_eq", "output"), ("xm1", "output"), ("e1", "output")]),
-             ("plant", PLANTS[plant], [("U_eq", "input"), ("tau_D", "input"), ("phi", "output"),
-                                       ("phi_dot", "output"), ("tau_sea", "output"), ("tau_sea_dot", "output")])]
     wires = list(WIRES)
     if disturbance is not None:
-        comps.append(("disturbance", "SignalSource", [("y", "output")]))
-        params["disturbance"] = dict(disturbance)
         wires.append(("disturbance", "y", "plant", "tau_D"))
+    comps = [("reference", GAIT.name, _connectors("reference", GAIT, wires)),
+             ("controller", CONTROLLERS[controller], _connectors("controller", _DECL[controller], wires)),
+             ("plant", PLANTS[plant], _connectors("plant", PLANT, wires))]
+    if disturbance is not None:
+        comps.append(("disturbance", SIGNAL.name, _connectors("disturbance", SIGNAL, wires)))
+        params["disturbance"] = dict(disturbance)
     what = {"mrac": "MRAC back-stepping controller", "pid": "cascade PID controller"}[controller]
     out = ['<?xml version="1.0" encoding="UTF-8"?>',
            f"<!-- Written by legsea_tools.ssd ({name}): gait reference -> {what} <-> leg + SEA plant "

@@ -9,12 +9,13 @@
  *   tau_SEA = -k Delta d6 d7 sin(delta) / L_SEA                               Eqs. (4), (23)
  *   F_R/m_C = (m/m_C) g d3 sin(phi) L_SEA / (d6 d7 sin delta)                 Eq. (9)
  *   L_SEA^2 = d4^2 + d5^2 + d6^2 + 2 d6 (d4 sin b - d5 cos b), b = alpha+phi  Eq. (10)
+ * with every geometric term from one function, sea_kernel (the mirror of legsea_core.geometry.kernel),
  * integrated by classical RK4 with inputs held, in the fewest equal substeps not larger
  * than max_internal_step. Value references and start values come from
  * legsea_plant_native_vars.h, generated from the Python FMU by `cosim build`.
  *
- * Besides the FMI functions it exports legsea_plant_rhs() and legsea_plant_outputs()
- * for the tests that compare it with the Python core.
+ * Besides the FMI functions it exports legsea_plant_rhs(), legsea_plant_outputs() and
+ * legsea_plant_kernel() for the tests that compare it with the Python core.
  */
 #include <math.h>
 #include <stdarg.h>
@@ -89,13 +90,32 @@ static const char *configure(const double *v, consts_t *c, char *err, size_t n) 
     return NULL;
 }
 
+/* The geometry kernel, the one C mirror of legsea_core.geometry.kernel (same operations, same order):
+ * order 0 fills k[0..1] = L (Eq. 10), sin delta; order 2 fills k[0..7] =
+ * L, L', L'', sin delta, cos delta, G, G', G'' (Eq. 24 and its phi-derivatives). */
+static void sea_kernel(const consts_t *c, double phi, int order, double *k) {
+    double b = c->alpha + phi, sb = sin(b), cb = cos(b);
+    double L = sqrt(c->d4 * c->d4 + c->d5 * c->d5 + c->d6 * c->d6 + 2.0 * c->d6 * (c->d4 * sb - c->d5 * cb));
+    double d = phi + c->alpha + 0.5 * M_PI - c->sigma, sd = sin(d);
+    k[0] = L; k[1] = sd;
+    if (order == 0) return;
+    double qd = cos(d);
+    double L1 = c->d6 * (c->d4 * cb + c->d5 * sb) / L;
+    double L2 = (c->d6 * (c->d5 * cb - c->d4 * sb) - L1 * L1) / L;
+    double kappa = -1.0 / (c->k * c->d6 * c->d7);
+    double nn = L1 * sd - L * qd;
+    k[0] = L; k[1] = L1; k[2] = L2; k[3] = sd; k[4] = qd;
+    k[5] = kappa * L / sd;
+    k[6] = kappa * nn / (sd * sd);
+    k[7] = kappa * ((L2 + L) * sd * sd - 2.0 * qd * nn) / (sd * sd * sd);
+}
+
 /* Eqs. (28), (22), (9), (23): same operations, same order as legsea_core.plant.rhs */
 static void rhs(const consts_t *c, const double *x, const double *u, double *d) {
-    double phi = x[0], w = x[1], dl = x[2], dld = x[3];
-    double b = c->alpha + phi;
-    double L = sqrt(c->d4 * c->d4 + c->d5 * c->d5 + c->d6 * c->d6
-                    + 2.0 * c->d6 * (c->d4 * sin(b) - c->d5 * cos(b)));
-    double arm = c->d6 * c->d7 * sin(phi + c->alpha + 0.5 * M_PI - c->sigma) / L;
+    double phi = x[0], w = x[1], dl = x[2], dld = x[3], k[2];
+    sea_kernel(c, phi, 0, k);
+    double L = k[0];
+    double arm = c->d6 * c->d7 * k[1] / L;
     double tau = -c->k * dl * arm;
     double sphi = sin(phi);
     double phi_dd = (-c->D * w - c->m * c->g * c->d3 * sphi + u[1] + tau) / c->J;
@@ -118,30 +138,20 @@ static void rk4(const consts_t *c, double *x, const double *u, double h) {
     for (int i = 0; i < 4; i++) x[i] = x[i] + h6 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
 }
 
-/* L_SEA (Eq. 10), G and dG/dphi (Eq. 24) in one pass, as legsea_core.plant.outputs does */
-static void geometry_G(const consts_t *c, double phi, double *L, double *g0, double *g1) {
-    double b = c->alpha + phi, sb = sin(b), cb = cos(b);
-    double l = sqrt(c->d4 * c->d4 + c->d5 * c->d5 + c->d6 * c->d6 + 2.0 * c->d6 * (c->d4 * sb - c->d5 * cb));
-    double l1 = c->d6 * (c->d4 * cb + c->d5 * sb) / l;
-    double dd = phi + c->alpha + 0.5 * M_PI - c->sigma, sd = sin(dd), qd = cos(dd);
-    double kappa = -1.0 / (c->k * c->d6 * c->d7);
-    *L = l;
-    *g0 = kappa * l / sd;
-    *g1 = kappa * (l1 * sd - l * qd) / (sd * sd);
-}
-
 /* Eqs. (7), (10), (24), (25): same as legsea_core.plant.outputs */
 static void outputs(const consts_t *c, const double *x, double *y) {
-    double phi = x[0], w = x[1], dl = x[2], dld = x[3], L, g0, g1;
-    geometry_G(c, phi, &L, &g0, &g1);
+    double phi = x[0], w = x[1], dl = x[2], dld = x[3], k[8];
+    sea_kernel(c, phi, 2, k);
+    double L = k[0], g0 = k[5], g1 = k[6];
     double tau = dl / g0;
     y[0] = phi; y[1] = w; y[2] = tau; y[3] = (dld - tau * g1 * w) / g0; y[4] = dl; y[5] = L; y[6] = -c->k * dl;
 }
 
 /* the paper's initial values (x1, x2, z1, z2) as a state, Eqs. (24)-(25) */
 static void initial_state(const consts_t *c, const double *v, double *x) {
-    double phi0 = v[VR_phi0], w0 = v[VR_phi_dot0], t0 = v[VR_tau0], td0 = v[VR_tau_dot0], L, g0, g1;
-    geometry_G(c, phi0, &L, &g0, &g1);
+    double phi0 = v[VR_phi0], w0 = v[VR_phi_dot0], t0 = v[VR_tau0], td0 = v[VR_tau_dot0], k[8];
+    sea_kernel(c, phi0, 2, k);
+    double g0 = k[5], g1 = k[6];
     x[0] = phi0; x[1] = w0; x[2] = t0 * g0; x[3] = td0 * g0 + t0 * g1 * w0;
 }
 
@@ -177,6 +187,14 @@ int legsea_plant_rhs(const double *vars, const double *x, const double *u, doubl
     char err[256];
     if (configure(vars, &c, err, sizeof err)) return 1;
     rhs(&c, x, u, dx);
+    return 0;
+}
+
+int legsea_plant_kernel(const double *vars, double phi, double *k) {
+    consts_t c;
+    char err[256];
+    if (configure(vars, &c, err, sizeof err)) return 1;
+    sea_kernel(&c, phi, 2, k);
     return 0;
 }
 

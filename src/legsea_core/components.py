@@ -1,0 +1,194 @@
+"""The five components, each declared once, and the walking loop's wiring.
+
+``PLANT`` (LegSeaPlant), ``MRAC`` (MracBacksteppingController), ``PID``
+(PidController), ``GAIT`` (GaitReference), ``SIGNAL`` (SignalSource): see
+:class:`legsea_core.component.Component` for what a declaration holds and
+legsea_fmi.ComponentSlave for the FMU built from it. ``WIRES`` is the walking
+loop (reference -> controller <-> plant), used by the in-process loop
+(closed_loop) and the system file generator (legsea_tools.ssd); it is checked
+against the declarations at import (every end exists, units agree).
+"""
+from __future__ import annotations
+
+import math
+from typing import Dict, Tuple
+
+from . import controller as _mrac
+from . import pid as _pid
+from . import plant as _plant
+from . import reference as _ref
+from . import signal as _signal
+from .component import Component, ParameterGroup, Signal, StepRejected
+from .errors import ParameterError
+from .geometry import HALF_PI, singular_angle
+from .params import ControllerParams, PlantParams, PlantSetup, ReferenceParams
+from .pid import PidParams
+
+# ------------------------------------------------------------------------------ plant
+
+PLANT_INPUTS = (Signal("U_eq", "m/s2", "SEA control input U_eq (Eq. 22)"),
+                Signal("tau_D", "N.m", "disturbance torque tau_D (Eq. 1)"))
+PLANT_OUTPUTS = (Signal("phi", "rad", "link angle phi = x1"),
+                 Signal("phi_dot", "rad/s", "link rate x2"),
+                 Signal("tau_sea", "N.m", "SEA torque z1 = Delta/G (Eq. 24)"),
+                 Signal("tau_sea_dot", "N.m/s", "SEA torque rate z2 (Eq. 25)"),
+                 Signal("delta", "m", "spring deflection Delta = x_C - x_0 (Eq. 22)"),
+                 Signal("L_sea", "m", "SEA length (Eq. 10)"),
+                 Signal("F_sea", "N", "SEA force -k Delta (Eq. 7)"))
+
+
+def _plant_constants(p: PlantParams, setup: PlantSetup):
+    return p.derived(), setup
+
+
+def _plant_initial(k, t0):
+    pc, su = k
+    return _plant.initial_state(pc, su.phi0, su.phi_dot0, su.tau0, su.tau_dot0)
+
+
+def _plant_evaluate(k, x, u, h):
+    return _plant.outputs(x, k[0]), None
+
+
+def _plant_step(k, x, u, t, h, aux):
+    pc, su = k
+    x = _plant.advance(x, u, pc, t, h, su.max_internal_step)
+    lever = math.sin(x[_plant.PHI] + pc.alpha + HALF_PI - pc.sigma)
+    if math.isfinite(lever) and lever <= 1e-3:   # non-finite states: the output check reports them
+        lo = singular_angle(pc)
+        raise StepRejected(
+            f"after the step to t={round(t + h, 12)!r} the link angle phi={x[_plant.PHI]:.6g} rad left the "
+            f"SEA's working range ({lo:.4f}, {lo + math.pi:.4f}) rad, where its lever arm "
+            "d6 d7 sin(delta)/L is positive")
+    return x
+
+
+PLANT = Component(
+    name="LegSeaPlant",
+    description=("Humanoid lower limb (L-shaped link) driven by a linear series elastic actuator: "
+                 "Eqs. (1)-(32) of Luu et al., 'Hybrid Adaptive Control for Series Elastic Actuator "
+                 "of Humanoid Robot'. RK4 with a fixed internal step."),
+    parameters=(ParameterGroup(PlantParams), ParameterGroup(PlantSetup)),
+    inputs=PLANT_INPUTS, outputs=PLANT_OUTPUTS,
+    feedthrough={},   # outputs are functions of the state
+    constants=_plant_constants, initial_state=_plant_initial, evaluate=_plant_evaluate, step=_plant_step)
+
+# ------------------------------------------------------------------------------ controllers
+
+# the measurements and reference every controller takes (same names, so they swap)
+CONTROLLER_INPUTS = (Signal("r", "rad", "reference angle"), Signal("r_dot", "rad/s", "reference rate"),
+                     Signal("r_ddot", "rad/s2", "reference acceleration"),
+                     Signal("x1", "rad", "measured link angle phi"), Signal("x2", "rad/s", "measured link rate"),
+                     Signal("z1", "N.m", "measured SEA torque"), Signal("z2", "N.m/s", "measured SEA torque rate"))
+_ALL_IN = tuple(s.name for s in CONTROLLER_INPUTS)
+
+MRAC_OUTPUTS = (Signal("U_eq", "m/s2", "control input of the SEA (Eq. 58)"),
+                Signal("v_x", "N.m", "MRAC torque command (Eq. 35)"),
+                Signal("v_1", "N.m/s", "back-stepping pseudo-control (Eq. 54)"),
+                Signal("xm1", "rad", "reference model angle (Eq. 34)"),
+                Signal("xm2", "rad/s", "reference model rate (Eq. 34)"),
+                Signal("e1", "rad", "model-following error x1 - xm1 (Eq. 39)"),
+                Signal("e2", "rad/s", "model-following error x2 - xm2 (Eq. 39)"),
+                Signal("Kx1", "1", "adaptive gain K_x1 (Eq. 45)"),
+                Signal("Kx2", "1", "adaptive gain K_x2 (Eq. 45)"),
+                Signal("Kr", "1", "adaptive gain K_r (Eq. 45)"),
+                Signal("Theta1", "1", "adaptive gain Theta_1 (Eq. 45)"),
+                Signal("Theta2", "1", "adaptive gain Theta_2 (Eq. 45)"))
+
+
+def _mrac_evaluate(cc, s, u, h):
+    ev = _mrac.evaluate(cc, s, u, h)
+    return ev.out, ev
+
+
+def _mrac_step(cc, s, u, t, h, ev):
+    return _mrac.step_with(s, h, ev)
+
+
+MRAC = Component(
+    name="MracBacksteppingController",
+    description=("Model reference adaptive control with back-stepping for the SEA-driven leg: "
+                 "Eqs. (33)-(58) of Luu et al.; P solved from Q (Eq. 40) unless P11, P12, P22 are set."),
+    parameters=(ParameterGroup(ControllerParams),),
+    inputs=CONTROLLER_INPUTS, outputs=MRAC_OUTPUTS,
+    feedthrough={"U_eq": _ALL_IN, "v_1": _ALL_IN, "v_x": ("r", "x1", "x2"), "e1": ("x1",), "e2": ("x2",)},
+    constants=_mrac.constants, initial_state=lambda cc, t0: _mrac.initial_state(cc.params),
+    evaluate=_mrac_evaluate, step=_mrac_step, latch=_mrac.latch, step_uses_evaluation=True,
+    sample_interval=lambda s: s[_mrac.DT])
+
+PID_OUTPUTS = (Signal("U_eq", "m/s2", "control input of the SEA (Eq. 22)"),
+               Signal("tau_ref", "N.m", "torque demand of the angle loop"),
+               Signal("xm1", "rad", "reference model angle (Eq. 34)"),
+               Signal("xm2", "rad/s", "reference model rate (Eq. 34)"),
+               Signal("e1", "rad", "x1 - xm1"), Signal("e2", "rad/s", "x2 - xm2"),
+               Signal("I_angle", "rad.s", "angle loop integral"),
+               Signal("I_torque", "N.m.s", "torque loop integral"))
+
+
+def _pid_evaluate(kc, s, u, h):
+    ev = _pid.evaluate(kc, s, u)
+    return ev.out, ev
+
+
+PID = Component(
+    name="PidController",
+    description=("Cascade PID for the SEA-driven leg: joint-angle PID with gravity feed-forward giving a "
+                 "torque demand, SEA-torque PID giving U_eq; output limits and anti-windup."),
+    parameters=(ParameterGroup(PidParams),),
+    inputs=CONTROLLER_INPUTS, outputs=PID_OUTPUTS,
+    feedthrough={"U_eq": _ALL_IN, "tau_ref": ("r", "r_dot", "x1", "x2"), "e1": ("x1",), "e2": ("x2",)},
+    constants=_pid.constants, initial_state=lambda kc, t0: _pid.initial_state(kc.params),
+    evaluate=_pid_evaluate, step=lambda kc, s, u, t, h, ev: _pid.step_with(s, h, ev), latch=_pid.latch,
+    step_uses_evaluation=True)
+
+# ------------------------------------------------------------------------------ sources
+
+GAIT = Component(
+    name="GaitReference",
+    description=("Gait reference for the hip joint: Fourier fit of normative hip flexion "
+                 "(docs/model.md) or a user's CSV table, with r, r' and r''."),
+    parameters=(ParameterGroup(ReferenceParams), ParameterGroup(_ref.TableSource)),
+    inputs=(),
+    outputs=(Signal("r", "rad", "reference hip angle"), Signal("r_dot", "rad/s", "reference hip rate"),
+             Signal("r_ddot", "rad/s2", "reference hip acceleration")),
+    feedthrough={},
+    constants=_ref.source, initial_state=lambda fn, t0: [t0],
+    evaluate=lambda fn, s, u, h: (fn(s[0]), None), step=lambda fn, s, u, t, h, aux: [t + h])
+
+SIGNAL = Component(
+    name="SignalSource",
+    description="Test signal: offset + step + sine, for disturbances and inputs.",
+    parameters=(ParameterGroup(_signal.SignalParams),),
+    inputs=(), outputs=(Signal("y", "1", "the signal"),), feedthrough={},
+    constants=lambda p: p, initial_state=lambda p, t0: [t0],
+    evaluate=lambda p, s, u, h: ((_signal.value(p, s[0]),), None), step=lambda p, s, u, t, h, aux: [t + h])
+
+COMPONENTS: Dict[str, Component] = {c.name: c for c in (PLANT, MRAC, PID, GAIT, SIGNAL)}
+
+# ------------------------------------------------------------------------------ the walking loop
+
+# roles of the loop and what fills them by default
+ROLES: Dict[str, Component] = {"reference": GAIT, "controller": MRAC, "plant": PLANT}
+# (from role, output, to role, input)
+WIRES: Tuple[Tuple[str, str, str, str], ...] = (
+    ("reference", "r", "controller", "r"), ("reference", "r_dot", "controller", "r_dot"),
+    ("reference", "r_ddot", "controller", "r_ddot"), ("plant", "phi", "controller", "x1"),
+    ("plant", "phi_dot", "controller", "x2"), ("plant", "tau_sea", "controller", "z1"),
+    ("plant", "tau_sea_dot", "controller", "z2"), ("controller", "U_eq", "plant", "U_eq"))
+
+
+def check_wires(roles: Dict[str, Component] = ROLES, wires=WIRES) -> None:
+    """Every wire joins an existing output to an existing input of the same unit."""
+    for a, o, b, i in wires:
+        src, dst = roles[a], roles[b]
+        if o not in src.output_names():
+            raise ParameterError(f"wire {a}.{o} -> {b}.{i}: {src.name} has no output {o!r}")
+        if i not in dst.input_names():
+            raise ParameterError(f"wire {a}.{o} -> {b}.{i}: {dst.name} has no input {i!r}")
+        if src.signal(o).unit != dst.signal(i).unit:
+            raise ParameterError(f"wire {a}.{o} -> {b}.{i}: unit {src.signal(o).unit!r} != "
+                                 f"{dst.signal(i).unit!r}")
+
+
+check_wires()
+check_wires({"reference": GAIT, "controller": PID, "plant": PLANT})

@@ -1,0 +1,63 @@
+"""The component declarations (legsea_core.components) and what is derived from them."""
+import math
+
+import pytest
+
+from conftest import load_slave
+from legsea_core import components as comp
+from legsea_core import closed_loop, controller, pid, plant
+from legsea_core.component import assemble, flatten, values_of
+from legsea_core.errors import ParameterError
+from legsea_core.params import ControllerParams, PlantParams, ReferenceParams
+
+
+def test_declared_outputs_are_the_core_outputs():
+    assert comp.PLANT.output_names() == plant.PlantOutputs._fields
+    assert comp.MRAC.output_names() == controller.ControllerOutputs._fields
+    assert comp.PID.output_names() == pid.PidOutputs._fields
+    assert closed_loop.columns()[1:4] == [f"reference.{n}" for n in comp.GAIT.output_names()]
+
+
+def test_flattening_rule_names_and_round_trip():
+    names = [v.name for v in flatten(ControllerParams)]
+    for n in ("gamma_x11", "gamma_x21", "Bm_1", "Bm_2", "P11", "P12", "P22", "nominal.D", "nominal.alpha",
+              "xm0_1", "f2_mode", "derivative_mode"):
+        assert n in names
+    assert "P21" not in names
+    assert [v.name for v in flatten(ReferenceParams)][4:8] == ["a1", "a2", "a3", "a4"]
+    units = {v.name: v.unit for v in flatten(ControllerParams)}
+    assert (units["xm0_1"], units["xm0_2"]) == ("rad", "rad/s")
+    p = ControllerParams(gamma_x=((1.0, 0.5), (0.5, 2.0)), P=((2.0, 0.25), (0.25, 0.2)),
+                         nominal=PlantParams(D=0.7, alpha=0.0))
+    vs = flatten(ControllerParams)
+    assert assemble(ControllerParams, values_of(p, vs)) == p
+    # derived: NaN means None; 0 is a value (alpha = 0 can be set)
+    d = values_of(ControllerParams(), vs)
+    assert math.isnan(d[("nominal", "alpha")]) and assemble(ControllerParams, d).nominal.alpha is None
+    assert assemble(ControllerParams, values_of(p, vs)).nominal.alpha == 0.0
+    d[("P", 0, 0)] = 1.0
+    with pytest.raises(ParameterError, match="`P`: set all of its elements"):
+        assemble(ControllerParams, d)
+
+
+def test_wires_are_checked_against_the_declarations():
+    comp.check_wires()
+    with pytest.raises(ParameterError, match="has no input 'x9'"):
+        comp.check_wires(wires=(("plant", "phi", "controller", "x9"),))
+    with pytest.raises(ParameterError, match="unit"):
+        comp.check_wires(wires=(("plant", "phi_dot", "controller", "x1"),))
+
+
+@pytest.mark.parametrize("rel,decl", [("src/plant_fmu/legsea_plant_slave.py", comp.PLANT),
+                                      ("src/controller_fmu/legsea_mrac_slave.py", comp.MRAC),
+                                      ("src/controller_fmu/legsea_pid_slave.py", comp.PID),
+                                      ("src/reference_fmu/legsea_gait_slave.py", comp.GAIT),
+                                      ("src/signal_fmu/legsea_signal_slave.py", comp.SIGNAL)])
+def test_slaves_have_the_declared_variables(rel, decl):
+    mod = load_slave(rel)
+    s = getattr(mod, decl.name)(instance_name="t", resources=".")
+    got = {v.name: (v.causality.name if v.causality else None) for v in s.vars.values()}
+    want = {v.name: "parameter" for v in decl.variables()}
+    want.update({x.name: "input" for x in decl.inputs})
+    want.update({x.name: "output" for x in decl.outputs})
+    assert got == want
