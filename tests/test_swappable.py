@@ -35,6 +35,14 @@ PARAMS = ["m", "D", "k", "d1", "d2", "d3", "d4", "d5", "zeta", "g", "m_C", "d6",
           "phi", "phi_dot", "tau_sea", "tau_sea_dot", "delta", "L_sea", "F_sea"]
 
 
+def _vars_derived():
+    """All variables 0, the derived plant parameters NaN (= derive them, docs/model.md)."""
+    vars_ = [0.0] * len(PARAMS)
+    for k in ("m_C", "d6", "d7", "alpha", "sigma"):
+        vars_[PARAMS.index(k)] = math.nan
+    return vars_
+
+
 def _arr(values):
     return (ctypes.c_double * len(values))(*values)
 
@@ -52,7 +60,7 @@ def test_native_and_python_right_hand_sides_agree_on_random_cases(native_lib):
         lo = c.sigma - c.alpha - math.pi / 2
         x = [rng.uniform(lo + 0.2, lo + 2.5), rng.uniform(-5, 5), rng.uniform(-1e-3, 1e-3), rng.uniform(-0.1, 0.1)]
         u = [rng.uniform(-50, 50), rng.uniform(-1, 1)]
-        vars_ = [0.0] * len(PARAMS)
+        vars_ = _vars_derived()
         for k, v in p.items():
             vars_[PARAMS.index(k)] = v
         vars_[PARAMS.index("max_internal_step")] = 1e-3
@@ -72,7 +80,7 @@ def test_native_geometry_kernel_is_the_python_kernel(native_lib):
     # the one C mirror of legsea_core.geometry.kernel: L, L', L'', sin/cos delta, G, G', G''
     from legsea_core import geometry
     rng = random.Random(11)
-    vars_ = [0.0] * len(PARAMS)
+    vars_ = _vars_derived()
     p = PlantParams()
     for k in ("m", "D", "k", "d1", "d2", "d3", "d4", "d5", "zeta", "g"):
         vars_[PARAMS.index(k)] = getattr(p, k)

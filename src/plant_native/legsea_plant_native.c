@@ -57,7 +57,7 @@ static void logf_(comp_t *c, fmi2Status st, const char *fmt, ...) {
     if (c->cb.logger) c->cb.logger(c->cb.componentEnvironment, c->name, st, "logStatusError", "%s", buf);
 }
 
-/* resolve the constants (0 means derived, as in the Python FMU); NULL or an error message */
+/* resolve the constants (NaN means derived, as in the Python FMU); NULL or an error message */
 static const char *configure(const double *v, consts_t *c, char *err, size_t n) {
     static const int positive[] = {VR_m, VR_k, VR_d1, VR_d2, VR_d3, VR_d4, VR_d5};
     static const char *pnames[] = {"m", "k", "d1", "d2", "d3", "d4", "d5"};
@@ -79,12 +79,19 @@ static const char *configure(const double *v, consts_t *c, char *err, size_t n) 
     }
     c->m = v[VR_m]; c->D = v[VR_D]; c->k = v[VR_k]; c->d3 = v[VR_d3]; c->d4 = v[VR_d4]; c->d5 = v[VR_d5];
     c->zeta = v[VR_zeta]; c->g = v[VR_g];
-    c->d6 = v[VR_d6] != 0.0 ? v[VR_d6] : hypot(v[VR_d1], v[VR_d2] + v[VR_d3]);
-    c->d7 = v[VR_d7] != 0.0 ? v[VR_d7] : hypot(v[VR_d4], v[VR_d5]);
-    c->alpha = v[VR_alpha] != 0.0 ? v[VR_alpha] : atan2(v[VR_d1], v[VR_d2] + v[VR_d3]);
-    c->sigma = v[VR_sigma] != 0.0 ? v[VR_sigma] : atan2(v[VR_d5], v[VR_d4]);
-    c->m_C = v[VR_m_C] != 0.0 ? v[VR_m_C] : c->m;
-    if (!(c->d6 > 0 && c->d7 > 0 && c->m_C > 0)) { snprintf(err, n, "`d6`, `d7` and `m_C` must be positive"); return err; }
+    c->d6 = !isnan(v[VR_d6]) ? v[VR_d6] : hypot(v[VR_d1], v[VR_d2] + v[VR_d3]);
+    c->d7 = !isnan(v[VR_d7]) ? v[VR_d7] : hypot(v[VR_d4], v[VR_d5]);
+    c->alpha = !isnan(v[VR_alpha]) ? v[VR_alpha] : atan2(v[VR_d1], v[VR_d2] + v[VR_d3]);
+    c->sigma = !isnan(v[VR_sigma]) ? v[VR_sigma] : atan2(v[VR_d5], v[VR_d4]);
+    c->m_C = !isnan(v[VR_m_C]) ? v[VR_m_C] : c->m;
+    static const char *dnames[] = {"m_C", "d6", "d7"};
+    const double dvals[] = {c->m_C, c->d6, c->d7};
+    for (int i = 0; i < 3; i++)
+        if (!(dvals[i] > 0) || !isfinite(dvals[i])) {
+            snprintf(err, n, "`%s` must be positive, got %.17g", dnames[i], dvals[i]);
+            return err;
+        }
+    if (!isfinite(c->alpha) || !isfinite(c->sigma)) { snprintf(err, n, "`alpha` and `sigma` must be finite"); return err; }
     c->J = c->m * c->d3 * c->d3;
     c->omega2 = c->k / c->m_C;
     return NULL;
