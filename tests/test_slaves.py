@@ -133,3 +133,137 @@ def test_model_description_declares_dependencies_and_units():
     assert {names[int(i) - 1] for i in outs["e1"].split()} == {"x1"}
     units = {u.get("name") for u in root.find("UnitDefinitions")}
     assert {"rad", "N.m", "m/s2"} <= units
+
+
+# ------------------------------------------------------------------------------ ComponentSlave
+
+def _counting(monkeypatch, module, name="evaluate"):
+    calls = [0]
+    real = getattr(module, name)
+
+    def counted(*a, **k):
+        calls[0] += 1
+        return real(*a, **k)
+    monkeypatch.setattr(module, name, counted)
+    return calls
+
+
+def test_equations_run_once_per_step_as_in_process(monkeypatch):
+    # Gauss-Seidel as the master does it: set inputs, step, read every output
+    from legsea_core.closed_loop import simulate
+    n = 50
+    calls = _counting(monkeypatch, ctl)
+    simulate(step=1e-3, stop=n * 1e-3)
+    in_process = calls[0]
+    s, vr = make(ctrl_mod.MracBacksteppingController)
+    plant_calls = _counting(monkeypatch, pl, "outputs")
+    p, pvr = make(plant_mod.LegSeaPlant)
+    s.exit_initialization_mode()
+    p.exit_initialization_mode()
+    calls[0] = plant_calls[0] = 0
+    outs = [vr[n_] for n_ in ctl.ControllerOutputs._fields]
+    pouts = [pvr[n_] for n_ in pl.PlantOutputs._fields]
+    u = s.get_real([vr["U_eq"]])[0]
+    for k in range(n):
+        p.set_real([pvr["U_eq"]], [u])
+        assert p.do_step(k * 1e-3, 1e-3)
+        y = p.get_real(pouts)
+        s.set_real([vr[i] for i in ("r", "x1", "x2", "z1", "z2")], [0.1, y[0], y[1], y[2], y[3]])
+        assert s.do_step(k * 1e-3, 1e-3)
+        u = s.get_real(outs)[0]
+    # the control law: the initial outputs, then per step once for the step and once for the outputs,
+    # as in the in-process loop (it ran 3 times per step before ComponentSlave)
+    assert calls[0] == in_process == 2 * n + 1
+    assert plant_calls[0] == n               # the plant's outputs once per step
+
+
+def test_an_input_that_does_not_change_does_not_recompute(monkeypatch):
+    s, vr = make(ctrl_mod.MracBacksteppingController)
+    s.exit_initialization_mode()
+    calls = _counting(monkeypatch, ctl)
+    s.set_real([vr["x1"]], [0.3])
+    s.get_real([vr["U_eq"], vr["Kx1"]])
+    s.set_real([vr["x1"]], [0.3])            # same value
+    s.get_real([vr["U_eq"]])
+    s.set_real([vr["x1"]], [0.31])           # changed: only feedthrough outputs are stale
+    s.get_real([vr["Kx1"], vr["xm1"]])
+    assert calls[0] == 1
+    s.get_real([vr["U_eq"]])
+    assert calls[0] == 2
+
+
+def test_alpha_zero_is_a_value_and_nan_means_derived():
+    import math
+    s, vr = make(plant_mod.LegSeaPlant)
+    assert math.isnan(get(s, vr, "alpha")[0])
+    s.exit_initialization_mode()
+    assert s.constants_[0].alpha == PlantParams().derived().alpha
+    s2, vr2 = make(plant_mod.LegSeaPlant)
+    s2.set_real([vr2["alpha"]], [0.0])
+    s2.exit_initialization_mode()
+    assert s2.constants_[0].alpha == 0.0
+    root = s.to_xml()
+    starts = {sv.get("name"): sv.find("Real").get("start") for sv in root.find("ModelVariables")
+              if sv.find("Real") is not None}
+    assert starts["alpha"] == "NaN" and starts["m"] == "2"
+
+
+def _toy(outputs, step):
+    from legsea_core.component import Component, Signal
+    return Component(name="Toy", description="test", parameters=(), inputs=(Signal("u", "1", "in"),),
+                     outputs=tuple(Signal(f"y{i}", "1", "out") for i in range(len(outputs))), feedthrough={},
+                     constants=lambda: None, initial_state=lambda k, t0: [0.0],
+                     evaluate=lambda k, s, u, h: (outputs, None), step=step)
+
+
+def test_non_finite_outputs_are_checked_one_by_one():
+    import math
+    from legsea_fmi import ComponentSlave
+
+    class Toy(ComponentSlave):
+        component = _toy((math.inf, -math.inf), lambda k, s, u, t, h, aux: s)
+    s = Toy(instance_name="toy")
+    s.exit_initialization_mode()
+    assert s.do_step(0.0, 0.1) is False      # math.fsum([inf, -inf]) would raise instead
+    assert any("non-finite output y0=inf" in m.msg for m in s.log_queue)
+
+
+def test_a_failing_step_is_logged_and_returns_false():
+    from legsea_fmi import ComponentSlave
+
+    def boom(k, s, u, t, h, aux):
+        raise ZeroDivisionError("float division by zero")
+
+    class Toy(ComponentSlave):
+        component = _toy((1.0,), boom)
+    s = Toy(instance_name="toy")
+    s.exit_initialization_mode()
+    assert s.do_step(0.0, 0.1) is False
+    assert s.do_step(0.1, 0.1) is False      # stays failed, says why
+    msgs = [m.msg for m in s.log_queue]
+    assert any("step at t=0.0 failed: float division by zero" in m for m in msgs)
+    assert any("cannot step at t=0.1" in m for m in msgs)
+
+
+def test_slave_class_must_be_named_after_its_component():
+    from legsea_fmi import ComponentSlave
+    with pytest.raises(TypeError, match="must be named after its component"):
+        class Other(ComponentSlave):
+            component = _toy((1.0,), lambda k, s, u, t, h, aux: s)
+
+
+def test_do_step_reuses_the_evaluation_its_outputs_were_served_from(monkeypatch):
+    s, vr = make(ctrl_mod.MracBacksteppingController)
+    s.exit_initialization_mode()
+    s.set_real([vr["x1"]], [0.2])
+    assert s.do_step(0.0, 1e-3)             # the sample interval is now 1e-3
+    calls = _counting(monkeypatch, ctl)
+    s.set_real([vr["x1"]], [0.25])
+    u = s.get_real([vr["U_eq"]])[0]          # evaluated once ...
+    assert s.do_step(1e-3, 1e-3)             # ... and reused by the step (same h)
+    assert calls[0] == 2                     # + the outputs after the step
+    # and it is the same numbers as the core's
+    cc = ctl.constants(ControllerParams())
+    st = ctl.latch(ctl.step(cc, ctl.latch(ctl.initial_state(cc.params), [0.0] * 7),
+                            [0, 0, 0, 0.2, 0, 0, 0], 1e-3), [0, 0, 0, 0.2, 0, 0, 0])
+    assert u == ctl.outputs(cc, st, [0, 0, 0, 0.25, 0, 0, 0]).U_eq
