@@ -16,6 +16,22 @@ REQUIRED = ("time", "reference.r", "plant.phi", "plant.phi_dot", "plant.tau_sea"
 GAINS = ("controller.Kx1", "controller.Kx2", "controller.Kr", "controller.Theta1", "controller.Theta2")
 
 
+def unit(column: str) -> str:
+    """The unit of a ``role.signal`` column, from the component declarations (legsea_core.components)."""
+    from legsea_core.components import ROLES
+    role, _, name = column.partition(".")
+    try:
+        return ROLES[role].signal(name).unit
+    except KeyError:
+        return ""
+
+
+def label(column: str, text=None) -> str:
+    """An axis label ``text [unit]``; ``text`` None: the signal's name, "": the unit alone."""
+    text = column.partition(".")[2] if text is None else text
+    return f"{text} [{unit(column)}]" if text else f"[{unit(column)}]"
+
+
 def missing_columns(df) -> List[str]:
     return [c for c in REQUIRED + GAINS if c not in df.columns]
 
@@ -99,7 +115,7 @@ def plot(df, outdir: str, prefix: str = "walking") -> List[str]:
     ax.plot(t, df["reference.r"], "--", label="desired r")
     ax.plot(t, df["controller.xm1"], "-", label="reference model $x_{m1}$")
     ax.plot(t, df["plant.phi"], ":", lw=2, label="system $x_1=\\varphi$")
-    ax.set(xlabel="time [s]", ylabel="angle [rad]", title="Fig. 2: desired, reference model and system angle")
+    ax.set(xlabel="time [s]", ylabel=label("plant.phi", "angle"), title="Fig. 2: desired, reference model and system angle")
     ax.legend(loc="best")
     ax.grid(alpha=0.3)
     save(fig, "fig2_angle")
@@ -107,10 +123,10 @@ def plot(df, outdir: str, prefix: str = "walking") -> List[str]:
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
     a1.plot(t, df["plant.phi"] - df["controller.xm1"], label="$e_1 = x_1 - x_{m1}$")
     a1.plot(t, df["plant.phi"] - df["reference.r"], alpha=0.6, label="$x_1 - r$")
-    a1.set(ylabel="[rad]", title="Fig. 3: angle and rate errors")
+    a1.set(ylabel=label("controller.e1", ""), title="Fig. 3: angle and rate errors")
     a1.legend(loc="best")
     a2.plot(t, df["plant.phi_dot"] - df["controller.xm2"], color="C2", label="$e_2 = x_2 - x_{m2}$")
-    a2.set(xlabel="time [s]", ylabel="[rad/s]")
+    a2.set(xlabel="time [s]", ylabel=label("controller.e2", ""))
     a2.legend(loc="best")
     for a in (a1, a2):
         a.grid(alpha=0.3)
@@ -118,14 +134,14 @@ def plot(df, outdir: str, prefix: str = "walking") -> List[str]:
 
     fig, ax = plt.subplots(figsize=(8, 3.5))
     ax.plot(t, df["plant.tau_sea"], color="C3")
-    ax.set(xlabel="time [s]", ylabel="$\\tau_{SEA}$ [N m]", title="Fig. 4: SEA torque")
+    ax.set(xlabel="time [s]", ylabel=label("plant.tau_sea", "$\\tau_{SEA}$"), title="Fig. 4: SEA torque")
     ax.grid(alpha=0.3)
     save(fig, "fig4_torque")
 
     fig, axes = plt.subplots(len(GAINS), 1, figsize=(8, 8), sharex=True)
     for a, g in zip(axes, GAINS):
         a.plot(t, df[g])
-        a.set_ylabel(g.split(".")[1])
+        a.set_ylabel(label(g))
         a.grid(alpha=0.3)
     axes[0].set_title("Fig. 5: adaptive gains")
     axes[-1].set_xlabel("time [s]")
