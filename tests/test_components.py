@@ -61,3 +61,33 @@ def test_slaves_have_the_declared_variables(rel, decl):
     want.update({x.name: "input" for x in decl.inputs})
     want.update({x.name: "output" for x in decl.outputs})
     assert got == want
+
+
+def test_a_field_added_to_ControllerParams_appears_in_the_fmu_with_no_slave_edit():
+    # what another engineer does: a new scalar float with _meta (here on a subclass)
+    import dataclasses
+    from legsea_core.params import _meta
+    from legsea_fmi import ComponentSlave
+
+    @dataclasses.dataclass(frozen=True)
+    class MoreParams(ControllerParams):
+        sigma_mod: float = dataclasses.field(default=0.0, metadata=_meta("1/s", "sigma-modification rate"))
+        law: str = dataclasses.field(default="plain", metadata=_meta("", "adaptive law"))
+
+    seen = []
+    decl = dataclasses.replace(comp.MRAC, name="More", parameters=(comp.ParameterGroup(MoreParams),),
+                               constants=lambda p: (seen.append(p), controller.constants(p))[1])
+
+    class More(ComponentSlave):
+        component = decl
+    s = More(instance_name="more")
+    vr = {v.name: v.value_reference for v in s.vars.values()}
+    assert "sigma_mod" in vr and "law" in vr
+    s.set_real([vr["sigma_mod"]], [0.25])
+    s.set_string([vr["law"]], ["robust"])
+    s.exit_initialization_mode()
+    assert (seen[-1].sigma_mod, seen[-1].law) == (0.25, "robust")
+    root = s.to_xml()
+    units = {sv.get("name"): (sv.find("Real").get("unit") if sv.find("Real") is not None else None)
+             for sv in root.find("ModelVariables")}
+    assert units["sigma_mod"] == "1/s"
