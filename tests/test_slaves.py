@@ -267,3 +267,33 @@ def test_do_step_reuses_the_evaluation_its_outputs_were_served_from(monkeypatch)
     st = ctl.latch(ctl.step(cc, ctl.latch(ctl.initial_state(cc.params), [0.0] * 7),
                             [0, 0, 0, 0.2, 0, 0, 0], 1e-3), [0, 0, 0, 0.2, 0, 0, 0])
     assert u == ctl.outputs(cc, st, [0, 0, 0, 0.25, 0, 0, 0]).U_eq
+
+
+@pytest.mark.fmu
+@pytest.mark.parametrize("name", ["LegSeaPlant", "MracBacksteppingController"])
+def test_many_instances_of_one_fmu_in_one_process(built_fmus, name):
+    # pythonfmu 0.7.0's binary takes one reference from the slave module's globals per
+    # instance (legsea_fmi._pin_module_globals); without the fix the 2nd instance crashed
+    import subprocess
+    import sys
+    code = (
+        "import sys\n"
+        "from fmpy import extract, read_model_description\n"
+        "from fmpy.fmi2 import FMU2Slave\n"
+        "path = sys.argv[1]\n"
+        "md = read_model_description(path)\n"
+        "d = extract(path)\n"
+        "for k in range(6):\n"
+        "    f = FMU2Slave(guid=md.guid, unzipDirectory=d, modelIdentifier=md.coSimulation.modelIdentifier,\n"
+        "                  instanceName=f'i{k}')\n"
+        "    f.instantiate()\n"
+        "    f.setupExperiment(startTime=0.0)\n"
+        "    f.enterInitializationMode()\n"
+        "    f.exitInitializationMode()\n"
+        "    f.doStep(0.0, 1e-3)\n"
+        "    f.terminate()\n"
+        "    f.freeInstance()\n"
+        "print('instances ok')\n")
+    r = subprocess.run([sys.executable, "-c", code, str(built_fmus / f"{name}.fmu")], capture_output=True,
+                       text=True, timeout=120)
+    assert r.returncode == 0 and "instances ok" in r.stdout, (r.returncode, r.stderr[-500:])

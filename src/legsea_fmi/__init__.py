@@ -74,6 +74,10 @@ __all__ = ["ComponentSlave"]
 
 
 
+# references to slave modules' globals, one per execution of a slave's class statement
+_PINNED: List[dict] = []
+
+
 def _pin_module_globals(cls) -> None:
     """Give back the reference to the slave module's globals that pythonfmu's binary takes away.
 
@@ -84,15 +88,13 @@ def _pin_module_globals(cls) -> None:
     that defines no functions of its own (ours: a class statement) holds few references to
     it, so the second or third instance in a process found a freed dict (the class without
     its attributes, then a segmentation fault). The class statement runs at the import and
-    at each of those executions, so one reference added here per run balances the binary,
-    with one to spare; in a plain import (tests, the builder) it only keeps a module's dict
-    alive, which it is anyway.
+    at each of those executions, so one reference held here per run balances the binary,
+    with one to spare (a list entry per instance; in a plain import, one per import).
     """
-    import ctypes
     import sys
     module = sys.modules.get(cls.__module__)
     if module is not None:
-        ctypes.pythonapi.Py_IncRef(ctypes.py_object(module.__dict__))
+        _PINNED.append(module.__dict__)
 
 
 class ComponentSlave(Fmi2Slave):
