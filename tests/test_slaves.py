@@ -129,7 +129,7 @@ def test_model_description_declares_dependencies_and_units():
     outs = {names[int(u.get("index")) - 1]: u.get("dependencies")
             for u in root.find("ModelStructure/Outputs")}
     assert outs["Kx1"] == ""
-    assert {names[int(i) - 1] for i in outs["U_eq"].split()} == {"r", "r_dot", "r_ddot", "x1", "x2", "z1", "z2"}
+    assert {names[int(i) - 1] for i in outs["U_eq"].split()} == {"r", "r_dot", "r_ddot", "x1", "x2", "z1", "z2", "r_dddot"}
     assert {names[int(i) - 1] for i in outs["e1"].split()} == {"x1"}
     units = {u.get("name") for u in root.find("UnitDefinitions")}
     assert {"rad", "N.m", "m/s2"} <= units

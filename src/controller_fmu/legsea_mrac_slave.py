@@ -20,6 +20,11 @@ _SCALARS = {"gamma_r": ("adaptation gain gamma_r (Eq. 45)", "1"),
             "k2": ("back-stepping gain k2 (Eq. 58)", "1/s"),
             "derivative_tau": ("time constant of the filtered derivative", "s"),
             "Kr0": ("initial K_r estimate", "1")}
+# robust adaptation (legsea_core.adaptation): descriptions and units from ControllerParams
+_SCALARS.update({n: (ControllerParams.meta(n)["description"], ControllerParams.meta(n)["unit"])
+                 for n in ControllerParams.field_names()
+                 if n in ("sigma_mod", "e_mod", "dead_zone") or n.startswith("proj_")})
+_STRINGS = ("projection", "tracking")   # robust projection, tracking mode (legsea_core.prefilter)
 _VECTORS = {"Bm": ("reference model input B_m (Eq. 34)", "1"),
             "Kx0": ("initial K_x estimate", "1"),
             "Theta0": ("initial Theta estimate", "1"),
@@ -36,7 +41,7 @@ _OUTPUTS = (("U_eq", "control input of the SEA (Eq. 58)", "m/s2"),
             ("Kr", "adaptive gain K_r (Eq. 45)", "1"),
             ("Theta1", "adaptive gain Theta_1 (Eq. 45)", "1"),
             ("Theta2", "adaptive gain Theta_2 (Eq. 45)", "1"))
-_ALL_IN = tuple(n for n, _, _ in fmi.CONTROLLER_INPUTS)
+_ALL_IN = tuple(n for n, _, _ in fmi.CONTROLLER_INPUTS) + ("r_dddot",)
 
 
 @fmi.slave
@@ -46,7 +51,7 @@ class MracBacksteppingController(Fmi2Slave):
                    "Eqs. (33)-(58) of Luu et al.; P solved from Q (Eq. 40) unless P11, P12, P22 are set.")
 
     _state_attrs = ("s",)
-    _output_dependencies = {"U_eq": _ALL_IN, "v_1": _ALL_IN, "v_x": ("r", "x1", "x2"),
+    _output_dependencies = {"U_eq": _ALL_IN, "v_1": _ALL_IN, "v_x": ("r", "r_dot", "r_ddot", "x1", "x2"),
                             "e1": ("x1",), "e2": ("x2",)}
 
     def __init__(self, **kwargs):
@@ -78,7 +83,12 @@ class MracBacksteppingController(Fmi2Slave):
         fmi.string(self, "f2_mode", description="f2 of Eq. (30) 'eq30' (model-consistent) or Eq. (55) 'eq55'")
         fmi.string(self, "derivative_mode", description=(
             "phi'' for v_x', v_1', G'': 'model' (nominal Eq. 28), 'difference' or 'filtered' (of x2)"))
+        for name in _STRINGS:
+            setattr(self, name, getattr(d, name))
+            fmi.string(self, name, description=ControllerParams.meta(name)["description"])
         fmi.controller_inputs(self)
+        self.r_dddot = 0.0
+        fmi.input_(self, "r_dddot", "reference jerk d3r/dt3 (used by the tracking mode only)", "rad/s3")
         self._out = [0.0] * len(_OUTPUTS)
         for i, (name, desc, unit) in enumerate(_OUTPUTS):
             fmi.output(self, name, desc, unit, index=i)
@@ -87,7 +97,7 @@ class MracBacksteppingController(Fmi2Slave):
         self._initialized = False
 
     def _inputs(self):
-        return [self.r, self.r_dot, self.r_ddot, self.x1, self.x2, self.z1, self.z2]
+        return [self.r, self.r_dot, self.r_ddot, self.x1, self.x2, self.z1, self.z2, self.r_dddot]
 
     def _params(self):
         mat = {n: ((getattr(self, f"{n}11"), getattr(self, f"{n}12")),
@@ -98,7 +108,8 @@ class MracBacksteppingController(Fmi2Slave):
             P = ((self.P11, self.P12), (self.P12, self.P22))
         return ControllerParams(**mat, **vec, **{n: getattr(self, n) for n in _SCALARS}, P=P,
                                 nominal=fmi.plant_params(self, "nominal_"), f2_mode=self.f2_mode,
-                                derivative_mode=self.derivative_mode)
+                                derivative_mode=self.derivative_mode,
+                                **{n: getattr(self, n) for n in _STRINGS})
 
     def _configure(self, keep_state=False):
         p = self._params()

@@ -19,13 +19,13 @@ from . import pid as pid_mod
 from . import plant as pl
 from .params import ControllerParams, PlantParams, ReferenceParams
 from .pid import PidParams
-from .reference import fourier
+from .reference import fourier_jerk
 
 RefFn = Callable[[float], Tuple[float, float, float]]
 
 PLANT_OUT = pl.PlantOutputs._fields
 CTRL_OUT = mrac.ControllerOutputs._fields
-REF_OUT = ("r", "r_dot", "r_ddot")
+REF_OUT = ("r", "r_dot", "r_ddot", "r_dddot")
 
 
 def columns(ctrl_out=CTRL_OUT) -> List[str]:
@@ -39,21 +39,30 @@ def simulate(plant: PlantParams = PlantParams(), control=None,
              start: float = 0.0, phi0: float = 0.2, phi_dot0: float = 0.0, tau0: float = 0.0,
              tau_dot0: float = 0.0, max_internal_step: float = 1e-3,
              tau_D: Callable[[float], float] = lambda t: 0.0, scheme: str = "gauss-seidel",
-             ) -> Dict[str, List[float]]:
+             record_every: int = 1) -> Dict[str, List[float]]:
     """Run the closed loop on the grid t_k = start + k*step; return columns of floats.
 
     ``control`` is a ControllerParams (MRAC back-stepping, default) or a PidParams.
+    ``reference(t)`` returns (r, r', r'') or (r, r', r'', r_dddot); r_dddot = 0 when not given
+    (it is used only by the MRAC tracking mode).
     Stops early (and says so in ``result['status']``) if a state becomes non-finite.
+    ``record_every`` = n records every n-th step only (long walks: less memory).
     """
     if not step > 0.0:
         raise ValueError(f"`step` must be positive, got {step!r}")
     if not stop > start:
         raise ValueError(f"`stop` must be greater than `start`, got {stop!r} <= {start!r}")
+    if not (isinstance(record_every, int) and record_every >= 1):
+        raise ValueError(f"`record_every` must be a positive integer, got {record_every!r}")
     if scheme not in ("gauss-seidel", "jacobi"):
         raise ValueError(f"`scheme` must be 'gauss-seidel' or 'jacobi', got {scheme!r}")
     control = control if control is not None else ControllerParams()
     ctl = pid_mod if isinstance(control, PidParams) else mrac
-    ref = reference if reference is not None else (lambda t, p=ReferenceParams(): fourier(p, t))
+    ref0 = reference if reference is not None else (lambda t, p=ReferenceParams(): fourier_jerk(p, t))
+
+    def ref(t):
+        y = tuple(ref0(t))
+        return y if len(y) == 4 else y + (0.0,)
     pc = plant.derived()
     cc = ctl.constants(control)
     n_steps = int(round((stop - start) / step))
@@ -62,7 +71,7 @@ def simulate(plant: PlantParams = PlantParams(), control=None,
     s = ctl.initial_state(control)
     y_ref = ref(start)
     y_pl = pl.outputs(x, pc)
-    u_c = list(y_ref) + [y_pl.phi, y_pl.phi_dot, y_pl.tau_sea, y_pl.tau_sea_dot]
+    u_c = list(y_ref[:3]) + [y_pl.phi, y_pl.phi_dot, y_pl.tau_sea, y_pl.tau_sea_dot, y_ref[3]]
     y_c = ctl.outputs(cc, s, u_c)
 
     ctrl_out = type(y_c)._fields
@@ -88,11 +97,11 @@ def simulate(plant: PlantParams = PlantParams(), control=None,
             x = pl.advance(x, (y_c.U_eq, tau_D(t)), pc, t, step, max_internal_step)
             y_pl = pl.outputs(x, pc)
             s = ctl.latch(s, u_c)
-            u_c = list(y_ref) + [y_pl.phi, y_pl.phi_dot, y_pl.tau_sea, y_pl.tau_sea_dot]
+            u_c = list(y_ref[:3]) + [y_pl.phi, y_pl.phi_dot, y_pl.tau_sea, y_pl.tau_sea_dot, y_ref[3]]
             s = ctl.step(cc, s, u_c, step)
             y_c = ctl.outputs(cc, s, u_c)
         else:
-            u_new = list(y_ref) + [y_pl.phi, y_pl.phi_dot, y_pl.tau_sea, y_pl.tau_sea_dot]
+            u_new = list(y_ref[:3]) + [y_pl.phi, y_pl.phi_dot, y_pl.tau_sea, y_pl.tau_sea_dot, y_ref[3]]
             s = ctl.latch(s, u_c)
             u_c = u_new
             x = pl.advance(x, (y_c.U_eq, tau_D(t)), pc, t, step, max_internal_step)
@@ -100,7 +109,8 @@ def simulate(plant: PlantParams = PlantParams(), control=None,
             y_ref = ref(t1)
             y_pl = pl.outputs(x, pc)
             y_c = ctl.outputs(cc, s, u_c)
-        record(t1)
+        if (k + 1) % record_every == 0:
+            record(t1)
         if not all(math.isfinite(v) for v in x) or not math.isfinite(y_c.U_eq):
             status = f"non-finite state at t={t1!r}"
             break

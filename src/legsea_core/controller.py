@@ -25,18 +25,25 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import List, NamedTuple, Sequence, Tuple
+from typing import List, NamedTuple, Optional, Sequence, Tuple
 
+from . import adaptation, prefilter
 from .params import ControllerParams, Matrix2, PlantConstants
 
 # input indices
 R, R_DOT, R_DDOT, X1, X2, Z1, Z2 = range(7)
 INPUT_NAMES = ("r", "r_dot", "r_ddot", "x1", "x2", "z1", "z2")
+# r_dddot (tracking mode only), appended so that the indices above stay; 7 inputs are accepted
+R_DDDOT = 7
+INPUT_NAMES = INPUT_NAMES + ("r_dddot",)
 
 # state indices
 XM1, XM2, KX1, KX2, KR, TH1, TH2, MEM_X2, MEM_VALID, FILT_X2DOT, FILT_PENDING, DT = range(12)
 STATE_NAMES = ("xm1", "xm2", "Kx1", "Kx2", "Kr", "Theta1", "Theta2",
                "mem_x2", "mem_valid", "filt_x2dot", "filt_pending", "dt")
+# previous r_dddot, for the backward difference (4th derivative of r) of the tracking mode (appended)
+MEM_R3 = 12
+STATE_NAMES = STATE_NAMES + ("mem_r3",)
 
 
 def solve_lyapunov(Am: Matrix2, Q: Matrix2) -> Matrix2:
@@ -75,18 +82,21 @@ class ControllerConstants:
     PB: Tuple[float, float]
     Lam: float
     P: Matrix2
+    robust: Optional[adaptation.Robust] = None           # None: the laws of Eq. (45)
+    track: Optional[Tuple[float, float, float]] = None   # (a0, a1, b) in tracking mode
 
 
 def constants(p: ControllerParams) -> ControllerConstants:
     nominal = p.nominal.derived()
     P = p.lyapunov_P()
     return ControllerConstants(params=p, nominal=nominal, PB=(P[0][1], P[1][1]),
-                               Lam=1.0 / nominal.J, P=P)
+                               Lam=1.0 / nominal.J, P=P, robust=adaptation.from_params(p),
+                               track=prefilter.coefficients(p.Am, p.Bm) if p.tracking != "off" else None)
 
 
 def initial_state(p: ControllerParams) -> List[float]:
     return [p.xm0[0], p.xm0[1], p.Kx0[0], p.Kx0[1], p.Kr0, p.Theta0[0], p.Theta0[1],
-            0.0, 0.0, 0.0, 0.0, 0.0]
+            0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
 
 
 class ControllerOutputs(NamedTuple):
@@ -123,6 +133,11 @@ def evaluate(cc: ControllerConstants, s: Sequence[float], u: Sequence[float], h:
     p = cc.params
     c = cc.nominal
     r, rd, rdd, x1, x2, z1, z2 = u[0], u[1], u[2], u[3], u[4], u[5], u[6]
+    # ---- tracking-mode hook (legsea_core.prefilter): from here on r is the command r_c ----
+    if cc.track is not None:
+        r4 = (u[R_DDDOT] - s[MEM_R3]) / h if (s[MEM_VALID] > 0.5 and h > 0.0) else 0.0
+        r, rd, rdd = prefilter.command(cc.track, r, rd, rdd, u[R_DDDOT], r4)
+    # ---- end of the tracking-mode hook ----
     xm1, xm2 = s[XM1], s[XM2]
     kx1, kx2, kr, t1, t2 = s[KX1], s[KX2], s[KR], s[TH1], s[TH2]
     PB0, PB1 = cc.PB
@@ -154,24 +169,35 @@ def evaluate(cc: ControllerConstants, s: Sequence[float], u: Sequence[float], h:
     sig = PB0 * e1 + PB1 * e2
     sig_d = PB0 * (x2 - xmd1) + PB1 * (x2dot - xmd2)
 
+    # ---- robust-adaptation hook 1 (legsea_core.adaptation): the error the laws use ----
+    rb = cc.robust
+    sa, sa_d = (sig, sig_d) if rb is None else adaptation.error_signal(rb, sig, sig_d)
+    # ---- end of hook 1 (sa is sig itself for the paper's laws) ----
+
     # adaptation laws, Eq. (45) (theta' = -Gamma psi sig), and their derivatives
     (gx11, gx12), (gx21, gx22) = p.gamma_x
     (gt11, gt12), (gt21, gt22) = p.gamma_theta
     gr = p.gamma_r
-    kx1_d = -(gx11 * x1 + gx12 * x2) * sig
-    kx2_d = -(gx21 * x1 + gx22 * x2) * sig
-    kr_d = -gr * r * sig
-    t1_d = -(gt11 * sx + gt12) * sig
-    t2_d = -(gt21 * sx + gt22) * sig
+    kx1_d = -(gx11 * x1 + gx12 * x2) * sa
+    kx2_d = -(gx21 * x1 + gx22 * x2) * sa
+    kr_d = -gr * r * sa
+    t1_d = -(gt11 * sx + gt12) * sa
+    t2_d = -(gt21 * sx + gt22) * sa
     # d/dt (psi sig) for psi = (x1, x2, r, sin x1, 1)
-    q1 = x2 * sig + x1 * sig_d
-    q2 = x2dot * sig + x2 * sig_d
-    q4 = cx * x2 * sig + sx * sig_d
+    q1 = x2 * sa + x1 * sa_d
+    q2 = x2dot * sa + x2 * sa_d
+    q4 = cx * x2 * sa + sx * sa_d
     kx1_dd = -(gx11 * q1 + gx12 * q2)
     kx2_dd = -(gx21 * q1 + gx22 * q2)
-    kr_dd = -gr * (rd * sig + r * sig_d)
-    t1_dd = -(gt11 * q4 + gt12 * sig_d)
-    t2_dd = -(gt21 * q4 + gt22 * sig_d)
+    kr_dd = -gr * (rd * sa + r * sa_d)
+    t1_dd = -(gt11 * q4 + gt12 * sa_d)
+    t2_dd = -(gt21 * q4 + gt22 * sa_d)
+    # ---- robust-adaptation hook 2 (legsea_core.adaptation): leakage and projection ----
+    if rb is not None:
+        (kx1_d, kx2_d, kr_d, t1_d, t2_d), (kx1_dd, kx2_dd, kr_dd, t1_dd, t2_dd) = adaptation.modify(
+            rb, (kx1, kx2, kr, t1, t2), (kx1_d, kx2_d, kr_d, t1_d, t2_d),
+            (kx1_dd, kx2_dd, kr_dd, t1_dd, t2_dd), sa, sa_d)
+    # ---- end of hook 2 ----
 
     # MRAC law, Eq. (35): v_x = theta . psi, and its first two time derivatives
     p4d = cx * x2
@@ -229,6 +255,10 @@ def step(cc: ControllerConstants, s: Sequence[float], u: Sequence[float], h: flo
     new = list(s)
     for i, d in enumerate(ev.dstate):
         new[i] = s[i] + h * d
+    # ---- projection hook (legsea_core.adaptation): the integrated gains stay in their box ----
+    if cc.robust is not None and cc.robust.project:
+        new[KX1:TH2 + 1] = adaptation.clip(cc.robust, new[KX1:TH2 + 1])
+    # ---- end of the projection hook ----
     new[FILT_PENDING] = ev.x2dot   # becomes the filter state at the next latch
     new[DT] = h
     return new
@@ -242,6 +272,8 @@ def latch(s: Sequence[float], previous_inputs: Sequence[float]) -> List[float]:
     """
     new = list(s)
     new[MEM_X2] = previous_inputs[X2]
+    if len(previous_inputs) > R_DDDOT:   # r_dddot memory of the tracking mode
+        new[MEM_R3] = previous_inputs[R_DDDOT]
     new[FILT_X2DOT] = s[FILT_PENDING]
     new[MEM_VALID] = 1.0
     return new

@@ -229,6 +229,28 @@ class ControllerParams(_Validated):
     Kr0: float = field(default=0.0, metadata=_meta("1", "initial K_r estimate"))
     Theta0: Vector2 = field(default=(0.0, 0.0), metadata=_meta("1", "initial Theta estimate"))
     xm0: Vector2 = field(default=(0.0, 0.0), metadata=_meta("rad, rad/s", "reference model initial state"))
+    # robust adaptation (legsea_core.adaptation, docs/model.md "Robust adaptation"); all off = Eq. (45)
+    sigma_mod: float = field(default=0.0, metadata=_meta(
+        "1/s", "sigma-modification leakage sigma: theta' = -Gamma (psi e^T P B + sigma (theta - theta0)); 0 = off"))
+    e_mod: float = field(default=0.0, metadata=_meta(
+        "1", "e-modification weight nu: theta' = -Gamma (psi e^T P B + nu |e^T P B| (theta - theta0)); 0 = off"))
+    dead_zone: float = field(default=0.0, metadata=_meta(
+        "rad/s", "dead-zone width g0 on the adaptation error e^T P B (no adaptation while |e^T P B| <= g0); 0 = off"))
+    projection: str = field(default="off", metadata=_meta(
+        "", "parameter projection of the adaptive gains: 'off' or 'box' (bounds proj_<gain>_min/max)"))
+    proj_Kx1_min: float = field(default=-5.0, metadata=_meta("1", "projection: lower bound of Kx1 (projection='box')"))
+    proj_Kx1_max: float = field(default=5.0, metadata=_meta("1", "projection: upper bound of Kx1 (projection='box')"))
+    proj_Kx2_min: float = field(default=-1.0, metadata=_meta("1", "projection: lower bound of Kx2 (projection='box')"))
+    proj_Kx2_max: float = field(default=1.0, metadata=_meta("1", "projection: upper bound of Kx2 (projection='box')"))
+    proj_Kr_min: float = field(default=-5.0, metadata=_meta("1", "projection: lower bound of Kr (projection='box')"))
+    proj_Kr_max: float = field(default=5.0, metadata=_meta("1", "projection: upper bound of Kr (projection='box')"))
+    proj_Theta1_min: float = field(default=-5.0, metadata=_meta("1", "projection: lower bound of Theta1 (projection='box')"))
+    proj_Theta1_max: float = field(default=5.0, metadata=_meta("1", "projection: upper bound of Theta1 (projection='box')"))
+    proj_Theta2_min: float = field(default=-1.0, metadata=_meta("1", "projection: lower bound of Theta2 (projection='box')"))
+    proj_Theta2_max: float = field(default=1.0, metadata=_meta("1", "projection: upper bound of Theta2 (projection='box')"))
+    tracking: str = field(default="off", metadata=_meta(
+        "", "tracking mode: 'off' (reference model driven by r, the paper) or 'prefilter' (driven by "
+        "r_c = (r'' + a1 r' + a0 r)/b so that x_m reproduces r; needs the r_dddot input)"))
 
     def __post_init__(self):
         for name in ("gamma_x", "gamma_theta", "Am", "Q"):
@@ -258,6 +280,38 @@ class ControllerParams(_Validated):
         if self.P is not None:
             object.__setattr__(self, "P", _check_matrix("P", self.P))
             _check_spd("P", self.P)
+        # robust adaptation and tracking mode (fields added for issue 10)
+        for name in ("sigma_mod", "e_mod", "dead_zone"):
+            object.__setattr__(self, name, _check_number(name, getattr(self, name), nonnegative=True))
+        from .adaptation import GAINS, PROJECTIONS
+        from .prefilter import TRACKING_MODES, coefficients
+        if self.projection not in PROJECTIONS:
+            raise ParameterError(f"`projection` must be one of {PROJECTIONS}, got {self.projection!r}")
+        for g in GAINS:
+            lo = _check_number(f"proj_{g}_min", getattr(self, f"proj_{g}_min"))
+            hi = _check_number(f"proj_{g}_max", getattr(self, f"proj_{g}_max"))
+            object.__setattr__(self, f"proj_{g}_min", lo)
+            object.__setattr__(self, f"proj_{g}_max", hi)
+            if not lo < hi:
+                raise ParameterError(f"`proj_{g}_min` must be less than `proj_{g}_max`, got {lo!r} >= {hi!r}")
+        if self.projection == "box":
+            for name in ("gamma_x", "gamma_theta"):
+                m = getattr(self, name)
+                if m[0][1] != 0.0 or m[1][0] != 0.0:
+                    raise ParameterError(f"projection='box' needs a diagonal `{name}` (the box is the "
+                                         f"Gamma-metric projection only then), got {m!r}")
+            g0 = (self.Kx0[0], self.Kx0[1], self.Kr0, self.Theta0[0], self.Theta0[1])
+            for g, v in zip(GAINS, g0):
+                if not getattr(self, f"proj_{g}_min") <= v <= getattr(self, f"proj_{g}_max"):
+                    raise ParameterError(f"projection='box': the initial {g} = {v!r} must lie in "
+                                         f"[proj_{g}_min, proj_{g}_max]")
+        if self.tracking not in TRACKING_MODES:
+            raise ParameterError(f"`tracking` must be one of {TRACKING_MODES}, got {self.tracking!r}")
+        if self.tracking != "off":
+            try:
+                coefficients(self.Am, self.Bm)
+            except ValueError as exc:
+                raise ParameterError(f"`tracking`={self.tracking!r}: {exc}") from None
 
     def lyapunov_P(self) -> Matrix2:
         """P of Eq. (40): the given one, or the solution for Q."""

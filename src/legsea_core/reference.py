@@ -37,6 +37,23 @@ def fourier(p: ReferenceParams, t: float) -> Tuple[float, float, float]:
     return p.offset + k * th, k * thd, k * thdd
 
 
+def fourier_jerk(p: ReferenceParams, t: float) -> Tuple[float, float, float, float]:
+    """(r, r', r'', r_dddot) from the Fourier fit; the first three are :func:`fourier`'s, bit for bit.
+
+    r_dddot feeds the tracking mode's command prefilter (legsea_core.prefilter).
+    """
+    r, rd, rdd = fourier(p, t)
+    w = TWO_PI / p.period
+    c1, s1 = math.cos(w * t), math.sin(w * t)
+    cs, sn = 1.0, 0.0
+    thddd = 0.0
+    for n, (a, b) in enumerate(zip(p.a, p.b), start=1):
+        cs, sn = cs * c1 - sn * s1, sn * c1 + cs * s1
+        wn = n * w
+        thddd += wn * wn * wn * (a * sn - b * cs)
+    return r, rd, rdd, p.scale * DEG * thddd
+
+
 class Table:
     """Natural cubic spline through (t_i, y_i); strictly increasing times."""
 
@@ -70,6 +87,14 @@ class Table:
         yd = (ys[i + 1] - ys[i]) / h + (-(3 * a * a - 1) * ms[i] + (3 * b * b - 1) * ms[i + 1]) * h / 6.0
         ydd = a * ms[i] + b * ms[i + 1]
         return y, yd, ydd
+
+    def jerk(self, t: float) -> float:
+        """r_dddot of the spline: piecewise constant (m_i+1 - m_i)/h_i; 0 outside the table."""
+        ts, ms = self.t, self.m
+        if t <= ts[0] or t >= ts[-1]:
+            return 0.0
+        i = bisect.bisect_right(ts, t) - 1
+        return (ms[i + 1] - ms[i]) / (ts[i + 1] - ts[i])
 
     @classmethod
     def from_csv(cls, path: str) -> "Table":

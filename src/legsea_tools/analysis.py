@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import math
 import os
-from typing import Dict, List
+from typing import Dict, List, Optional
 
 import numpy as np
 
@@ -20,11 +20,15 @@ def missing_columns(df) -> List[str]:
     return [c for c in REQUIRED + GAINS if c not in df.columns]
 
 
-def metrics(df, transient: float = 2.0) -> Dict[str, float]:
+def metrics(df, transient: float = 2.0, period: Optional[float] = None) -> Dict[str, float]:
     """Headline metrics; 'after' means t >= start + transient.
 
     e1 = x1 - xm1 is the paper's model-following error (Eq. 39); x1 - r is the
     tracking error of the walking reference itself (docs/model.md, "Which error").
+    The long-walk summary (per gait cycle, burst detector, gain drift;
+    :mod:`legsea_tools.longwalk`) is included under the keys of
+    ``longwalk.summary_keys()``; ``period`` is the gait period [s] (None:
+    estimated from reference.r).
     """
     t = df["time"].to_numpy()
     after = t >= t[0] + transient
@@ -58,7 +62,18 @@ def metrics(df, transient: float = 2.0) -> Dict[str, float]:
     for g in GAINS:
         if g in df.columns:
             out[f"max_abs_{g.split('.')[1]}"] = mx(df[g].to_numpy())
+    from . import longwalk
+    out.update(longwalk.per_cycle(df, transient, period)["summary"])
     return out
+
+
+def burst_warning(m: Dict[str, float]) -> Optional[str]:
+    """One line naming the first burst, or None (no burst, or the detector could not run)."""
+    if m.get("burst") == 1.0:
+        return (f"warning: adaptive burst detected at t = {m['burst_time_s']:.2f} s: high-frequency "
+                f"(> {m['hf_cutoff_hz']:g} Hz) chatter of tau_SEA/U_eq in {int(m['burst_cycles'])} of "
+                f"{int(m['n_cycles'])} gait cycles (docs/robust.md)")
+    return None
 
 
 def format_metrics(m: Dict[str, float]) -> str:
@@ -75,6 +90,16 @@ def format_metrics(m: Dict[str, float]) -> str:
             ("Kx1", "Kx2", "Kr", "Theta1", "Theta2")),
         f"  all signals finite           {'yes' if m['all_finite'] else 'NO'}",
     ]
+    if m.get("n_cycles", 0.0) >= 1.0:
+        burst = {1.0: "YES", 0.0: "no"}.get(m["burst"], "not checked (samples too coarse)")
+        lines += [
+            f"  gait cycles after {tr:g} s      {int(m['n_cycles'])} of {m['period_s']:.3f} s; per cycle: peak "
+            f"|tau_SEA| {m['cycle_peak_tau_sea_min_ratio']:.3f}..{m['cycle_peak_tau_sea_max_ratio']:.3f} x the "
+            f"first, worst max |x1 - xm1| {m['cycle_max_e1_worst']:.4f} rad",
+            f"  burst (HF > {m['hf_cutoff_hz']:g} Hz)         {burst}",
+            "  gain drift [1/s]             " + ", ".join(
+                f"{g}={m[f'drift_{g}_per_s']:.2g}" for g in ("Kx1", "Kx2", "Kr", "Theta1", "Theta2")),
+        ]
     return "\n".join(lines)
 
 

@@ -25,9 +25,22 @@ def report(df, csv_path: str, plots: bool = True, transient: float = 2.0, log=pr
     m = analysis.metrics(df, transient)
     log("metrics:")
     log(analysis.format_metrics(m))
+    warning = analysis.burst_warning(m)
+    if warning:
+        log(warning)
     if plots:
         out = Path(csv_path).parent
         stem = Path(csv_path).stem
         for p in analysis.plot(df, str(out), prefix=stem):
             log(f"wrote {p}")
-    return m
+    # JSON-friendly (NaN -> None): the flat metrics plus the per-cycle arrays under "per_cycle"
+    from .longwalk import per_cycle
+    cycles = per_cycle(df, transient, m.get("period_s") if m.get("period_s") == m.get("period_s") else None)
+    out_m = {k: _json_float(v) for k, v in m.items()}
+    out_m["per_cycle"] = {k: [_json_float(v) for v in vs] for k, vs in cycles["cycles"].items()}
+    return out_m
+
+
+def _json_float(v):
+    v = float(v)
+    return v if v == v and v not in (float("inf"), float("-inf")) else None

@@ -3,7 +3,10 @@
     python -m legsea_tools.ssd          (or: make scenarios)
 
 writes scenarios/walking.ssd (MRAC + Python plant), walking_pid.ssd (the PID
-controller swapped in) and walking_native.ssd (the C plant swapped in). The
+controller swapped in) and walking_native.ssd (the C plant swapped in), and the
+long walks of docs/robust.md: walking_long.ssd (the paper's laws, 600 s),
+walking_robust.ssd (the recommended robust adaptation, 600 s) and
+walking_tracking.ssd (the same with the tracking mode on). The
 comparison study writes variants of them (plant parameters off, a disturbance
 source on tau_D) into its output folder. The test suite checks that the shipped
 files are what this module writes.
@@ -24,9 +27,19 @@ WIRES = [("reference", "r", "controller", "r"), ("reference", "r_dot", "controll
          ("reference", "r_ddot", "controller", "r_ddot"), ("plant", "phi", "controller", "x1"),
          ("plant", "phi_dot", "controller", "x2"), ("plant", "tau_sea", "controller", "z1"),
          ("plant", "tau_sea_dot", "controller", "z2"), ("controller", "U_eq", "plant", "U_eq")]
+# the MRAC controller's tracking mode needs r_dddot as well (the PID has no such input)
+MRAC_WIRES = [("reference", "r_dddot", "controller", "r_dddot")]
+# the recommended robust adaptation and the tracking mode (docs/robust.md), as FMU parameters
+from .longwalk_study import RECOMMENDED, TRACKING, fmu_parameters  # noqa: E402
+ROBUST = fmu_parameters(RECOMMENDED)
 SHIPPED = {"walking.ssd": dict(controller="mrac", plant="python"),
            "walking_pid.ssd": dict(controller="pid", plant="python"),
-           "walking_native.ssd": dict(controller="mrac", plant="native")}
+           "walking_native.ssd": dict(controller="mrac", plant="native"),
+           "walking_long.ssd": dict(controller="mrac", plant="python", stop=600.0),
+           "walking_robust.ssd": dict(controller="mrac", plant="python", stop=600.0,
+                                      parameters={"controller": dict(ROBUST)}),
+           "walking_tracking.ssd": dict(controller="mrac", plant="python", stop=600.0,
+                                        parameters={"controller": fmu_parameters(TRACKING)})}
 
 
 def walking_ssd(controller: str = "mrac", plant: str = "python", fmu_dir: str = "../fmus",
@@ -40,12 +53,15 @@ def walking_ssd(controller: str = "mrac", plant: str = "python", fmu_dir: str = 
         params["plant"]["tau_D"] = 0.0
     for comp, values in (parameters or {}).items():
         params.setdefault(comp, {}).update(values)
-    comps = [("reference", "GaitReference", [("r", "output"), ("r_dot", "output"), ("r_ddot", "output")]),
+    mrac = controller == "mrac"
+    comps = [("reference", "GaitReference", [("r", "output"), ("r_dot", "output"), ("r_ddot", "output")]
+              + [("r_dddot", "output")] * mrac),
              ("controller", CONTROLLERS[controller],
-              [(n, "input") for n in CONTROLLER_IN] + [("U_eq", "output"), ("xm1", "output"), ("e1", "output")]),
+              [(n, "input") for n in CONTROLLER_IN] + [("r_dddot", "input")] * mrac
+              + [("U_eq", "output"), ("xm1", "output"), ("e1", "output")]),
              ("plant", PLANTS[plant], [("U_eq", "input"), ("tau_D", "input"), ("phi", "output"),
                                        ("phi_dot", "output"), ("tau_sea", "output"), ("tau_sea_dot", "output")])]
-    wires = list(WIRES)
+    wires = list(WIRES) + (MRAC_WIRES if mrac else [])
     if disturbance is not None:
         comps.append(("disturbance", "SignalSource", [("y", "output")]))
         params["disturbance"] = dict(disturbance)
@@ -74,7 +90,9 @@ def walking_ssd(controller: str = "mrac", plant: str = "python", fmu_dir: str = 
                     "            <ssd:ParameterValues>",
                     f'              <ssv:ParameterSet version="1.0" name="{cname}">',
                     "                <ssv:Parameters>"]
-            out += [f'                  <ssv:Parameter name="{p}"><ssv:Real value="{float(v)!r}"/></ssv:Parameter>'
+            out += [f'                  <ssv:Parameter name="{p}"><ssv:String value={quoteattr(v)}/></ssv:Parameter>'
+                    if isinstance(v, str) else
+                    f'                  <ssv:Parameter name="{p}"><ssv:Real value="{float(v)!r}"/></ssv:Parameter>'
                     for p, v in values.items()]
             out += ["                </ssv:Parameters>", "              </ssv:ParameterSet>",
                     "            </ssd:ParameterValues>", "          </ssd:ParameterBinding>",

@@ -39,10 +39,11 @@ class GaitReference(Fmi2Slave):
         self.table_file = ""
         fmi.string(self, "table_file", description=(
             "CSV of time [s], angle [rad] to use instead of the Fourier fit; empty -> Fourier fit"))
-        self._out = [0.0, 0.0, 0.0]
+        self._out = [0.0, 0.0, 0.0, 0.0]
         fmi.output(self, "r", "reference hip angle", "rad", index=0)
         fmi.output(self, "r_dot", "reference hip rate", "rad/s", index=1)
         fmi.output(self, "r_ddot", "reference hip acceleration", "rad/s2", index=2)
+        fmi.output(self, "r_dddot", "reference hip jerk (for the controller's tracking mode)", "rad/s3", index=3)
         self.t = 0.0
         self._fn = None
 
@@ -58,10 +59,10 @@ class GaitReference(Fmi2Slave):
 
             def fn(t, _tb=table, _p=p):
                 y, yd, ydd = _tb(t)
-                return _p.offset + _p.scale * y, _p.scale * yd, _p.scale * ydd
+                return _p.offset + _p.scale * y, _p.scale * yd, _p.scale * ydd, _p.scale * _tb.jerk(t)
             self._fn = fn
         else:
-            self._fn = lambda t, _p=p: core.fourier(_p, t)
+            self._fn = lambda t, _p=p: core.fourier_jerk(_p, t)
 
     def _refresh(self):
         self._out = list(self._fn(self.t))
