@@ -5,7 +5,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 
-.PHONY: setup build run test stability bench study scenarios figure references clean
+.PHONY: setup build run test stability bench study longwalk scenarios figure references clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -36,6 +36,10 @@ bench: $(STAMP)
 # MRAC vs PID in the named scenarios: results/study
 study: $(STAMP)
 	$(BIN)/cosim study
+
+# 600 s walks: the paper's laws vs the robust modifications vs the PID (docs/robust.md): results/longwalk
+longwalk: $(STAMP)
+	$(BIN)/python -m legsea_tools.longwalk_study
 
 # the shipped system files, written from one description (legsea_tools/ssd.py)
 scenarios: $(STAMP)
