@@ -237,3 +237,18 @@ def test_shipped_long_walks_equal_the_in_process_loop(scenario_ssd, name, kw):
     for c in r.df.columns:
         a, b = np.asarray(d[c]), r.df[c].to_numpy()
         assert float(np.max(np.abs(a - b)) / (1.0 + np.max(np.abs(a)))) < 1e-11, c
+
+
+def test_longwalk_study_writes_its_table_and_plots(tmp_path, capsys):
+    from legsea_tools import longwalk_study
+    out = tmp_path / "lw"
+    assert longwalk_study.main(["--stop", "4.5", "--jobs", "1", "--laws", "paper (Eq. 45),PID",
+                                "--out", str(out)]) == 0
+    rows = pd.read_csv(out / "longwalk.csv")
+    assert len(rows) == 8 and set(rows["status"]) == {"ok"}
+    assert set(rows["law"]) == {"paper (Eq. 45)", "PID"}
+    assert rows["n_cycles"].min() == 2.0
+    assert "| paper (Eq. 45) | nominal | gauss-seidel |" in (out / "longwalk.md").read_text()
+    assert len(list(out.glob("cycles_*.png"))) == 4
+    assert longwalk_study.main(["--laws", "nope", "--out", str(out)]) == 2
+    assert "unknown law" in capsys.readouterr().err

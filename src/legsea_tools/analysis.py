@@ -93,10 +93,10 @@ def format_metrics(m: Dict[str, float]) -> str:
     if m.get("n_cycles", 0.0) >= 1.0:
         burst = {1.0: "YES", 0.0: "no"}.get(m["burst"], "not checked (samples too coarse)")
         lines += [
-            f"  gait cycles after {tr:g} s      {int(m['n_cycles'])} of {m['period_s']:.3f} s; per cycle: peak "
+            f"  {'gait cycles after %g s' % tr:29s}{int(m['n_cycles'])} of {m['period_s']:.3f} s; per cycle: peak "
             f"|tau_SEA| {m['cycle_peak_tau_sea_min_ratio']:.3f}..{m['cycle_peak_tau_sea_max_ratio']:.3f} x the "
             f"first, worst max |x1 - xm1| {m['cycle_max_e1_worst']:.4f} rad",
-            f"  burst (HF > {m['hf_cutoff_hz']:g} Hz)         {burst}",
+            f"  {'burst (HF > %g Hz)' % m['hf_cutoff_hz']:29s}{burst}",
             "  gain drift [1/s]             " + ", ".join(
                 f"{g}={m[f'drift_{g}_per_s']:.2g}" for g in ("Kx1", "Kx2", "Kr", "Theta1", "Theta2")),
         ]

@@ -61,7 +61,7 @@ SCHEMES = ("gauss-seidel", "jacobi")
 RECORD_EVERY = 2
 COLUMNS = ("law", "plant", "algorithm", "status", "wall_s", "burst", "burst_time_s", "burst_cycles",
            "n_cycles", "cycle_peak_tau_sea_first", "cycle_peak_tau_sea_max_ratio", "cycle_peak_tau_sea_min_ratio",
-           "cycle_peak_U_eq_max_ratio", "max_abs_e1_after", "max_abs_x1_minus_r_after", "max_hf_fraction_tau_sea",
+           "cycle_peak_U_eq_max_ratio", "cycle_max_e1_last", "max_abs_e1_after", "max_abs_x1_minus_r_after", "max_hf_fraction_tau_sea",
            "max_hf_fraction_U_eq", "drift_Kx1_per_s", "drift_Kx2_per_s", "drift_Kr_per_s", "drift_Theta1_per_s",
            "drift_Theta2_per_s", "max_abs_Kx1", "max_abs_Kx2", "max_abs_Kr", "max_abs_Theta1", "max_abs_Theta2")
 

@@ -35,7 +35,8 @@ def report(df, csv_path: str, plots: bool = True, transient: float = 2.0, log=pr
             log(f"wrote {p}")
     # JSON-friendly (NaN -> None): the flat metrics plus the per-cycle arrays under "per_cycle"
     from .longwalk import per_cycle
-    cycles = per_cycle(df, transient, m.get("period_s") if m.get("period_s") == m.get("period_s") else None)
+    period = m.get("period_s")
+    cycles = per_cycle(df, transient, period if period == period else None)   # NaN: no period found
     out_m = {k: _json_float(v) for k, v in m.items()}
     out_m["per_cycle"] = {k: [_json_float(v) for v in vs] for k, vs in cycles["cycles"].items()}
     return out_m
