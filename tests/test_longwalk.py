@@ -109,9 +109,14 @@ def test_controller_applies_the_modified_law():
     theta = (0.6, 0.2, -0.5, 0.3, 0.1)
     assert d1[2:7] == pytest.approx([d0[2 + i] - 1e-3 * g[i] * theta[i] for i in range(5)], rel=1e-12)
     assert d1[:2] == d0[:2]
-    box = ctl.constants(ControllerParams(projection="box", proj_Kx1_max=0.6001))
+    # box: K_x1' = -gamma x1 e^T P B does not depend on K_x1; start just inside the lower bound
+    box = ctl.constants(ControllerParams(projection="box", proj_Kx1_min=-0.0501))
+    s[ctl.KX1] = -0.05
+    assert -0.05 + 1e-3 * d0[2] < -0.0501        # the unprojected step would leave the box
     new = ctl.step(box, s, u, 1e-3)
-    assert new[ctl.KX1] == (0.6001 if d0[2] > 0 else pytest.approx(0.6 + 1e-3 * d0[2]))
+    assert new[ctl.KX1] == -0.0501 and new[ctl.KR] == ctl.step(base, s, u, 1e-3)[ctl.KR]
+    s[ctl.KX1] = -0.0501                          # at the bound, pointing out: the law is held
+    assert ctl.evaluate(box, s, u, 1e-3).dstate[2] == 0.0
 
 
 def test_bad_robust_parameters_are_named():
