@@ -212,6 +212,8 @@ def test_metrics_are_flat_floats_with_stable_keys(robust_60s, paper_60s):
     b = analysis.metrics(paper_60s.iloc[:3000], 2.0)     # 6 s
     assert set(longwalk.summary_keys()) <= set(a)
     assert list(a) == list(b)
+    c = analysis.metrics(paper_60s.iloc[:1000], 2.0)     # 2 s: no whole cycle, the same keys
+    assert list(c) == list(a) and c["n_cycles"] == 0.0 and math.isnan(c["burst"])
     assert all(isinstance(v, float) for v in a.values())
     assert a["drift_Kx1_per_s"] == pytest.approx(
         np.polyfit(np.asarray(longwalk.per_cycle(robust_60s, 2.0)["cycles"]["t_start"]) + 0.5,

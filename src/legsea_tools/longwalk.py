@@ -98,11 +98,12 @@ def per_cycle(df, transient: float = 2.0, period: Optional[float] = None,
     T = period if period is not None else estimate_period(t, df["reference.r"].to_numpy(dtype=float), t_begin)
     period_given = period is not None
     cyc: Dict[str, List[float]] = {k: [] for k in PER_CYCLE_KEYS}
-    summary: Dict[str, float] = {
+    summary: Dict[str, float] = dict.fromkeys(summary_keys(), math.nan)
+    summary.update({
         "period_s": float(T) if T else math.nan, "period_estimated": float(not period_given),
         "n_cycles": 0.0, "hf_cutoff_hz": float(cutoff_hz), "burst_threshold": float(threshold),
         "burst": math.nan, "burst_time_s": math.nan, "burst_cycles": math.nan,
-    }
+    })
     if not T or t.size < 4:
         return {"cycles": cyc, "summary": summary}
     dt = float(np.median(np.diff(t)))
