@@ -15,7 +15,7 @@ def test_declared_outputs_are_the_core_outputs():
     assert comp.PLANT.output_names() == plant.PlantOutputs._fields
     assert comp.MRAC.output_names() == controller.ControllerOutputs._fields
     assert comp.PID.output_names() == pid.PidOutputs._fields
-    assert closed_loop.columns()[1:4] == [f"reference.{n}" for n in comp.GAIT.output_names()]
+    assert closed_loop.columns()[1:5] == [f"reference.{n}" for n in comp.GAIT.output_names()]
 
 
 def test_flattening_rule_names_and_round_trip():

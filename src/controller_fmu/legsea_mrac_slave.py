@@ -1,6 +1,6 @@
 """FMU slave `MracBacksteppingController`, declared in legsea_core.components.MRAC.
 
-Inputs r, r_dot, r_ddot (reference) and x1 = phi, x2 = phi_dot, z1 = tau_SEA,
+Inputs r, r_dot, r_ddot, r_dddot (reference; r_dddot only for the tracking mode) and x1 = phi, x2 = phi_dot, z1 = tau_SEA,
 z2 = tau_SEA_dot (measurements); outputs U_eq and the controller's signals.
 U_eq depends directly on the inputs (direct feedthrough, declared in the
 ModelStructure). Its states are advanced per communication step.

@@ -81,6 +81,9 @@ CONTROLLER_INPUTS = (Signal("r", "rad", "reference angle"), Signal("r_dot", "rad
                      Signal("x1", "rad", "measured link angle phi"), Signal("x2", "rad/s", "measured link rate"),
                      Signal("z1", "N.m", "measured SEA torque"), Signal("z2", "N.m/s", "measured SEA torque rate"))
 _ALL_IN = tuple(s.name for s in CONTROLLER_INPUTS)
+# the MRAC controller's tracking mode (legsea_core.prefilter) also needs r_dddot (the PID has no such input)
+MRAC_INPUTS = CONTROLLER_INPUTS + (Signal("r_dddot", "rad/s3", "reference jerk (tracking mode only)"),)
+_MRAC_IN = tuple(s.name for s in MRAC_INPUTS)
 
 MRAC_OUTPUTS = (Signal("U_eq", "m/s2", "control input of the SEA (Eq. 58)"),
                 Signal("v_x", "N.m", "MRAC torque command (Eq. 35)"),
@@ -102,7 +105,7 @@ def _mrac_evaluate(cc, s, u, h):
 
 
 def _mrac_step(cc, s, u, t, h, ev):
-    return _mrac.step_with(s, h, ev)
+    return _mrac.step_with(cc, s, h, ev)
 
 
 MRAC = Component(
@@ -110,8 +113,10 @@ MRAC = Component(
     description=("Model reference adaptive control with back-stepping for the SEA-driven leg: "
                  "Eqs. (33)-(58) of Luu et al.; P solved from Q (Eq. 40) unless P11, P12, P22 are set."),
     parameters=(ParameterGroup(ControllerParams),),
-    inputs=CONTROLLER_INPUTS, outputs=MRAC_OUTPUTS,
-    feedthrough={"U_eq": _ALL_IN, "v_1": _ALL_IN, "v_x": ("r", "x1", "x2"), "e1": ("x1",), "e2": ("x2",)},
+    inputs=MRAC_INPUTS, outputs=MRAC_OUTPUTS,
+    # in tracking mode the command r_c (and so v_x) depends on r, r', r'' (docs/model.md)
+    feedthrough={"U_eq": _MRAC_IN, "v_1": _MRAC_IN, "v_x": ("r", "r_dot", "r_ddot", "x1", "x2"),
+                 "e1": ("x1",), "e2": ("x2",)},
     constants=_mrac.constants, initial_state=lambda cc, t0: _mrac.initial_state(cc.params),
     evaluate=_mrac_evaluate, step=_mrac_step, latch=_mrac.latch, step_uses_evaluation=True,
     sample_interval=lambda s: s[_mrac.DT])
@@ -150,7 +155,8 @@ GAIT = Component(
     parameters=(ParameterGroup(ReferenceParams), ParameterGroup(_ref.TableSource)),
     inputs=(),
     outputs=(Signal("r", "rad", "reference hip angle"), Signal("r_dot", "rad/s", "reference hip rate"),
-             Signal("r_ddot", "rad/s2", "reference hip acceleration")),
+             Signal("r_ddot", "rad/s2", "reference hip acceleration"),
+             Signal("r_dddot", "rad/s3", "reference hip jerk (for the controller's tracking mode)")),
     feedthrough={},
     constants=_ref.source, initial_state=lambda fn, t0: [t0],
     evaluate=lambda fn, s, u, h: (fn(s[0]), None), step=lambda fn, s, u, t, h, aux: [t + h])
@@ -175,11 +181,19 @@ WIRES: Tuple[Tuple[str, str, str, str], ...] = (
     ("reference", "r_ddot", "controller", "r_ddot"), ("plant", "phi", "controller", "x1"),
     ("plant", "phi_dot", "controller", "x2"), ("plant", "tau_sea", "controller", "z1"),
     ("plant", "tau_sea_dot", "controller", "z2"), ("controller", "U_eq", "plant", "U_eq"))
+# wires made only where both ends exist (the MRAC's r_dddot; a PID has no such input)
+OPTIONAL_WIRES: Tuple[Tuple[str, str, str, str], ...] = (("reference", "r_dddot", "controller", "r_dddot"),)
 
 
-def check_wires(roles: Dict[str, Component] = ROLES, wires=WIRES) -> None:
+def wires_for(roles: Dict[str, Component] = ROLES) -> Tuple[Tuple[str, str, str, str], ...]:
+    """WIRES plus the optional wires whose two ends exist in ``roles``."""
+    return WIRES + tuple(w for w in OPTIONAL_WIRES
+                         if w[1] in roles[w[0]].output_names() and w[3] in roles[w[2]].input_names())
+
+
+def check_wires(roles: Dict[str, Component] = ROLES, wires=None) -> None:
     """Every wire joins an existing output to an existing input of the same unit."""
-    for a, o, b, i in wires:
+    for a, o, b, i in (wires_for(roles) if wires is None else wires):
         src, dst = roles[a], roles[b]
         if o not in src.output_names():
             raise ParameterError(f"wire {a}.{o} -> {b}.{i}: {src.name} has no output {o!r}")

@@ -3,7 +3,10 @@
     python -m legsea_tools.ssd          (or: make scenarios)
 
 writes scenarios/walking.ssd (MRAC + Python plant), walking_pid.ssd (the PID
-controller swapped in) and walking_native.ssd (the C plant swapped in). The
+controller swapped in) and walking_native.ssd (the C plant swapped in), and the
+long walks of docs/robust.md: walking_long.ssd (the paper's laws, 600 s),
+walking_robust.ssd (the recommended robust adaptation, 600 s) and
+walking_tracking.ssd (the same with the tracking mode on). The
 comparison study writes variants of them (plant parameters off, a disturbance
 source on tau_D) into its output folder. The test suite checks that the shipped
 files are what this module writes.
@@ -17,14 +20,13 @@ from xml.sax.saxutils import quoteattr
 
 from . import ROOT
 
-from legsea_core.components import GAIT, MRAC, PID, PLANT, SIGNAL, WIRES as _CORE_WIRES
+from legsea_core.components import GAIT, MRAC, PID, PLANT, SIGNAL, wires_for
 
 # everything below comes from the component declarations (legsea_core.components)
 CONTROLLERS = {"mrac": MRAC.name, "pid": PID.name}
 PLANTS = {"python": PLANT.name, "native": "LegSeaPlantNative"}   # the C plant mirrors PLANT's variables
 _DECL = {"mrac": MRAC, "pid": PID}
 CONTROLLER_IN = MRAC.input_names()
-WIRES = [tuple(w) for w in _CORE_WIRES]
 # outputs listed as connectors although nothing is wired to them (recorded for the plots)
 EXTRA_CONNECTORS = {"controller": ("xm1", "e1")}
 
@@ -37,9 +39,17 @@ def _connectors(role, component, wires):
             + [(s.name, "output") for s in component.outputs if s.name in wired or s.name in extra])
 
 
+# the recommended robust adaptation and the tracking mode (docs/robust.md), as FMU parameters
+from .longwalk_study import RECOMMENDED, TRACKING, fmu_parameters  # noqa: E402
+ROBUST = fmu_parameters(RECOMMENDED)
 SHIPPED = {"walking.ssd": dict(controller="mrac", plant="python"),
            "walking_pid.ssd": dict(controller="pid", plant="python"),
-           "walking_native.ssd": dict(controller="mrac", plant="native")}
+           "walking_native.ssd": dict(controller="mrac", plant="native"),
+           "walking_long.ssd": dict(controller="mrac", plant="python", stop=600.0),
+           "walking_robust.ssd": dict(controller="mrac", plant="python", stop=600.0,
+                                      parameters={"controller": dict(ROBUST)}),
+           "walking_tracking.ssd": dict(controller="mrac", plant="python", stop=600.0,
+                                        parameters={"controller": fmu_parameters(TRACKING)})}
 
 
 def walking_ssd(controller: str = "mrac", plant: str = "python", fmu_dir: str = "../fmus",
@@ -53,7 +63,7 @@ def walking_ssd(controller: str = "mrac", plant: str = "python", fmu_dir: str = 
         params["plant"]["tau_D"] = 0.0
     for comp, values in (parameters or {}).items():
         params.setdefault(comp, {}).update(values)
-    wires = list(WIRES)
+    wires = list(wires_for({"reference": GAIT, "controller": _DECL[controller], "plant": PLANT}))
     if disturbance is not None:
         wires.append(("disturbance", "y", "plant", "tau_D"))
     comps = [("reference", GAIT.name, _connectors("reference", GAIT, wires)),
@@ -86,7 +96,9 @@ def walking_ssd(controller: str = "mrac", plant: str = "python", fmu_dir: str = 
                     "            <ssd:ParameterValues>",
                     f'              <ssv:ParameterSet version="1.0" name="{cname}">',
                     "                <ssv:Parameters>"]
-            out += [f'                  <ssv:Parameter name="{p}"><ssv:Real value="{float(v)!r}"/></ssv:Parameter>'
+            out += [f'                  <ssv:Parameter name="{p}"><ssv:String value={quoteattr(v)}/></ssv:Parameter>'
+                    if isinstance(v, str) else
+                    f'                  <ssv:Parameter name="{p}"><ssv:Real value="{float(v)!r}"/></ssv:Parameter>'
                     for p, v in values.items()]
             out += ["                </ssv:Parameters>", "              </ssv:ParameterSet>",
                     "            </ssd:ParameterValues>", "          </ssd:ParameterBinding>",

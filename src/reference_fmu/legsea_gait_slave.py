@@ -1,4 +1,4 @@
-"""FMU slave `GaitReference`: hip-angle reference r, r_dot, r_ddot, declared in legsea_core.components.GAIT.
+"""FMU slave `GaitReference`: hip-angle reference r, r_dot, r_ddot, r_dddot, declared in legsea_core.components.GAIT.
 
 By default the four-harmonic Fourier fit of normative hip flexion with
 period, amplitude scale and offset as parameters. When ``table_file`` names a
