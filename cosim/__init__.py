@@ -11,10 +11,10 @@ Python API::
     result = simulate(load_system("scenarios/walking.ssd"), stop=10.0, step=1e-3)
     result.df          # pandas DataFrame, first column 'time'
 """
-from .errors import CosimError, ConfigError, SimulationError
+from .errors import CosimError, ConfigError, OutputError, SimulationError
 from .ssp import SystemSpec, ComponentSpec, ConnectionSpec, load_system
 from .master import simulate, Result
 
-__all__ = ["CosimError", "ConfigError", "SimulationError", "SystemSpec", "ComponentSpec",
+__all__ = ["CosimError", "ConfigError", "OutputError", "SimulationError", "SystemSpec", "ComponentSpec",
            "ConnectionSpec", "load_system", "simulate", "Result"]
 __version__ = "0.1.0"

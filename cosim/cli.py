@@ -1,19 +1,35 @@
-"""Command line: ``cosim {run,check,validate,build,stability,bench}``.
+"""Command line: ``cosim {run,check,validate,compare,doctor}`` plus the commands of plugins.
 
-``run``, ``check`` and ``validate`` are generic (any FMI 2.0 co-simulation
-FMUs). ``build``, ``stability``, ``bench``, the default system of ``run`` and
-the walking metrics/plots come from this project's tooling (legsea_tools),
-imported only here. Flags are the keyword arguments of :func:`cosim.simulate`.
+``run``, ``check``, ``validate``, ``compare`` and ``doctor`` are generic (any FMI 2.0
+co-simulation FMUs). A project adds its own commands (this project: ``build``,
+``stability``, ``study``, ``bench``), a default system for ``run`` and hooks around a
+run (build the FMUs before, metrics and plots after) through the ``cosim.plugins``
+entry point group (:mod:`cosim.plugins`); this module imports nothing of any project.
+Flags are the keyword arguments of :func:`cosim.simulate`.
 
-Exit codes: 0 success; 1 the simulation ran but failed (the rows computed so
-far are written); 2 bad input (one line on stderr, no traceback); 3 internal error.
+Exit codes, for every command:
+  0    success
+  1    the work ran and failed: the simulation failed mid-run (the rows so far are
+       written), the comparison found differences, validate/doctor found problems in an
+       FMU, or the results could not be written where asked (they went to a fallback
+       file, whose path is printed)
+  2    the user's input is wrong: arguments, the system file, its FMUs, parameter values
+       an FMU rejects when instantiated or initialized, the output path; nothing is
+       written and no earlier result is touched
+  3    an internal error (a bug): one line, please report it (COSIM_DEBUG=1 shows the
+       traceback)
+  130  interrupted (SIGINT/SIGTERM): a run stops between steps and writes the rows so far
+       with "status": "interrupted" in the sidecar; a second interrupt aborts at once
 """
 from __future__ import annotations
 
 import argparse
 import os
 import sys
-from typing import List, Optional
+from typing import Any, List, Optional
+
+EXIT_CODES = __doc__[__doc__.index("Exit codes"):]
+REPORT_HINT = "this is a bug in cosim or a plugin; please report it with the command line"
 
 
 class _Parser(argparse.ArgumentParser):
@@ -23,6 +39,10 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
 
 
+class _Usage(Exception):
+    pass
+
+
 def _add_run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="INST.VAR=VALUE",
                    help="set a parameter or input start value, e.g. --set plant.D=0.8 (repeatable)")
@@ -30,13 +50,18 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
                    help="let inputs that are neither connected nor set keep their start values")
 
 
-def _parser() -> argparse.ArgumentParser:
-    ap = _Parser(prog="cosim", description="FMI 2.0 co-simulation master (fmpy) and the legsea "
-                 "project's tools. Run `cosim COMMAND --help` for each command.")
+def _parser(plugins: List[Any]) -> argparse.ArgumentParser:
+    names = ", ".join(getattr(p, "name", "?") for p in plugins)
+    ap = _Parser(prog="cosim", formatter_class=argparse.RawDescriptionHelpFormatter,
+                 description="FMI 2.0 co-simulation master (fmpy)"
+                 + (f", with the commands of: {names}" if names else "")
+                 + ". Run `cosim COMMAND --help` for each command.",
+                 epilog=EXIT_CODES.rstrip() + "\n")
     sub = ap.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
 
-    r = sub.add_parser("run", help="run a system (.ssd/.ssp); default: the walking scenario")
-    r.add_argument("system", nargs="?", help="SSP system file; default scenarios/walking.ssd")
+    r = sub.add_parser("run", help="run a system (.ssd/.ssp)"
+                       + ("; default: the plugin's system" if plugins else ""))
+    r.add_argument("system", nargs="?", help="SSP system file (default: the one a plugin names)")
     r.add_argument("--start", type=float, help="start time [s] (default: the .ssd's, else 0)")
     r.add_argument("--stop", type=float, help="stop time [s] (default: the .ssd's DefaultExperiment)")
     r.add_argument("--step", type=float, help="communication step size [s] (default: the .ssd's)")
@@ -45,17 +70,23 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--order", help="Gauss-Seidel stepping order, comma separated component names")
     r.add_argument("--out", help="CSV to write (default results/<system name>.csv); a .json sidecar "
                    "is written next to it")
-    r.add_argument("--no-plots", action="store_true", help="do not write the PNG figures")
-    r.add_argument("--transient", type=float, default=2.0, help="seconds excluded from the metrics")
+    r.add_argument("--max-values", type=float, default=-1, metavar="N",
+                   help="refuse runs recording more than N values (rows x columns; default 2e8 "
+                   "for the CSV; 0 = no limit)")
     r.add_argument("--quiet", action="store_true", help="no progress and no metrics")
     _add_run_options(r)
+    r.set_defaults(cosim_command=_cmd_run)
 
     c = sub.add_parser("check", help="check a system without running it; report every problem")
     c.add_argument("system")
+    c.add_argument("--no-instantiate", action="store_true",
+                   help="skip instantiating and initializing the FMUs once (in a child process)")
     _add_run_options(c)
+    c.set_defaults(cosim_command=_cmd_check)
 
     v = sub.add_parser("validate", help="validate FMUs (fmpy's checks of the modelDescription)")
     v.add_argument("fmus", nargs="+")
+    v.set_defaults(cosim_command=_cmd_validate)
 
     cp = sub.add_parser("compare", help="compare a result CSV with a reference inside a tube; "
                         "exit 0 all pass, 1 some fail, 2 error")
@@ -78,35 +109,27 @@ def _parser() -> argparse.ArgumentParser:
     cp.add_argument("--report", metavar="DIR", help="write summary.json, a CSV and PNG per signal, index.html")
     cp.add_argument("--failed-only", action="store_true", help="report files for failed signals only")
     cp.add_argument("--no-plots", action="store_true", help="no PNG files in the report")
+    cp.set_defaults(cosim_command=_cmd_compare)
 
     dr = sub.add_parser("doctor", help="check an FMU and print what a host process needs to load it")
     dr.add_argument("fmu", help=".fmu file or unzipped FMU folder")
     dr.add_argument("--env", action="store_true", help="print only the KEY=VALUE lines a non-Python host needs")
+    dr.set_defaults(cosim_command=_cmd_doctor)
 
-    b = sub.add_parser("build", help="build the project's FMUs into fmus/ (only what changed)")
-    b.add_argument("--force", action="store_true", help="rebuild even if up to date")
-
-    s = sub.add_parser("stability", help="find the largest stable communication step of the walking loop")
-    s.add_argument("--stop", type=float, default=10.0, help="simulated time per run [s]")
-    s.add_argument("--fmu", action="store_true",
-                   help="confirm the boundary by co-simulating the FMUs just inside and outside it")
-    s.add_argument("--bound", type=float, default=0.1,
-                   help="a run is stable if finite and max |x1 - xm1| after 2 s stays below this [rad]")
-
-    stu = sub.add_parser("study", help="MRAC vs PID in named scenarios: CSV and Markdown tables, plots")
-    stu.add_argument("--out", default="results/study", help="output folder")
-    stu.add_argument("--stop", type=float, default=10.0, help="simulated time per run [s]")
-
-    be = sub.add_parser("bench", help="time the walking co-simulation (against the same loop "
-                        "in-process) and the CSV comparison")
-    be.add_argument("--repeats", type=int, default=5)
-    be.add_argument("--stop", type=float, default=10.0)
-    be.add_argument("--step", type=float, default=1e-3)
-    be.add_argument("--only", choices=("walking", "compare"), help="run one benchmark (default both)")
+    for p in plugins:
+        _hook(p, "add_run_arguments", r)
+        _hook(p, "add_commands", sub)
     return ap
 
 
+def _hook(plugin, name: str, *args):
+    fn = getattr(plugin, name, None)
+    return fn(*args) if fn is not None else None
+
+
 def _progress(quiet: bool):
+    """Progress on stderr: on a terminal a line updated in place; otherwise the first report
+    (the master calls after 0.25 s) and one line per 25 %."""
     if quiet:
         return None
     tty = sys.stderr.isatty()
@@ -125,77 +148,135 @@ def _progress(quiet: bool):
     return show
 
 
-def _cmd_run(a) -> int:
-    from . import load_system, simulate
-    from .master import parse_overrides
-    from .results import write_csv, write_sidecar
+def _log(m: str) -> None:
+    print(m, file=sys.stderr)
 
-    project = None
-    try:
-        import legsea_tools.scenario as project
-    except ImportError:
-        pass
+
+def _load_spec(system: str, plugins):
+    from . import load_system
+    spec = load_system(system)
+    for p in plugins:
+        _hook(p, "prepare", spec, _log)
+    return spec
+
+
+def _hard_abort():
+    sys.stderr.write("\ncosim: aborted by a second interrupt; nothing written, earlier results untouched\n")
+    sys.stderr.flush()
+    os._exit(130)
+
+
+def _cmd_run(a, plugins) -> int:
+    from . import simulate
+    from .master import parse_overrides
+    from .results import CsvRecorder
+
     system = a.system
     if system is None:
-        if project is None:
-            raise _Usage("no system given (and the project's default scenario is not installed)")
-        system = str(project.WALKING_SSD)
-    spec = load_system(system)
-    if project is not None and any(_inside(c.source, project.ROOT / "fmus") for c in spec.components):
-        project.ensure_fmus(log=lambda m: print(m, file=sys.stderr))
+        system = next((s for s in (_hook(p, "default_system") for p in plugins) if s), None)
+        if system is None:
+            raise _Usage("no system given (and no installed plugin names a default one)")
+    spec = _load_spec(str(system), plugins)
+    for p in plugins:
+        _hook(p, "check_run", a, spec)
     overrides = parse_overrides(a.overrides)
-    out = a.out or os.path.join("results", f"{spec.name or 'result'}.csv")
+    out = a.out if a.out is not None else os.path.join("results", f"{spec.name or 'result'}.csv")
+    rec = CsvRecorder(out)
+    max_values = None if a.max_values == 0 else a.max_values
     result = simulate(spec, start=a.start, stop=a.stop, step=a.step, algorithm=a.algorithm,
                       output_interval=a.output_interval, overrides=overrides,
                       allow_unconnected=a.allow_unconnected,
                       order=[n.strip() for n in a.order.split(",")] if a.order else None,
-                      progress=_progress(a.quiet))
+                      progress=_progress(a.quiet), recorder=rec, max_values=max_values,
+                      handle_signals=True, on_abort=_hard_abort)
     for w in result.warnings:
         print(f"cosim: warning: {w}", file=sys.stderr)
-    if not result.rows:
-        print(f"cosim: error: {result.message}", file=sys.stderr)
+    if result.status == "failed" and result.failed_in in ("instantiation", "initialization"):
+        rec.abort()
+        print(f"cosim run: error: {result.message}", file=sys.stderr)
+        return 2
+    try:
+        csv, side, note = rec.commit(result)
+    except OSError as exc:
+        print(f"cosim run: error: {exc}; the results are lost", file=sys.stderr)
         return 1
-    write_csv(result, out)
-    side = write_sidecar(result, out)
     st = result.settings
-    print(f"{'ran' if result.ok else 'FAILED after'} {result.steps} steps of {st['step']:g} s "
-          f"({st['algorithm']}) in {result.wall_time:.2f} s wall; wrote {out} and {side}")
-    if not result.ok:
-        print(f"cosim: error: {result.message}", file=sys.stderr)
+    verb = {"ok": "ran", "failed": "FAILED after", "interrupted": "INTERRUPTED after"}[result.status]
+    from .results import sidecar_path
+    shown = (out, sidecar_path(out)) if note is None else (csv, side)
+    print(f"{verb} {result.steps} steps of {st['step']:g} s ({st['algorithm']}) in "
+          f"{result.wall_time:.2f} s wall; wrote {shown[0]} and {shown[1]}")
+    if note is not None:
+        print(f"cosim run: error: {note}; the results were saved to {csv} instead", file=sys.stderr)
         return 1
-    if project is not None and not a.quiet:
-        project.report(result.df, out, plots=not a.no_plots, transient=a.transient)
+    if result.status == "interrupted":
+        print(f"cosim run: {result.message}; the rows so far are written", file=sys.stderr)
+        return 130
+    if not result.ok:
+        print(f"cosim run: error: {result.message}", file=sys.stderr)
+        return 1
+    if not a.quiet:
+        metrics = {}
+        for p in plugins:
+            m = _hook(p, "report", result, out, a, _log)
+            if m:
+                metrics.update(m)
+        if metrics:
+            _add_metrics(side, metrics)
     return 0
 
 
-def _inside(path: str, folder) -> bool:
+def _add_metrics(side: str, metrics: dict) -> None:
+    import json
+    from .results import _atomic_text
     try:
-        return os.path.commonpath([os.path.abspath(path), os.path.abspath(folder)]) == os.path.abspath(folder)
-    except ValueError:
-        return False
+        with open(side) as f:
+            doc = json.load(f)
+        doc["metrics"] = {k: (v if isinstance(v, (bool, str)) or v is None
+                              else float(v) if hasattr(v, "__float__") else v)
+                          for k, v in metrics.items()}
+        _atomic_text(side, json.dumps(doc, indent=2, default=str) + "\n")
+    except (OSError, ValueError, TypeError) as exc:
+        print(f"cosim: warning: could not add the metrics to {side}: {exc}", file=sys.stderr)
 
 
-def _cmd_check(a) -> int:
-    from . import load_system
-    from .master import check_system, parse_overrides, stepping_order
-    spec = load_system(a.system)
-    cs = check_system(spec, parse_overrides(a.overrides), a.allow_unconnected)
+def _cmd_check(a, plugins) -> int:
+    from .errors import ConfigError
+    from .master import check_system, parse_overrides, probe, stepping_order
+    spec = _load_spec(a.system, plugins)
+    overrides = parse_overrides(a.overrides)
+    cs = check_system(spec, overrides, a.allow_unconnected)
+    order = stepping_order(cs, spec.order)
+    if not a.no_instantiate:
+        problems = probe(spec, overrides, a.allow_unconnected)
+        if problems:
+            raise ConfigError(problems, a.system)
     for w in cs.warnings:
         print(f"cosim: warning: {w}", file=sys.stderr)
     print(f"{a.system}: OK: {len(spec.components)} components, {len(spec.connections)} connections; "
-          f"Gauss-Seidel order {', '.join(stepping_order(cs, spec.order))}")
+          f"Gauss-Seidel order {', '.join(order)}")
     return 0
 
 
-def _cmd_validate(a) -> int:
+def _cmd_validate(a, plugins) -> int:
     from fmpy.validation import validate_fmu
+    from .master import zip_problems
+    missing = [f for f in a.fmus if not os.path.isfile(f)]
+    if missing:
+        raise _Usage(f"no such file: {', '.join(missing)}")
     bad = 0
     for f in a.fmus:
-        if not os.path.isfile(f):
-            print(f"{f}: error: no such file", file=sys.stderr)
+        zp = zip_problems(f)
+        if zp:
             bad += 1
+            print(f"{f}: {len(zp)} problem(s)")
+            for p in zp:
+                print(f"  - {p}")
             continue
-        problems = validate_fmu(f)
+        try:
+            problems = validate_fmu(f)
+        except Exception as exc:  # noqa: BLE001 - fmpy raises plain exceptions on unreadable FMUs
+            problems = [f"cannot be read: {exc}"]
         if problems:
             bad += 1
             print(f"{f}: {len(problems)} problem(s)")
@@ -204,6 +285,11 @@ def _cmd_validate(a) -> int:
         else:
             print(f"{f}: no problems found")
     return 1 if bad else 0
+
+
+def _cmd_doctor(a, plugins) -> int:
+    from .doctor import main as doctor_main
+    return doctor_main(a.fmu, env_only=a.env)
 
 
 def _parse_tol(items, base):
@@ -227,8 +313,13 @@ def _parse_tol(items, base):
     return out
 
 
-def _cmd_compare(a) -> int:
+def _cmd_compare(a, plugins) -> int:
+    import math
     from .compare import CompareError, Tolerance, compare_files, format_table, nominals_from_fmus, write_report
+    for name in ("rtol_t", "atol_t", "rtol_y", "atol_y", "nominal"):
+        v = getattr(a, name)
+        if not math.isfinite(v) or v < 0:
+            raise CompareError(f"--{name.replace('_', '-')} must be a finite number >= 0, got {v!r}")
     base = Tolerance(a.rtol_t, a.atol_t, a.rtol_y, a.atol_y, a.nominal)
     window = (None, None)
     if a.window:
@@ -256,56 +347,30 @@ def _cmd_compare(a) -> int:
     return 0 if c.passed else 1
 
 
-class _Usage(Exception):
-    pass
-
-
 def main(argv: Optional[List[str]] = None) -> int:
-    ap = _parser()
+    import signal
+    from .plugins import load_plugins
+    plugins = load_plugins()
+    ap = _parser(plugins)
     a = ap.parse_args(argv)
     if a.command is None:
         ap.print_help()
         return 2
     from .errors import CosimError
     known: tuple = (CosimError, _Usage)
+    for p in plugins:
+        known += tuple(getattr(p, "user_errors", ()) or ())
+    if hasattr(signal, "SIGXFSZ"):     # `ulimit -f`: let a write fail with EFBIG, not kill us
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+
+    def _term(signum, frame):
+        raise KeyboardInterrupt
+    old_term = signal.signal(signal.SIGTERM, _term)
     try:
-        from legsea_core.errors import ParameterError
-        from legsea_tools.build import BuildError
-        known += (ParameterError, BuildError)
-    except ImportError:
-        pass
-    try:
-        if a.command == "run":
-            return _cmd_run(a)
-        if a.command == "check":
-            return _cmd_check(a)
-        if a.command == "validate":
-            return _cmd_validate(a)
-        if a.command == "doctor":
-            from .doctor import main as doctor_main
-            return doctor_main(a.fmu, env_only=a.env)
-        if a.command == "compare":
-            return _cmd_compare(a)
-        if a.command == "build":
-            from legsea_tools.build import build
-            for name, path, rebuilt in build(force=a.force, log=lambda m: None):
-                print(f"{'built' if rebuilt else 'up to date'}: {path}")
-            return 0
-        if a.command == "stability":
-            from legsea_tools.stability import main as stability_main
-            return stability_main(stop=a.stop, fmu=a.fmu, bound=a.bound)
-        if a.command == "study":
-            from legsea_tools.study import main as study_main
-            return study_main(out=a.out, stop=a.stop)
-        if a.command == "bench":
-            rc = 0
-            if a.only in (None, "walking"):
-                from legsea_tools.bench import main as bench_main
-                rc = bench_main(repeats=a.repeats, stop=a.stop, step=a.step)
-            if a.only in (None, "compare"):
-                from .compare import benchmark
-                rc = rc or benchmark(repeats=a.repeats)
-            return rc
+        generic = getattr(a, "cosim_command", None)
+        if generic is not None:
+            return generic(a, plugins)
+        return a.handler(a)
     except known as exc:
         print(f"cosim {a.command}: error: {exc}", file=sys.stderr)
         return 2
@@ -315,7 +380,9 @@ def main(argv: Optional[List[str]] = None) -> int:
     except Exception as exc:  # a bug: still one line, the traceback on request
         if os.environ.get("COSIM_DEBUG"):
             raise
-        print(f"cosim {a.command}: internal error: {type(exc).__name__}: {exc} "
-              "(set COSIM_DEBUG=1 for the traceback)", file=sys.stderr)
+        msg = " ".join(str(exc).split())
+        print(f"cosim {a.command}: internal error: {type(exc).__name__}: {msg} ({REPORT_HINT}; "
+              "set COSIM_DEBUG=1 for the traceback)", file=sys.stderr)
         return 3
-    return 2
+    finally:
+        signal.signal(signal.SIGTERM, old_term)

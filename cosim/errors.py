@@ -30,3 +30,7 @@ class SimulationError(CosimError):
     def __init__(self, message: str, result=None):
         super().__init__(message)
         self.result = result
+
+
+class OutputError(CosimError):
+    """The output path cannot be used (checked before a run): exit 2."""

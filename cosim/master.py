@@ -25,42 +25,9 @@ from dataclasses import dataclass, field
 from typing import Callable, Dict, List, Mapping, Optional, Sequence, Tuple
 
 from .errors import ConfigError
-from .ssp import ComponentSpec, ConnectionSpec, SystemSpec
+from .ssp import ANNOTATION_TYPE, ComponentSpec, ConnectionSpec, SystemSpec
 
-ALGORITHMS = ("gauss-seidel", "jacobi")
 STATUS = ["ok", "warning", "discard", "error", "fatal", "pending"]
-
-# fmpy's C logger proxy (which formats the printf-style messages) keeps a single
-# callback per process, so one logger routes every message by its instance name.
-_ACTIVE: Dict[str, "_Instance"] = {}
-_LOGGER_CB = None
-
-
-def _route_log(env, instance_name, status, category, message) -> None:
-    name = instance_name.decode("utf-8", "replace") if instance_name else ""
-    inst = _ACTIVE.get(name)
-    if inst is not None:
-        inst.logger(env, instance_name, status, category, message)
-
-
-def _callbacks():
-    global _LOGGER_CB
-    from fmpy import calloc, free
-    from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                           fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
-    if _LOGGER_CB is None:
-        _LOGGER_CB = fmi2CallbackLoggerTYPE(_route_log)
-    cb = fmi2CallbackFunctions()
-    cb.logger = _LOGGER_CB
-    cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-    cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-    try:
-        from fmpy.logging import addLoggerProxy
-        addLoggerProxy(ctypes.byref(cb))
-    except Exception:
-        pass
-    return cb
-
 
 def _t(t: float) -> str:
     # a grid time for messages: 0.3, not 0.30000000000000004
@@ -83,6 +50,10 @@ def _read_model(comp: ComponentSpec, problems: List[str]) -> Optional[_Model]:
     if not os.path.isfile(comp.source):
         problems.append(f"component {comp.name!r}: FMU {comp.source!r} does not exist"
                         + (" (run `cosim build`?)" if comp.source.endswith(".fmu") else ""))
+        return None
+    zp = zip_problems(comp.source)
+    if zp:
+        problems.extend(f"component {comp.name!r}: {p}" for p in zp)
         return None
     try:
         md = read_model_description(comp.source)
@@ -115,6 +86,34 @@ def _read_model(comp: ComponentSpec, problems: List[str]) -> Optional[_Model]:
         if v.causality == "output" and v.name not in deps:
             deps[v.name] = frozenset(inputs)
     return _Model(comp, md, variables, deps)
+
+
+def zip_problems(path: str) -> List[str]:
+    """What makes an FMU file unusable before anything is extracted or loaded: not a zip,
+    entries that would land outside the folder (absolute, '..', drive letters, backslashes),
+    and for a pythonfmu FMU a slave module that resources/ does not contain (its binary
+    crashes the process that loads it)."""
+    import zipfile
+    try:
+        with zipfile.ZipFile(path) as zf:
+            names = zf.namelist()
+            bad = [n for n in names if n.startswith("/") or "\\" in n or ":" in n
+                   or ".." in n.split("/")]
+            if bad:
+                return [f"{path!r} has zip entries outside the FMU folder ({', '.join(bad[:3])}); "
+                        "refusing to extract it"]
+            if "resources/slavemodule.txt" in names:
+                module = zf.read("resources/slavemodule.txt").decode("utf-8", "replace").strip()
+                module = module.splitlines()[0].strip() if module else ""
+                if not module:
+                    return [f"{path!r}: resources/slavemodule.txt is empty (a pythonfmu FMU "
+                            "must name its slave module)"]
+                if f"resources/{module}.py" not in names:
+                    return [f"{path!r}: resources/{module}.py, the slave module named by "
+                            "resources/slavemodule.txt, is missing from the FMU"]
+    except (zipfile.BadZipFile, OSError) as exc:
+        return [f"{path!r} is not a readable FMU (zip) file: {exc}"]
+    return []
 
 
 def _convert(var, value, where: str, problems: List[str]):
@@ -210,6 +209,8 @@ def check_system(spec: SystemSpec, overrides: Optional[Mapping[str, object]] = N
             else:
                 driven[key] = con
 
+    # an input that a (broken) connection targets is reported at that connection only
+    targeted = {(c.end_element, c.end_connector) for c in spec.connections}
     values: Dict[str, Dict[str, object]] = {c.name: {} for c in spec.components}
     merged: List[Tuple[str, str, object, str]] = []
     for comp in spec.components:
@@ -245,7 +246,8 @@ def check_system(spec: SystemSpec, overrides: Optional[Mapping[str, object]] = N
 
     for inst, m in models.items():
         for v in m.md.modelVariables:
-            if v.causality == "input" and (inst, v.name) not in driven and v.name not in values[inst]:
+            if v.causality == "input" and (inst, v.name) not in driven and v.name not in values[inst] \
+                    and (inst, v.name) not in targeted:
                 msg = f"input {inst}.{v.name} is not connected and has no value"
                 if allow_unconnected:
                     warnings.append(msg + f"; it keeps its start value {v.start!r}")
@@ -322,25 +324,115 @@ def stepping_order(cs: CheckedSystem, explicit: Optional[Sequence[str]] = None) 
 
 
 # ----------------------------------------------------------------------------- running
+#
+# The run is made of small named parts:
+#   _Instance        one FMU instance; every FMI call that is not on the hot path goes
+#                    through its funnel ``call`` (status check + failure message)
+#   ALGORITHMS       the registry of communication-step functions (Gauss-Seidel, Jacobi)
+#   Recorder         where the rows go (MemoryRecorder; cosim.results.CsvRecorder streams)
+#   CoSimulation     context manager: extract, instantiate, initialize, step, terminate,
+#                    and always clean up (free the instances, delete the unzipped FMUs)
+#   simulate         checks the settings and the system, then drives the above
+
+class StepFailure(Exception):
+    """An FMI call returned fmi2Discard/Error/Fatal (or an FMU logged an error); the message
+    names the component, the function, the time and the FMU's own reason."""
+
+
+_StepFailure = StepFailure   # old private name
+
+
+def _status_label(st: int) -> str:
+    return f"fmi2{STATUS[st].capitalize()}" if 0 <= st < len(STATUS) else f"status {st}"
+
+
+def failure(inst: "_Instance", function: str, st: int, t: Optional[float] = None) -> StepFailure:
+    """The one builder of failure messages for an FMI call that returned ``st``."""
+    detail = inst.last_error()
+    at = f" at t={_t(t)}" if t is not None else ""
+    return StepFailure(f"component {inst.name!r} failed in {function}{at} with {_status_label(st)}"
+                       + (f": {detail}" if detail else ""))
+
+
+class _LogRouter:
+    """Routes FMU log messages to their instance.
+
+    fmpy's C logger proxy (which formats the printf-style messages) keeps a single
+    callback per process, so one callback serves every instance. Each instance's
+    callback struct carries a unique ``componentEnvironment`` token and messages
+    are routed by it (not by instance name: two simulations in one process may use
+    the same names). The table holds only instances that are alive.
+    """
+
+    def __init__(self):
+        self.table: Dict[int, "_Instance"] = {}
+        self.next = 1
+        self.cb = None
+
+    def callbacks(self, inst: "_Instance"):
+        from fmpy import calloc, free
+        from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                               fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+        if self.cb is None:
+            self.cb = fmi2CallbackLoggerTYPE(self._route)
+        token = self.next
+        self.next += 1
+        self.table[token] = inst
+        inst.log_token = token
+        cb = fmi2CallbackFunctions()
+        cb.logger = self.cb
+        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        cb.componentEnvironment = token
+        try:
+            from fmpy.logging import addLoggerProxy
+            addLoggerProxy(ctypes.byref(cb))
+        except Exception:  # noqa: BLE001 - no proxy on this platform: raw messages
+            pass
+        return cb
+
+    def release(self, inst: "_Instance") -> None:
+        self.table.pop(getattr(inst, "log_token", None), None)
+
+    def _route(self, env, instance_name, status, category, message) -> None:
+        inst = self.table.get(env) if env is not None else None
+        if inst is None:   # a proxy that does not pass the environment: route by name
+            name = instance_name.decode("utf-8", "replace") if instance_name else ""
+            inst = next((i for i in self.table.values() if i.name == name), None)
+        if inst is not None:
+            inst.logger(env, instance_name, status, category, message)
+
+
+_LOG = _LogRouter()
+
 
 @dataclass
 class Result:
-    """Outcome of a run: the recorded rows, status and everything needed to reproduce it."""
+    """Outcome of a run: the recorded rows, status and everything needed to reproduce it.
+
+    ``status`` is 'ok', 'failed' (an FMU failed; ``failed_in`` says in which phase:
+    'instantiation', 'initialization', 'step' or 'output') or 'interrupted' (SIGINT/SIGTERM
+    with ``handle_signals``). The rows recorded up to then are kept.
+    """
     columns: List[str]
-    rows: List[Tuple[float, ...]]
-    status: str                 # 'ok' or 'failed'
+    rows: Sequence[Tuple[float, ...]]
+    status: str
     message: str
     settings: Dict[str, object]
     components: Dict[str, Dict[str, object]]
     warnings: List[str]
     wall_time: float
     steps: int
-    step_cost: Dict[str, float] = field(default_factory=dict)  # seconds per step per FMU (if profiled)
+    step_cost: Dict[str, float] = field(default_factory=dict)  # seconds per step in each FMU's own calls (profile)
+    failed_in: str = ""
 
     @property
     def df(self):
         import pandas as pd
-        return pd.DataFrame(self.rows, columns=self.columns)
+        reader = getattr(self.rows, "dataframe", None)
+        if reader is not None:
+            return reader()
+        return pd.DataFrame(list(self.rows), columns=self.columns)
 
     @property
     def ok(self) -> bool:
@@ -356,6 +448,8 @@ def _sha256(path: str) -> str:
 
 
 class _Instance:
+    """One FMU instance, with the raw FMI functions bound for the hot loop."""
+
     def __init__(self, name: str, model: _Model, unzipdir: str):
         from fmpy.fmi2 import FMU2Slave
         self.name = name
@@ -363,6 +457,7 @@ class _Instance:
         md = model.md
         self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir,
                              modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+        self.c = None
         self.logs: List[Tuple[int, str]] = []
         self.outputs = [v for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
         self.out_index = {v.name: i for i, v in enumerate(self.outputs)}
@@ -370,11 +465,12 @@ class _Instance:
         self.out_vr = (ctypes.c_uint * max(1, self.n_out))(*[v.valueReference for v in self.outputs])
         self.out_vals = (ctypes.c_double * max(1, self.n_out))()
         self.values = [0.0] * self.n_out
-        self.inputs: List[Tuple[int, int, float, float]] = []   # (src instance, src output, factor, offset)
+        self.inputs: List[Tuple[int, int, float, float]] = []   # (src position in seq, src output, factor, offset)
         self.in_vr = None
         self.in_vals = None
         self.n_in = 0
         self.initialized = False
+        self.cost = 0.0
 
     def logger(self, env, instance, status, category, message):
         text = message.decode("utf-8", "replace") if message else ""
@@ -395,24 +491,362 @@ class _Instance:
         self.in_vals = (ctypes.c_double * max(1, self.n_in))()
         self.inputs = sources
 
-    def bind(self):
+    def instantiate(self, callbacks) -> None:
+        try:
+            self.fmu.instantiate(callbacks=callbacks, loggingOn=True)
+        except Exception:  # noqa: BLE001 - fmpy raises a plain Exception for a NULL component
+            detail = self.last_error()
+            raise StepFailure(f"component {self.name!r} failed in fmi2Instantiate"
+                              + (f": {detail}" if detail else " (it returned no instance)")) from None
         f = self.fmu._functions
         self.c = self.fmu.component
         self.do_step = f["fmi2DoStep"]
         self.get_real = f["fmi2GetReal"]
         self.set_real = f["fmi2SetReal"]
 
+    def call(self, function: str, *args, t: Optional[float] = None) -> int:
+        """The funnel: call the raw FMI ``function`` on this instance and check its status."""
+        st = self.fmu._functions[function](self.c, *args)
+        if st > 1:
+            raise failure(self, function, st, t)
+        return st
 
-def _set_value(inst: _Instance, var, value) -> None:
-    vr = [var.valueReference]
-    if var.type == "Real":
-        inst.fmu.setReal(vr, [value])
-    elif var.type in ("Integer", "Enumeration"):
-        inst.fmu.setInteger(vr, [value])
-    elif var.type == "Boolean":
-        inst.fmu.setBoolean(vr, [value])
-    else:
-        inst.fmu.setString(vr, [value])
+    def set_value(self, var, value) -> None:
+        vr = (ctypes.c_uint * 1)(var.valueReference)
+        if var.type == "Real":
+            self.call("fmi2SetReal", vr, 1, (ctypes.c_double * 1)(value))
+        elif var.type in ("Integer", "Enumeration"):
+            self.call("fmi2SetInteger", vr, 1, (ctypes.c_int * 1)(value))
+        elif var.type == "Boolean":
+            self.call("fmi2SetBoolean", vr, 1, (ctypes.c_int * 1)(1 if value else 0))
+        else:
+            self.call("fmi2SetString", vr, 1, (ctypes.c_char_p * 1)(str(value).encode("utf-8")))
+
+    def exchange(self, seq: List["_Instance"], t: Optional[float] = None) -> None:
+        """Set this instance's inputs from the current outputs of ``seq``."""
+        if self.n_in:
+            vals = self.in_vals
+            j = 0
+            for si, so, f, o in self.inputs:
+                vals[j] = f * seq[si].values[so] + o
+                j += 1
+            st = self.set_real(self.c, self.in_vr, self.n_in, vals)
+            if st > 1:
+                raise failure(self, "fmi2SetReal", st, t)
+
+    def read(self, t: Optional[float] = None) -> None:
+        """Read this instance's Real outputs into ``values``."""
+        if self.n_out:
+            st = self.get_real(self.c, self.out_vr, self.n_out, self.out_vals)
+            if st > 1:
+                raise failure(self, "fmi2GetReal", st, t)
+            self.values = self.out_vals[:self.n_out]
+
+    def time_calls(self) -> None:
+        """Profile: wrap this instance's own FMI calls with timers (the loop stays the same)."""
+        perf = _time.perf_counter
+        me = self
+
+        def timed(fn):
+            def call(*args):
+                t0 = perf()
+                st = fn(*args)
+                me.cost += perf() - t0
+                return st
+            return call
+        self.do_step = timed(self.do_step)
+        self.set_real = timed(self.set_real)
+        self.get_real = timed(self.get_real)
+
+
+# ----------------------------------------------------------------------------- algorithms
+
+StepFunction = Callable[[List[_Instance], float, float], None]
+ALGORITHM_STEPS: Dict[str, StepFunction] = {}
+
+
+def register_algorithm(name: str):
+    """Register ``fn(seq, t, h)``: advance every instance of ``seq`` (in stepping order) from
+    t to t + h, leaving each instance's ``values`` at its outputs at t + h. An iterative
+    algorithm can be added the same way (it would save and restore FMU states inside)."""
+    def deco(fn: StepFunction) -> StepFunction:
+        ALGORITHM_STEPS[name] = fn
+        return fn
+    return deco
+
+
+@register_algorithm("gauss-seidel")
+def gauss_seidel(seq: List[_Instance], t: float, h: float) -> None:
+    """Each FMU in turn: inputs from the latest outputs (upstream FMUs are already at t + h),
+    step, read its outputs. The hot loop: exchange and read written out (same calls, same checks)."""
+    for inst in seq:
+        c = inst.c
+        if inst.n_in:
+            vals = inst.in_vals
+            j = 0
+            for si, so, f, o in inst.inputs:
+                vals[j] = f * seq[si].values[so] + o
+                j += 1
+            st = inst.set_real(c, inst.in_vr, inst.n_in, vals)
+            if st > 1:
+                raise failure(inst, "fmi2SetReal", st, t)
+        st = inst.do_step(c, t, h, 1)
+        if st > 1:
+            raise failure(inst, "fmi2DoStep", st, t)
+        if inst.n_out:
+            st = inst.get_real(c, inst.out_vr, inst.n_out, inst.out_vals)
+            if st > 1:
+                raise failure(inst, "fmi2GetReal", st, t)
+            inst.values = inst.out_vals[:inst.n_out]
+
+
+@register_algorithm("jacobi")
+def jacobi(seq: List[_Instance], t: float, h: float) -> None:
+    """Every FMU gets the outputs at t, then all step, then all outputs are read."""
+    for inst in seq:
+        inst.exchange(seq, t)
+    for inst in seq:
+        st = inst.do_step(inst.c, t, h, 1)
+        if st > 1:
+            raise failure(inst, "fmi2DoStep", st, t)
+    for inst in seq:
+        inst.read(t)
+
+
+ALGORITHMS = tuple(ALGORITHM_STEPS)
+
+
+# ----------------------------------------------------------------------------- recording
+
+class Recorder:
+    """Where the rows go. ``open(columns)`` once, ``record(row)`` per recorded time (a tuple,
+    time first), then ``close()`` (or ``abort()`` on the way out of a failed setup).
+    ``rows`` is what ``Result.rows`` shows; ``budget`` the most values (rows x columns)
+    it accepts before the run is refused (None: no limit)."""
+    budget: Optional[float] = None
+
+    def open(self, columns: List[str]) -> None:
+        raise NotImplementedError
+
+    def record(self, row: Tuple[float, ...]) -> None:
+        raise NotImplementedError
+
+    def close(self) -> None:
+        pass
+
+    def abort(self) -> None:
+        pass
+
+    @property
+    def rows(self) -> Sequence[Tuple[float, ...]]:
+        raise NotImplementedError
+
+
+class MemoryRecorder(Recorder):
+    """Every row kept in a list (about 32 bytes per value)."""
+    budget = 2e7          # values: ~0.7 GB
+
+    def __init__(self):
+        self._rows: List[Tuple[float, ...]] = []
+        self.record = self._rows.append
+
+    def open(self, columns):
+        del self._rows[:]
+
+    @property
+    def rows(self):
+        return self._rows
+
+
+# ----------------------------------------------------------------------------- the run
+
+class Interrupted(Exception):
+    pass
+
+
+class _Signals:
+    """SIGINT/SIGTERM set a flag the loop checks between steps; a second one calls
+    ``abort`` (clean up and leave at once). The old handlers are restored on exit."""
+
+    def __init__(self, abort: Callable[[], None]):
+        self.flag: List[int] = []
+        self.abort = abort
+        self.old: Dict[int, object] = {}
+
+    def _handler(self, signum, frame):
+        if self.flag:
+            self.abort()
+        self.flag.append(signum)
+
+    def __enter__(self):
+        import signal
+        import threading
+        if threading.current_thread() is threading.main_thread():
+            for s in (signal.SIGINT, signal.SIGTERM):
+                self.old[s] = signal.signal(s, self._handler)
+        return self
+
+    def __exit__(self, *exc):
+        import signal
+        for s, h in self.old.items():
+            signal.signal(s, h)
+        return False
+
+
+class CoSimulation:
+    """A checked system as running FMU instances: ``with CoSimulation(...) as sim:
+    sim.initialize(); sim.step(k) ...``. Leaving the block terminates the initialized
+    instances, frees all of them and deletes the unzipped FMUs, on every way out."""
+
+    def __init__(self, checked: CheckedSystem, order: Sequence[str], algorithm: str,
+                 start: float, stop: float, step: float, profile: bool = False,
+                 trace: Optional[Callable[[str], None]] = None):
+        self.trace = trace or (lambda what: None)
+        self.cs = checked
+        self.order = list(order)
+        self.advance = ALGORITHM_STEPS[algorithm]
+        self.start, self.stop, self.h = start, stop, step
+        self.profile = profile
+        self.instances: Dict[str, _Instance] = {}
+        self.seq: List[_Instance] = []
+        self.dirs: List[str] = []
+        self.keep_alive: list = []         # ctypes callbacks must outlive their instance
+        self.costs: Dict[str, float] = {}
+        self.steps_done = 0
+        spec = checked.spec
+        self.columns = ["time"]
+        names = [c.name for c in spec.components]
+        for n in names:
+            self.columns += [f"{n}.{v.name}" for v in checked.models[n].md.modelVariables
+                             if v.causality == "output" and v.type == "Real"]
+
+    # -- setup
+    def __enter__(self) -> "CoSimulation":
+        try:
+            self._instantiate()
+        except BaseException:
+            self.close()
+            raise
+        return self
+
+    def __exit__(self, *exc) -> bool:
+        self.close()
+        return False
+
+    def _extract(self, source: str) -> str:
+        import tempfile
+        import zipfile
+        d = tempfile.mkdtemp(prefix="cosim_fmu_")
+        self.dirs.append(d)
+        with zipfile.ZipFile(source) as zf:
+            zf.extractall(d)          # names were checked by check_system (_zip_problems)
+        return d
+
+    def _instantiate(self) -> None:
+        spec = self.cs.spec
+        for c in spec.components:
+            self.instances[c.name] = _Instance(c.name, self.cs.models[c.name], self._extract(c.source))
+        idx = {n: i for i, n in enumerate(self.order)}
+        self.seq = [self.instances[n] for n in self.order]
+        self.col_inst = [self.instances[c.name] for c in spec.components]
+        for inst in self.seq:
+            ins, srcs = [], []
+            for con in spec.connections:
+                if con.end_element == inst.name:
+                    src = self.instances[con.start_element]
+                    ins.append(con.end_connector)
+                    srcs.append((idx[src.name], src.out_index[con.start_connector], con.factor, con.offset))
+            inst.wire(ins, srcs)
+        for inst in self.seq:
+            cb = _LOG.callbacks(inst)
+            self.keep_alive.append(cb)
+            self.trace(f"instantiate {inst.name}")
+            inst.instantiate(cb)
+            if self.profile:
+                inst.time_calls()
+
+    def initialize(self) -> None:
+        """setupExperiment, enter initialization, set the values, propagate the inputs through
+        direct feedthrough (as many passes as instances), exit initialization."""
+        seq = self.seq
+        self.trace("initialize")
+        for inst in seq:
+            inst.call("fmi2SetupExperiment", 0, 0.0, self.start, 1, self.stop)
+            inst.call("fmi2EnterInitializationMode")
+            for var, value in self.cs.values[inst.name].items():
+                inst.set_value(inst.model.vars[var], value)
+        for _ in range(len(seq)):
+            for inst in seq:
+                inst.exchange(seq)
+                inst.read()
+        for inst in seq:
+            inst.call("fmi2ExitInitializationMode")
+            inst.initialized = True
+            inst.read()
+        for inst in seq:
+            if any(s >= 3 for s, _ in inst.logs):
+                raise StepFailure(f"component {inst.name!r} logged an error: {inst.last_error()}")
+
+    # -- stepping
+    def row(self, t: float) -> Tuple[float, ...]:
+        r = [t]
+        for inst in self.col_inst:
+            r.extend(inst.values)
+        return tuple(r)
+
+    def run(self, n_steps: int, every: int, record: Callable, progress=None,
+            stop_flag: Sequence = ()) -> int:
+        """Step ``n_steps`` times on t_k = start + k*h, recording every ``every`` steps; return
+        the steps done. Stops between steps when ``stop_flag`` becomes true (raises Interrupted)."""
+        start, h, seq, advance, row = self.start, self.h, self.seq, self.advance, self.row
+        perf = _time.perf_counter
+        t_next = perf() + 0.25 if progress is not None else None
+        record(row(start))
+        self.steps_done = 0
+        for k in range(n_steps):
+            if stop_flag:
+                raise Interrupted
+            advance(seq, start + k * h, h)
+            done = k + 1
+            self.steps_done = done
+            if done % every == 0:
+                record(row(start + done * h))
+            if t_next is not None and (done & 63 == 0 or done == n_steps):
+                now = perf()
+                if now >= t_next or done == n_steps:
+                    progress(start + done * h, self.stop)
+                    t_next = now + 0.25
+        return n_steps
+
+    # -- teardown
+    def close(self) -> None:
+        import shutil
+        for inst in self.instances.values():
+            if inst.initialized:
+                try:
+                    inst.fmu._functions["fmi2Terminate"](inst.c)
+                except Exception:  # noqa: BLE001 - best effort on the way out
+                    pass
+                inst.initialized = False
+        for inst in self.instances.values():
+            if inst.c is not None:
+                try:
+                    inst.fmu.freeInstance()
+                except Exception:  # noqa: BLE001
+                    pass
+                inst.c = None
+            _LOG.release(inst)
+        self.costs = {n: i.cost for n, i in self.instances.items()}
+        self.instances.clear()
+        for d in self.dirs:
+            shutil.rmtree(d, ignore_errors=True)
+        self.dirs = []
+
+    def remove_files(self) -> None:
+        """For a hard abort: delete the unzipped FMUs without calling into them."""
+        import shutil
+        for d in self.dirs:
+            shutil.rmtree(d, ignore_errors=True)
 
 
 def _resolve_settings(spec: SystemSpec, start, stop, step, algorithm, output_interval):
@@ -425,9 +859,9 @@ def _resolve_settings(spec: SystemSpec, start, stop, step, algorithm, output_int
         problems.append("no stop time: give one, or set DefaultExperiment stopTime in the .ssd")
     if step is None:
         problems.append("no communication step size: give one, or set the "
-                        "org.legsea.cosim annotation's stepSize in the .ssd")
+                        f"{ANNOTATION_TYPE} annotation's stepSize in the .ssd")
     for name, v in (("start", start), ("stop", stop), ("step", step), ("output_interval", output_interval)):
-        if v is not None and (not isinstance(v, (int, float)) or not math.isfinite(v)):
+        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v)):
             problems.append(f"`{name}` must be a finite number, got {v!r}")
     if problems:
         raise ConfigError(problems)
@@ -435,8 +869,8 @@ def _resolve_settings(spec: SystemSpec, start, stop, step, algorithm, output_int
         problems.append(f"`step` must be positive, got {step!r}")
     if not stop > start:
         problems.append(f"`stop` must be greater than `start`, got stop={stop!r} <= start={start!r}")
-    if algorithm not in ALGORITHMS:
-        problems.append(f"`algorithm` must be one of {', '.join(ALGORITHMS)}, got {algorithm!r}")
+    if algorithm not in ALGORITHM_STEPS:
+        problems.append(f"`algorithm` must be one of {', '.join(ALGORITHM_STEPS)}, got {algorithm!r}")
     every = 1
     if output_interval is not None:
         if not output_interval > 0:
@@ -449,8 +883,11 @@ def _resolve_settings(spec: SystemSpec, start, stop, step, algorithm, output_int
     if problems:
         raise ConfigError(problems)
     n_steps = int(round((stop - start) / step))
-    if abs(n_steps * step - (stop - start)) > 1e-9 * max(1.0, abs(stop - start)):
+    if n_steps < 1 or abs(n_steps * step - (stop - start)) > 1e-9 * max(1.0, abs(stop - start)):
         raise ConfigError([f"(stop - start) = {stop - start!r} is not a whole number of steps of {step!r}"])
+    if every > n_steps:
+        raise ConfigError([f"`output_interval` ({output_interval!r}) is longer than the run "
+                           f"({stop - start!r} s): only the start would be recorded"])
     return float(start), float(stop), float(step), algorithm, every, n_steps
 
 
@@ -459,16 +896,30 @@ def simulate(spec: SystemSpec, *, start: Optional[float] = None, stop: Optional[
              output_interval: Optional[float] = None, overrides: Optional[Mapping[str, object]] = None,
              allow_unconnected: bool = False, order: Optional[Sequence[str]] = None,
              progress: Optional[Callable[[float, float], None]] = None,
-             profile: bool = False) -> Result:
-    """Check and run ``spec``. Misuse raises ConfigError; an FMU failing mid-run returns
-    a Result with ``status='failed'``, a message naming the FMU and time, and the rows so far."""
-    from fmpy import extract
+             profile: bool = False, recorder: Optional[Recorder] = None,
+             max_values: Optional[float] = -1, handle_signals: bool = False,
+             on_abort: Optional[Callable[[], None]] = None) -> Result:
+    """Check and run ``spec``.
 
+    Misuse raises ConfigError (nothing is run). An FMU failing mid-run returns a Result with
+    ``status='failed'``, a message naming the FMU and time, and the rows so far; one that
+    fails at instantiation or initialization returns ``status='failed'`` with
+    ``failed_in`` set and no rows.
+
+    ``recorder``: where rows go (default: in memory; ``cosim.results.CsvRecorder`` streams
+    to a CSV). ``max_values``: refuse runs that would record more values (rows x columns);
+    -1 = the recorder's budget, None = no limit. ``progress(t, stop)`` is called about every
+    0.25 s. ``profile``: ``Result.step_cost`` holds each FMU's own time per step (timers
+    around its FMI calls; the loop is the same). ``handle_signals``: SIGINT/SIGTERM stop the
+    run between steps and return ``status='interrupted'`` with the rows so far; a second
+    signal calls ``on_abort`` (default: raise KeyboardInterrupt).
+    """
     start, stop, step, algorithm, every, n_steps = _resolve_settings(
         spec, start, stop, step, algorithm, output_interval)
     cs = check_system(spec, overrides, allow_unconnected)
     order_names = stepping_order(cs, order or spec.order)
     names = [c.name for c in spec.components]
+    recorder = recorder if recorder is not None else MemoryRecorder()
 
     settings = dict(system=os.path.abspath(spec.path), start=start, stop=stop, step=step,
                     algorithm=algorithm, output_interval=step * every, order=order_names,
@@ -480,180 +931,134 @@ def simulate(spec: SystemSpec, *, start: Optional[float] = None, stop: Optional[
                                values={k: v for k, v in cs.values[c.name].items()})
                   for c in spec.components}
 
-    instances: Dict[str, _Instance] = {}
-    keep_alive = []
+    sim = CoSimulation(cs, order_names, algorithm, start, stop, step, profile=profile)
+    budget = recorder.budget if max_values == -1 else max_values
+    n_rows = n_steps // every + 1
+    if budget is not None and budget > 0 and n_rows * len(sim.columns) > budget:
+        raise ConfigError([f"the run would record {n_rows} rows x {len(sim.columns)} values = "
+                           f"{n_rows * len(sim.columns):.3g} values, more than the budget of {budget:.3g} "
+                           f"for {type(recorder).__name__}; record less often (output_interval) or "
+                           "raise the budget (max_values, --max-values; 0 = no limit)"])
+
     t_wall0 = _time.perf_counter()
-    rows: List[Tuple[float, ...]] = []
-    columns = ["time"]
-    status, message = "ok", ""
+    status, message, failed_in = "ok", "", ""
     steps_done = 0
-    cost = {n: 0.0 for n in names}
+    sim.steps_done = 0
+
+    def abort():
+        if on_abort is None:
+            raise KeyboardInterrupt
+        sim.remove_files()
+        recorder.abort()
+        on_abort()
+
+    signals = _Signals(abort) if handle_signals else None
+    phase = "instantiation"
+    recorder.open(sim.columns)
     try:
-        for c in spec.components:
-            inst = _Instance(c.name, cs.models[c.name], extract(c.source))
-            instances[c.name] = inst
-        idx = {n: i for i, n in enumerate(order_names)}
-        seq = [instances[n] for n in order_names]
-        for n in names:
-            columns += [f"{n}.{v.name}" for v in instances[n].outputs]
-        col_inst = [instances[n] for n in names]
-        # wiring: inputs of each instance from (instance position in seq, output position)
-        for inst in seq:
-            ins, srcs = [], []
-            for con in spec.connections:
-                if con.end_element == inst.name:
-                    src = instances[con.start_element]
-                    ins.append(con.end_connector)
-                    srcs.append((idx[src.name], src.out_index[con.start_connector],
-                                 con.factor, con.offset))
-            inst.wire(ins, srcs)
-
-        for inst in seq:
-            cb = _callbacks()
-            keep_alive.append(cb)          # ctypes callbacks must outlive the instance
-            _ACTIVE[inst.name] = inst
-            inst.fmu.instantiate(callbacks=cb, loggingOn=True)
-            inst.bind()
-
-        def fail(inst: _Instance, what: str, t: float, st: int) -> str:
-            detail = inst.last_error()
-            return (f"component {inst.name!r} failed in {what} at t={_t(t)} with "
-                    f"fmi2{STATUS[st].capitalize() if 0 <= st < len(STATUS) else st}"
-                    + (f": {detail}" if detail else ""))
-
-        from fmpy.fmi1 import FMICallException
-        try:
-            for inst in seq:
-                inst.fmu.setupExperiment(startTime=start, stopTime=stop)
-                inst.fmu.enterInitializationMode()
-                for var, value in cs.values[inst.name].items():
-                    _set_value(inst, inst.model.vars[var], value)
-            # propagate through direct feedthrough (as many passes as instances)
-            for _ in range(len(seq)):
-                for inst in seq:
-                    _exchange(seq, inst)
-                    _read(inst)
-            for inst in seq:
-                inst.fmu.exitInitializationMode()
-                inst.initialized = True
-                _read(inst)
-        except (FMICallException, _StepFailure) as exc:
-            bad = next((i for i in seq if i.last_error()), None)
-            msg = (f"initialization failed: {bad.name!r}: {bad.last_error()}" if bad
-                   else f"initialization failed: {exc}")
-            return Result(columns, rows, "failed", msg, settings, components, cs.warnings,
-                          _time.perf_counter() - t_wall0, 0)
-        for inst in seq:
-            if any(s >= 3 for s, _ in inst.logs):
-                msg = f"initialization failed: {inst.name!r}: {inst.last_error()}"
-                return Result(columns, rows, "failed", msg, settings, components, cs.warnings,
-                              _time.perf_counter() - t_wall0, 0)
-
-        def record(t):
-            row = [t]
-            for inst in col_inst:
-                row.extend(inst.values)
-            rows.append(tuple(row))
-
-        record(start)
-        report_every = max(1, n_steps // 20)
-        perf = _time.perf_counter
-        gs = algorithm == "gauss-seidel"
-        for k in range(n_steps):
-            t = start + k * step
-            if gs and not profile:
-                # the hot loop: _exchange and _read written out (same calls, same checks)
-                for inst in seq:
-                    c = inst.c
-                    if inst.n_in:
-                        vals = inst.in_vals
-                        j = 0
-                        for si, so, f, o in inst.inputs:
-                            vals[j] = f * seq[si].values[so] + o
-                            j += 1
-                        st = inst.set_real(c, inst.in_vr, inst.n_in, vals)
-                        if st > 1:
-                            raise _call_failed(inst, "fmi2SetReal", st)
-                    st = inst.do_step(c, t, step, 1)
-                    if st > 1:
-                        raise _StepFailure(fail(inst, "fmi2DoStep", t, st))
-                    if inst.n_out:
-                        st = inst.get_real(c, inst.out_vr, inst.n_out, inst.out_vals)
-                        if st > 1:
-                            raise _call_failed(inst, "fmi2GetReal", st)
-                        inst.values = inst.out_vals[:inst.n_out]
-            elif gs:
-                for inst in seq:
-                    t0 = perf()
-                    if inst.n_in:
-                        _exchange(seq, inst)
-                    st = inst.do_step(inst.c, t, step, 1)
-                    if st > 1:
-                        raise _StepFailure(fail(inst, "fmi2DoStep", t, st))
-                    _read(inst)
-                    cost[inst.name] += perf() - t0
-            else:
-                for inst in seq:
-                    if inst.n_in:
-                        _exchange(seq, inst)
-                for inst in seq:
-                    st = inst.do_step(inst.c, t, step, 1)
-                    if st > 1:
-                        raise _StepFailure(fail(inst, "fmi2DoStep", t, st))
-                for inst in seq:
-                    _read(inst)
-            steps_done = k + 1
-            if steps_done % every == 0:
-                record(start + steps_done * step)
-            if progress is not None and (steps_done % report_every == 0):
-                progress(start + steps_done * step, stop)
-    except _StepFailure as exc:
-        status, message = "failed", str(exc)
+        if signals is not None:
+            signals.__enter__()
+        with sim:
+            phase = "initialization"
+            sim.initialize()
+            phase = "step"
+            steps_done = sim.run(n_steps, every, recorder.record, progress,
+                                 signals.flag if signals is not None else ())
+    except StepFailure as exc:
+        status, message, failed_in = "failed", str(exc), phase
+        if phase != "step":
+            message = f"{phase} failed: {message}"
+        steps_done = sim.steps_done
+    except OSError as exc:    # the recorder could not write, even to a fallback file
+        status, failed_in = "failed", "output"
+        message = f"cannot write the results: {exc}"
+        steps_done = sim.steps_done
+    except Interrupted:
+        status, failed_in = "interrupted", phase
+        steps_done = sim.steps_done
+        message = f"interrupted at t={_t(start + steps_done * step)} after {steps_done} steps"
+    except BaseException:
+        recorder.abort()
+        raise
     finally:
-        for name in list(instances):
-            _ACTIVE.pop(name, None)
-        for inst in instances.values():
-            try:
-                if inst.initialized:
-                    inst.fmu.terminate()
-            except Exception:
-                pass
-            try:
-                if getattr(inst.fmu, "component", None) is not None:
-                    inst.fmu.freeInstance()
-            except Exception:
-                pass
+        if signals is not None:
+            signals.__exit__(None, None, None)
+    try:
+        recorder.close()
+    except OSError as exc:   # a streaming recorder could not write (and had no fallback)
+        status, failed_in = "failed", "output"
+        message = f"cannot write the results: {exc}"
     wall = _time.perf_counter() - t_wall0
-    result = Result(columns, rows, status, message, settings, components, cs.warnings, wall, steps_done)
+    result = Result(sim.columns, recorder.rows, status, message, settings, components, cs.warnings,
+                    wall, steps_done, failed_in=failed_in)
     if profile and steps_done:
-        result.step_cost = {n: v / steps_done for n, v in cost.items()}
+        result.step_cost = {n: sim.costs.get(n, 0.0) / steps_done for n in names}
     return result
 
 
-class _StepFailure(Exception):
-    pass
+# ----------------------------------------------------------------------------- trial in a child
+
+def probe(spec: SystemSpec, overrides: Optional[Mapping[str, object]] = None,
+          allow_unconnected: bool = False, timeout: float = 120.0) -> List[str]:
+    """Instantiate and initialize every FMU of ``spec`` once, in a child process (an FMU can
+    crash the process that loads it: a pythonfmu FMU without its slave module does), and
+    return the problems found ([] if none). Everything the child unzips goes into a folder
+    that is deleted afterwards, also when the child crashes."""
+    import json
+    import shutil
+    import subprocess
+    import sys
+    import tempfile
+    from dataclasses import asdict
+    tmp = tempfile.mkdtemp(prefix="cosim_probe_")
+    try:
+        arg = json.dumps({"spec": asdict(spec), "overrides": dict(overrides or {}),
+                          "allow_unconnected": allow_unconnected})
+        env = dict(os.environ, TMPDIR=tmp, TEMP=tmp, TMP=tmp)
+        try:
+            p = subprocess.run([sys.executable, "-c", "import cosim.master as m; m._probe_child()"],
+                               input=arg, capture_output=True, text=True, env=env, timeout=timeout)
+        except subprocess.TimeoutExpired:
+            return [f"instantiating and initializing the FMUs took longer than {timeout:g} s"]
+        lines = [line for line in p.stdout.splitlines() if line.strip()]
+        if p.returncode == 0:
+            return [line[len("problem "):] for line in lines if line.startswith("problem ")]
+        stage = next((line for line in reversed(lines) if line.startswith("stage ")), "stage start")[6:]
+        how = (f"signal {-p.returncode}" if p.returncode < 0 else f"exit code {p.returncode}")
+        err = [line for line in p.stderr.strip().splitlines() if line.strip()]
+        return [f"the FMUs crashed the process loading them ({how}) in {stage}"
+                + (f": {err[-1]}" if err else "")]
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
 
 
-def _call_failed(inst: "_Instance", function: str, st: int) -> _StepFailure:
-    label = STATUS[st].capitalize() if 0 <= st < len(STATUS) else str(st)
-    detail = inst.last_error()
-    return _StepFailure(f"component {inst.name!r} failed in {function} with fmi2{label}"
-                        + (f": {detail}" if detail else ""))
+def _probe_child() -> None:
+    import json
+    import sys
+    from .ssp import ComponentSpec, ConnectionSpec
+    a = json.loads(sys.stdin.read())
+    d = a["spec"]
+    spec = SystemSpec(**{**d, "components": [ComponentSpec(**c) for c in d["components"]],
+                         "connections": [ConnectionSpec(**c) for c in d["connections"]]})
 
-
-def _exchange(seq: List[_Instance], inst: _Instance) -> None:
-    vals = inst.in_vals
-    for j, (si, so, f, o) in enumerate(inst.inputs):
-        vals[j] = f * seq[si].values[so] + o
-    if inst.n_in:
-        st = inst.set_real(inst.c, inst.in_vr, inst.n_in, vals)
-        if st > 1:
-            raise _call_failed(inst, "fmi2SetReal", st)
-
-
-def _read(inst: _Instance) -> None:
-    if inst.n_out:
-        st = inst.get_real(inst.c, inst.out_vr, inst.n_out, inst.out_vals)
-        if st > 1:
-            raise _call_failed(inst, "fmi2GetReal", st)
-        inst.values = inst.out_vals[:inst.n_out]
+    def trace(what):
+        sys.stdout.write(f"stage {what}\n")
+        sys.stdout.flush()
+    try:
+        cs = check_system(spec, a["overrides"], a["allow_unconnected"])
+        start = spec.start_time or 0.0
+        sim = CoSimulation(cs, stepping_order(cs, spec.order), "gauss-seidel", start,
+                           spec.stop_time if spec.stop_time and spec.stop_time > start else start + 1.0,
+                           spec.step_size or 1e-3, trace=trace)
+        with sim:
+            sim.initialize()
+    except ConfigError as exc:
+        for p in exc.problems:
+            print(f"problem {p}")
+    except StepFailure as exc:
+        print(f"problem {exc}")
+    sys.stdout.flush()
+    sys.stderr.flush()
+    # leave without finalizing the interpreter: pythonfmu 0.7.0's binary can read freed memory
+    # there (docs/reliability.md); the instances are already freed and nothing is left to write
+    os._exit(0)

@@ -1,26 +1,340 @@
-"""Write a Result: CSV (FMPy-readable) and a JSON sidecar with settings, hashes, versions."""
+"""Write a Result: CSV (FMPy-readable) and a JSON sidecar with settings, hashes, versions.
+
+Guarantees (docs/reliability.md):
+
+- The output path is checked before a run (:func:`check_output`): a regular file or a new
+  name, in a folder that can be created and written, not the sidecar's own name. A
+  non-regular file (a device, a folder, a FIFO) is never replaced.
+- Rows stream to a uniquely named temporary file in the target folder
+  (:class:`CsvRecorder`, chunks of ``CHUNK`` rows, constant memory); the sidecar is written
+  to another temporary file; then, under an exclusive lock on the folder, the sidecar and
+  then the CSV replace the old files (``os.replace``, atomic). The pair belongs together:
+  the sidecar holds the run id and the CSV's SHA-256. A reader never sees a half-written
+  or 0-byte file, and two runs writing the same name leave one run's complete pair.
+- If writing fails anyway (disk full, ``ulimit -f``, the folder became read-only), the rows
+  are saved to a fallback file (``$COSIM_RESCUE_DIR``, else the home folder, else the
+  temporary folder) whose path is reported; temporary files are removed on every way out.
+"""
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import platform
+import stat
 import sys
+import uuid
 from datetime import datetime, timezone
-from typing import Dict
+from typing import Dict, List, Optional, Tuple
 
-from .master import Result
+from .errors import OutputError
+from .master import Recorder, Result
+
+CHUNK = 2048          # rows formatted and written at once
+
+
+def sidecar_path(csv_path: str) -> str:
+    return os.path.splitext(csv_path)[0] + ".json"
+
+
+def check_output(path: str) -> Tuple[str, str]:
+    """Check an output CSV path before a run; return (csv, sidecar) as absolute paths
+    (a symbolic link is followed to the file it names). Raise OutputError naming the problem."""
+    if path is None or not str(path).strip():
+        raise OutputError("the output path is empty")
+    path = str(path)
+    if path.endswith(os.sep) or (os.path.exists(path) and os.path.isdir(path)):
+        raise OutputError(f"output {path!r} is a folder; give a file name such as {os.path.join(path, 'result.csv')!r}")
+    real = os.path.realpath(path)
+    side = sidecar_path(real)
+    if os.path.normcase(side) == os.path.normcase(real):
+        raise OutputError(f"output {path!r} would be overwritten by its own JSON sidecar; "
+                          "use a name that does not end in .json (e.g. .csv)")
+    for p, what in ((real, "output"), (side, "sidecar")):
+        if os.path.lexists(p):
+            st = os.stat(p) if os.path.exists(p) else os.lstat(p)
+            if not stat.S_ISREG(st.st_mode):
+                raise OutputError(f"{what} {p!r} exists and is not a regular file; "
+                                  "refusing to replace it")
+    folder = os.path.dirname(real)
+    probe = folder
+    while not os.path.exists(probe):
+        parent = os.path.dirname(probe)
+        if parent == probe:
+            break
+        probe = parent
+    if not os.path.isdir(probe):
+        raise OutputError(f"cannot create the folder of {path!r}: {probe!r} is not a folder")
+    if not os.access(probe, os.W_OK | os.X_OK):
+        raise OutputError(f"cannot write to {probe!r} (permission denied)")
+    return real, side
+
+
+def _rescue_dirs() -> List[str]:
+    import tempfile
+    dirs = []
+    if os.environ.get("COSIM_RESCUE_DIR"):
+        dirs.append(os.environ["COSIM_RESCUE_DIR"])
+    dirs += [os.path.expanduser("~"), tempfile.gettempdir()]
+    return dirs
+
+
+class CsvRecorder(Recorder):
+    """Stream rows to a temporary CSV next to ``path``; :meth:`commit` makes it ``path``.
+
+    Comma separated, quoted header (``"time","inst.var",...``), floats as repr (full
+    precision) -- byte-identical to :func:`write_csv`. Memory is constant (one chunk).
+    """
+    budget = 2e8          # values: a CSV of about 4 GB
+
+    def __init__(self, path: str, run_id: Optional[str] = None):
+        self.path, self.side = check_output(path)
+        self.run_id = run_id or uuid.uuid4().hex[:12]
+        self.folder = os.path.dirname(self.path)
+        self.tmp: Optional[str] = None
+        self.fd: Optional[int] = None
+        self.n = 0
+        self.good = 0            # bytes known to be written completely (whole chunks)
+        self.rescued: Optional[str] = None
+        self.sha = hashlib.sha256()
+        self.buf: List[str] = []
+        self.columns: List[str] = []
+        self._closed = False
+
+    # -- Recorder
+    def open(self, columns):
+        try:
+            os.makedirs(self.folder, exist_ok=True)
+        except OSError as exc:
+            raise OutputError(f"cannot create the folder {self.folder!r}: {exc.strerror}") from None
+        self.tmp = os.path.join(self.folder, f".{os.path.basename(self.path)}.{self.run_id}.tmp")
+        try:
+            self.fd = os.open(self.tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+        except OSError as exc:
+            raise OutputError(f"cannot write in {self.folder!r}: {exc.strerror}") from None
+        self.columns = list(columns)
+        self._write((",".join(f'"{c}"' for c in columns) + "\n").encode())
+        self.buf = []
+        rep = float.__repr__
+        buf = self.buf
+        flush = self.flush
+
+        def record(row):
+            buf.append(",".join(map(rep, row)))
+            if len(buf) >= CHUNK:
+                flush()
+        self.record = record
+
+    def flush(self) -> None:
+        if self.buf:
+            data = ("\n".join(self.buf) + "\n").encode()
+            self.n += len(self.buf)
+            del self.buf[:]
+            self._write(data)
+
+    def _write(self, data: bytes) -> None:
+        try:
+            _write_all(self.fd, data)
+        except OSError as exc:
+            self._rescue(data, exc)
+        else:
+            self.good += len(data)
+        self.sha.update(data)
+
+    def _rescue(self, data: bytes, exc: OSError) -> None:
+        """A write failed: continue in a fallback file that starts with the good bytes."""
+        first_error = f"cannot write {self.tmp!r}: {exc.strerror or exc}"
+        for d in _rescue_dirs():
+            cand = os.path.join(d, f"cosim-rescued-{self.run_id}.csv")
+            try:
+                fd = os.open(cand, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+            except OSError:
+                continue
+            try:
+                with open(self.tmp, "rb") as old:
+                    _write_all(fd, old.read(self.good))
+                _write_all(fd, data)
+            except OSError:
+                os.close(fd)
+                _unlink(cand)
+                continue
+            os.close(self.fd)
+            _unlink(self.tmp)
+            self.fd, self.tmp, self.rescued = fd, cand, cand
+            self.good += len(data)
+            self.rescue_reason = first_error
+            return
+        raise OSError(f"{first_error}; no fallback file could be written either ({', '.join(_rescue_dirs())})")
+
+    def close(self) -> None:
+        if self._closed or self.fd is None:
+            return
+        try:
+            self.flush()
+        finally:
+            os.close(self.fd)
+            self.fd = None
+            self._closed = True
+
+    def abort(self) -> None:
+        if self.fd is not None:
+            try:
+                os.close(self.fd)
+            except OSError:
+                pass
+            self.fd = None
+        if self.tmp and not self.rescued:
+            _unlink(self.tmp)
+        self._closed = True
+
+    @property
+    def rows(self):
+        return _CsvRows(self)
+
+    # -- the pair
+    def commit(self, result: Result, extra: Optional[dict] = None) -> Tuple[str, str, Optional[str]]:
+        """Write the sidecar and put the pair in place. Returns (csv, sidecar, note): ``note``
+        is None, or says where the results went instead and why."""
+        self.close()
+        doc = sidecar(result)
+        doc.update(run_id=self.run_id, csv_sha256=self.sha.hexdigest())
+        if extra:
+            doc.update(extra)
+        text = json.dumps(doc, indent=2, default=str) + "\n"
+        if self.rescued:
+            side = os.path.splitext(self.rescued)[0] + ".json"
+            try:
+                _atomic_text(side, text)
+            except OSError:
+                side = "(sidecar not written)"
+            return self.rescued, side, self.rescue_reason
+        side_tmp = os.path.join(self.folder, f".{os.path.basename(self.side)}.{self.run_id}.tmp")
+        try:
+            fd = os.open(side_tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+            try:
+                _write_all(fd, text.encode())
+            finally:
+                os.close(fd)
+            with _FolderLock(self.folder):
+                os.replace(side_tmp, self.side)
+                os.replace(self.tmp, self.path)
+            self.tmp = None
+            return self.path, self.side, None
+        except OSError as exc:
+            _unlink(side_tmp)
+            return self._move_to_rescue(text, f"cannot write {self.path!r}: {exc.strerror or exc}")
+
+    def _move_to_rescue(self, text: str, reason: str):
+        import shutil
+        for d in _rescue_dirs():
+            cand = os.path.join(d, f"cosim-rescued-{self.run_id}.csv")
+            try:
+                shutil.copyfile(self.tmp, cand)
+                _atomic_text(os.path.splitext(cand)[0] + ".json", text)
+            except OSError:
+                _unlink(cand)
+                continue
+            _unlink(self.tmp)
+            self.tmp = self.rescued = cand
+            return cand, os.path.splitext(cand)[0] + ".json", reason
+        _unlink(self.tmp)
+        raise OSError(f"{reason}; no fallback file could be written either")
+
+
+class _CsvRows:
+    """``Result.rows`` of a streamed run: its length, and the rows read back on demand."""
+
+    def __init__(self, rec: CsvRecorder):
+        self.rec = rec
+
+    def _file(self) -> str:
+        return self.rec.tmp if self.rec.tmp and os.path.exists(self.rec.tmp) else self.rec.path
+
+    def __len__(self):
+        return self.rec.n + len(self.rec.buf)
+
+    def __bool__(self):
+        return len(self) > 0
+
+    def __iter__(self):
+        with open(self._file()) as f:
+            next(f)
+            for line in f:
+                yield tuple(map(float, line.split(",")))
+
+    def __getitem__(self, i):
+        return list(self)[i]
+
+    def dataframe(self):
+        import pandas as pd
+        return pd.read_csv(self._file(), float_precision="round_trip")
+
+
+class _FolderLock:
+    """An exclusive flock on the folder, so that two writers replace their pairs one after the other."""
+
+    def __init__(self, folder: str):
+        self.folder = folder
+        self.fd = None
+
+    def __enter__(self):
+        try:
+            import fcntl
+            self.fd = os.open(self.folder, os.O_RDONLY)
+            fcntl.flock(self.fd, fcntl.LOCK_EX)
+        except (ImportError, OSError):
+            self.fd = None
+        return self
+
+    def __exit__(self, *exc):
+        if self.fd is not None:
+            os.close(self.fd)     # releases the lock
+        return False
+
+
+def _write_all(fd: int, data: bytes) -> None:
+    view = memoryview(data)
+    while view:
+        n = os.write(fd, view)
+        view = view[n:]
+
+
+def _unlink(path: Optional[str]) -> None:
+    if path:
+        try:
+            os.unlink(path)
+        except OSError:
+            pass
+
+
+def _atomic_text(path: str, text: str) -> None:
+    folder = os.path.dirname(os.path.abspath(path))
+    tmp = os.path.join(folder, f".{os.path.basename(path)}.{uuid.uuid4().hex[:12]}.tmp")
+    try:
+        with open(tmp, "w") as f:
+            f.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        _unlink(tmp)
+        raise
 
 
 def write_csv(result: Result, path: str) -> str:
-    """Comma separated, quoted header (``"time","inst.var",...``), floats as repr (full precision)."""
-    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-    tmp = path + ".tmp"
-    with open(tmp, "w", newline="") as f:
-        f.write(",".join(f'"{c}"' for c in result.columns) + "\n")
-        rep = float.__repr__
-        for row in result.rows:
-            f.write(",".join(map(rep, row)) + "\n")
-    os.replace(tmp, path)
+    """Comma separated, quoted header (``"time","inst.var",...``), floats as repr (full precision).
+    Written to a unique temporary file and moved into place (atomic)."""
+    real, _ = check_output(path)
+    os.makedirs(os.path.dirname(real), exist_ok=True)
+    tmp = os.path.join(os.path.dirname(real), f".{os.path.basename(real)}.{uuid.uuid4().hex[:12]}.tmp")
+    try:
+        with open(tmp, "w", newline="") as f:
+            f.write(",".join(f'"{c}"' for c in result.columns) + "\n")
+            rep = float.__repr__
+            for row in result.rows:
+                f.write(",".join(map(rep, row)) + "\n")
+        os.replace(tmp, real)
+    except BaseException:
+        _unlink(tmp)
+        raise
     return path
 
 
@@ -51,8 +365,6 @@ def sidecar(result: Result) -> Dict[str, object]:
 
 
 def write_sidecar(result: Result, csv_path: str) -> str:
-    path = os.path.splitext(csv_path)[0] + ".json"
-    with open(path, "w") as f:
-        json.dump(sidecar(result), f, indent=2, default=str)
-        f.write("\n")
+    path = sidecar_path(csv_path)
+    _atomic_text(path, json.dumps(sidecar(result), indent=2, default=str) + "\n")
     return path

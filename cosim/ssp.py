@@ -4,15 +4,19 @@ What is read: the components (FMU ``source`` paths, relative to the .ssd's
 folder, or to the root of a .ssp archive), their inline parameter bindings
 (ssv:Real/Integer/Boolean/String), the connections by variable name, the
 DefaultExperiment start/stop time, and this master's settings annotation
-(``type="org.legsea.cosim"``: stepSize, algorithm, order; else the step of
+(``type="org.cosim.master"``, or the older ``org.legsea.cosim``: stepSize, algorithm,
+order; else the step of
 libcosim's ``com.opensimulationplatform`` FixedStepAlgorithm). The file is first
 validated against the SSP 1.0 XML schema shipped with fmpy; every problem is
 reported with its line.
 """
 from __future__ import annotations
 
+import math
 import os
+import shutil
 import tempfile
+import weakref
 import zipfile
 from dataclasses import dataclass, field
 from typing import Dict, List, Optional, Union
@@ -24,7 +28,9 @@ NS = {
     "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
     "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
 }
-ANNOTATION_TYPE = "org.legsea.cosim"
+ANNOTATION_TYPE = "org.cosim.master"
+# read as well: the name this annotation had when the master lived inside one project
+LEGACY_ANNOTATION_TYPES = ("org.legsea.cosim",)
 # libcosim's annotation for the master's base step (read when ours is absent)
 OSP_ANNOTATION_TYPE = "com.opensimulationplatform"
 OSP_NS = "http://opensimulationplatform.com/SSP/OSPAnnotations"
@@ -107,14 +113,32 @@ def _float_attr(elem, name: str, where: str, problems: List[str]) -> Optional[fl
     if raw is None:
         return None
     try:
-        return float(raw)
+        v = float(raw)
     except ValueError:
         problems.append(f"{where}:{elem.sourceline}: {name}={raw!r} is not a number")
         return None
+    if not math.isfinite(v):
+        problems.append(f"{where}:{elem.sourceline}: {name}={raw!r} is not a finite number")
+        return None
+    return v
 
 
 def load_system(path: str) -> SystemSpec:
-    """Parse and schema-validate ``path`` (.ssd or .ssp); raise ConfigError listing every problem."""
+    """Parse and schema-validate ``path`` (.ssd or .ssp); raise ConfigError listing every problem.
+
+    A .ssp is unzipped into a temporary folder that lives as long as the returned spec
+    (removed when it is garbage collected, at interpreter exit at the latest, and at once
+    when loading fails)."""
+    made: List[str] = []
+    try:
+        return _load_system(path, made)
+    except BaseException:
+        for d in made:
+            shutil.rmtree(d, ignore_errors=True)
+        raise
+
+
+def _load_system(path: str, made: List[str]) -> SystemSpec:
     from lxml import etree
 
     if not os.path.exists(path):
@@ -122,13 +146,24 @@ def load_system(path: str) -> SystemSpec:
     where = path
     if zipfile.is_zipfile(path):
         unzip = tempfile.mkdtemp(prefix="cosim_ssp_")
+        made.append(unzip)
         try:
             with zipfile.ZipFile(path) as zf:
+                bad = [n for n in zf.namelist() if n.startswith("/") or "\\" in n or ":" in n
+                       or ".." in n.split("/")]
+                if bad:
+                    raise ConfigError([f"{path}: zip entries outside the archive's folder "
+                                       f"({', '.join(bad[:3])}); refusing to extract it"])
                 zf.extractall(unzip)
         except (zipfile.BadZipFile, OSError) as exc:
+            shutil.rmtree(unzip, ignore_errors=True)
             raise ConfigError([f"{path}: cannot unzip: {exc}"]) from None
+        except ConfigError:
+            shutil.rmtree(unzip, ignore_errors=True)
+            raise
         ssd_file = os.path.join(unzip, "SystemStructure.ssd")
         if not os.path.exists(ssd_file):
+            shutil.rmtree(unzip, ignore_errors=True)
             raise ConfigError([f"{path}: the archive has no SystemStructure.ssd"])
         base = unzip
         where = f"{path}!SystemStructure.ssd"
@@ -194,6 +229,9 @@ def load_system(path: str) -> SystemSpec:
 
     spec = SystemSpec(name=system.get("name") or root.get("name"), path=path,
                       components=components, connections=connections)
+    if made:
+        # the unzipped .ssp lives as long as the spec (and is removed at exit at the latest)
+        weakref.finalize(spec, shutil.rmtree, base, True)
     de = root.find("ssd:DefaultExperiment", NS)
     if de is not None:
         spec.start_time = _float_attr(de, "startTime", where, problems)
@@ -205,7 +243,7 @@ def load_system(path: str) -> SystemSpec:
                 if fs.get("baseStepSize"):
                     osp_step = _float_attr(fs, "baseStepSize", where, problems)
             continue
-        if ann.get("type") != ANNOTATION_TYPE:
+        if ann.get("type") != ANNOTATION_TYPE and ann.get("type") not in LEGACY_ANNOTATION_TYPES:
             continue
         for s in ann:
             spec.step_size = _float_attr(s, "stepSize", where, problems) if s.get("stepSize") else spec.step_size

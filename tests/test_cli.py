@@ -40,9 +40,12 @@ def test_bad_input_gives_one_line_and_exit_2(walking_ssd, tmp_path, args, text):
 
 
 def test_non_positive_mass_is_refused(walking_ssd, tmp_path):
+    # a value the FMU rejects at initialization is the user's input: exit 2, nothing written
     p = cosim("run", walking_ssd, "--set", "plant.m=-1", "--stop", "0.1", "--out", tmp_path / "x.csv")
-    assert p.returncode == 1
+    assert p.returncode == 2
+    assert "initialization failed: component 'plant' logged an error: " in _one_clean_line(p)
     assert "`m` must be positive, got -1.0" in _one_clean_line(p)
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_run_writes_fmpy_readable_csv_and_sidecar(walking_ssd, tmp_path):

@@ -37,9 +37,11 @@ def test_check_reports_every_problem_at_once(built_fmus, tmp_path):
                      "input ctrl.x1 is driven twice",
                      "no component named 'nobody'",
                      "--set plant.mass: 'plant' has no variable 'mass'",
-                     "input plant.U_eq is not connected", "input ctrl.r is not connected"):
+                     "input ctrl.r is not connected"):
         assert expected in text, expected
-    assert len(ei.value.problems) >= 9
+    # plant.U_eq is the end of the broken ctrl.x2 connection: reported there, not twice
+    assert "input plant.U_eq is not connected" not in text
+    assert len(ei.value.problems) == 12, ei.value.problems   # + 5 other unconnected ctrl inputs
 
 
 def test_schema_and_xml_errors_name_the_file_and_line(tmp_path):

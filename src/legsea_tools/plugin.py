@@ -1,0 +1,172 @@
+"""This project's plugin for the generic ``cosim`` command line (entry point ``cosim.plugins``).
+
+The master (``cosim``) imports nothing of the project; through this plugin (contract in
+:mod:`cosim.plugins`) the command line gets:
+
+- the commands ``build``, ``stability``, ``study`` and ``bench``;
+- for ``cosim run``: the default system (scenarios/walking.ssd), rebuilding the project's
+  FMUs that a system uses before it runs, and after a run the walking metrics and plots
+  (``--transient``, ``--no-plots``).
+
+Arguments are checked here, before any work, so that a wrong value is exit 2 with one
+line naming it (``bench --repeats 0``, ``stability --stop 0``, ``run --transient 20`` on a
+10 s run).
+"""
+from __future__ import annotations
+
+import math
+import os
+from typing import Optional
+
+name = "legsea"
+
+
+class PluginUsageError(ValueError):
+    """A command-line value of the project's commands is wrong (exit 2)."""
+
+
+def _user_errors() -> tuple:
+    from legsea_core.errors import ParameterError
+    from .build import BuildError
+    return (PluginUsageError, ParameterError, BuildError)
+
+
+user_errors = _user_errors()
+
+
+def _finite(label: str, v: float, low: float = 0.0, strict: bool = True) -> float:
+    if v is None or not math.isfinite(v) or (v <= low if strict else v < low):
+        raise PluginUsageError(f"{label} must be a finite number {'>' if strict else '>='} {low:g}, got {v!r}")
+    return v
+
+
+# ----------------------------------------------------------------------------- commands
+
+def add_commands(sub) -> None:
+    b = sub.add_parser("build", help="build the project's FMUs into fmus/ (only what changed)")
+    b.add_argument("--force", action="store_true", help="rebuild even if up to date")
+    b.set_defaults(handler=_build)
+
+    s = sub.add_parser("stability", help="find the largest stable communication step of the walking loop")
+    s.add_argument("--stop", type=float, default=10.0, help="simulated time per run [s] (> 2, the transient)")
+    s.add_argument("--fmu", action="store_true",
+                   help="confirm the boundary by co-simulating the FMUs just inside and outside it")
+    s.add_argument("--bound", type=float, default=0.1,
+                   help="a run is stable if finite and max |x1 - xm1| after 2 s stays below this [rad]")
+    s.set_defaults(handler=_stability)
+
+    stu = sub.add_parser("study", help="MRAC vs PID in named scenarios: CSV and Markdown tables, plots")
+    stu.add_argument("--out", default="results/study", help="output folder")
+    stu.add_argument("--stop", type=float, default=10.0, help="simulated time per run [s] (> 2, the transient)")
+    stu.set_defaults(handler=_study)
+
+    be = sub.add_parser("bench", help="time the walking co-simulation (against the same loop "
+                        "in-process) and the CSV comparison")
+    be.add_argument("--repeats", type=int, default=5)
+    be.add_argument("--stop", type=float, default=10.0)
+    be.add_argument("--step", type=float, default=1e-3)
+    be.add_argument("--only", choices=("walking", "compare"), help="run one benchmark (default both)")
+    be.set_defaults(handler=_bench)
+
+
+def _build(a) -> int:
+    from .build import build
+    for _name, path, rebuilt in build(force=a.force, log=lambda m: None):
+        print(f"{'built' if rebuilt else 'up to date'}: {path}")
+    return 0
+
+
+TRANSIENT = 2.0     # the metrics' transient in stability and study
+
+
+def _stability(a) -> int:
+    _finite("--stop", a.stop, TRANSIENT)
+    _finite("--bound", a.bound)
+    from .stability import main
+    return main(stop=a.stop, fmu=a.fmu, bound=a.bound)
+
+
+def _study(a) -> int:
+    _finite("--stop", a.stop, TRANSIENT)
+    if not a.out.strip():
+        raise PluginUsageError("--out must name a folder")
+    if os.path.exists(a.out) and not os.path.isdir(a.out):
+        raise PluginUsageError(f"--out {a.out!r} exists and is not a folder")
+    from .study import main
+    return main(out=a.out, stop=a.stop)
+
+
+def _bench(a) -> int:
+    if a.repeats < 1:
+        raise PluginUsageError(f"--repeats must be at least 1, got {a.repeats!r}")
+    _finite("--stop", a.stop)
+    _finite("--step", a.step)
+    if a.step > a.stop:
+        raise PluginUsageError(f"--step ({a.step!r}) must not be longer than --stop ({a.stop!r})")
+    rc = 0
+    if a.only in (None, "walking"):
+        from .bench import main
+        rc = main(repeats=a.repeats, stop=a.stop, step=a.step)
+    if a.only in (None, "compare"):
+        from cosim.compare import benchmark
+        rc = rc or benchmark(repeats=a.repeats)
+    return rc
+
+
+# ----------------------------------------------------------------------------- cosim run hooks
+
+def add_run_arguments(p) -> None:
+    p.add_argument("--no-plots", action="store_true", help="do not write the PNG figures")
+    p.add_argument("--transient", type=float, default=None,
+                   help=f"seconds excluded from the metrics (default {TRANSIENT:g}; 0 for a run "
+                   "that is not longer than that)")
+
+
+def default_system() -> Optional[str]:
+    from .scenario import WALKING_SSD
+    return str(WALKING_SSD)
+
+
+def _uses_project_fmus(spec) -> bool:
+    from . import ROOT
+    folder = os.path.abspath(ROOT / "fmus")
+    for c in spec.components:
+        try:
+            if os.path.commonpath([os.path.abspath(c.source), folder]) == folder:
+                return True
+        except ValueError:
+            continue
+    return False
+
+
+def prepare(spec, log) -> None:
+    """Rebuild the project's FMUs whose sources changed, if the system uses them."""
+    if _uses_project_fmus(spec):
+        from .scenario import ensure_fmus
+        ensure_fmus(log=log)
+
+
+def check_run(args, spec) -> None:
+    """Before the run: --transient must leave something to measure."""
+    transient = getattr(args, "transient", None)
+    start = args.start if args.start is not None else (spec.start_time or 0.0)
+    stop = args.stop if args.stop is not None else spec.stop_time
+    span = stop - start if stop is not None and math.isfinite(stop) and math.isfinite(start) else None
+    if transient is None:
+        args.transient = TRANSIENT if span is None or span > TRANSIENT else 0.0
+        return
+    _finite("--transient", transient, 0.0, strict=False)
+    if span is not None and transient >= span and not args.quiet:
+        raise PluginUsageError(f"--transient ({transient!r} s) must be shorter than the run "
+                               f"({stop - start!r} s): no time would be left for the metrics")
+
+
+def report(result, out, args, log) -> Optional[dict]:
+    """Walking metrics (printed) and plots next to the CSV; nothing for other systems."""
+    from .scenario import report as walking_report
+    m = walking_report(result.df, out, plots=not getattr(args, "no_plots", False),
+                       transient=getattr(args, "transient", None) or 0.0)
+    return m or None
+
+
+plugin = __import__(__name__, fromlist=["name"])    # the module itself is the plugin object
