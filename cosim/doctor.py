@@ -8,7 +8,9 @@ Checks, in order, and reports every problem found:
 3. for a pythonfmu FMU: resources/slavemodule.txt names a module that is in
    resources/, and that module imports in a fresh interpreter whose sys.path
    holds only the standard library and the FMU's resources/ (the FMU is
-   self-contained);
+   self-contained); then (for an .fmu file) the FMU is instantiated and
+   initialized once with its start values in a child process, so that a slave
+   that raises or crashes is caught here and not in a run;
 4. what the host needs: pythonfmu's binary does not link libpython and finds
    the Python C API in the host process. A Python host (fmpy, libcosimpy)
    has it; any other host (a C program, Simulink, OMSimulator) needs
@@ -75,6 +77,11 @@ def diagnose(path: str) -> Tuple[Report, Optional[Dict[str, str]]]:
         if not zipfile.is_zipfile(path):
             r.bad(f"{path}: not a zip archive, so not an FMU")
             return r, None
+        from .master import zip_problems
+        zp = zip_problems(path)
+        if zp and "outside the FMU folder" in zp[0]:
+            r.bad(zp[0])
+            return r, None
         tmp = tempfile.mkdtemp(prefix="cosim_doctor_")
         with zipfile.ZipFile(path) as zf:
             zf.extractall(tmp)
@@ -118,6 +125,12 @@ def diagnose(path: str) -> Tuple[Report, Optional[Dict[str, str]]]:
             os.path.join(folder, "resources", "slavemodule.txt"))
         if not python_fmu:
             r.info("not a pythonfmu FMU: a host needs nothing beyond the binary")
+            if os.path.isfile(path) and os.path.isfile(binary):
+                trial = _instantiate_in_child(path)
+                for p in trial:
+                    r.bad(p)
+                if not trial:
+                    r.ok("instantiated and initialized once with its start values (in a child process)")
             return r, {}
         res = os.path.join(folder, "resources")
         smt = os.path.join(res, "slavemodule.txt")
@@ -135,6 +148,13 @@ def diagnose(path: str) -> Tuple[Report, Optional[Dict[str, str]]]:
         else:
             r.ok(f"resources/{module}.py imports with only the standard library and the FMU's "
                  "resources/ (self-contained)")
+        if os.path.isfile(path):
+            trial = _instantiate_in_child(path)
+            if trial:
+                for p in trial:
+                    r.bad(p)
+            else:
+                r.ok("instantiated and initialized once with its start values (in a child process)")
         env = host_environment()
         lib = env.get("LD_PRELOAD") or env.get("DYLD_INSERT_LIBRARIES")
         if lib and not os.path.isfile(lib):
@@ -144,6 +164,15 @@ def diagnose(path: str) -> Tuple[Report, Optional[Dict[str, str]]]:
     finally:
         if tmp:
             shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _instantiate_in_child(path: str) -> List[str]:
+    """Instantiate the FMU once, in a child process, with its start values; its problems."""
+    from .master import probe
+    from .ssp import ComponentSpec, SystemSpec
+    spec = SystemSpec(name="doctor", path=path, components=[ComponentSpec("fmu", os.path.abspath(path))],
+                      connections=[])
+    return probe(spec, allow_unconnected=True)
 
 
 def _missing_libraries(binary: str) -> List[str]:
@@ -167,6 +196,10 @@ def _import_isolated(resources: str, module: str) -> str:
 
 
 def main(path: str, env_only: bool = False) -> int:
+    """Exit 0: no problem; 1: the FMU has problems (listed); 2: ``path`` is not there."""
+    if not os.path.exists(path):
+        print(f"cosim doctor: error: {path}: no such file or folder", file=sys.stderr)
+        return 2
     report, env = diagnose(path)
     if env_only:
         if report.errors or env is None:

@@ -250,7 +250,7 @@ def check_system(spec: SystemSpec, overrides: Optional[Mapping[str, object]] = N
                     and (inst, v.name) not in targeted:
                 msg = f"input {inst}.{v.name} is not connected and has no value"
                 if allow_unconnected:
-                    warnings.append(msg + f"; it keeps its start value {v.start!r}")
+                    warnings.append(msg + f"; it keeps its start value {v.start if v.start is not None else '(none)'}")
                 else:
                     problems.append(msg + " (connect it, bind it in the .ssd, --set it, "
                                     "or allow unconnected inputs)")
@@ -523,24 +523,10 @@ class _Instance:
             self.call("fmi2SetString", vr, 1, (ctypes.c_char_p * 1)(str(value).encode("utf-8")))
 
     def exchange(self, seq: List["_Instance"], t: Optional[float] = None) -> None:
-        """Set this instance's inputs from the current outputs of ``seq``."""
-        if self.n_in:
-            vals = self.in_vals
-            j = 0
-            for si, so, f, o in self.inputs:
-                vals[j] = f * seq[si].values[so] + o
-                j += 1
-            st = self.set_real(self.c, self.in_vr, self.n_in, vals)
-            if st > 1:
-                raise failure(self, "fmi2SetReal", st, t)
+        exchange(seq, self, t)
 
     def read(self, t: Optional[float] = None) -> None:
-        """Read this instance's Real outputs into ``values``."""
-        if self.n_out:
-            st = self.get_real(self.c, self.out_vr, self.n_out, self.out_vals)
-            if st > 1:
-                raise failure(self, "fmi2GetReal", st, t)
-            self.values = self.out_vals[:self.n_out]
+        read(self, t)
 
     def time_calls(self) -> None:
         """Profile: wrap this instance's own FMI calls with timers (the loop stays the same)."""
@@ -557,6 +543,28 @@ class _Instance:
         self.do_step = timed(self.do_step)
         self.set_real = timed(self.set_real)
         self.get_real = timed(self.get_real)
+
+
+def exchange(seq: List[_Instance], inst: _Instance, t: Optional[float] = None) -> None:
+    """Set the inputs of ``inst`` from the current outputs of ``seq`` (factor * value + offset)."""
+    if inst.n_in:
+        vals = inst.in_vals
+        j = 0
+        for si, so, f, o in inst.inputs:
+            vals[j] = f * seq[si].values[so] + o
+            j += 1
+        st = inst.set_real(inst.c, inst.in_vr, inst.n_in, vals)
+        if st > 1:
+            raise failure(inst, "fmi2SetReal", st, t)
+
+
+def read(inst: _Instance, t: Optional[float] = None) -> None:
+    """Read the Real outputs of ``inst`` into its ``values``."""
+    if inst.n_out:
+        st = inst.get_real(inst.c, inst.out_vr, inst.n_out, inst.out_vals)
+        if st > 1:
+            raise failure(inst, "fmi2GetReal", st, t)
+        inst.values = inst.out_vals[:inst.n_out]
 
 
 # ----------------------------------------------------------------------------- algorithms
@@ -604,13 +612,13 @@ def gauss_seidel(seq: List[_Instance], t: float, h: float) -> None:
 def jacobi(seq: List[_Instance], t: float, h: float) -> None:
     """Every FMU gets the outputs at t, then all step, then all outputs are read."""
     for inst in seq:
-        inst.exchange(seq, t)
+        exchange(seq, inst, t)
     for inst in seq:
         st = inst.do_step(inst.c, t, h, 1)
         if st > 1:
             raise failure(inst, "fmi2DoStep", st, t)
     for inst in seq:
-        inst.read(t)
+        read(inst, t)
 
 
 ALGORITHMS = tuple(ALGORITHM_STEPS)

@@ -14,8 +14,9 @@ HEAD = '''<?xml version="1.0" encoding="UTF-8"?>
 
 def _ssd(tmp_path, elements, connections):
     p = tmp_path / "t.ssd"
-    p.write_text(HEAD + elements + "</ssd:Elements><ssd:Connections>" + connections
-                 + "</ssd:Connections></ssd:System></ssd:SystemStructureDescription>")
+    cons = f"<ssd:Connections>{connections}</ssd:Connections>" if connections else ""
+    p.write_text(HEAD + elements + "</ssd:Elements>" + cons
+                 + "</ssd:System></ssd:SystemStructureDescription>")
     return str(p)
 
 
@@ -76,24 +77,33 @@ def test_settings_are_validated(walking_ssd):
 def test_order_and_output_interval(walking_ssd):
     spec = load_system(str(walking_ssd))
     assert stepping_order(check_system(spec)) == ["reference", "plant", "controller"]
+    every = simulate(spec, stop=0.1, step=1e-3)
     r = simulate(spec, stop=0.1, step=1e-3, output_interval=1e-2)
-    assert len(r.rows) == 11 and r.df["time"].iloc[-1] == pytest.approx(0.1)
-    assert r.df.columns[0] == "time" and "controller.U_eq" in r.df.columns
+    assert r.steps == 100 and every.steps == 100
+    # exactly the grid times t_k = k*h of every 10th step, and the same values as a full record
+    assert [row[0] for row in r.rows] == [k * 10 * 1e-3 for k in range(11)]
+    assert r.rows == every.rows[::10]
+    assert r.settings["output_interval"] == 1e-2
+    assert r.columns[0] == "time" and "controller.U_eq" in r.columns
+    assert len(r.columns) == 23
 
 
 def test_failure_mid_run_keeps_the_rows_and_names_fmu_and_time(walking_ssd):
     r = simulate(load_system(str(walking_ssd)), stop=5.0, step=5e-2)
-    assert r.status == "failed"
-    assert "component 'plant' failed in fmi2DoStep at t=" in r.message or "component 'controller'" in r.message
-    assert 1 < len(r.rows) < 101
+    assert r.status == "failed" and r.failed_in == "step"
+    assert r.message.startswith("component 'plant' failed in fmi2DoStep at t=")
     t_fail = float(r.message.split("at t=")[1].split()[0])
-    assert r.df["time"].iloc[-1] == pytest.approx(t_fail)
+    # the rows are t_0 .. t_k of the steps that completed; the failing step started at t_k
+    assert len(r.rows) == r.steps + 1
+    assert r.rows[-1][0] == r.steps * 5e-2 and round(r.rows[-1][0], 12) == t_fail
 
 
 def test_bad_parameter_fails_initialization_with_the_fmus_message(walking_ssd):
     r = simulate(load_system(str(walking_ssd)), stop=0.1, overrides={"plant.m": "-1"})
-    assert r.status == "failed" and "`m` must be positive, got -1.0" in r.message
-    assert r.rows == []
+    assert r.status == "failed" and r.failed_in == "initialization"
+    assert r.message.startswith("initialization failed: component 'plant' logged an error: ")
+    assert "`m` must be positive, got -1.0" in r.message
+    assert r.rows == [] and r.steps == 0
 
 
 def test_linear_transformation_is_applied(built_fmus, tmp_path):
@@ -105,9 +115,16 @@ def test_linear_transformation_is_applied(built_fmus, tmp_path):
     assert spec.connections[0].factor == 0.0 and spec.connections[0].offset == 0.25
     r = simulate(spec, stop=0.05, step=1e-3, overrides={"p.U_eq": "0"})
     assert r.ok
-    # a constant 0.25 N.m disturbance from rest accelerates the link by 0.25/J initially
-    phi_dot = r.df["p.phi_dot"].to_numpy()
-    assert phi_dot[1] > 0
+    # the same plant driven by tau_D = 0.25 set directly: identical rows (end = 0*r + 0.25)
+    el2 = f'<ssd:Component name="p" source="{built_fmus}/LegSeaPlant.fmu"/>'
+    (tmp_path / "d").mkdir()
+    alone = load_system(_ssd(tmp_path / "d", el2, ""))
+    direct = simulate(alone, stop=0.05, step=1e-3, overrides={"p.U_eq": "0", "p.tau_D": "0.25"})
+    cols = [i for i, c in enumerate(r.columns) if c.startswith("p.")]
+    assert [[row[i] for i in cols] for row in r.rows] == [list(row[1:]) for row in direct.rows]
+    undisturbed = simulate(alone, stop=0.05, step=1e-3,
+                           overrides={"p.U_eq": "0", "p.tau_D": "0"})
+    assert [list(row[1:]) for row in undisturbed.rows] != [list(row[1:]) for row in direct.rows]
 
 
 def test_zipped_ssp_with_fmus_inside_runs(built_fmus, tmp_path):
@@ -123,7 +140,7 @@ def test_zipped_ssp_with_fmus_inside_runs(built_fmus, tmp_path):
     spec = load_system(str(ssp))
     assert spec.step_size == 1e-3 and spec.stop_time == 10.0 and spec.algorithm == "gauss-seidel"
     r = simulate(spec, stop=0.2)
-    assert r.ok and len(r.rows) == 201
+    assert r.ok and len(r.rows) == 201 and r.steps == 200
 
 
 def test_ssp_and_loose_ssd_give_identical_results(built_fmus, walking_ssd, tmp_path):
@@ -146,3 +163,186 @@ def test_ssp_without_system_structure_is_reported(tmp_path):
         zf.writestr("readme.txt", "nothing")
     with pytest.raises(ConfigError, match="has no SystemStructure.ssd"):
         load_system(str(ssp))
+
+
+# ----------------------------------------------------------------------------- the master's parts
+
+
+class FakeInstance:
+    """Duck-types the _Instance fields the algorithms use; records every call."""
+
+    def __init__(self, name, log, n_out=1, inputs=(), statuses=None):
+        self.name = name
+        self.log = log
+        self.c = object()
+        self.inputs = list(inputs)
+        self.n_in = len(self.inputs)
+        self.in_vr = list(range(self.n_in))
+        self.in_vals = [0.0] * max(1, self.n_in)
+        self.n_out = n_out
+        self.out_vr = list(range(n_out))
+        self.out_vals = [0.0] * n_out
+        self.values = [0.0] * n_out
+        self.state = 0.0
+        self.received = []
+        self.statuses = statuses or {}
+
+    def last_error(self):
+        return f"{self.name} says why"
+
+    def set_real(self, c, vr, n, vals):
+        self.received.append(list(vals[:n]))
+        self.log.append((self.name, "set"))
+        return self.statuses.get("set", 0)
+
+    def do_step(self, c, t, h, flag):
+        self.log.append((self.name, "step", t, h))
+        self.state += 1.0 + (self.received[-1][0] if self.received else 0.0)
+        return self.statuses.get("step", 0)
+
+    def get_real(self, c, vr, n, out):
+        self.log.append((self.name, "get"))
+        for i in range(n):
+            out[i] = self.state + i
+        return self.statuses.get("get", 0)
+
+
+def _pair(**statuses):
+    log = []
+    a = FakeInstance("a", log, statuses=statuses.get("a"))
+    b = FakeInstance("b", log, inputs=[(0, 0, 2.0, 0.5)], statuses=statuses.get("b"))
+    return log, [a, b]
+
+
+def test_gauss_seidel_passes_the_new_outputs_jacobi_the_old():
+    from cosim.master import ALGORITHM_STEPS
+    for name, seen in (("gauss-seidel", [[2.0 * 1 + 0.5], [2.0 * 2 + 0.5]]),
+                       ("jacobi", [[2.0 * 0 + 0.5], [2.0 * 1 + 0.5]])):
+        log, (a, b) = _pair()
+        ALGORITHM_STEPS[name]([a, b], 0.0, 0.1)
+        ALGORITHM_STEPS[name]([a, b], 0.1, 0.1)
+        assert b.received == seen, name
+        assert a.values == [2.0]
+    log, seq = _pair()
+    ALGORITHM_STEPS["jacobi"](seq, 0.0, 0.1)
+    assert log == [("b", "set"), ("a", "step", 0.0, 0.1), ("b", "step", 0.0, 0.1), ("a", "get"), ("b", "get")]
+    log, seq = _pair()
+    ALGORITHM_STEPS["gauss-seidel"](seq, 0.0, 0.1)
+    assert log == [("a", "step", 0.0, 0.1), ("a", "get"), ("b", "set"), ("b", "step", 0.0, 0.1), ("b", "get")]
+
+
+@pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
+@pytest.mark.parametrize("who, call, function", [("a", "step", "fmi2DoStep"), ("b", "set", "fmi2SetReal"),
+                                                 ("b", "get", "fmi2GetReal"), ("b", "step", "fmi2DoStep")])
+@pytest.mark.parametrize("status, label", [(2, "fmi2Discard"), (3, "fmi2Error"), (4, "fmi2Fatal")])
+def test_every_failed_status_stops_the_step(algorithm, who, call, function, status, label):
+    from cosim.master import ALGORITHM_STEPS, StepFailure
+    log, seq = _pair(**{who: {call: status}})
+    with pytest.raises(StepFailure) as ei:
+        ALGORITHM_STEPS[algorithm](seq, 0.25, 0.05)
+    assert str(ei.value) == f"component {who!r} failed in {function} at t=0.25 with {label}: {who} says why"
+
+
+@pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
+def test_a_warning_status_does_not_stop(algorithm):
+    from cosim.master import ALGORITHM_STEPS
+    log, seq = _pair(a={"step": 1, "get": 1}, b={"set": 1, "step": 1})
+    ALGORITHM_STEPS[algorithm](seq, 0.0, 0.1)
+    assert seq[1].values == [seq[1].state]
+
+
+def _bare_run(n_steps, every, flag=()):
+    from cosim.master import ALGORITHM_STEPS, CoSimulation
+    log, seq = _pair()
+    sim = object.__new__(CoSimulation)
+    sim.start, sim.h, sim.stop, sim.seq, sim.col_inst = 1.0, 0.25, 1.0 + n_steps * 0.25, seq, seq
+    sim.advance = ALGORITHM_STEPS["gauss-seidel"]
+    rows = []
+    done = sim.run(n_steps, every, rows.append, None, flag)
+    return done, rows, log, sim
+
+
+def test_the_step_counter_and_the_recording_interval():
+    done, rows, log, sim = _bare_run(10, 3)
+    assert done == 10 and sim.steps_done == 10
+    assert [e[2] for e in log if e[1] == "step" and e[0] == "a"] == [1.0 + k * 0.25 for k in range(10)]
+    assert [r[0] for r in rows] == [1.0, 1.75, 2.5, 3.25]
+    assert rows[0] == (1.0, 0.0, 0.0)           # the start, before any step
+    assert rows[1][1] == 3.0                    # a after its 3rd step
+
+
+def test_the_loop_stops_between_steps_when_flagged():
+    from cosim.master import Interrupted
+
+    class Flag(list):
+        pass
+    flag = Flag()
+    from cosim.master import ALGORITHM_STEPS, CoSimulation
+    log, seq = _pair()
+    sim = object.__new__(CoSimulation)
+    sim.start, sim.h, sim.stop, sim.seq, sim.col_inst = 0.0, 0.5, 5.0, seq, seq
+    inner = ALGORITHM_STEPS["gauss-seidel"]
+
+    def advance(seq, t, h):
+        inner(seq, t, h)
+        if t == 1.5:
+            flag.append(2)
+    sim.advance = advance
+    rows = []
+    with pytest.raises(Interrupted):
+        sim.run(10, 1, rows.append, None, flag)
+    assert sim.steps_done == 4 and [r[0] for r in rows] == [0.0, 0.5, 1.0, 1.5, 2.0]
+
+
+def test_profile_is_the_same_run_with_timers(walking_ssd):
+    spec = load_system(str(walking_ssd))
+    plain = simulate(spec, stop=0.1)
+    prof = simulate(spec, stop=0.1, profile=True)
+    assert prof.rows == plain.rows and plain.step_cost == {}
+    assert list(prof.step_cost) == ["reference", "controller", "plant"]
+    assert all(0 < c for c in prof.step_cost.values())
+    assert sum(prof.step_cost.values()) * prof.steps < prof.wall_time
+
+
+def test_explicit_order_is_used_and_changes_the_coupling(walking_ssd):
+    spec = load_system(str(walking_ssd))
+    default = simulate(spec, stop=0.05)
+    same = simulate(spec, stop=0.05, order=["reference", "plant", "controller"])
+    other = simulate(spec, stop=0.05, order=["controller", "reference", "plant"])
+    assert same.rows == default.rows
+    assert other.settings["order"] == ["controller", "reference", "plant"]
+    assert other.rows != default.rows and other.rows[0] == default.rows[0]
+    jac = simulate(spec, stop=0.05, algorithm="jacobi")
+    assert jac.rows != default.rows and jac.settings["algorithm"] == "jacobi"
+    with pytest.raises(ConfigError, match="must name every component exactly once"):
+        simulate(spec, stop=0.05, order=["plant", "controller"])
+
+
+def test_allow_unconnected_keeps_start_values_with_a_warning(built_fmus, tmp_path):
+    el = f'<ssd:Component name="p" source="{built_fmus}/LegSeaPlant.fmu"/>'
+    spec = load_system(_ssd(tmp_path, el, ""))
+    with pytest.raises(ConfigError) as ei:
+        simulate(spec, stop=0.01, step=1e-3)
+    assert ei.value.problems == [
+        "input p.U_eq is not connected and has no value (connect it, bind it in the .ssd, --set it, "
+        "or allow unconnected inputs)",
+        "input p.tau_D is not connected and has no value (connect it, bind it in the .ssd, --set it, "
+        "or allow unconnected inputs)"]
+    r = simulate(spec, stop=0.01, step=1e-3, allow_unconnected=True)
+    assert r.ok and r.warnings == ["input p.U_eq is not connected and has no value; it keeps its start value 0",
+                                   "input p.tau_D is not connected and has no value; it keeps its start value 0"]
+    z = simulate(spec, stop=0.01, step=1e-3, overrides={"p.U_eq": "0", "p.tau_D": "0"})
+    assert z.rows == r.rows and z.warnings == []
+
+
+def test_an_algebraic_loop_is_warned_about(built_fmus, tmp_path):
+    el = (f'<ssd:Component name="c1" source="{built_fmus}/MracBacksteppingController.fmu"/>'
+          f'<ssd:Component name="c2" source="{built_fmus}/MracBacksteppingController.fmu"/>')
+    con = ('<ssd:Connection startElement="c1" startConnector="U_eq" endElement="c2" endConnector="x1"/>'
+           '<ssd:Connection startElement="c2" startConnector="U_eq" endElement="c1" endConnector="x1"/>')
+    cs = check_system(load_system(_ssd(tmp_path, el, con)), allow_unconnected=True)
+    loops = [w for w in cs.warnings if w.startswith("algebraic loop")]
+    assert loops == ["algebraic loop through direct feedthrough: c1.U_eq -> c2.x1 -> c2.U_eq -> c1.x1 -> c1.U_eq; "
+                     "it is broken by the stepping order (values one step old)"]
+    plain = check_system(load_system(_ssd(tmp_path, el, con.split("/>")[0] + "/>")), allow_unconnected=True)
+    assert not [w for w in plain.warnings if w.startswith("algebraic loop")]

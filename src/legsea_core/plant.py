@@ -60,9 +60,19 @@ def rk4_step(x: Sequence[float], u: Sequence[float], c: PlantConstants, t: float
 
 
 
+MAX_SUBSTEPS = 100_000   # per communication step: beyond it a run would hang, not compute
+
+
 def substeps(step: float, max_internal_step: float) -> int:
-    """Number of equal RK4 substeps so that none exceeds ``max_internal_step``."""
-    return max(1, int(math.ceil(step / max_internal_step - 1e-9)))
+    """Number of equal RK4 substeps so that none exceeds ``max_internal_step``
+    (refused beyond MAX_SUBSTEPS with a ParameterError naming both values)."""
+    n = step / max_internal_step
+    if not n <= MAX_SUBSTEPS:
+        from .errors import ParameterError
+        raise ParameterError(f"`max_internal_step` = {max_internal_step!r} would need {n:.3g} RK4 substeps "
+                             f"per communication step of {step!r} s (at most {MAX_SUBSTEPS}); "
+                             "use a larger max_internal_step")
+    return max(1, int(math.ceil(n - 1e-9)))
 
 
 def advance(x: Sequence[float], u: Sequence[float], c: PlantConstants, t: float,

@@ -223,7 +223,8 @@ def _do_step(self, current_time: float, step_size: float) -> bool:
         self._fail(f"step at t={round(current_time, 12)!r} failed: {exc}")
         return False
     self._stale = False
-    if not math.isfinite(math.fsum(self._out)):
+    # each value: math.fsum itself raises on [inf, -inf] and on overflow
+    if not all(math.isfinite(v) for v in self._out):
         self._fail(f"non-finite output after the step at t={round(current_time, 12)!r} (h={step_size!r})")
         return False
     return True
