@@ -195,6 +195,11 @@ def _cmd_run(a, plugins) -> int:
         rec.abort()
         print(f"cosim run: error: {result.message}", file=sys.stderr)
         return 2
+    if result.status == "failed" and result.failed_in == "output":
+        rec.abort()
+        print(f"cosim run: error: {result.message}; the results are lost, earlier results untouched",
+              file=sys.stderr)
+        return 1
     try:
         csv, side, note = rec.commit(result)
     except OSError as exc:

@@ -447,6 +447,43 @@ def _sha256(path: str) -> str:
     return h.hexdigest()
 
 
+class _CapturedStderr:
+    """Capture what native code prints on file descriptor 2 (pythonfmu prints a slave's
+    Python exception there), so that a failure is reported in one line with that reason."""
+
+    def __init__(self):
+        self.data = b""
+
+    def __enter__(self):
+        import sys
+        import tempfile
+        try:
+            sys.stderr.flush()
+            self.saved = os.dup(2)
+            self.file = tempfile.TemporaryFile()
+            os.dup2(self.file.fileno(), 2)
+        except (OSError, ValueError):
+            self.saved = None
+        return self
+
+    def __exit__(self, *exc):
+        if self.saved is not None:
+            os.dup2(self.saved, 2)
+            os.close(self.saved)
+            self.file.seek(0)
+            self.data = self.file.read()
+            self.file.close()
+        return False
+
+    def last_line(self) -> str:
+        lines = [line.strip() for line in self.data.decode("utf-8", "replace").splitlines() if line.strip()]
+        return lines[-1] if lines else ""
+
+    def replay(self) -> None:
+        if self.data:
+            os.write(2, self.data)
+
+
 class _Instance:
     """One FMU instance, with the raw FMI functions bound for the hot loop."""
 
@@ -479,9 +516,10 @@ class _Instance:
             del self.logs[:100]
 
     def last_error(self) -> str:
+        """The FMU's last error message, on one line."""
         for status, text in reversed(self.logs):
             if status >= 2:
-                return text
+                return " ".join(line.strip() for line in text.splitlines() if line.strip())
         return ""
 
     def wire(self, in_names: List[str], sources: List[Tuple[int, int, float, float]]):
@@ -492,12 +530,20 @@ class _Instance:
         self.inputs = sources
 
     def instantiate(self, callbacks) -> None:
-        try:
-            self.fmu.instantiate(callbacks=callbacks, loggingOn=True)
-        except Exception:  # noqa: BLE001 - fmpy raises a plain Exception for a NULL component
+        with _CapturedStderr() as printed:
+            try:
+                self.fmu.instantiate(callbacks=callbacks, loggingOn=True)
+                failed = False
+            except Exception:  # noqa: BLE001 - fmpy raises a plain Exception for a NULL component
+                failed = True
+        if failed:
             detail = self.last_error()
+            extra = printed.last_line()
+            if extra and extra not in detail:
+                detail = f"{detail} ({extra})" if detail else extra
             raise StepFailure(f"component {self.name!r} failed in fmi2Instantiate"
-                              + (f": {detail}" if detail else " (it returned no instance)")) from None
+                              + (f": {detail}" if detail else " (it returned no instance)"))
+        printed.replay()
         f = self.fmu._functions
         self.c = self.fmu.component
         self.do_step = f["fmi2DoStep"]

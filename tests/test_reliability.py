@@ -1,0 +1,599 @@
+"""The reliability catalogue (docs/reliability.md): bad inputs and faults, as a user meets them.
+
+Every case runs the real command line in a subprocess with TMPDIR and HOME pointed at fresh
+folders, and asserts:
+- the exit code of the taxonomy (0 ok; 1 failed mid-run with the rows kept, or the work
+  found problems; 2 the user's input is wrong; 3 internal bug; 130 interrupted);
+- a one-line message on stderr that names the cause, and no traceback;
+- the earlier result (results/prev.csv and .json) byte-identical unless the case writes it;
+- nothing left in the temporary folder (and no temporary file next to the results).
+Most cases are configuration and argument checks that never step an FMU.
+"""
+import hashlib
+import json
+import os
+import signal
+import stat
+import subprocess
+import sys
+import time
+import zipfile
+from pathlib import Path
+
+import pytest
+
+pytestmark = pytest.mark.fmu
+ROOT = Path(__file__).resolve().parents[1]
+PREV_CSV = b'"time","x"\n0.0,1.0\n'
+PREV_JSON = b'{"status": "ok", "previous": true}\n'
+
+
+# ----------------------------------------------------------------------------- fixtures
+
+def _broken_copy(src: Path, kind: str, dst: Path) -> Path:
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w") as z:
+        mod = zin.read("resources/slavemodule.txt").decode().strip().splitlines()[0]
+        for info in zin.infolist():
+            data = zin.read(info.filename)
+            if info.filename == f"resources/{mod}.py":
+                if kind == "nopy":
+                    continue
+                if kind == "raise_import":
+                    data = b"raise RuntimeError('slave broken at import')\n" + data
+                if kind == "raise_init":
+                    data += (b"\nfor _v in list(globals().values()):\n"
+                             b"    if isinstance(_v, type) and hasattr(_v, 'do_step') and _v.__module__ == __name__:\n"
+                             b"        def _broken(self, *a, **k):\n"
+                             b"            raise RuntimeError('slave broken at instantiation')\n"
+                             b"        _v.__init__ = _broken\n")
+            if kind == "nobinary" and info.filename.startswith("binaries/"):
+                continue
+            z.writestr(info, data)
+        if kind == "abs":
+            z.writestr("/tmp/cosim-evil.txt", "x")
+    return dst
+
+
+@pytest.fixture(scope="session")
+def lab(built_fmus, walking_ssd, tmp_path_factory):
+    """Systems and FMUs for the catalogue, made once per session."""
+    d = tmp_path_factory.mktemp("lab")
+    plant = built_fmus / "LegSeaPlant.fmu"
+    fmus = {k: _broken_copy(plant, k, d / f"{k}.fmu")
+            for k in ("nopy", "raise_import", "raise_init", "abs", "nobinary")}
+    (d / "notzip.fmu").write_text("this is not an FMU")
+    fmus["notzip"] = d / "notzip.fmu"
+    text = walking_ssd.read_text()
+    systems = {"walking": walking_ssd}
+    for k, f in fmus.items():
+        p = d / f"plant_{k}.ssd"
+        p.write_text(text.replace(f"{built_fmus}/LegSeaPlant.fmu", str(f)))
+        systems[k] = p
+    p = d / "missing.ssd"
+    p.write_text(text.replace(f"{built_fmus}/LegSeaPlant.fmu", str(d / "nowhere.fmu")))
+    systems["missing"] = p
+    head, sep, tail = text.partition("<ssd:Connection ")
+    p = d / "nanfactor.ssd"
+    end = tail.index("/>")
+    p.write_text(head + sep + tail[:end] + '><ssc:LinearTransformation factor="NaN"/></ssd:Connection>'
+                 + tail[end + 2:])
+    systems["nanfactor"] = p
+    p = d / "dup.ssd"
+    p.write_text(text.replace('name="controller"', 'name="plant"', 1))
+    systems["dup"] = p
+    p = d / "nostep.ssd"
+    p.write_text(text.replace('stepSize="0.001" ', "").replace('baseStepSize="0.001"', 'baseStepSize=""'))
+    systems["nostep"] = p
+    p = d / "badxml.ssd"
+    p.write_text("<ssd:SystemStructureDescription")
+    systems["badxml"] = p
+    p = d / "schema.ssd"
+    p.write_text(text.replace('<ssd:System name="', '<ssd:System nam="', 1))
+    systems["schema"] = p
+    p = d / "unconnected.ssd"
+    lines = [line for line in text.splitlines() if 'endConnector="U_eq"' not in line]
+    p.write_text("\n".join(lines))
+    systems["unconnected"] = p
+    p = d / "empty.ssp"
+    with zipfile.ZipFile(p, "w") as zf:
+        zf.writestr("readme.txt", "nothing")
+    systems["emptyssp"] = p
+    p = d / "walking.ssp"
+    with zipfile.ZipFile(p, "w") as zf:
+        zf.writestr("SystemStructure.ssd", text.replace(f'source="{built_fmus}/', 'source="resources/'))
+        for f in built_fmus.glob("*.fmu"):
+            zf.write(f, f"resources/{f.name}")
+    systems["ssp"] = p
+    ref = d / "ref.csv"
+    ref.write_text('"time","a"\n0.0,1.0\n0.5,2.0\n1.0,3.0\n')
+    return {"dir": d, "fmus": fmus, "systems": systems, "ref": ref, "built": built_fmus}
+
+
+class Run:
+    """One catalogue case: a workspace with an earlier result, fresh TMPDIR and HOME."""
+
+    def __init__(self, tmp_path):
+        self.ws = tmp_path / "ws"
+        self.tmp = tmp_path / "tmp"
+        self.home = tmp_path / "home"
+        for p in (self.ws / "results", self.tmp, self.home):
+            p.mkdir(parents=True)
+        self.prev = self.ws / "results" / "prev.csv"
+        self.prev.write_bytes(PREV_CSV)
+        self.prev.with_suffix(".json").write_bytes(PREV_JSON)
+        self.env = dict(os.environ, TMPDIR=str(self.tmp), HOME=str(self.home), COSIM_RESCUE_DIR="")
+        self.env.pop("COSIM_DEBUG", None)
+
+    def cmd(self, *args):
+        return [sys.executable, "-m", "cosim", *map(str, args)]
+
+    def __call__(self, *args, timeout=120, **kw):
+        return subprocess.run(self.cmd(*args), capture_output=True, text=True, cwd=self.ws,
+                              env=self.env, timeout=timeout, **kw)
+
+    def untouched(self):
+        return (self.prev.read_bytes() == PREV_CSV
+                and self.prev.with_suffix(".json").read_bytes() == PREV_JSON)
+
+    def leftovers(self):
+        tmp = sorted(os.listdir(self.tmp))
+        stray = sorted(str(p.relative_to(self.ws)) for p in self.ws.rglob("*.tmp"))
+        return tmp + stray
+
+
+def one_line(p) -> str:
+    lines = [line for line in p.stderr.splitlines()
+             if line.strip() and not line.startswith("  t = ") and not line.startswith("building ")]
+    assert "Traceback" not in p.stderr, p.stderr
+    assert len(lines) == 1, p.stderr
+    return lines[0]
+
+
+def expect(p, code, text, run):
+    assert p.returncode == code, (p.returncode, p.stdout, p.stderr)
+    line = one_line(p)
+    assert text in line, line
+    assert run.leftovers() == []
+    return line
+
+
+# ----------------------------------------------------------------------------- exit 2: run arguments
+
+PREV = "results/prev.csv"
+RUN_BAD = [
+    ("missing-system", ["run", "no/such.ssd"], "does not exist"),
+    ("bad-xml", ["run", "{badxml}"], "not well-formed XML"),
+    ("schema", ["run", "{schema}"], "SSP 1.0 schema"),
+    ("step-zero", ["run", "{walking}", "--step", "0"], "`step` must be positive, got 0.0"),
+    ("step-negative", ["run", "{walking}", "--step=-1e-3"], "`step` must be positive"),
+    ("step-text", ["run", "{walking}", "--step", "abc"], "invalid float value: 'abc'"),
+    ("step-nan", ["run", "{walking}", "--step", "nan"], "`step` must be a finite number, got nan"),
+    ("stop-inf", ["run", "{walking}", "--stop", "inf"], "`stop` must be a finite number, got inf"),
+    ("start-after-stop", ["run", "{walking}", "--start", "1", "--stop", "0.5"], "`stop` must be greater than `start`"),
+    ("partial-step", ["run", "{walking}", "--stop", "0.0105"], "is not a whole number of steps"),
+    ("interval-not-multiple", ["run", "{walking}", "--stop", "0.1", "--output-interval", "0.0015"], "whole multiple"),
+    ("interval-longer-than-run", ["run", "{walking}", "--stop", "1", "--output-interval", "2"],
+     "is longer than the run"),
+    ("interval-zero", ["run", "{walking}", "--output-interval", "0"], "`output_interval` must be positive"),
+    ("algorithm", ["run", "{walking}", "--algorithm", "newton"], "invalid choice: 'newton'"),
+    ("order-missing", ["run", "{walking}", "--order", "plant,controller"], "must name every component exactly once"),
+    ("order-twice", ["run", "{walking}", "--order", "plant,plant,controller"], "must name every component"),
+    ("set-unknown-var", ["run", "{walking}", "--set", "plant.mass=3"], "'plant' has no variable 'mass'"),
+    ("set-wrong-case", ["run", "{walking}", "--set", "plant.d=0.8"], "did you mean 'D'?"),
+    ("set-no-value", ["run", "{walking}", "--set", "plant.D"], "expected INSTANCE.VARIABLE=VALUE"),
+    ("set-no-instance", ["run", "{walking}", "--set", "D=1"], "expected INSTANCE.VARIABLE=VALUE"),
+    ("set-text", ["run", "{walking}", "--set", "plant.D=fast"], "'fast' is not a valid Real value"),
+    ("set-nan", ["run", "{walking}", "--set", "plant.D=nan"], "'nan' is not a valid Real value"),
+    ("set-ghost", ["run", "{walking}", "--set", "ghost.D=1"], "no component named 'ghost'"),
+    ("set-output", ["run", "{walking}", "--set", "plant.phi=1"], "only parameters and inputs can be set"),
+    ("set-driven-input", ["run", "{walking}", "--set", "controller.x1=0"], "a value cannot also be set"),
+    ("param-rejected-m", ["run", "{walking}", "--stop", "0.1", "--set", "plant.m=-1"],
+     "`m` must be positive, got -1.0"),
+    ("param-rejected-D", ["run", "{walking}", "--stop", "0.1", "--set", "plant.D=-1"], "initialization failed"),
+    ("out-empty", ["run", "{walking}", "--stop", "0.1", "--out", ""], "the output path is empty"),
+    ("out-folder", ["run", "{walking}", "--stop", "0.1", "--out", "results"], "is a folder"),
+    ("out-trailing-slash", ["run", "{walking}", "--stop", "0.1", "--out", "results/new/"], "is a folder"),
+    ("out-is-sidecar", ["run", "{walking}", "--stop", "0.1", "--out", "results/prev.json"],
+     "would be overwritten by its own JSON sidecar"),
+    ("out-device", ["run", "{walking}", "--stop", "0.1", "--out", "/dev/null"], "is not a regular file"),
+    ("out-under-a-file", ["run", "{walking}", "--stop", "0.1", "--out", "results/prev.csv/x.csv"],
+     "is not a folder"),
+    ("out-fifo", ["run", "{walking}", "--stop", "0.1", "--out", "fifo.csv"], "is not a regular file"),
+    ("sidecar-is-folder", ["run", "{walking}", "--stop", "0.1", "--out", "taken.csv"],
+     "sidecar"),
+    ("budget", ["run", "{walking}", "--stop", "1", "--max-values", "1000"], "more than the budget"),
+    ("hang-step", ["run", "{walking}", "--step", "1e-9", "--stop", "100"], "more than the budget"),
+    ("transient-too-long", ["run", "{walking}", "--stop", "1", "--transient", "5"], "--transient (5.0 s) must be shorter"),
+    ("transient-negative", ["run", "{walking}", "--stop", "1", "--transient", "-1"], "--transient must be a finite number"),
+    ("nan-factor", ["run", "{nanfactor}"], "factor='NaN' is not a finite number"),
+    ("missing-fmu", ["run", "{missing}"], "nowhere.fmu' does not exist"),
+    ("not-a-zip-fmu", ["run", "{notzip}"], "is not a readable FMU (zip) file"),
+    ("slave-py-missing", ["run", "{nopy}"], "legsea_plant_slave.py, the slave module named by"),
+    ("absolute-zip-entry", ["run", "{abs}"], "zip entries outside the FMU folder"),
+    ("no-binary", ["run", "{nobinary}"], "has no binary for this platform"),
+    ("slave-raises-at-import", ["run", "{raise_import}", "--stop", "0.1"], "failed in fmi2Instantiate"),
+    ("slave-raises-at-init", ["run", "{raise_init}", "--stop", "0.1"], "failed in fmi2Instantiate"),
+    ("duplicate-name", ["run", "{dup}"], "component name 'plant' is used twice"),
+    ("no-step-size", ["run", "{nostep}"], "no communication step size"),
+    ("unconnected", ["run", "{unconnected}"], "input plant.U_eq is not connected"),
+    ("ssp-without-ssd", ["run", "{emptyssp}"], "has no SystemStructure.ssd"),
+    ("unknown-flag", ["run", "{walking}", "--stpo", "1"], "unrecognized arguments: --stpo"),
+    ("no-command-option", ["frobnicate"], "invalid choice: 'frobnicate'"),
+]
+
+
+def _fill(args, lab):
+    return [a.format(**{k: str(v) for k, v in lab["systems"].items()}) if isinstance(a, str) else a
+            for a in args]
+
+
+@pytest.mark.parametrize("name, args, text", RUN_BAD, ids=[c[0] for c in RUN_BAD])
+def test_bad_run_input_is_exit_2_and_touches_nothing(lab, tmp_path, name, args, text):
+    run = Run(tmp_path)
+    if name == "out-fifo":
+        os.mkfifo(run.ws / "fifo.csv")
+    if name == "sidecar-is-folder":
+        (run.ws / "taken.json").mkdir()
+    args = _fill(args, lab)
+    if args[0] == "run" and "--out" not in args:
+        args += ["--out", PREV]
+    p = run(*args)
+    line = expect(p, 2, text, run)
+    assert run.untouched()
+    if name == "missing-fmu":
+        assert "is not connected" not in line          # the cause only, no follow-on noise
+    if name == "out-device":
+        assert stat.S_ISCHR(os.stat("/dev/null").st_mode) and not os.path.exists("/dev/null.json")
+    if name == "out-fifo":
+        assert stat.S_ISFIFO(os.stat(run.ws / "fifo.csv").st_mode)
+
+
+# ----------------------------------------------------------------------------- other commands
+
+OTHER = [
+    ("check-ok", ["check", "{walking}"], 0, None),
+    ("check-param-rejected", ["check", "{walking}", "--set", "plant.m=-1"], 2, "`m` must be positive"),
+    ("check-slave-py-missing", ["check", "{nopy}"], 2, "slave module named by"),
+    ("check-slave-raises-at-init", ["check", "{raise_init}"], 2, "failed in fmi2Instantiate"),
+    ("check-slave-raises-at-import", ["check", "{raise_import}"], 2, "failed in fmi2Instantiate"),
+    ("check-set-malformed", ["check", "{walking}", "--set", "plant.D"], 2, "INSTANCE.VARIABLE=VALUE"),
+    ("check-missing-fmu", ["check", "{missing}"], 2, "does not exist"),
+    ("validate-ok", ["validate", "{fmu_plant}"], 0, None),
+    ("validate-missing", ["validate", "nothing.fmu"], 2, "no such file: nothing.fmu"),
+    ("validate-not-zip", ["validate", "{fmu_notzip}"], 1, None),
+    ("validate-abs-entry", ["validate", "{fmu_abs}"], 1, None),
+    ("doctor-ok", ["doctor", "{fmu_plant}"], 0, None),
+    ("doctor-missing", ["doctor", "nothing.fmu"], 2, "no such file or folder"),
+    ("doctor-slave-py-missing", ["doctor", "{fmu_nopy}"], 1, "1 problem(s) found"),
+    ("doctor-slave-raises-at-init", ["doctor", "{fmu_raise_init}"], 1, "1 problem(s) found"),
+    ("doctor-abs-entry", ["doctor", "{fmu_abs}"], 1, "1 problem(s) found"),
+    ("doctor-not-zip", ["doctor", "{fmu_notzip}"], 1, "1 problem(s) found"),
+    ("compare-same", ["compare", "{ref}", "{ref}"], 0, None),
+    ("compare-missing", ["compare", "nothing.csv", "{ref}"], 2, "nothing.csv"),
+    ("compare-negative-tol", ["compare", "{ref}", "{ref}", "--rtol-y", "-1"], 2, "--rtol-y must be a finite number >= 0"),
+    ("compare-nan-tol", ["compare", "{ref}", "{ref}", "--atol-y", "nan"], 2, "--atol-y must be a finite number"),
+    ("compare-bad-window", ["compare", "{ref}", "{ref}", "--window", "a:b"], 2, "--window 'a:b'"),
+    ("compare-bad-tol", ["compare", "{ref}", "{ref}", "--tol", "x"], 2, "--tol 'x'"),
+    ("compare-bad-map", ["compare", "{ref}", "{ref}", "--map", "x"], 2, "--map 'x'"),
+    ("bench-repeats-0", ["bench", "--repeats", "0"], 2, "--repeats must be at least 1, got 0"),
+    ("bench-step-0", ["bench", "--step", "0"], 2, "--step must be a finite number > 0"),
+    ("bench-stop-nan", ["bench", "--stop", "nan"], 2, "--stop must be a finite number > 0"),
+    ("bench-step-longer", ["bench", "--stop", "0.001", "--step", "0.01"], 2, "must not be longer than --stop"),
+    ("stability-stop-0", ["stability", "--stop", "0"], 2, "--stop must be a finite number > 2"),
+    ("stability-bound-negative", ["stability", "--bound", "-1"], 2, "--bound must be a finite number > 0"),
+    ("study-stop-1", ["study", "--stop", "1"], 2, "--stop must be a finite number > 2"),
+    ("study-out-is-file", ["study", "--out", "results/prev.csv"], 2, "is not a folder"),
+    ("build-unknown-flag", ["build", "--fast"], 2, "unrecognized arguments: --fast"),
+]
+
+
+@pytest.mark.parametrize("name, args, code, text", OTHER, ids=[c[0] for c in OTHER])
+def test_other_commands_follow_the_taxonomy(lab, tmp_path, name, args, code, text):
+    run = Run(tmp_path)
+    subs = {k: str(v) for k, v in lab["systems"].items()}
+    subs.update({f"fmu_{k}": str(v) for k, v in lab["fmus"].items()})
+    subs["fmu_plant"] = str(lab["built"] / "LegSeaPlant.fmu")
+    subs["ref"] = str(lab["ref"])
+    p = run(*[a.format(**subs) for a in args])
+    assert p.returncode == code, (p.stdout, p.stderr)
+    assert "Traceback" not in p.stderr
+    if text is not None:
+        assert text in one_line(p)
+    assert run.leftovers() == [] and run.untouched()
+
+
+# ----------------------------------------------------------------------------- runs that write
+
+def _pair_is_consistent(csv: Path) -> dict:
+    side = json.loads(csv.with_suffix(".json").read_text())
+    assert side["csv_sha256"] == hashlib.sha256(csv.read_bytes()).hexdigest()
+    assert side["rows"] == len(csv.read_bytes().splitlines()) - 1
+    return side
+
+
+def test_a_run_streams_a_csv_byte_identical_to_the_reference(lab, tmp_path):
+    run = Run(tmp_path)
+    p = run("run", lab["systems"]["walking"], "--stop", "10", "--output-interval", "0.01",
+            "--out", PREV, "--quiet")
+    assert p.returncode == 0, p.stderr
+    assert run.prev.read_bytes() == (ROOT / "tests" / "data" / "walking_ref.csv").read_bytes()
+    side = _pair_is_consistent(run.prev)
+    assert side["status"] == "ok" and len(side["run_id"]) == 12
+    assert run.leftovers() == []
+
+
+def test_a_failure_mid_run_keeps_the_rows_exit_1(lab, tmp_path):
+    run = Run(tmp_path)
+    p = run("run", lab["systems"]["walking"], "--step", "0.05", "--stop", "5", "--out", PREV)
+    assert p.returncode == 1
+    assert "component 'plant' failed in fmi2DoStep at t=" in one_line(p)
+    side = _pair_is_consistent(run.prev)
+    assert side["status"] == "failed" and side["rows"] == side["steps"] + 1
+    assert run.leftovers() == []
+
+
+def test_an_ssp_run_leaves_nothing_behind(lab, tmp_path):
+    run = Run(tmp_path)
+    p = run("run", lab["systems"]["ssp"], "--stop", "0.1", "--out", "results/new/ssp.csv", "--no-plots")
+    assert p.returncode == 0, p.stderr
+    _pair_is_consistent(run.ws / "results" / "new" / "ssp.csv")
+    assert run.leftovers() == [] and run.untouched()
+
+
+def test_a_symlinked_output_updates_the_file_it_names(lab, tmp_path):
+    run = Run(tmp_path)
+    target = run.ws / "results" / "target.csv"
+    target.write_text("old")
+    (run.ws / "link.csv").symlink_to(target)
+    p = run("run", lab["systems"]["walking"], "--stop", "0.1", "--out", "link.csv", "--quiet")
+    assert p.returncode == 0, p.stderr
+    assert (run.ws / "link.csv").is_symlink() and target.read_text().startswith('"time"')
+    _pair_is_consistent(target)
+
+
+def test_a_full_disk_saves_the_rows_to_a_fallback_or_says_they_are_lost(lab, tmp_path):
+    """`ulimit -f`: the CSV cannot grow beyond 64 kB anywhere; exit 1, nothing half-written."""
+    import resource
+    run = Run(tmp_path)
+
+    def limit():
+        resource.setrlimit(resource.RLIMIT_FSIZE, (64 * 1024, 64 * 1024))
+    p = subprocess.run(run.cmd("run", lab["systems"]["walking"], "--stop", "1", "--out", PREV, "--quiet"),
+                       capture_output=True, text=True, cwd=run.ws, env=run.env, preexec_fn=limit, timeout=120)
+    assert p.returncode == 1
+    assert "File too large" in one_line(p)
+    assert run.untouched() and run.leftovers() == []
+
+
+def test_a_failing_final_replace_saves_the_results_to_a_fallback(lab, tmp_path, monkeypatch, capsys):
+    """In-process: the target folder refuses the final rename; the rows go to $COSIM_RESCUE_DIR."""
+    import cosim.results as results
+    from cosim.cli import main
+    run = Run(tmp_path)
+    rescue = tmp_path / "rescue"
+    rescue.mkdir()
+    monkeypatch.setenv("COSIM_RESCUE_DIR", str(rescue))
+    monkeypatch.chdir(run.ws)
+    real = os.replace
+
+    def replace(a, b):
+        if str(b).endswith("prev.csv"):
+            raise OSError(30, "Read-only file system")
+        return real(a, b)
+    monkeypatch.setattr(results.os, "replace", replace)
+    rc = main(["run", str(lab["systems"]["walking"]), "--stop", "0.2", "--out", PREV, "--quiet"])
+    err = capsys.readouterr().err
+    assert rc == 1
+    saved = list(rescue.glob("cosim-rescued-*.csv"))
+    assert len(saved) == 1 and f"the results were saved to {saved[0]} instead" in err
+    assert "Read-only file system" in err
+    assert len(saved[0].read_text().splitlines()) == 202
+    assert run.prev.read_bytes() == PREV_CSV
+    assert [p.name for p in (run.ws / "results").iterdir() if p.name.endswith(".tmp")] == []
+
+
+def test_concurrent_runs_to_one_name_leave_one_consistent_pair(lab, tmp_path):
+    run = Run(tmp_path)
+    procs = [subprocess.Popen(run.cmd("run", lab["systems"]["walking"], "--stop", stop, "--out", PREV, "--quiet"),
+                              cwd=run.ws, env=run.env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+             for stop in ("0.3", "0.4", "0.5")]
+    for p in procs:
+        p.communicate(timeout=120)
+        assert p.returncode == 0
+    side = _pair_is_consistent(run.prev)
+    assert side["settings"]["stop"] in (0.3, 0.4, 0.5)
+    assert run.leftovers() == []
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_an_interrupt_stops_between_steps_and_writes_the_rows_so_far(lab, tmp_path, sig):
+    run = Run(tmp_path)
+    p = subprocess.Popen(run.cmd("run", lab["systems"]["walking"], "--stop", "200", "--out", PREV, "--no-plots"),
+                         cwd=run.ws, env=run.env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    _wait_for_progress(p)
+    p.send_signal(sig)
+    out, err = p.communicate(timeout=60)
+    assert p.returncode == 130, err
+    assert "Traceback" not in err and "Fatal" not in err
+    side = _pair_is_consistent(run.prev)
+    assert side["status"] == "interrupted" and 0 < side["steps"] < 200000
+    assert side["rows"] == side["steps"] + 1
+    assert f"cosim run: interrupted at t=" in err and f"after {side['steps']} steps" in err
+    assert run.leftovers() == []
+
+
+def test_a_second_interrupt_aborts_at_once_and_touches_nothing(lab, tmp_path):
+    run = Run(tmp_path)
+    p = subprocess.Popen(run.cmd("run", lab["systems"]["walking"], "--stop", "200", "--out", PREV, "--no-plots"),
+                         cwd=run.ws, env=run.env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    _wait_for_progress(p)
+    p.send_signal(signal.SIGINT)
+    time.sleep(0.05)
+    p.send_signal(signal.SIGINT)
+    out, err = p.communicate(timeout=60)
+    assert p.returncode == 130
+    if "aborted by a second interrupt" in err:       # the first one may already have finished the run
+        assert run.untouched()
+    else:
+        assert _pair_is_consistent(run.prev)["status"] == "interrupted"
+    assert run.leftovers() == []
+
+
+def _wait_for_progress(p, timeout=30.0):
+    """Block until the run prints its first progress line (within about a second)."""
+    t0 = time.monotonic()
+    line = p.stderr.readline()
+    while line and not line.startswith("  t = "):
+        line = p.stderr.readline()
+    assert line.startswith("  t = "), "no progress line"
+    assert time.monotonic() - t0 < timeout
+
+
+def test_progress_appears_within_a_second(lab, tmp_path):
+    run = Run(tmp_path)
+    p = subprocess.Popen(run.cmd("run", lab["systems"]["walking"], "--stop", "30", "--out", PREV, "--no-plots"),
+                         cwd=run.ws, env=run.env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        # the first progress line comes 0.25 s into the stepping; imports and setup before it
+        t0 = time.monotonic()
+        _wait_for_progress(p)
+        first = time.monotonic() - t0
+    finally:
+        p.send_signal(signal.SIGINT)
+        p.communicate(timeout=60)
+    print(f"first progress line after {first:.2f} s")
+    assert first < 3.0      # generous on a loaded machine; the design target is 1 s
+
+
+# ----------------------------------------------------------------------------- the generic master alone
+
+def test_cosim_imports_nothing_of_the_project(lab, tmp_path):
+    """With the plugin group emptied, `cosim run` on plain FMUs works and no legsea_* module is loaded."""
+    run = Run(tmp_path)
+    # a C FMU: pythonfmu FMUs load their own slave modules into the host interpreter
+    ssd = run.ws / "native.ssd"
+    ssd.write_text(lab["systems"]["walking"].read_text().split("<ssd:Elements>")[0] + f"""<ssd:Elements>
+      <ssd:Component name="plant" source="{lab['built']}/LegSeaPlantNative.fmu"/></ssd:Elements>
+      </ssd:System></ssd:SystemStructureDescription>""")
+    code = f"""
+import sys
+from importlib import metadata
+real = metadata.entry_points
+metadata.entry_points = lambda **kw: [] if kw.get("group") == "cosim.plugins" else real(**kw)
+import cosim, cosim.master, cosim.cli, cosim.results, cosim.ssp, cosim.doctor, cosim.compare
+print("IMPORTED", sorted(m for m in sys.modules if m.startswith("legsea")))
+rc = cosim.cli.main(["run", "native.ssd", "--stop", "0.05", "--step", "0.001", "--out", "x.csv", "--quiet",
+                     "--set", "plant.U_eq=0.1", "--set", "plant.tau_D=0"])
+bad = sorted(m for m in sys.modules if m.startswith("legsea"))
+print("RC", rc, "LOADED", bad)
+"""
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=run.ws, env=run.env)
+    assert "IMPORTED []" in p.stdout and "RC 0 LOADED []" in p.stdout, (p.stdout, p.stderr)
+    assert (run.ws / "x.csv").read_text().startswith('"time","plant.phi"')
+    p = subprocess.run([sys.executable, "-c", code.replace('"run", ', '"run", "--transient", "1", ')],
+                       capture_output=True, text=True, cwd=run.ws, env=run.env)
+    assert "unrecognized arguments: --transient" in p.stderr     # that flag is the plugin's
+    assert run.leftovers() == []
+
+
+def test_a_broken_plugin_is_one_warning_not_a_crash(lab, tmp_path):
+    run = Run(tmp_path)
+    code = """
+from importlib import metadata
+class EP:
+    name, value = "broken", "nowhere.module:plugin"
+    def load(self):
+        raise ImportError("No module named 'nowhere'")
+real = metadata.entry_points
+metadata.entry_points = lambda **kw: [EP()] if kw.get("group") == "cosim.plugins" else real(**kw)
+import cosim.cli, sys
+sys.exit(cosim.cli.main(["check", %r, "--no-instantiate"]))
+""" % str(lab["systems"]["walking"])
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=run.ws, env=run.env)
+    assert p.returncode == 0, p.stderr
+    assert one_line(p) == ("cosim: warning: plugin 'broken' (nowhere.module:plugin) cannot be loaded: "
+                           "ImportError: No module named 'nowhere'")
+
+
+def test_an_internal_error_is_exit_3_with_a_hint(lab, tmp_path):
+    run = Run(tmp_path)
+    code = """
+import cosim.master, sys
+def boom(*a, **k):
+    raise ZeroDivisionError("division by zero")
+cosim.master.check_system = boom
+import cosim.cli
+sys.exit(cosim.cli.main(["check", %r]))
+""" % str(lab["systems"]["walking"])
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=run.ws, env=run.env)
+    assert p.returncode == 3
+    line = one_line(p)
+    assert line.startswith("cosim check: internal error: ZeroDivisionError: division by zero")
+    assert "please report it" in line and "COSIM_DEBUG=1" in line
+
+
+def test_help_states_the_exit_codes(tmp_path):
+    run = Run(tmp_path)
+    p = run("--help")
+    assert p.returncode == 0
+    for code in ("0    success", "1    the work ran and failed", "2    the user's input is wrong",
+                 "3    an internal error", "130  interrupted"):
+        assert code in p.stdout
+
+
+# ----------------------------------------------------------------------------- in-process guarantees
+
+def test_the_api_deletes_the_unzipped_fmus_on_every_way_out(lab, tmp_path, monkeypatch):
+    import tempfile
+    from cosim import load_system, simulate
+    tmp = tmp_path / "t"
+    tmp.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp))
+    spec = load_system(str(lab["systems"]["walking"]))
+    assert simulate(spec, stop=0.05).ok                                   # ok
+    assert simulate(spec, stop=0.1, overrides={"plant.m": "-1"}).failed_in == "initialization"
+    assert simulate(spec, stop=5, step=0.05).status == "failed"            # mid-run
+
+    def interrupt(t, stop):
+        raise KeyboardInterrupt
+    with pytest.raises(KeyboardInterrupt):
+        simulate(spec, stop=2.0, progress=interrupt)                      # an exception in the loop
+    assert os.listdir(tmp) == []
+    ssp = load_system(str(lab["systems"]["ssp"]))
+    assert len(os.listdir(tmp)) == 1                                      # the unzipped .ssp ...
+    del ssp
+    import gc
+    gc.collect()
+    assert os.listdir(tmp) == []                                          # ... lives as long as the spec
+
+
+def test_slaves_check_each_output_value_for_finiteness():
+    """math.fsum raises on [inf, -inf]; the slaves' step check must report it, not raise."""
+    import legsea_fmi
+
+    class Fake:
+        _stale = _params_changed = False
+        _error = None
+        _out = [float("inf"), float("-inf")]
+        instance_name = "fake"
+        failures = []
+
+        def _step(self, t, h):
+            return None
+
+        def _refresh(self):
+            pass
+
+        def _fail(self, message):
+            self.failures.append(message)
+    f = Fake()
+    assert legsea_fmi._do_step(f, 0.5, 0.1) is False
+    assert f.failures == ["non-finite output after the step at t=0.5 (h=0.1)"]
+
+
+def test_the_plant_refuses_an_absurd_internal_step_count():
+    from legsea_core.errors import ParameterError
+    from legsea_core.plant import MAX_SUBSTEPS, substeps
+    assert substeps(1e-3, 1e-3) == 1 and substeps(1e-3, 1e-8) == MAX_SUBSTEPS
+    with pytest.raises(ParameterError, match=r"`max_internal_step` = 1e-09 would need 1e\+06 RK4 substeps"):
+        substeps(1e-3, 1e-9)
