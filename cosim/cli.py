@@ -353,6 +353,38 @@ def _cmd_compare(a, plugins) -> int:
 
 
 def main(argv: Optional[List[str]] = None) -> int:
+    """The command line. Called without ``argv`` (as the ``cosim`` program) it owns the
+    process: after a pythonfmu FMU was loaded it leaves through :func:`_leave` instead
+    of returning, which skips the C-level exit handlers where pythonfmu 0.7.0's binary
+    reads freed memory (docs/reliability.md)."""
+    rc = _main(argv)
+    if argv is None:
+        from . import master
+        if master.PYTHONFMU_LOADED:
+            _leave(rc)
+    return rc
+
+
+def _leave(rc: int) -> None:
+    """Flush, run the Python-level exit handlers (they remove the unzipped .ssp folders),
+    then end the process without finalizing the interpreter or running the C-level exit
+    handlers. Every result file is written and closed before this point."""
+    import atexit
+    try:
+        sys.stdout.flush()
+        sys.stderr.flush()
+    except (OSError, ValueError):
+        pass
+    atexit._run_exitfuncs()
+    try:
+        sys.stdout.flush()
+        sys.stderr.flush()
+    except (OSError, ValueError):
+        pass
+    os._exit(rc if isinstance(rc, int) else 1)
+
+
+def _main(argv: Optional[List[str]] = None) -> int:
     import signal
     from .plugins import load_plugins
     plugins = load_plugins()

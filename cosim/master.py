@@ -447,6 +447,12 @@ def _sha256(path: str) -> str:
     return h.hexdigest()
 
 
+# Set once a pythonfmu binary was instantiated in this process: its exit-time destructor
+# reads freed memory (docs/reliability.md, "pythonfmu at process exit"); the command line
+# then leaves with os._exit after writing and flushing everything.
+PYTHONFMU_LOADED = False
+
+
 class _CapturedStderr:
     """Capture what native code prints on file descriptor 2 (pythonfmu prints a slave's
     Python exception there), so that a failure is reported in one line with that reason."""
@@ -530,6 +536,9 @@ class _Instance:
         self.inputs = sources
 
     def instantiate(self, callbacks) -> None:
+        global PYTHONFMU_LOADED
+        if (self.model.md.generationTool or "").lower().startswith("pythonfmu"):
+            PYTHONFMU_LOADED = True
         with _CapturedStderr() as printed:
             try:
                 self.fmu.instantiate(callbacks=callbacks, loggingOn=True)

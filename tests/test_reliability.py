@@ -597,3 +597,22 @@ def test_the_plant_refuses_an_absurd_internal_step_count():
     assert substeps(1e-3, 1e-3) == 1 and substeps(1e-3, 1e-8) == MAX_SUBSTEPS
     with pytest.raises(ParameterError, match=r"`max_internal_step` = 1e-09 would need 1e\+06 RK4 substeps"):
         substeps(1e-3, 1e-9)
+
+
+@pytest.mark.skipif(not os.environ.get("COSIM_VALGRIND"), reason="slow (about 1 min); set COSIM_VALGRIND=1")
+def test_valgrind_finds_no_pythonfmu_exit_read_in_cosim_run(lab, tmp_path):
+    """docs/reliability.md: pythonfmu 0.7.0's finalizePythonInterpreter reads freed memory at
+    exit; the `cosim` program leaves before the C-level exit handlers run."""
+    import shutil
+    if not shutil.which("valgrind"):
+        pytest.skip("valgrind is not installed")
+    run = Run(tmp_path)
+    log = tmp_path / "vg.txt"
+    env = dict(run.env, PYTHONMALLOC="malloc")
+    p = subprocess.run(["valgrind", f"--log-file={log}", sys.executable, "-m", "cosim", "run",
+                        lab["systems"]["walking"], "--stop", "0.01", "--out", PREV, "--quiet"],
+                       capture_output=True, text=True, cwd=run.ws, env=env, timeout=600)
+    assert p.returncode == 0, p.stderr
+    text = log.read_text()
+    assert "finalizePythonInterpreter" not in text
+    assert run.leftovers() == []
