@@ -20,7 +20,9 @@ optional (a missing one means "nothing to add"). The contract:
     ``set_defaults(handler=callable)``, a callable taking the parsed
     ``argparse.Namespace`` and returning the process exit code (0 ok, 1 the work
     ran and failed, 2 the user's input is wrong, 130 interrupted). The generic
-    CLI maps the plugin's ``user_errors`` to exit 2 and anything else to 3.
+    CLI maps the plugin's ``user_errors`` (and ``cosim.CosimError``) to exit 2,
+    KeyboardInterrupt to 130 and anything else to 3. Check arguments before doing
+    any work.
 
 ``add_run_arguments(parser) -> None``
     Add options to ``cosim run`` (for example ``--transient``, ``--no-plots``).
@@ -34,6 +36,12 @@ optional (a missing one means "nothing to add"). The contract:
     ``cosim check`` use it (for example: rebuild the project's FMUs that the
     system references and whose sources changed). ``log(str)`` writes a line to
     stderr.
+
+``check_run(args, spec) -> None``
+    Called before ``cosim run`` starts, with the parsed run options and the loaded
+    system; raise one of ``user_errors`` to refuse the run (exit 2, nothing written), for
+    example when a plugin option does not fit the run's length. May fill in defaults
+    that depend on the system.
 
 ``report(result, out, args, log) -> Optional[dict]``
     Called after ``cosim run`` wrote its results (``result`` is the master's
