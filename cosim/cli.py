@@ -168,7 +168,7 @@ def _hard_abort():
 
 def _cmd_run(a, plugins) -> int:
     from . import simulate
-    from .master import parse_overrides
+    from .master import Signals, parse_overrides
     from .results import CsvRecorder
 
     system = a.system
@@ -183,28 +183,51 @@ def _cmd_run(a, plugins) -> int:
     out = a.out if a.out is not None else os.path.join("results", f"{spec.name or 'result'}.csv")
     rec = CsvRecorder(out)
     max_values = None if a.max_values == 0 else a.max_values
-    result = simulate(spec, start=a.start, stop=a.stop, step=a.step, algorithm=a.algorithm,
-                      output_interval=a.output_interval, overrides=overrides,
-                      allow_unconnected=a.allow_unconnected,
-                      order=[n.strip() for n in a.order.split(",")] if a.order else None,
-                      progress=_progress(a.quiet), recorder=rec, max_values=max_values,
-                      handle_signals=True, on_abort=_hard_abort)
+    # SIGINT/SIGTERM: the first stops the run between steps, a second aborts at once --
+    # except while the results are put in place (critical), where it waits for the end
+    with Signals(_hard_abort) as signals:
+        signals.cleanups.append(rec.abort)
+        result = simulate(spec, start=a.start, stop=a.stop, step=a.step, algorithm=a.algorithm,
+                          output_interval=a.output_interval, overrides=overrides,
+                          allow_unconnected=a.allow_unconnected,
+                          order=[n.strip() for n in a.order.split(",")] if a.order else None,
+                          progress=_progress(a.quiet), recorder=rec, max_values=max_values,
+                          handle_signals=signals)
+        signals.critical = True
+        rc, side = _finish_run(a, plugins, result, rec, out)
+        late = bool(signals.flag) and result.status != "interrupted"
+    if late and rc == 0:
+        print("cosim: interrupted while writing; the results above are complete", file=sys.stderr)
+        return 130
+    if rc == 0 and not a.quiet:      # metrics and plots: a Ctrl-C here is a plain interrupt
+        metrics = {}
+        for p in plugins:
+            m = _hook(p, "report", result, out, a, _log)
+            if m:
+                metrics.update(m)
+        if metrics:
+            _add_metrics(side, metrics)
+    return rc
+
+
+def _finish_run(a, plugins, result, rec, out):
+    """Report the run and put its results in place; (exit code, sidecar path)."""
     for w in result.warnings:
         print(f"cosim: warning: {w}", file=sys.stderr)
     if result.status == "failed" and result.failed_in in ("instantiation", "initialization"):
         rec.abort()
         print(f"cosim run: error: {result.message}", file=sys.stderr)
-        return 2
+        return 2, None
     if result.status == "failed" and result.failed_in == "output":
         rec.abort()
         print(f"cosim run: error: {result.message}; the results are lost, earlier results untouched",
               file=sys.stderr)
-        return 1
+        return 1, None
     try:
         csv, side, note = rec.commit(result)
     except OSError as exc:
         print(f"cosim run: error: {exc}; the results are lost", file=sys.stderr)
-        return 1
+        return 1, None
     st = result.settings
     verb = {"ok": "ran", "failed": "FAILED after", "interrupted": "INTERRUPTED after"}[result.status]
     from .results import sidecar_path
@@ -213,22 +236,14 @@ def _cmd_run(a, plugins) -> int:
           f"{result.wall_time:.2f} s wall; wrote {shown[0]} and {shown[1]}")
     if note is not None:
         print(f"cosim run: error: {note}; the results were saved to {csv} instead", file=sys.stderr)
-        return 1
+        return 1, None
     if result.status == "interrupted":
         print(f"cosim run: {result.message}; the rows so far are written", file=sys.stderr)
-        return 130
+        return 130, None
     if not result.ok:
         print(f"cosim run: error: {result.message}", file=sys.stderr)
-        return 1
-    if not a.quiet:
-        metrics = {}
-        for p in plugins:
-            m = _hook(p, "report", result, out, a, _log)
-            if m:
-                metrics.update(m)
-        if metrics:
-            _add_metrics(side, metrics)
-    return 0
+        return 1, None
+    return 0, side
 
 
 def _add_metrics(side: str, metrics: dict) -> None:

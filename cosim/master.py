@@ -22,7 +22,7 @@ import math
 import os
 import time as _time
 from dataclasses import dataclass, field
-from typing import Callable, Dict, List, Mapping, Optional, Sequence, Tuple
+from typing import Callable, Dict, List, Mapping, Optional, Sequence, Tuple, Union
 
 from .errors import ConfigError
 from .ssp import ANNOTATION_TYPE, ComponentSpec, ConnectionSpec, SystemSpec
@@ -365,8 +365,9 @@ class _LogRouter:
     """
 
     def __init__(self):
+        import itertools
         self.table: Dict[int, "_Instance"] = {}
-        self.next = 1
+        self.tokens = itertools.count(1)      # next() is atomic under the GIL
         self.cb = None
 
     def callbacks(self, inst: "_Instance"):
@@ -375,8 +376,7 @@ class _LogRouter:
                                fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
         if self.cb is None:
             self.cb = fmi2CallbackLoggerTYPE(self._route)
-        token = self.next
-        self.next += 1
+        token = next(self.tokens)
         self.table[token] = inst
         inst.log_token = token
         cb = fmi2CallbackFunctions()
@@ -432,7 +432,8 @@ class Result:
         reader = getattr(self.rows, "dataframe", None)
         if reader is not None:
             return reader()
-        return pd.DataFrame(list(self.rows), columns=self.columns)
+        rows = self.rows if isinstance(self.rows, list) else list(self.rows)
+        return pd.DataFrame(rows, columns=self.columns)
 
     @property
     def ok(self) -> bool:
@@ -727,17 +728,29 @@ class Interrupted(Exception):
     pass
 
 
-class _Signals:
-    """SIGINT/SIGTERM set a flag the loop checks between steps; a second one calls
-    ``abort`` (clean up and leave at once). The old handlers are restored on exit."""
+class Signals:
+    """SIGINT/SIGTERM set ``flag``, which the loop checks between steps; a second signal runs
+    the registered ``cleanups`` and calls ``abort`` (leave at once), unless ``critical`` is set
+    (while results are being put in place), where it is only recorded. Use as a context
+    manager: the old handlers are restored on exit. Only the main thread can install them;
+    elsewhere this does nothing."""
 
-    def __init__(self, abort: Callable[[], None]):
+    def __init__(self, abort: Optional[Callable[[], None]] = None):
         self.flag: List[int] = []
         self.abort = abort
+        self.cleanups: List[Callable[[], None]] = []
+        self.critical = False
         self.old: Dict[int, object] = {}
 
     def _handler(self, signum, frame):
-        if self.flag:
+        if self.flag and not self.critical:
+            for c in list(self.cleanups):
+                try:
+                    c()
+                except Exception:  # noqa: BLE001 - leaving anyway
+                    pass
+            if self.abort is None:
+                raise KeyboardInterrupt
             self.abort()
         self.flag.append(signum)
 
@@ -753,7 +766,11 @@ class _Signals:
         import signal
         for s, h in self.old.items():
             signal.signal(s, h)
+        self.old = {}
         return False
+
+
+_Signals = Signals
 
 
 class CoSimulation:
@@ -960,7 +977,7 @@ def simulate(spec: SystemSpec, *, start: Optional[float] = None, stop: Optional[
              allow_unconnected: bool = False, order: Optional[Sequence[str]] = None,
              progress: Optional[Callable[[float, float], None]] = None,
              profile: bool = False, recorder: Optional[Recorder] = None,
-             max_values: Optional[float] = -1, handle_signals: bool = False,
+             max_values: Optional[float] = -1, handle_signals: Union[bool, "Signals"] = False,
              on_abort: Optional[Callable[[], None]] = None) -> Result:
     """Check and run ``spec``.
 
@@ -975,7 +992,9 @@ def simulate(spec: SystemSpec, *, start: Optional[float] = None, stop: Optional[
     0.25 s. ``profile``: ``Result.step_cost`` holds each FMU's own time per step (timers
     around its FMI calls; the loop is the same). ``handle_signals``: SIGINT/SIGTERM stop the
     run between steps and return ``status='interrupted'`` with the rows so far; a second
-    signal calls ``on_abort`` (default: raise KeyboardInterrupt).
+    signal deletes the unzipped FMUs and the recorder's temporary file and calls ``on_abort``
+    (default: raise KeyboardInterrupt). A ``Signals`` object may be passed instead, which the
+    caller has entered (and can keep entered while it writes the results).
     """
     start, stop, step, algorithm, every, n_steps = _resolve_settings(
         spec, start, stop, step, algorithm, output_interval)
@@ -1008,18 +1027,14 @@ def simulate(spec: SystemSpec, *, start: Optional[float] = None, stop: Optional[
     steps_done = 0
     sim.steps_done = 0
 
-    def abort():
-        if on_abort is None:
-            raise KeyboardInterrupt
-        sim.remove_files()
-        recorder.abort()
-        on_abort()
-
-    signals = _Signals(abort) if handle_signals else None
+    own = handle_signals is True
+    signals = Signals(on_abort) if own else (handle_signals or None)
+    if signals is not None:
+        signals.cleanups += [sim.remove_files, recorder.abort]
     phase = "instantiation"
     recorder.open(sim.columns)
     try:
-        if signals is not None:
+        if own:
             signals.__enter__()
         with sim:
             phase = "initialization"
@@ -1045,6 +1060,10 @@ def simulate(spec: SystemSpec, *, start: Optional[float] = None, stop: Optional[
         raise
     finally:
         if signals is not None:
+            for c in (sim.remove_files, recorder.abort):
+                if c in signals.cleanups:
+                    signals.cleanups.remove(c)
+        if own:
             signals.__exit__(None, None, None)
     try:
         recorder.close()
