@@ -346,3 +346,33 @@ def test_an_algebraic_loop_is_warned_about(built_fmus, tmp_path):
                      "it is broken by the stepping order (values one step old)"]
     plain = check_system(load_system(_ssd(tmp_path, el, con.split("/>")[0] + "/>")), allow_unconnected=True)
     assert not [w for w in plain.warnings if w.startswith("algebraic loop")]
+
+
+@pytest.mark.parametrize("status, raises", [(0, False), (1, False), (2, True), (3, True), (4, True)])
+def test_the_call_funnel_checks_every_status(status, raises):
+    """Calls outside the hot loop (setup, initialization, setting values) go through _Instance.call."""
+    import ctypes
+    from types import SimpleNamespace
+    from cosim.master import StepFailure, _Instance
+    calls = []
+
+    def fn(c, *args):
+        calls.append((c, args))
+        return status
+    inst = object.__new__(_Instance)
+    inst.name, inst.c, inst.logs = "p", "handle", [(3, "p: `D` must be positive,\n  got -1.0")]
+    inst.fmu = SimpleNamespace(_functions={"fmi2ExitInitializationMode": fn, "fmi2SetReal": fn})
+    var = SimpleNamespace(valueReference=7, type="Real")
+    if raises:
+        label = {2: "fmi2Discard", 3: "fmi2Error", 4: "fmi2Fatal"}[status]
+        with pytest.raises(StepFailure) as ei:
+            inst.call("fmi2ExitInitializationMode")
+        assert str(ei.value) == f"component 'p' failed in fmi2ExitInitializationMode with {label}: " \
+                                "p: `D` must be positive, got -1.0"
+        with pytest.raises(StepFailure, match="failed in fmi2SetReal with"):
+            inst.set_value(var, 0.5)
+    else:
+        assert inst.call("fmi2ExitInitializationMode") == status
+        inst.set_value(var, 0.5)
+    c, (vr, n, vals) = calls[-1]
+    assert c == "handle" and list(vr) == [7] and n == 1 and list(vals) == [0.5]
