@@ -262,6 +262,7 @@ OTHER = [
     ("validate-missing", ["validate", "nothing.fmu"], 2, "no such file: nothing.fmu"),
     ("validate-not-zip", ["validate", "{fmu_notzip}"], 1, None),
     ("validate-abs-entry", ["validate", "{fmu_abs}"], 1, None),
+    ("validate-slave-py-missing", ["validate", "{fmu_nopy}"], 1, None),
     ("doctor-ok", ["doctor", "{fmu_plant}"], 0, None),
     ("doctor-missing", ["doctor", "nothing.fmu"], 2, "no such file or folder"),
     ("doctor-slave-py-missing", ["doctor", "{fmu_nopy}"], 1, "1 problem(s) found"),
