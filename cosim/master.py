@@ -878,24 +878,33 @@ class CoSimulation:
             stop_flag: Sequence = ()) -> int:
         """Step ``n_steps`` times on t_k = start + k*h, recording every ``every`` steps; return
         the steps done. Stops between steps when ``stop_flag`` becomes true (raises Interrupted)."""
-        start, h, seq, advance, row = self.start, self.h, self.seq, self.advance, self.row
+        start, h, seq, advance = self.start, self.h, self.seq, self.advance
+        col_inst = self.col_inst
+
+        def row(t):
+            r = [t]
+            for inst in col_inst:
+                r.extend(inst.values)
+            return tuple(r)
         perf = _time.perf_counter
         t_next = perf() + 0.25 if progress is not None else None
         record(row(start))
-        self.steps_done = 0
-        for k in range(n_steps):
-            if stop_flag:
-                raise Interrupted
-            advance(seq, start + k * h, h)
-            done = k + 1
+        done = 0
+        try:
+            for k in range(n_steps):
+                if stop_flag:
+                    raise Interrupted
+                advance(seq, start + k * h, h)
+                done = k + 1
+                if done % every == 0:
+                    record(row(start + done * h))
+                if t_next is not None and (done & 63 == 0 or done == n_steps):
+                    now = perf()
+                    if now >= t_next or done == n_steps:
+                        progress(start + done * h, self.stop)
+                        t_next = now + 0.25
+        finally:
             self.steps_done = done
-            if done % every == 0:
-                record(row(start + done * h))
-            if t_next is not None and (done & 63 == 0 or done == n_steps):
-                now = perf()
-                if now >= t_next or done == n_steps:
-                    progress(start + done * h, self.stop)
-                    t_next = now + 0.25
         return n_steps
 
     # -- teardown
