@@ -82,7 +82,7 @@ def walking_ssd(controller: str = "mrac", plant: str = "python", fmu_dir: str = 
            '    xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon"',
            '    xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues"',
            '    xmlns:osp="http://opensimulationplatform.com/SSP/OSPAnnotations"',
-           '    xmlns:cosim="urn:legsea:cosim">',
+           '    xmlns:cosim="urn:cosim">',
            f"  <ssd:System name={quoteattr(name)}>", "    <ssd:Elements>"]
     for cname, fmu, connectors in comps:
         out.append(f'      <ssd:Component name="{cname}" type="application/x-fmu-sharedlibrary" '
@@ -110,7 +110,7 @@ def walking_ssd(controller: str = "mrac", plant: str = "python", fmu_dir: str = 
     out += ["    </ssd:Connections>", "  </ssd:System>",
             f'  <ssd:DefaultExperiment startTime="0.0" stopTime="{float(stop)!r}">',
             "    <ssd:Annotations>",
-            '      <ssc:Annotation type="org.legsea.cosim">',
+            '      <ssc:Annotation type="org.cosim.master">',
             f'        <cosim:Settings stepSize="{float(step)!r}" algorithm="gauss-seidel"/>',
             "      </ssc:Annotation>",
             "      <!-- the same step for libcosim (Open Simulation Platform), which steps FMUs as a Jacobi master.",
