@@ -103,6 +103,9 @@ def _parser() -> argparse.ArgumentParser:
     be.add_argument("--stop", type=float, default=10.0)
     be.add_argument("--step", type=float, default=1e-3)
     be.add_argument("--only", choices=("walking", "compare"), help="run one benchmark (default both)")
+    be.add_argument("--sweep", action="store_true", help="time 64 walks on 1 and 2 Dask workers")  # sweep-branch hook
+    from legsea_tools.sweep import add_parser as _sweep_parser  # sweep-branch hook: moves to the plugin
+    _sweep_parser(sub)  # sweep-branch hook
     return ap
 
 
@@ -297,6 +300,11 @@ def main(argv: Optional[List[str]] = None) -> int:
         if a.command == "study":
             from legsea_tools.study import main as study_main
             return study_main(out=a.out, stop=a.stop)
+        if getattr(a, "handler", None) is not None:  # sweep-branch hook: plugin commands
+            return a.handler(a)  # sweep-branch hook
+        if a.command == "bench" and a.sweep:  # sweep-branch hook
+            from legsea_tools.bench import sweep_main  # sweep-branch hook
+            return sweep_main(stop=a.stop, step=a.step)  # sweep-branch hook
         if a.command == "bench":
             rc = 0
             if a.only in (None, "walking"):

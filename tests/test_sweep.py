@@ -1,0 +1,356 @@
+"""The sweep engine (legsea_tools.sweep) on REAL Dask: a LocalCluster with 2 worker processes and
+a `dask scheduler` + `dask worker` pair started here on 127.0.0.1; no mocks.
+
+Most cluster tests use a one-component probe FMU built here from a pythonfmu script (y = a*sin(t)
+with switches that make a step fail or the whole process exit), so runs take milliseconds and the
+worker-death path is a real os._exit inside a worker process. One test sweeps the walking FMUs.
+"""
+import math
+import os
+import socket
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from legsea_tools import sweep as sw
+
+PROBE = textwrap.dedent('''
+    """Test-only FMU: y = a*sin(t); fail_at >= 0: do_step fails from then on; exit_at >= 0: the
+    process exits (os._exit) in the step that reaches it; nan_at >= 0: y becomes NaN."""
+    import math
+    import os
+    from pythonfmu import Fmi2Slave, Fmi2Causality, Fmi2Variability, Real
+
+    class SweepProbe(Fmi2Slave):
+        def __init__(self, **kwargs):
+            super().__init__(**kwargs)
+            self.a = 1.0
+            self.fail_at = -1.0
+            self.exit_at = -1.0
+            self.nan_at = -1.0
+            self.y = 0.0
+            for n in ("a", "fail_at", "exit_at", "nan_at"):
+                self.register_variable(Real(n, causality=Fmi2Causality.parameter,
+                                            variability=Fmi2Variability.tunable))
+            self.register_variable(Real("y", causality=Fmi2Causality.output))
+
+        def do_step(self, t, dt):
+            tn = t + dt
+            if 0 <= self.exit_at <= tn:
+                os._exit(17)
+            if 0 <= self.fail_at <= tn:
+                return False
+            self.y = float("nan") if 0 <= self.nan_at <= tn else self.a * math.sin(tn)
+            return True
+''')
+
+SSD = '''<?xml version="1.0" encoding="UTF-8"?>
+<ssd:SystemStructureDescription version="1.0" name="probe"
+    xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription"
+    xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon"
+    xmlns:cosim="urn:legsea:cosim">
+  <ssd:System name="probe">
+    <ssd:Elements>
+      <ssd:Component name="p" type="application/x-fmu-sharedlibrary" source="{fmu}">
+        <ssd:Connectors><ssd:Connector name="y" kind="output"><ssc:Real/></ssd:Connector></ssd:Connectors>
+      </ssd:Component>
+    </ssd:Elements>
+  </ssd:System>
+  <ssd:DefaultExperiment startTime="0.0" stopTime="0.5">
+    <ssd:Annotations><ssc:Annotation type="org.legsea.cosim">
+      <cosim:Settings stepSize="0.01" algorithm="gauss-seidel"/>
+    </ssc:Annotation></ssd:Annotations>
+  </ssd:DefaultExperiment>
+</ssd:SystemStructureDescription>
+'''
+
+
+@pytest.fixture(scope="module")
+def probe_ssd(tmp_path_factory):
+    d = tmp_path_factory.mktemp("probe")
+    script = d / "sweep_probe_slave.py"          # a unique module name (pythonfmu #228)
+    script.write_text(PROBE)
+    proc = subprocess.run([sys.executable, "-c", "import sys; from pythonfmu import FmuBuilder; "
+                           "FmuBuilder.build_FMU(sys.argv[1], dest=sys.argv[2])", str(script), str(d)],
+                          capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    ssd = d / "probe.ssd"
+    ssd.write_text(SSD.format(fmu="SweepProbe.fmu"))
+    return ssd
+
+
+@pytest.fixture(scope="module")
+def scratch(tmp_path_factory):
+    """Dask's worker folders inside pytest's temp folder, not in /tmp."""
+    import dask
+    d = tmp_path_factory.mktemp("dask")
+    with dask.config.set({"temporary-directory": str(d)}):
+        yield d
+
+
+@pytest.fixture(scope="module")
+def cluster(scratch):
+    c = sw.Cluster(workers=2)
+    try:
+        yield c
+    finally:
+        c.close()
+
+
+def probe_cases(ssd, points, fixed=None, metrics=("max_abs:p.y", "rms:p.y@0.2:", "final:p.y"), series=False):
+    import cosim
+    spec = cosim.load_system(str(ssd))
+    cases = sw.build_cases(spec, points, fixed or {}, {}, list(metrics), 2.0, series)
+    return spec, cases
+
+
+# ----------------------------------------------------------------------------- parsing and design
+
+def test_grid_specs():
+    assert sw.parse_grid("plant.D=0.2:2.0:10")[1] == pytest.approx(list(np.linspace(0.2, 2.0, 10)), abs=1e-15)
+    assert sw.parse_grid("plant.D=0.2:2.0:10")[1][-1] == 2.0
+    assert sw.parse_grid("controller.gamma_r=500,1000,2000") == ("controller.gamma_r", [500.0, 1000.0, 2000.0])
+    assert sw.parse_grid("controller.derivative_mode=model,difference")[1] == ["model", "difference"]
+    assert sw.parse_grid("step=1e-3,2e-3")[1] == [1e-3, 2e-3]
+    lg = sw.parse_grid("controller.gamma_r=100:10000:3:log")[1]
+    assert lg == pytest.approx([100.0, 1000.0, 10000.0])
+    for bad in ("plant.D", "plant.D=1:2", "plant.D=1:2:x", "plant.D=1:2:0", "D=1,2", "plant.D=1,1",
+                "plant.D=-1:2:3:log"):
+        with pytest.raises(sw.SweepError):
+            sw.parse_grid(bad)
+
+
+def test_design_is_the_product_of_the_grids_times_the_draws():
+    g = [("a.x", [1.0, 2.0]), ("b.y", ["p", "q", "r"])]
+    pts = sw.design(g)
+    assert len(pts) == 6 and pts[0] == {"a.x": 1.0, "b.y": "p"} and pts[-1] == {"a.x": 2.0, "b.y": "r"}
+    s = [("c.z", sw.parse_sample("c.z=uniform(0,1)")[1])]
+    pts = sw.design(g, s, n=4, seed=3)
+    assert len(pts) == 24
+    # the same draws at every grid point (common random numbers)
+    assert [p["c.z"] for p in pts[:4]] == [p["c.z"] for p in pts[4:8]]
+    with pytest.raises(sw.SweepError):
+        sw.design([("a.x", [1.0])], [("a.x", s[0][1])], n=2)
+
+
+def test_samples_follow_their_distributions_and_the_seed():
+    d = [("m.a", sw.parse_sample("m.a=normal(2,0.2)")[1]), ("m.b", sw.parse_sample("m.b=uniform(0.25,1.0)")[1]),
+         ("m.c", sw.parse_sample("m.c=loguniform(10,1000)")[1])]
+    pts = sw.design((), d, n=4000, seed=1)
+    a = np.array([p["m.a"] for p in pts])
+    b = np.array([p["m.b"] for p in pts])
+    c = np.array([p["m.c"] for p in pts])
+    assert abs(a.mean() - 2.0) < 0.02 and abs(a.std() - 0.2) < 0.01
+    assert b.min() >= 0.25 and b.max() <= 1.0 and abs(b.mean() - 0.625) < 0.01
+    assert abs(np.log(c).mean() - np.log(100.0)) < 0.05
+    assert sw.design((), d, n=5, seed=1) == sw.design((), d, n=5, seed=1)
+    assert sw.design((), d, n=5, seed=1) != sw.design((), d, n=5, seed=2)
+    for bad in ("m.a=normal(2)", "m.a=gauss(1,2)", "m.a=uniform(2,1)", "m.a=normal(1,-1)", "m.a=uniform(a,b)"):
+        with pytest.raises(sw.SweepError):
+            sw.parse_sample(bad)
+
+
+def test_latin_hypercube_puts_one_draw_in_each_stratum():
+    d = [("m.a", sw.Distribution("uniform", (0.0, 1.0))), ("m.b", sw.Distribution("uniform", (0.0, 10.0)))]
+    n = 50
+    pts = sw.design((), d, n=n, seed=7, method="lhs")
+    for name, width in (("m.a", 1.0), ("m.b", 10.0)):
+        strata = sorted(int(p[name] / width * n) for p in pts)
+        assert strata == list(range(n))
+    rnd = sw.design((), d, n=n, seed=7, method="random")
+    assert sorted(int(p["m.a"] * n) for p in rnd) != list(range(n))   # plain draws clump
+
+
+def test_generic_metrics_with_windows():
+    t = np.linspace(0.0, 4.0, 401)
+    df = pd.DataFrame({"time": t, "a.y": np.sin(t), "a.z": 0.5 * np.sin(t)})
+    after = t >= 2.0 - 1e-12
+    assert sw.parse_metric("max_abs:a.y").compute(df) == pytest.approx(1.0, abs=1e-4)
+    assert sw.parse_metric("rms:a.y@2:").compute(df) == pytest.approx(np.sqrt(np.mean(np.sin(t[after]) ** 2)))
+    assert sw.parse_metric("mean:a.y@1:3").compute(df) == pytest.approx(np.mean(np.sin(t[(t >= 1) & (t <= 3)])))
+    assert sw.parse_metric("final:a.y").compute(df) == pytest.approx(np.sin(4.0))
+    assert sw.parse_metric("max_abs:a.y-a.z@2:").compute(df) == pytest.approx(np.max(np.abs(0.5 * np.sin(t[after]))))
+    assert sw.parse_metric("range:a.y").compute(df) == pytest.approx(1.0 - np.sin(4.0), abs=1e-4)
+    assert math.isnan(sw.parse_metric("max:a.y@5:").compute(df))
+    for bad in ("foo:a.y", "max_abs", "max_abs:a.y@x:", "max_abs:a.y@3:1", "max_abs:a.y-"):
+        with pytest.raises(sw.SweepError):
+            sw.parse_metric(bad)
+
+
+def test_keys_change_with_every_input_of_a_run():
+    base = dict(fingerprint="f", settings={"stop": 1.0}, overrides={"p.a": 1.0}, metrics=["max_abs:p.y"],
+                transient=2.0, series=False)
+    k = sw.case_key(**base)
+    assert k == sw.case_key(**base)
+    for change in ({"fingerprint": "g"}, {"settings": {"stop": 1.5}}, {"overrides": {"p.a": 1.0000001}},
+                   {"metrics": ["rms:p.y"]}, {"transient": 1.0}, {"series": True}):
+        assert sw.case_key(**{**base, **change}) != k
+
+
+# ----------------------------------------------------------------------------- LocalCluster, 2 worker processes
+
+def test_local_cluster_runs_fails_and_resumes(probe_ssd, cluster, tmp_path):
+    pts = [{"p.a": a} for a in (0.5, 1.0, 2.0)] + [{"p.a": 3.0, "p.fail_at": 0.2}, {"p.a": 1.0, "p.nan_at": 0.3}]
+    spec, cases = probe_cases(probe_ssd, pts)
+    assert cluster.n_workers == 2
+    out = tmp_path / "sweep"
+    r = sw.run_sweep(cases, sw.FmuRunner({"system": spec}), metrics=["max_abs:p.y", "rms:p.y@0.2:", "final:p.y"],
+                     out=out, cluster=cluster, progress=False)
+    df = r.table
+    assert list(df["index"]) == [0, 1, 2, 3, 4] and r.ran == 5
+    assert list(df["status"]) == ["ok", "ok", "ok", "failed", "failed"]
+    t = np.arange(0, 51) * 0.01
+    for a, row in zip((0.5, 1.0, 2.0), df.itertuples()):
+        assert df.loc[row.Index, "max_abs:p.y"] == pytest.approx(a * np.max(np.abs(np.sin(t))), rel=1e-12)
+        assert df.loc[row.Index, "final:p.y"] == pytest.approx(a * np.sin(0.5), rel=1e-12)
+        assert df.loc[row.Index, "rms:p.y@0.2:"] == pytest.approx(a * np.sqrt(np.mean(np.sin(t[20:]) ** 2)),
+                                                                 rel=1e-12)
+    assert "fmi2DoStep" in df.loc[3, "message"] and "t=0.19" in df.loc[3, "message"]
+    assert df.loc[4, "message"].startswith("diverged: non-finite values from t=0.3")
+    assert set(df["worker"]) <= set(cluster.client.scheduler_info()["workers"])
+    assert (out / "runs.parquet").is_file() and (out / "runs.csv").is_file()
+    pd.testing.assert_frame_equal(pd.read_parquet(out / "runs.parquet"), df)
+    # resume: the same cases into the same folder run nothing and give the same table
+    again = sw.run_sweep(cases, sw.FmuRunner({"system": spec}), metrics=["max_abs:p.y"], out=out,
+                         cluster=cluster, progress=False)
+    assert again.ran == 0 and again.skipped == 5
+    pd.testing.assert_frame_equal(again.table, df)
+    # a new case is the only one run
+    _, more = probe_cases(probe_ssd, pts + [{"p.a": 4.0}])
+    third = sw.run_sweep(more, sw.FmuRunner({"system": spec}), metrics=["max_abs:p.y"], out=out,
+                         cluster=cluster, progress=False)
+    assert third.ran == 1 and len(third.table) == 6
+
+
+def test_same_seed_same_table(probe_ssd, cluster, tmp_path):
+    pts = sw.design([("p.fail_at", [-1.0, 0.25])], [("p.a", sw.Distribution("normal", (1.0, 0.3)))], n=4, seed=11,
+                    method="lhs")
+    spec, cases = probe_cases(probe_ssd, pts)
+    tabs = [sw.run_sweep(cases, sw.FmuRunner({"system": spec}), metrics=["max_abs:p.y"], out=tmp_path / f"r{i}",
+                         cluster=cluster, seed=11, progress=False).table for i in range(2)]
+    assert len(tabs[0]) == 8 and (tabs[0]["status"] == "failed").sum() == 4
+    drop = list(sw.TIMING_COLUMNS)
+    pd.testing.assert_frame_equal(tabs[0].drop(columns=drop), tabs[1].drop(columns=drop))
+    pts2 = sw.design([("p.fail_at", [-1.0, 0.25])], [("p.a", sw.Distribution("normal", (1.0, 0.3)))], n=4,
+                     seed=12, method="lhs")
+    assert [p["p.a"] for p in pts2] != [p["p.a"] for p in pts]
+
+
+def test_a_worker_that_dies_is_retried_once_then_recorded_failed(probe_ssd, cluster, tmp_path):
+    spec, cases = probe_cases(probe_ssd, [{"p.a": 1.0}, {"p.a": 2.0, "p.exit_at": 0.1}, {"p.a": 3.0}],
+                              metrics=["max_abs:p.y"])
+    r = sw.run_sweep(cases, sw.FmuRunner({"system": spec}), metrics=["max_abs:p.y"], out=tmp_path,
+                     cluster=cluster, progress=False)
+    df = r.table
+    assert list(df["status"]) == ["ok", "failed", "ok"]
+    assert "worker process died" in df.loc[1, "message"] and "KilledWorker" in df.loc[1, "message"]
+    assert "on 2 different workers" in df.loc[1, "message"]          # the first try and one retry
+    assert df.loc[2, "max_abs:p.y"] == pytest.approx(3.0 * np.sin(0.5), rel=1e-12)
+    cluster.client.wait_for_workers(2, timeout=60)      # the nannies restarted the dead workers
+
+
+def test_series_are_written_per_run(probe_ssd, cluster, tmp_path):
+    spec, cases = probe_cases(probe_ssd, [{"p.a": 1.0}, {"p.a": 2.0}], metrics=["final:p.y"], series=True)
+    r = sw.run_sweep(cases, sw.FmuRunner({"system": spec}), metrics=["final:p.y"], out=tmp_path,
+                     cluster=cluster, series=True, progress=False)
+    s = pd.read_parquet(tmp_path / "series" / f"{r.table.loc[1, 'key']}.parquet")
+    assert list(s.columns) == ["time", "p.y"] and len(s) == 51
+    np.testing.assert_allclose(s["p.y"], 2.0 * np.sin(s["time"]), rtol=1e-12)
+
+
+def test_walking_sweep_reports_the_walking_metrics(walking_ssd, cluster, tmp_path):
+    import cosim
+    spec = cosim.load_system(str(walking_ssd))
+    pts = sw.design([("plant.D", [0.5, 1.0])])
+    cases = sw.build_cases(spec, pts, {}, {"stop": 0.6}, ["walking", "max_abs:controller.e1@0.3:"], 0.3)
+    r = sw.run_sweep(cases, sw.FmuRunner({"system": spec}), metrics=["walking", "max_abs:controller.e1@0.3:"],
+                     transient=0.3, out=tmp_path, cluster=cluster, progress=False)
+    df = r.table
+    assert list(df["status"]) == ["ok", "ok"]
+    ref = cosim.simulate(spec, stop=0.6, overrides={"plant.D": 1.0}).df
+    from legsea_tools.analysis import metrics
+    m = metrics(ref, 0.3)
+    for k, v in m.items():
+        assert df.loc[1, k] == pytest.approx(v, rel=1e-12, abs=0.0), k
+    assert df.loc[1, "max_abs:controller.e1@0.3:"] == pytest.approx(
+        np.max(np.abs(ref["controller.e1"][ref["time"] >= 0.3 - 1e-12])), rel=1e-12)
+    assert df.loc[0, "max_abs_e1_after"] != df.loc[1, "max_abs_e1_after"]
+    pngs = sw.plots(df, tmp_path, ["plant.D"], [])
+    assert pngs and all(p.stat().st_size > 1000 for p in pngs)
+
+
+def test_cli_sweep_bad_input_is_one_line(probe_ssd, capsys):
+    from cosim.cli import main
+    assert main(["sweep", str(probe_ssd), "--grid", "p.b=1,2"]) == 2
+    err = capsys.readouterr().err
+    assert "has no variable 'b'" in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+    assert main(["sweep", str(probe_ssd), "--metrics", "max_abs:p.q"]) == 2
+    assert "not an output" in capsys.readouterr().err
+
+
+# ----------------------------------------------------------------------------- external scheduler + worker
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _wait_port(port: int, procs, timeout: float = 30.0) -> None:
+    t0 = time.time()
+    while time.time() - t0 < timeout:
+        if any(p.poll() is not None for p in procs):
+            raise RuntimeError("a dask process exited early")
+        with socket.socket() as s:
+            if s.connect_ex(("127.0.0.1", port)) == 0:
+                return
+        time.sleep(0.1)
+    raise TimeoutError(f"nothing listening on 127.0.0.1:{port}")
+
+
+def test_cli_sweep_on_a_dask_scheduler_and_worker_started_as_processes(probe_ssd, tmp_path, capsys):
+    from cosim.cli import main
+    port = _free_port()
+    dask_bin = Path(sys.executable).parent / "dask"
+    env = dict(os.environ, DASK_TEMPORARY_DIRECTORY=str(tmp_path / "scratch"))
+    procs = []
+    try:
+        procs.append(subprocess.Popen([str(dask_bin), "scheduler", "--host", "127.0.0.1", "--port", str(port),
+                                       "--no-dashboard"], env=env, cwd=tmp_path,
+                                      stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        _wait_port(port, procs)
+        wdir = tmp_path / "worker"
+        wdir.mkdir()
+        procs.append(subprocess.Popen([str(dask_bin), "worker", f"tcp://127.0.0.1:{port}", "--host", "127.0.0.1",
+                                       "--nworkers", "1", "--nthreads", "1", "--no-dashboard",
+                                       "--local-directory", str(wdir)], env=env, cwd=wdir,
+                                      stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        out = tmp_path / "out"
+        args = ["sweep", str(probe_ssd), "--grid", "p.a=1:3:3", "--grid", "p.fail_at=-1,0.3",
+                "--metrics", "final:p.y", "--scheduler", f"tcp://127.0.0.1:{port}", "--out", str(out), "--upload"]
+        assert main(args) == 0
+        df = pd.read_parquet(out / "runs.parquet")
+        assert len(df) == 6 and list(df["status"]) == ["ok", "failed"] * 3
+        assert list(df["p.a"]) == [1.0, 1.0, 2.0, 2.0, 3.0, 3.0]
+        np.testing.assert_allclose(df.loc[df["status"] == "ok", "final:p.y"], np.array([1, 2, 3]) * np.sin(0.5),
+                                   rtol=1e-12)
+        assert df["worker"].str.startswith("tcp://127.0.0.1:").all()
+        assert (out / "summary.md").is_file() and "failed: 3" in (out / "summary.md").read_text()
+        capsys.readouterr()
+        assert main(args) == 0                                  # resumed: nothing runs
+        assert "6 of 6 runs already done" in capsys.readouterr().err
+    finally:
+        for p in reversed(procs):
+            p.terminate()
+        for p in reversed(procs):
+            try:
+                p.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
