@@ -51,28 +51,49 @@ HEADERS = ("max \\|x1−r\\| [rad]", "RMS \\|x1−r\\| [rad]", "max \\|x1−xm1\
            "peak \\|τ_SEA\\| [N·m]", "RMS U_eq [m/s²]")
 
 
-def run(out: str = "results/study", stop: float = 10.0, step: float = 1e-3, log=print) -> List[Dict[str, object]]:
-    from cosim import load_system, simulate
+# the metrics above as the sweep engine's generic metrics (same formulas, t >= 2 s)
+SPECS = {"max_abs_x1_minus_r": "max_abs:plant.phi-reference.r@2:", "rms_x1_minus_r": "rms:plant.phi-reference.r@2:",
+         "max_abs_x1_minus_xm1": "max_abs:plant.phi-controller.xm1@2:",
+         "rms_x1_minus_xm1": "rms:plant.phi-controller.xm1@2:", "peak_abs_tau_sea": "max_abs:plant.tau_sea",
+         "rms_U_eq": "rms:controller.U_eq@2:"}
+
+
+def run(out: str = "results/study", stop: float = 10.0, step: float = 1e-3, log=print,
+        workers=None, scheduler=None, cluster=None) -> List[Dict[str, object]]:
+    """The 8 runs as one sweep on the engine (Dask; resumed from ``out``), their series kept for the plots."""
+    import pandas as pd
+    from cosim import load_system
     from .scenario import ensure_fmus
     from .ssd import walking_ssd
+    from .sweep import FmuRunner, build_cases, run_sweep
     ensure_fmus(log=log)
     out_dir = Path(out)
     (out_dir / "ssd").mkdir(parents=True, exist_ok=True)
-    rows, runs = [], {}
+    specs, cases = {}, []
+    metrics = list(SPECS.values())
     for scen, kw in SCENARIOS.items():
         for ctl in CONTROLLERS:
             path = out_dir / "ssd" / f"{scen}_{ctl}.ssd"
             path.write_text(walking_ssd(controller=ctl, fmu_dir=str(ROOT / "fmus"), stop=stop, step=step,
                                         name=f"{scen}_{ctl}", **kw))
-            r = simulate(load_system(str(path)), stop=stop, step=step)
-            row: Dict[str, object] = {"scenario": scen, "controller": ctl, "status": r.status}
-            if r.ok:
-                row.update(metrics(r.df))
-                runs[(scen, ctl)] = r.df
-            else:
-                row["message"] = r.message
-            rows.append(row)
-            log(f"  {scen:<9} {ctl:<5} {r.status}" + ("" if r.ok else f": {r.message}"))
+            name = f"{scen}_{ctl}"
+            specs[name] = load_system(str(path))
+            cases += build_cases(specs[name], [{}], {}, {"stop": stop, "step": step}, metrics, 2.0, series=True,
+                                 system=name, start_index=len(cases))
+    res = run_sweep(cases, FmuRunner(specs), metrics=metrics, out=out_dir / "runs", workers=workers,
+                    scheduler=scheduler, cluster=cluster, series=True, progress=False,
+                    info={"study": "cosim study", "stop": stop, "step": step})
+    rows, runs = [], {}
+    for c, (_, t) in zip(cases, res.table.iterrows()):
+        scen, ctl = c.system.rsplit("_", 1)
+        row: Dict[str, object] = {"scenario": scen, "controller": ctl, "status": t["status"]}
+        if t["status"] == "ok":
+            row.update({k: float(t[v]) for k, v in SPECS.items()})
+            runs[(scen, ctl)] = pd.read_parquet(out_dir / "runs" / "series" / f"{c.key}.parquet")
+        else:
+            row["message"] = t["message"]
+        rows.append(row)
+        log(f"  {scen:<9} {ctl:<5} {t['status']}" + ("" if t["status"] == "ok" else f": {t['message']}"))
     _write_tables(rows, out_dir)
     _plots(runs, out_dir)
     return rows
@@ -116,8 +137,8 @@ def _plots(runs, out_dir: Path) -> None:
         plt.close(fig)
 
 
-def main(out: str = "results/study", stop: float = 10.0) -> int:
-    rows = run(out, stop)
+def main(out: str = "results/study", stop: float = 10.0, workers=None, scheduler=None) -> int:
+    rows = run(out, stop, workers=workers, scheduler=scheduler)
     print((Path(out) / "study.md").read_text())
     print(f"wrote {os.path.join(out, 'study.csv')}, {os.path.join(out, 'study.md')} and "
           f"{', '.join(s + '.png' for s in SCENARIOS)}")
