@@ -113,3 +113,56 @@ def _libcosim(spec, repeats: int, stop: float, step: float) -> None:
     print(f"  cosim (fmpy), rows kept in memory:        {mo:.3f} s")
     print(f"  libcosim, file observer (every variable): {mr:.3f} s   ratio libcosim/cosim {mr / mo:.2f}")
     print(f"  libcosim, no observer:                    {mb:.3f} s   ratio libcosim/cosim {mb / mo:.2f}")
+
+
+def sweep_main(runs: int = 64, stop: float = 10.0, step: float = 1e-3, worker_counts=(1, 2)) -> int:
+    """``cosim bench --sweep``: the same ``runs`` walks on a local Dask cluster of 1 and of 2 workers.
+
+    Prints the makespans, the parallel efficiency T1 / (2 T2) against the 85 % target, the spread of
+    the per-run times in each configuration, the time per run spent outside the task (scheduling,
+    transfer, idle: W x makespan - sum of task times, per run), the time inside the task outside
+    ``simulate`` (metrics, packing the row), and the load average of the machine around each phase.
+    """
+    import os
+    from cosim import load_system
+    from .scenario import WALKING_SSD, ensure_fmus
+    from .sweep import Cluster, FmuRunner, build_cases, design, Distribution, run_sweep
+
+    ensure_fmus()
+    spec = load_system(str(WALKING_SSD))
+    # distinct cases (the engine refuses duplicates): the link mass within +-2 %
+    points = design((), [("plant.m", Distribution("uniform", (1.96, 2.04)))], n=runs, seed=0)
+    cases = build_cases(spec, points, {}, {"stop": stop, "step": step}, ["walking"], 2.0)
+    warm = build_cases(spec, [{"plant.m": 2.0 + 1e-3 * i} for i in range(max(worker_counts))], {},
+                       {"stop": 0.05, "step": step}, ["walking"], 0.0)
+    print(f"sweep benchmark: {runs} walks of {stop:g} s at {step * 1e3:g} ms (walking metrics), "
+          f"local Dask cluster, one single-threaded worker process per worker; {os.cpu_count()} cores")
+    res = {}
+    for w in worker_counts:
+        la0 = os.getloadavg()
+        with Cluster(workers=w) as cl:
+            run_sweep(warm[:w], FmuRunner({"system": spec}), metrics=["walking"], transient=0.0,
+                      cluster=cl, progress=False)            # imports and FMU loading, not timed
+            r = run_sweep(cases, FmuRunner({"system": spec}), metrics=["walking"], cluster=cl, progress=False)
+        la1 = os.getloadavg()
+        t = r.table
+        if (t["status"] != "ok").any():
+            print(f"  {w} worker(s): {int((t['status'] != 'ok').sum())} runs failed: {t['message'].iloc[0]}")
+            return 1
+        res[w] = (r.wall_time, t["wall_time"].to_numpy(), t["task_time"].to_numpy(), la0, la1)
+    import numpy as np
+    for w, (mk, wall, task, la0, la1) in res.items():
+        p10, p50, p90 = np.percentile(wall, [10, 50, 90])
+        outside = (w * mk - task.sum()) / runs
+        print(f"  {w} worker(s): makespan {mk:6.2f} s, {runs / mk:5.2f} runs/s; per run simulate "
+              f"median {p50:.3f} s (p10-p90 {p10:.3f}-{p90:.3f}); in task, outside simulate "
+              f"{np.median(task - wall) * 1e3:.0f} ms; Dask outside the task {outside * 1e3:.0f} ms/run; "
+              f"load average {la0[0]:.2f} -> {la1[0]:.2f}")
+    if 1 in res and 2 in res:
+        t1, t2 = res[1][0], res[2][0]
+        eff = t1 / (2 * t2)
+        slow = np.median(res[2][1]) / np.median(res[1][1])
+        print(f"  parallel efficiency T1 / (2 T2) = {eff * 100:.1f} %  (target >= 85 %: "
+              f"{'met' if eff >= 0.85 else 'MISSED'}); a run on 2 workers takes {slow:.2f}x its time on 1 "
+              f"(median), so the cores, not Dask, set the efficiency when that ratio is above 1")
+    return 0
