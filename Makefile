@@ -37,6 +37,13 @@ bench: $(STAMP)
 study: $(STAMP)
 	$(BIN)/cosim study
 
+# Monte Carlo over the plant, the gain scans and the paper's claims on the sweep engine (Dask):
+# rewrites docs/studies.md (generated part), docs/paper_claims.md and docs/img/studies_*.png;
+# ~1100 ten-second runs, minutes on 2 cores; resumed from results/studies
+.PHONY: studies
+studies: $(STAMP)
+	nice $(BIN)/python -m legsea_tools.claims --mc 500
+
 # the shipped system files, written from one description (legsea_tools/ssd.py)
 scenarios: $(STAMP)
 	$(BIN)/python -m legsea_tools.ssd

@@ -322,13 +322,13 @@ def test_cli_sweep_on_a_dask_scheduler_and_worker_started_as_processes(probe_ssd
     procs = []
     try:
         procs.append(subprocess.Popen([str(dask_bin), "scheduler", "--host", "127.0.0.1", "--port", str(port),
-                                       "--no-dashboard"], env=env, cwd=tmp_path,
+                                       "--dashboard-address", "127.0.0.1:0"], env=env, cwd=tmp_path,
                                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
         _wait_port(port, procs)
         wdir = tmp_path / "worker"
         wdir.mkdir()
         procs.append(subprocess.Popen([str(dask_bin), "worker", f"tcp://127.0.0.1:{port}", "--host", "127.0.0.1",
-                                       "--nworkers", "1", "--nthreads", "1", "--no-dashboard",
+                                       "--nworkers", "1", "--nthreads", "1", "--dashboard-address", "127.0.0.1:0",
                                        "--local-directory", str(wdir)], env=env, cwd=wdir,
                                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
         out = tmp_path / "out"
@@ -354,3 +354,19 @@ def test_cli_sweep_on_a_dask_scheduler_and_worker_started_as_processes(probe_ssd
             except subprocess.TimeoutExpired:
                 p.kill()
                 p.wait()
+
+
+def test_stability_cells_on_the_engine_match_the_direct_loop(cluster, tmp_path):
+    from legsea_tools import stability
+    cases = [c for c in stability.grid_cases(2.5) if c.params["step"] in (1e-3, 2e-2)
+             and c.params["controller.derivative_mode"] == "model"]
+    assert len(stability.grid_cases(2.5)) == 96 and len(cases) == 4
+    r = sw.run_sweep(cases, sw.FunctionRunner(stability.in_process_case, "loop"), metrics=[stability.METRIC],
+                     out=tmp_path, cluster=cluster, progress=False)
+    for c, (_, row) in zip(cases, r.table.iterrows()):
+        p = c.params
+        ok, worst = stability.run_in_process(p["step"], p["controller.derivative_mode"], p["algorithm"], 2.5, 0.1)
+        assert stability.stable(row, 0.1) == ok
+        if ok:
+            assert row[stability.METRIC] == pytest.approx(worst, rel=1e-12)
+    assert not stability.stable(r.table.iloc[-1], 0.1)        # 20 ms, Jacobi: diverges

@@ -532,8 +532,10 @@ class Cluster:
                 raise SweepError(f"--workers must be at least 1, got {n}")
             with dask.config.set({"distributed.scheduler.allowed-failures": 1,
                                   "distributed.worker.daemon": False}):
+                # every server on the loopback only; the HTTP servers on free ports
                 self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                            host="127.0.0.1", dashboard_address=None,
+                                            host="127.0.0.1", dashboard_address="127.0.0.1:0",
+                                            worker_dashboard_address="127.0.0.1:0",
                                             silence_logs=logging.ERROR)
             self.client = Client(self.cluster)
         self.client.wait_for_workers(1, timeout=60)
