@@ -342,6 +342,8 @@ def test_cli_sweep_on_a_dask_scheduler_and_worker_started_as_processes(probe_ssd
                                    rtol=1e-12)
         assert df["worker"].str.startswith("tcp://127.0.0.1:").all()
         assert (out / "summary.md").is_file() and "failed: 3" in (out / "summary.md").read_text()
+        assert (out / "final_p.y_vs_p.a.png").stat().st_size > 1000          # metric vs parameter
+        assert (out / "heatmap_final_p.y.png").stat().st_size > 1000         # two grid parameters
         capsys.readouterr()
         assert main(args) == 0                                  # resumed: nothing runs
         assert "6 of 6 runs already done" in capsys.readouterr().err

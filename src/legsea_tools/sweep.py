@@ -530,8 +530,7 @@ class Cluster:
             n = workers or os.cpu_count() or 1
             if n < 1:
                 raise SweepError(f"--workers must be at least 1, got {n}")
-            with dask.config.set({"distributed.scheduler.allowed-failures": 1,
-                                  "distributed.worker.daemon": False}):
+            with dask.config.set({"distributed.scheduler.allowed-failures": 1}):
                 # every server on the loopback only; the HTTP servers on free ports
                 self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                             host="127.0.0.1", dashboard_address="127.0.0.1:0",
@@ -864,12 +863,8 @@ def headline_metrics(df, limit: int = 4) -> List[str]:
 def metric_columns(df) -> List[str]:
     skip = {"index", "key", "status", "message", "steps", "t_last", "seed", *TIMING_COLUMNS}
     import pandas as pd
-    return [c for c in df.columns if c not in skip and "." not in c and c not in SETTINGS
+    return [c for c in df.columns if c not in skip and (":" in c or ("." not in c and c not in SETTINGS))
             and pd.api.types.is_float_dtype(df[c]) and c not in ("all_finite", "transient_s", "t_end")]
-
-
-def param_columns(df) -> List[str]:
-    return [c for c in df.columns if ("." in c or c in SETTINGS) and c not in ("message",)]
 
 
 def plots(df, out: Path, grid_names: Sequence[str], sample_names: Sequence[str],
@@ -1077,7 +1072,7 @@ def handle(a) -> int:
         from cosim.master import check_system     # the master's own check of the values
         check_system(spec, {**fixed, **{k: v for k, v in (points[0] if points else {}).items() if "." in k}},
                      a.allow_unconnected)
-    except ImportError:
+    except (ImportError, TypeError):     # the master's internals may move; simulate checks again
         pass
     settings = dict(start=a.start, stop=a.stop, step=a.step, algorithm=a.algorithm,
                     output_interval=a.output_interval)
@@ -1087,7 +1082,8 @@ def handle(a) -> int:
           f"({' x '.join(f'{n}[{len(v)}]' for n, v in grids) or 'no grid'}"
           + (f"; {a.samples} {a.design} draws, seed {a.seed}" if samples else "") + f") -> {out}",
           file=sys.stderr)
-    info = {"system": os.path.abspath(a.system), "command": "cosim sweep " + " ".join(sys.argv[2:]),
+    info = {"system": os.path.abspath(a.system),
+            "options": {k: v for k, v in vars(a).items() if k not in ("handler", "command")},
             "grid": {n: v for n, v in grids}, "sample": {n: str(d) for n, d in samples},
             "samples": a.samples, "design": a.design, "fixed": fixed, "settings": settings}
     res = run_sweep(cases, FmuRunner({"system": spec}, a.allow_unconnected), metrics=metrics,
