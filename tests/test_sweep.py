@@ -292,6 +292,8 @@ def test_cli_sweep_bad_input_is_one_line(probe_ssd, capsys):
     assert "has no variable 'b'" in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
     assert main(["sweep", str(probe_ssd), "--metrics", "max_abs:p.q"]) == 2
     assert "not an output" in capsys.readouterr().err
+    assert main(["sweep", str(probe_ssd), "--workers", "0"]) == 2
+    assert "--workers must be at least 1" in capsys.readouterr().err
 
 
 # ----------------------------------------------------------------------------- external scheduler + worker

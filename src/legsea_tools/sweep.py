@@ -527,9 +527,9 @@ class Cluster:
             # retry a case once when its worker dies, then KilledWorker (recorded as failed)
             self.client.run_on_scheduler(_set_allowed_failures, 1)
         else:
+            if workers is not None and workers < 1:
+                raise SweepError(f"--workers must be at least 1, got {workers}")
             n = workers or os.cpu_count() or 1
-            if n < 1:
-                raise SweepError(f"--workers must be at least 1, got {n}")
             with dask.config.set({"distributed.scheduler.allowed-failures": 1}):
                 # every server on the loopback only; the HTTP servers on free ports
                 self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
