@@ -264,8 +264,10 @@ def test_series_are_written_per_run(probe_ssd, cluster, tmp_path):
     np.testing.assert_allclose(s["p.y"], 2.0 * np.sin(s["time"]), rtol=1e-12)
 
 
-def test_walking_sweep_reports_the_walking_metrics(walking_ssd, cluster, tmp_path):
+def test_walking_sweep_reports_the_walking_metrics(walking_ssd, cluster, tmp_path, monkeypatch):
+    import tempfile
     import cosim
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))     # the reference run's unzipped FMUs
     spec = cosim.load_system(str(walking_ssd))
     pts = sw.design([("plant.D", [0.5, 1.0])])
     cases = sw.build_cases(spec, pts, {}, {"stop": 0.6}, ["walking", "max_abs:controller.e1@0.3:"], 0.3)
