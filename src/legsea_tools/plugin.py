@@ -3,7 +3,7 @@
 The master (``cosim``) imports nothing of the project; through this plugin (contract in
 :mod:`cosim.plugins`) the command line gets:
 
-- the commands ``build``, ``stability``, ``study`` and ``bench``;
+- the commands ``build``, ``stability``, ``study``, ``bench``, ``sweep`` and ``longwalk``;
 - for ``cosim run``: the default system (scenarios/walking.ssd), rebuilding the project's
   FMUs that a system uses before it runs, and after a run the walking metrics and plots
   (``--transient``, ``--no-plots``).
@@ -60,13 +60,38 @@ def add_commands(sub) -> None:
     stu.add_argument("--stop", type=float, default=10.0, help="simulated time per run [s] (> 2, the transient)")
     stu.set_defaults(handler=_study)
 
+    for p in (s, stu):   # both run their cases on the sweep engine (Dask)
+        p.add_argument("--workers", type=int, help="local Dask worker processes (default: one per core)")
+        p.add_argument("--scheduler", metavar="tcp://HOST:8786",
+                       help="run on an existing Dask cluster instead of a local one")
+    from .sweep import add_parser as add_sweep
+    add_sweep(sub)
+
+    lw = sub.add_parser("longwalk", help="long walks: the paper's laws vs the robust ones vs the PID "
+                        "(docs/robust.md)")
+    lw.add_argument("--stop", type=float, default=600.0, help="walk duration [s] (default 600)")
+    lw.add_argument("--jobs", type=int, default=2, help="parallel processes (default 2)")
+    lw.add_argument("--out", help="output folder (default results/longwalk)")
+    lw.add_argument("--laws", help="comma-separated subset of the laws (default all)")
+    lw.set_defaults(handler=_longwalk)
+
     be = sub.add_parser("bench", help="time the walking co-simulation (against the same loop "
                         "in-process) and the CSV comparison")
     be.add_argument("--repeats", type=int, default=5)
     be.add_argument("--stop", type=float, default=10.0)
     be.add_argument("--step", type=float, default=1e-3)
     be.add_argument("--only", choices=("walking", "compare"), help="run one benchmark (default both)")
+    be.add_argument("--sweep", action="store_true",
+                    help="instead: 64 walks on 1 and on 2 local Dask workers (parallel efficiency)")
     be.set_defaults(handler=_bench)
+
+
+def _longwalk(a) -> int:
+    from .longwalk_study import main
+    argv = ["--stop", repr(a.stop), "--jobs", str(a.jobs)]
+    argv += ["--out", a.out] if a.out else []
+    argv += ["--laws", a.laws] if a.laws else []
+    return main(argv)
 
 
 def _build(a) -> int:
@@ -83,7 +108,7 @@ def _stability(a) -> int:
     _finite("--stop", a.stop, TRANSIENT)
     _finite("--bound", a.bound)
     from .stability import main
-    return main(stop=a.stop, fmu=a.fmu, bound=a.bound)
+    return main(stop=a.stop, fmu=a.fmu, bound=a.bound, **_cluster(a))
 
 
 def _study(a) -> int:
@@ -93,7 +118,13 @@ def _study(a) -> int:
     if os.path.exists(a.out) and not os.path.isdir(a.out):
         raise PluginUsageError(f"--out {a.out!r} exists and is not a folder")
     from .study import main
-    return main(out=a.out, stop=a.stop)
+    return main(out=a.out, stop=a.stop, **_cluster(a))
+
+
+def _cluster(a) -> dict:
+    if a.workers is not None and a.workers < 1:
+        raise PluginUsageError(f"--workers must be at least 1, got {a.workers!r}")
+    return dict(workers=a.workers, scheduler=a.scheduler)
 
 
 def _bench(a) -> int:
@@ -103,6 +134,9 @@ def _bench(a) -> int:
     _finite("--step", a.step)
     if a.step > a.stop:
         raise PluginUsageError(f"--step ({a.step!r}) must not be longer than --stop ({a.stop!r})")
+    if a.sweep:
+        from .bench import sweep_main
+        return sweep_main(stop=a.stop, step=a.step)
     rc = 0
     if a.only in (None, "walking"):
         from .bench import main
