@@ -1,5 +1,9 @@
 """Build the project's FMUs into ``fmus/`` from their sources (``cosim build``).
 
+``fmus/`` is the checkout's, or for a regular install the per-user project
+folder's (:func:`legsea_tools.resources.fmu_dir`); the sources are found by
+:mod:`legsea_tools.resources` under their checkout-relative names.
+
 Each FMU bundles its slave module and the packages ``legsea_core`` (the
 paper's math) and ``legsea_fmi`` (slave helpers) in ``resources/``, with the
 docs in ``documentation/``. A stamp file records a digest of every source an
@@ -17,7 +21,7 @@ import sys
 from pathlib import Path
 from typing import Dict, List, Optional, Tuple
 
-from . import ROOT
+from . import resources
 
 SLAVES: Dict[str, str] = {
     "LegSeaPlant": "src/plant_fmu/legsea_plant_slave.py",
@@ -34,13 +38,26 @@ class BuildError(RuntimeError):
     pass
 
 
-def _files(name: str) -> List[Path]:
-    files = [ROOT / SLAVES[name]]  # pythonfmu FMUs only; native ones: native.source_digest
+def _bundled(pkg: str) -> Path:
+    """The folder of a bundled package ("src/legsea_core") in this installation."""
+    return resources.package_dir(pkg.split("/")[-1])
+
+
+def _files(name: str) -> List[Tuple[str, Path]]:
+    """(checkout-relative name, file) of every source of a pythonfmu FMU.
+
+    The names are those of a checkout in either layout, so a digest does not
+    depend on where the files are found.
+    """
+    files = [(SLAVES[name], resources.source(SLAVES[name]))]  # native ones: native.source_digest
     for pkg in BUNDLED:
-        files += sorted(p for p in (ROOT / pkg).rglob("*.py") if "__pycache__" not in p.parts)
-    docs = ROOT / DOCS
+        base = _bundled(pkg)
+        files += [(f"{pkg}/{p.relative_to(base).as_posix()}", p)
+                  for p in sorted(base.rglob("*.py")) if "__pycache__" not in p.parts]
+    docs = resources.source(DOCS)
     if docs.is_dir():
-        files += sorted(p for p in docs.rglob("*") if p.is_file())
+        files += [(f"{DOCS}/{p.relative_to(docs).as_posix()}", p)
+                  for p in sorted(docs.rglob("*")) if p.is_file()]
     return files
 
 
@@ -53,8 +70,8 @@ def digest(name: str) -> str:
         return source_digest(digest("LegSeaPlant"))
     import pythonfmu
     h = hashlib.sha256(f"pythonfmu {pythonfmu.__version__}\n".encode())
-    for f in _files(name):
-        h.update(str(f.relative_to(ROOT)).encode() + b"\0" + f.read_bytes() + b"\0")
+    for rel, f in _files(name):
+        h.update(rel.encode() + b"\0" + f.read_bytes() + b"\0")
     return h.hexdigest()
 
 
@@ -74,8 +91,14 @@ def is_current(name: str, dest: Path) -> bool:
 
 def build(dest: Optional[Path] = None, force: bool = False, names: Optional[List[str]] = None,
           log=print) -> List[Tuple[str, Path, bool]]:
-    """Build what is out of date; return (name, path, rebuilt) per FMU."""
-    dest = Path(dest) if dest is not None else ROOT / "fmus"
+    """Build what is out of date; return (name, path, rebuilt) per FMU.
+
+    ``dest`` defaults to ``fmus/`` of the project folder (the checkout's, or
+    installed, the per-user one, with the packaged ``scenarios/`` next to it).
+    """
+    if dest is None:
+        resources.scenarios_dir()     # installed: the system files that reference fmus/ next to it
+    dest = Path(dest) if dest is not None else resources.fmu_dir()
     dest.mkdir(parents=True, exist_ok=True)
     out = []
     for name in names or list(SLAVES) + list(NATIVE):
@@ -88,7 +111,7 @@ def build(dest: Optional[Path] = None, force: bool = False, names: Optional[List
         if not force and is_current(name, dest):
             out.append((name, path, False))
             continue
-        log(f"building {path.relative_to(ROOT) if path.is_relative_to(ROOT) else path}")
+        log(f"building {_shown(path)}")
         proc = subprocess.run([sys.executable, "-m", "legsea_tools.build", "--one", name,
                                "--dest", str(dest)], capture_output=True, text=True)
         if proc.returncode != 0:
@@ -106,7 +129,7 @@ def _build_native(name: str, dest: Path, force: bool, log) -> Tuple[str, Path, b
     base = dest / "LegSeaPlant.fmu"
     if not is_current("LegSeaPlant", dest):
         build(dest, force=False, names=["LegSeaPlant"], log=log)
-    log(f"building {path.relative_to(ROOT) if path.is_relative_to(ROOT) else path}")
+    log(f"building {_shown(path)}")
     try:
         build_native(base, dest, digest(name))
     except NativeBuildError as exc:
@@ -115,11 +138,17 @@ def _build_native(name: str, dest: Path, force: bool, log) -> Tuple[str, Path, b
     return name, path, True
 
 
+def _shown(path: Path) -> Path:
+    """A path as the build log shows it: relative to the checkout, if inside it."""
+    co = resources.checkout()
+    return path.relative_to(co) if co is not None and path.is_relative_to(co) else path
+
+
 def _build_one(name: str, dest: Path) -> Path:
     from pythonfmu import FmuBuilder
-    script = ROOT / SLAVES[name]
-    docs = ROOT / DOCS
-    path = FmuBuilder.build_FMU(script, dest=dest, project_files=[ROOT / p for p in BUNDLED],
+    script = resources.source(SLAVES[name])
+    docs = resources.source(DOCS)
+    path = FmuBuilder.build_FMU(script, dest=dest, project_files=[_bundled(p) for p in BUNDLED],
                                 documentation_folder=docs if docs.is_dir() else None,
                                 canGetAndSetFMUstate=True, canSerializeFMUstate=True)
     built = Path(path)

@@ -18,10 +18,10 @@ import zipfile
 from pathlib import Path
 from typing import Dict, List
 
-from . import ROOT
+from . import resources
 
 NAME = "LegSeaPlantNative"
-SOURCE = ROOT / "src" / "plant_native" / "legsea_plant_native.c"
+SOURCE = resources.source("src/plant_native/legsea_plant_native.c")
 HEADER = "legsea_plant_native_vars.h"
 
 
@@ -118,7 +118,7 @@ def build(python_fmu: Path, dest: Path, digest: str) -> Path:
             zf.write(so, f"binaries/linux64/{NAME}.so")
             zf.write(SOURCE, f"sources/{SOURCE.name}")
             zf.writestr(f"sources/{HEADER}", hdr)
-            docs = ROOT / "docs" / "fmu"
+            docs = resources.source("docs/fmu")
             for f in sorted(docs.rglob("*")) if docs.is_dir() else []:
                 if f.is_file():
                     zf.write(f, f"documentation/{f.relative_to(docs)}")

@@ -11,19 +11,25 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from . import ROOT
+from . import resources
 
 # scenario name -> (system file, run settings); the test suite runs the same settings
 SCENARIOS = {
-    "walking": (ROOT / "scenarios" / "walking.ssd", dict(stop=10.0, step=1e-3, output_interval=1e-2)),
+    "walking": (resources.source("scenarios/walking.ssd"), dict(stop=10.0, step=1e-3, output_interval=1e-2)),
 }
-DATA = ROOT / "tests" / "data"
+# the references live in a source checkout only (None for a regular install)
+DATA = resources.checkout() / "tests" / "data" if resources.checkout() is not None else None
 
 
 def main() -> int:
     from cosim import load_system, simulate
     from cosim.results import write_csv, write_sidecar
     from .scenario import ensure_fmus
+    root = resources.checkout()
+    if root is None or DATA is None:
+        print("references: the regression references live in a source checkout (tests/data); "
+              "run this from an editable install (make setup)", file=sys.stderr)
+        return 2
     ensure_fmus()
     DATA.mkdir(parents=True, exist_ok=True)
     for name, (ssd, settings) in SCENARIOS.items():
@@ -34,7 +40,7 @@ def main() -> int:
         out = DATA / f"{name}_ref.csv"
         write_csv(r, str(out))
         side = write_sidecar(r, str(out))
-        print(f"wrote {out.relative_to(ROOT)} and {Path(side).relative_to(ROOT)} ({len(r.rows)} rows)")
+        print(f"wrote {out.relative_to(root)} and {Path(side).relative_to(root)} ({len(r.rows)} rows)")
     return 0
 
 

@@ -1,12 +1,25 @@
-"""The default walking scenario: build what changed, run walking.ssd, write CSV, JSON, plots."""
+"""The default walking scenario: build what changed, run walking.ssd, write CSV, JSON, plots.
+
+``WALKING_SSD`` is ``scenarios/walking.ssd`` of the project folder: the
+checkout's, or for a regular install the per-user copy next to the FMUs that
+``cosim build`` makes there (:mod:`legsea_tools.resources`).
+"""
 from __future__ import annotations
 
 from pathlib import Path
 
-from . import ROOT
 
-WALKING_SSD = ROOT / "scenarios" / "walking.ssd"
-RESULTS = ROOT / "results"
+def __getattr__(name):
+    # resolved on use, not on import: installed, this writes the per-user scenarios/
+    from . import resources
+    if name == "WALKING_SSD":
+        return resources.scenarios_dir() / "walking.ssd"
+    if name == "RESULTS":
+        return resources.project_dir() / "results"
+    if name == "ROOT":
+        resources.scenarios_dir()
+        return resources.project_dir()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def ensure_fmus(log=print) -> None:
