@@ -5,7 +5,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 
-.PHONY: setup build run test stability bench study scenarios figure references clean
+.PHONY: setup build run test mutants stability bench study scenarios figure references clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -26,6 +26,11 @@ run: $(STAMP)
 test: $(STAMP)
 	@$(BIN)/python -m pytest -q; s=$$?; \
 	if [ $$s -eq 5 ]; then echo "make test: pytest collected no tests" >&2; exit 1; fi; exit $$s
+
+# hand-written mutants of the core, slaves, comparison and master must each fail their fast tests
+# (tests/mutants/mutants.py); prints the score and the survivors; a few minutes
+mutants: $(STAMP)
+	$(BIN)/python tests/mutants/run.py
 
 stability: $(STAMP)
 	$(BIN)/cosim stability --fmu

@@ -25,7 +25,7 @@ def test_time_shift_below_delta_t_passes_and_above_fails():
     f = lambda t: np.cos(2 * np.pi * t / 10.0 * 3)
     ref = f(T)
     dt, _ = tube_size(T, ref, Tolerance())
-    assert dt == pytest.approx(0.02)
+    assert dt == pytest.approx(0.02, rel=1e-12)
     assert compare_signal("s", T, f(T - 0.5 * dt), T, ref).passed
     assert compare_signal("s", T, f(T - 0.99 * dt), T, ref).passed
     r = compare_signal("s", T, f(T - 5 * dt), T, ref)
@@ -45,12 +45,12 @@ def test_step_event_shifted_within_delta_t_passes():
 def test_constant_and_zero_signals_get_the_floor():
     c = np.full_like(T, 3.0)
     _, dy = tube_size(T, c, Tolerance())
-    assert dy == pytest.approx(0.006)                      # 0.002 * |r_min|
+    assert dy == pytest.approx(0.006, rel=1e-12)                      # 0.002 * |r_min|
     assert compare_signal("s", T, c + 0.005, T, c).passed
     assert not compare_signal("s", T, c + 0.01, T, c).passed
     z = np.zeros_like(T)
     _, dz = tube_size(T, z, Tolerance())
-    assert dz == pytest.approx(2e-6)                       # 0.002 * nominal floor 0.001
+    assert dz == pytest.approx(2e-6, rel=1e-12)                       # 0.002 * nominal floor 0.001
     assert compare_signal("s", T, z + 1e-6, T, z).passed
     assert not compare_signal("s", T, z + 1e-5, T, z).passed
 
@@ -61,7 +61,7 @@ def test_single_outlier_is_found_with_its_time():
     y[k] += 1.0
     r = compare_signal("s", T, y, T, SINE)
     assert not r.passed and r.violations == 1
-    assert r.max_error_time == pytest.approx(7.3)
+    assert r.max_error_time == pytest.approx(7.3, rel=1e-12)
     assert r.max_error == pytest.approx(1.0 - 0.004, abs=0.02)
 
 
@@ -93,8 +93,8 @@ def test_envelope_is_exact_for_a_coarse_reference_between_samples():
     tr = np.array([0.0, 1.0, 2.0])
     yr = np.array([0.0, 1.0, 0.0])
     lo, hi = envelope(tr, yr, np.array([0.99, 1.5]), dt=0.02, dy=0.0)
-    assert hi[0] == pytest.approx(1.0) and lo[0] == pytest.approx(0.97)
-    assert hi[1] == pytest.approx(0.52) and lo[1] == pytest.approx(0.48)
+    assert hi[0] == pytest.approx(1.0, rel=1e-12) and lo[0] == pytest.approx(0.97, rel=1e-12)
+    assert hi[1] == pytest.approx(0.52, rel=1e-12) and lo[1] == pytest.approx(0.48, rel=1e-12)
 
 
 smooth = st.lists(st.floats(-5, 5, allow_nan=False), min_size=2, max_size=6)
@@ -123,9 +123,56 @@ def test_property_widening_never_turns_a_pass_into_a_fail(coeffs, noise, factor,
 @given(st.integers(2, 300), st.integers(2, 300), st.floats(-0.2, 0.2))
 def test_property_either_grid_may_be_finer(n_ref, n_test, shift):
     tr, tt = np.linspace(0, 1, n_ref), np.linspace(0, 1, n_test)
-    a = compare_signal("s", tt, np.sin(5 * tt) + shift, tr, np.sin(5 * tr))
-    b = compare_signal("s", tr, np.sin(5 * tr) + shift, tt, np.sin(5 * tt))
-    assert isinstance(a.passed, bool) and isinstance(b.passed, bool)
+    # either grid may be the finer one: the verdict and the violations are those of a brute-force tube
+    for t_test, t_ref in ((tt, tr), (tr, tt)):
+        y_test, y_ref = np.sin(5 * t_test) + shift, np.sin(5 * t_ref)
+        r = compare_signal("s", t_test, y_test, t_ref, y_ref)
+        dt, dy = tube_size(t_ref, y_ref, Tolerance())
+        lo, hi = _brute_envelope(t_ref, y_ref, t_test, dt, dy)
+        outside = int(np.sum((y_test > hi + 1e-12) | (y_test < lo - 1e-12)))
+        inside = int(np.sum((y_test < hi - 1e-12) & (y_test > lo + 1e-12)))
+        assert outside <= r.violations <= len(t_test) - inside
+        assert r.passed == (r.violations == 0)
+        if shift == 0.0 and n_ref == n_test:
+            assert r.passed and r.max_error == 0.0
+
+
+def _brute_envelope(t_ref, y_ref, t, dt, dy):
+    """The tube by brute force: over [t - dt, t + dt] clipped to the reference, the extremes of the
+    piecewise-linear reference are at the window's ends or at knots inside it (events included)."""
+    lo, hi = np.empty(len(t)), np.empty(len(t))
+    for i, ti in enumerate(t):
+        a, b = max(ti - dt, t_ref[0]), min(ti + dt, t_ref[-1])
+        vals = [y_ref[k] for k in range(len(t_ref)) if a <= t_ref[k] <= b]
+        for x in (a, b):
+            j = int(np.searchsorted(t_ref, x, side="right"))
+            j = min(max(j, 1), len(t_ref) - 1)
+            t0, t1 = t_ref[j - 1], t_ref[j]
+            if t1 > t0:
+                w = min(max((x - t0) / (t1 - t0), 0.0), 1.0)
+                vals.append(y_ref[j - 1] + w * (y_ref[j] - y_ref[j - 1]))
+            vals += [y_ref[k] for k in range(len(t_ref)) if t_ref[k] == x]
+        lo[i], hi[i] = min(vals) - dy, max(vals) + dy
+    return lo, hi
+
+
+@settings(max_examples=60, suppress_health_check=[HealthCheck.too_slow])
+@given(st.lists(st.tuples(st.floats(0.0, 1.0), st.floats(-3, 3)), min_size=2, max_size=25),
+       st.lists(st.floats(-0.2, 1.2), min_size=1, max_size=30), st.floats(0.0, 0.3), st.floats(0.0, 0.5),
+       st.integers(0, 3))
+def test_property_envelope_is_the_brute_force_tube(knots, times, dt, dy, n_events):
+    t_ref = np.cumsum([0.0] + [k[0] for k in knots[1:]])
+    y_ref = np.array([k[1] for k in knots])
+    for j in range(1, min(n_events, len(t_ref) - 1) + 1):      # duplicate times mark events
+        t_ref[j] = t_ref[j - 1]
+    t_ref = np.maximum.accumulate(t_ref)
+    if t_ref[-1] <= t_ref[0]:
+        t_ref[-1] = t_ref[0] + 1.0
+    t = t_ref[0] + np.array(times) * (t_ref[-1] - t_ref[0])
+    lo, hi = envelope(t_ref, y_ref, t, dt, dy)
+    blo, bhi = _brute_envelope(t_ref, y_ref, t, dt, dy)
+    assert lo == pytest.approx(blo, rel=1e-12, abs=1e-12)
+    assert hi == pytest.approx(bhi, rel=1e-12, abs=1e-12)
 
 
 # --------------------------------------------------------------- against fmpy.util.validate_signal
@@ -260,3 +307,138 @@ def test_fmu_nominal_attributes_serve_as_floors(tmp_path):
     test = pd.DataFrame({"time": T, "inst.y": z + 0.005})
     assert not compare_frames(test, ref).passed                      # floor 0.001 -> dy = 2e-6
     assert compare_frames(test, ref, nominals=nominals).passed       # floor 5 -> dy = 0.01
+
+
+# --------------------------------------------------------------- the tube's parts, one by one
+
+def test_tube_size_each_branch():
+    tol = Tolerance()
+    assert tube_size(T, SINE, tol) == (pytest.approx(0.002 * 10.0, rel=1e-12), pytest.approx(0.002 * 2.0, rel=1e-12))
+    assert tube_size(T, SINE, Tolerance(atol_t=0.5))[0] == 0.5                     # atol_t above rtol_t span
+    assert tube_size(T, SINE, Tolerance(atol_y=0.5))[1] == 0.5                     # atol_y above the relative part
+    neg = -5.0 + 0.1 * SINE                                                        # range 0.2 < |r_min| 5.1 > |r_max| 4.9
+    assert tube_size(T, neg, tol)[1] == pytest.approx(0.002 * 5.1, rel=1e-9)
+    assert tube_size(T, -neg, tol)[1] == pytest.approx(0.002 * 4.9, rel=1e-9)      # |r_min|, not |r_max|
+
+
+def test_below_and_above_the_tube_by_hand():
+    c = np.full_like(T, 3.0)                                                       # dy = 0.006
+    for sign in (1.0, -1.0):
+        r = compare_signal("s", T, c + sign * 0.01, T, c)
+        assert not r.passed and r.violations == len(T)
+        assert r.max_error == pytest.approx(0.004, rel=1e-9)
+        assert r.fraction_outside == pytest.approx(1.0, rel=1e-15)
+        assert r.integrated_error == pytest.approx(0.004 * 10.0, rel=1e-9)
+    assert compare_signal("s", T, c + 0.0059, T, c).passed
+    assert compare_signal("s", T, c - 0.0059, T, c).passed
+
+
+def test_one_outlier_counts_once_and_integrates_over_its_two_intervals():
+    y = SINE.copy()
+    y[1000] += 1.0                                                                 # t = 5.0
+    r = compare_signal("s", T, y, T, SINE, keep_arrays=True)
+    assert r.violations == 1 and r.fraction_outside == pytest.approx(1 / len(T), rel=1e-12)
+    e = r.error[1000]
+    assert e == pytest.approx(r.max_error, rel=1e-15) and e > 0.9
+    assert r.integrated_error == pytest.approx(e * 0.005, rel=1e-9)                # trapezoids: e h/2 twice
+    assert r.max_error_time == pytest.approx(5.0, rel=1e-12)
+    ok = compare_signal("s", T, SINE, T, SINE)
+    assert ok.passed and ok.max_error_time is None and ok.integrated_error == 0.0 and ok.reason == ""
+
+
+def test_the_time_window_is_inclusive_and_both_ends_count():
+    lo_t, hi_t = T[400], T[800]                                                    # 2.0 and 4.0
+    for k, inside in ((400, True), (800, True), (399, False), (801, False), (200, False), (1400, False)):
+        y = SINE.copy()
+        y[k] += 1.0
+        r = compare_signal("s", T, y, T, SINE, window=(lo_t, hi_t))
+        assert r.passed != inside, k
+        if inside:
+            assert r.max_error_time == pytest.approx(T[k], rel=1e-12)
+            assert r.samples == 401
+    y = SINE.copy()
+    y[100] += 1.0                                                                  # t = 0.5, before the window
+    assert compare_signal("s", T, y, T, SINE, window=(lo_t, None)).passed
+    assert not compare_signal("s", T, y, T, SINE, window=(None, hi_t)).passed
+    y = SINE.copy()
+    y[1900] += 1.0                                                                 # t = 9.5, after the window
+    assert compare_signal("s", T, y, T, SINE, window=(None, hi_t)).passed
+    assert not compare_signal("s", T, y, T, SINE, window=(lo_t, None)).passed
+    assert compare_signal("s", T, SINE, T, SINE, window=(20.0, 30.0)).reason == "no samples in the time window"
+
+
+def test_the_test_must_cover_the_reference_within_delta_t():
+    dt = 0.02
+    late = T + 0.9 * dt
+    assert compare_signal("s", late, np.sin(2 * np.pi * (late - 0.9 * dt) / 10 * 3), T, SINE).passed
+    for shift in (1.5 * dt, -1.5 * dt):
+        tt = T + shift
+        r = compare_signal("s", tt, SINE, T, SINE)
+        assert not r.passed and "covers" in r.reason, shift
+    cut = T[T <= 10.0 - 1.5 * dt]
+    r = compare_signal("s", cut, np.sin(2 * np.pi * cut / 10 * 3), T, SINE)
+    assert not r.passed and "covers" in r.reason
+
+
+def test_the_last_matching_per_signal_tolerance_wins():
+    ref = pd.DataFrame({"time": T, "a": SINE, "b": SINE})
+    test = pd.DataFrame({"time": T, "a": SINE + 0.01, "b": SINE + 0.01})
+    loose, strict = Tolerance(rtol_y=0.01), Tolerance()
+    c = compare_frames(test, ref, per_signal=[("*", loose), ("a", strict)])
+    assert [s.passed for s in c.signals] == [False, True]
+    assert c.signals[0].delta_y == pytest.approx(0.004, rel=1e-12)
+    assert c.signals[1].delta_y == pytest.approx(0.02, rel=1e-12)
+    c = compare_frames(test, ref, per_signal=[("a", strict), ("*", loose)])
+    assert c.passed
+
+
+def test_signals_glob_and_mapping():
+    ref = pd.DataFrame({"time": T, "plant.phi": SINE, "ctl.U": SINE})
+    c = compare_frames(pd.DataFrame({"time": T, "plant.phi": SINE}), ref, signals=["plant.*"])
+    assert [s.name for s in c.signals] == ["plant.phi"] and c.passed
+    with pytest.raises(CompareError, match="no reference signal matches"):
+        compare_frames(ref, ref, signals=["nothing.*"])
+
+
+def test_readers_map_libcosim_strings_and_mismatched_folders(tmp_path):
+    ref = tmp_path / "ref.csv"
+    ref.write_text('"time","plant.phi"\n0.0,1.0\n1.0,2.0\n')
+    renamed = tmp_path / "renamed.csv"
+    renamed.write_text('"time","phi"\n0.0,1.0\n1.0,2.0\n')
+    assert list(read_result(str(renamed), {"phi": "plant.phi"}).columns) == ["time", "plant.phi"]
+    assert compare_files(str(renamed), str(ref), mapping={"phi": "plant.phi"}).passed
+    with pytest.raises(CompareError, match="no signal in common"):
+        compare_files(str(renamed), str(ref))
+    with pytest.raises(CompareError, match="--map names column"):
+        read_result(str(renamed), {"angle": "plant.phi"})
+    semi = tmp_path / "semi.csv"
+    semi.write_text("time;plant.phi;x\n0.0;1.5;2\n1.0;2.5;3\n")
+    df = read_result(str(semi))
+    assert list(df.columns) == ["time", "plant.phi", "x"] and df["plant.phi"].tolist() == [1.5, 2.5]
+    lib = tmp_path / "lib"
+    lib.mkdir()
+    (lib / "ctl_20261213_101010_1.csv").write_text(
+        "Time,StepCount,U [0 Real output],mode [3 String parameter]\n0,0,1.5,model\n1,1,2.5,model\n")
+    df = read_result(str(lib / "ctl_20261213_101010_1.csv"))
+    assert list(df.columns) == ["time", "ctl.U"] and df["ctl.U"].tolist() == [1.5, 2.5]
+    (lib / "plant_20261213_101010_1.csv").write_text("Time,StepCount,phi [0 Real output]\n0,0,1\n2,1,2\n")
+    with pytest.raises(CompareError, match="do not share one time column"):
+        read_result(str(lib))
+
+
+def test_cli_window_and_map(tmp_path):
+    ref = tmp_path / "ref.csv"
+    test = tmp_path / "test.csv"
+    pd.DataFrame({"time": T, "x": SINE}).to_csv(ref, index=False)
+    pd.DataFrame({"time": T, "y": np.where(T > 6, SINE + 1, SINE)}).to_csv(test, index=False)
+    run = lambda *a: subprocess.run([sys.executable, "-m", "cosim", "compare", *map(str, a)],
+                                    capture_output=True, text=True)
+    p = run(test, ref, "--map", "y=x", "--window", "0:5")
+    assert p.returncode == 0, p.stdout + p.stderr
+    assert "1 of 1 signals pass" in p.stdout
+    p = run(test, ref, "--map", "y=x", "--window", "5:")
+    assert p.returncode == 1 and "0 of 1 signals pass" in p.stdout
+    p = run(test, ref, "--map", "x=y")
+    assert p.returncode == 2 and "--map names column" in p.stderr
+    p = run(test, ref, "--map", "y=x", "--window", "a:b")
+    assert p.returncode == 2 and "--window" in p.stderr and "Traceback" not in p.stderr

@@ -10,8 +10,8 @@ from legsea_core.reference import fourier
 
 def test_lyapunov_solution_for_Q_diag_3_1():
     P = ctl.solve_lyapunov(((0.0, 1.0), (-6.0, -4.0)), ((3.0, 0.0), (0.0, 1.0)))
-    assert P[0][0] == pytest.approx(17 / 8) and P[0][1] == pytest.approx(1 / 4)
-    assert P[1][1] == pytest.approx(3 / 16)
+    assert P[0][0] == pytest.approx(17 / 8, rel=1e-12) and P[0][1] == pytest.approx(1 / 4, rel=1e-12)
+    assert P[1][1] == pytest.approx(3 / 16, rel=1e-12)
 
 
 def test_printed_P_is_not_a_lyapunov_solution():
@@ -19,7 +19,7 @@ def test_printed_P_is_not_a_lyapunov_solution():
     A = ((0.0, 1.0), (-6.0, -4.0))
     P = ((3 / 8, 1 / 4), (1 / 4, 3 / 16))
     Q = [[-sum(A[k][i] * P[k][j] + P[i][k] * A[k][j] for k in range(2)) for j in range(2)] for i in range(2)]
-    assert Q == [[pytest.approx(3.0), pytest.approx(1.75)], [pytest.approx(1.75), pytest.approx(1.0)]]
+    assert Q == [[pytest.approx(3.0, rel=1e-12), pytest.approx(1.75, rel=1e-12)], [pytest.approx(1.75, rel=1e-12), pytest.approx(1.0, rel=1e-12)]]
     assert Q[0][0] * Q[1][1] - Q[0][1] ** 2 < 0
     # ... but its P B equals the solution's, which is all Eqs. (45), (54) use
     assert ctl.constants(ControllerParams(P=((17 / 8, 1 / 4), (1 / 4, 3 / 16)))).PB == (1 / 4, 3 / 16)
@@ -41,8 +41,8 @@ def test_reference_model_euler_step_eq34():
     s = ctl.initial_state(cc.params)
     u = [0.5, 0, 0, 0, 0, 0, 0]
     s1 = ctl.step(cc, s, u, 1e-3)
-    assert s1[ctl.XM1] == pytest.approx(0.1 + 1e-3 * (-0.2))
-    assert s1[ctl.XM2] == pytest.approx(-0.2 + 1e-3 * (-6 * 0.1 - 4 * -0.2 + 6 * 0.5))
+    assert s1[ctl.XM1] == pytest.approx(0.1 + 1e-3 * (-0.2), rel=1e-12)
+    assert s1[ctl.XM2] == pytest.approx(-0.2 + 1e-3 * (-6 * 0.1 - 4 * -0.2 + 6 * 0.5), rel=1e-12)
 
 
 def test_adaptation_law_eq45_signs():
@@ -51,11 +51,11 @@ def test_adaptation_law_eq45_signs():
     x1, x2, r = 0.2, 0.1, 0.3
     ev = ctl.evaluate(cc, s, [r, 0, 0, x1, x2, 0, 0], 1e-3)
     sig = 0.25 * x1 + 3 / 16 * x2          # e^T P B with Xm = 0
-    assert ev.dstate[2] == pytest.approx(-4000 * x1 * sig)
-    assert ev.dstate[3] == pytest.approx(-50 * x2 * sig)
-    assert ev.dstate[4] == pytest.approx(-2000 * r * sig)
-    assert ev.dstate[5] == pytest.approx(-50 * math.sin(x1) * sig)
-    assert ev.dstate[6] == pytest.approx(-50 * sig)
+    assert ev.dstate[2] == pytest.approx(-4000 * x1 * sig, rel=1e-12)
+    assert ev.dstate[3] == pytest.approx(-50 * x2 * sig, rel=1e-12)
+    assert ev.dstate[4] == pytest.approx(-2000 * r * sig, rel=1e-12)
+    assert ev.dstate[5] == pytest.approx(-50 * math.sin(x1) * sig, rel=1e-12)
+    assert ev.dstate[6] == pytest.approx(-50 * sig, rel=1e-12)
 
 
 def _flow(cc, pc, s, x, t, U, eps):
@@ -109,14 +109,14 @@ def test_difference_mode_estimates_phi_ddot_from_the_previous_sample():
     cc = ctl.constants(ControllerParams(derivative_mode="difference"))
     s = ctl.latch(ctl.initial_state(cc.params), [0, 0, 0, 0.1, 0.5, 0, 0])
     ev = ctl.evaluate(cc, s, [0, 0, 0, 0.1, 0.52, 0.0, 0], 1e-3)
-    assert ev.x2dot == pytest.approx(20.0)
+    assert ev.x2dot == pytest.approx(20.0, rel=1e-12)
     cc_m = ctl.constants(ControllerParams(derivative_mode="model"))
     ev_m = ctl.evaluate(cc_m, s, [0, 0, 0, 0.1, 0.52, 0.0, 0], 1e-3)
-    assert ev_m.x2dot == pytest.approx((-0.5 * 0.52 - 2 * 9.81 * 0.0525 * math.sin(0.1)) / (2 * 0.0525 ** 2))
+    assert ev_m.x2dot == pytest.approx((-0.5 * 0.52 - 2 * 9.81 * 0.0525 * math.sin(0.1)) / (2 * 0.0525 ** 2), rel=1e-12)
 
 
 def test_filtered_mode_low_passes_the_difference():
     cc = ctl.constants(ControllerParams(derivative_mode="filtered", derivative_tau=0.004))
     s = ctl.latch(ctl.initial_state(cc.params), [0, 0, 0, 0.0, 0.0, 0, 0])
     ev = ctl.evaluate(cc, s, [0, 0, 0, 0.0, 0.02, 0, 0], 1e-3)
-    assert ev.x2dot == pytest.approx(0.2 * 20.0)  # a = h / (tau + h) = 0.2, previous filter state 0
+    assert ev.x2dot == pytest.approx(0.2 * 20.0, rel=1e-12)  # a = h / (tau + h) = 0.2, previous filter state 0

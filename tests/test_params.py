@@ -18,14 +18,14 @@ def test_table_I_defaults_and_guide_geometry():
     assert c.alpha == pytest.approx(0.2606, abs=5e-5)
     assert c.sigma == pytest.approx(1.2824, abs=1e-4)  # GUIDE truncates 1.28245
     assert c.L0 == pytest.approx(0.0643, abs=5e-5)
-    assert c.m_C == 2.0 and c.omega2 == pytest.approx(10000.0)
-    assert c.J == pytest.approx(2.0 * 0.0525 ** 2)
+    assert c.m_C == 2.0 and c.omega2 == pytest.approx(10000.0, rel=1e-12)
+    assert c.J == pytest.approx(2.0 * 0.0525 ** 2, rel=1e-12)
 
 
 def test_derived_geometry_can_be_overridden():
     c = PlantParams(d6=0.11, d7=0.125, alpha=0.25, sigma=1.3, m_C=1.5).derived()
     assert (c.d6, c.d7, c.alpha, c.sigma, c.m_C) == (0.11, 0.125, 0.25, 1.3, 1.5)
-    assert c.omega2 == pytest.approx(20000.0 / 1.5)
+    assert c.omega2 == pytest.approx(20000.0 / 1.5, rel=1e-12)
 
 
 @pytest.mark.parametrize("name, value, text", [
@@ -50,7 +50,14 @@ def test_misspelled_parameter_is_an_error():
 
 def test_controller_validation():
     with pytest.raises(ParameterError, match="`Am` must be Hurwitz"):
-        ControllerParams(Am=((0.0, 1.0), (6.0, -4.0)))
+        ControllerParams(Am=((0.0, 1.0), (6.0, -4.0)))          # det < 0
+    with pytest.raises(ParameterError, match="`Am` must be Hurwitz"):
+        ControllerParams(Am=((1.0, 1.0), (-6.0, 2.0)))          # det > 0 but trace > 0
+    with pytest.raises(ParameterError, match="`Am` must be Hurwitz"):
+        ControllerParams(Am=((0.0, 1.0), (-6.0, 0.0)))          # trace 0: marginal
+    assert ControllerParams(Am=((-1.0, 2.0), (-3.0, -4.0))).Am == ((-1.0, 2.0), (-3.0, -4.0))
+    with pytest.raises(ParameterError, match="`Q` must be positive definite"):
+        ControllerParams(Q=((-1.0, 0.0), (0.0, 1.0)))
     with pytest.raises(ParameterError, match="`Q` must be positive definite"):
         ControllerParams(Q=((3.0, 1.75), (1.75, 1.0)))
     with pytest.raises(ParameterError, match="`f2_mode`"):

@@ -46,7 +46,7 @@ def test_static_equilibrium_holds_with_zero_input():
 def test_disturbance_enters_the_link_equation():
     c = PlantParams().derived()
     x = [0.0, 0.0, 0.0, 0.0]
-    assert pl.rhs(0.0, x, (0.0, 0.011025), c)[pl.PHI_DOT] == pytest.approx(0.011025 / c.J)
+    assert pl.rhs(0.0, x, (0.0, 0.011025), c)[pl.PHI_DOT] == pytest.approx(0.011025 / c.J, rel=1e-12)
 
 
 def test_rk4_converges_at_fourth_order():
@@ -72,5 +72,5 @@ def test_outputs_and_initial_state_are_inverse():
     assert (y.phi, y.phi_dot) == (0.3, -0.7)
     assert y.tau_sea == pytest.approx(1.2, rel=1e-14)
     assert y.tau_sea_dot == pytest.approx(4.0, rel=1e-12)
-    assert y.F_sea == pytest.approx(-c.k * x[pl.DELTA])
-    assert y.L_sea == pytest.approx(geo.L_sea(c, 0.3))
+    assert y.F_sea == pytest.approx(-c.k * x[pl.DELTA], rel=1e-12)
+    assert y.L_sea == pytest.approx(geo.L_sea(c, 0.3), rel=1e-12)

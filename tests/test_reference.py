@@ -35,7 +35,7 @@ def test_fourier_derivatives_match_finite_differences():
         assert rd == pytest.approx((rp - rm) / (2 * h), rel=1e-7)
         assert rdd == pytest.approx((rp - 2 * r0 + rm) / (h * h), rel=1e-4)
     assert fourier(p, 0.0)[0] == pytest.approx(-0.1 + 1.3 * math.radians(15.39888 + 22.20865 - 2.66477
-                                                                         - 1.15822 + 0.26384))
+                                                                         - 1.15822 + 0.26384), rel=1e-12)
 
 
 def test_table_spline_interpolates_and_is_smooth():
@@ -56,7 +56,7 @@ def test_table_spline_interpolates_and_is_smooth():
 def test_table_from_csv_and_its_errors(tmp_path):
     f = tmp_path / "gait.csv"
     f.write_text("time,angle\n# comment\n0,0.1\n0.5,0.3\n1.0,0.2\n")
-    assert Table.from_csv(str(f))(0.5)[0] == pytest.approx(0.3)
+    assert Table.from_csv(str(f))(0.5)[0] == pytest.approx(0.3, rel=1e-12)
     f.write_text("time,angle\n0,0.1\n0.5,0.3\n0.5,0.2\n")
     with pytest.raises(ParameterError, match="strictly increasing, row 3"):
         Table.from_csv(str(f))

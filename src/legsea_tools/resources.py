@@ -32,6 +32,7 @@ from urllib.parse import unquote, urlparse
 DIST = "legsea-cosim"
 PACKAGED = "_project"              # legsea_tools/_project/<checkout-relative path> in a wheel
 HOME_ENV = "LEGSEA_COSIM_HOME"     # overrides installed_home()
+CHECKOUT_ENV = "LEGSEA_COSIM_CHECKOUT"   # use this source tree as the checkout (tests/mutants)
 
 
 class ProjectFilesError(RuntimeError):
@@ -44,8 +45,16 @@ def checkout() -> Optional[Path]:
 
     Read from ``direct_url.json`` of the ``legsea-cosim`` distribution that
     the import system finds first: ``{"url": "file:///...", "dir_info":
-    {"editable": true}}``.
+    {"editable": true}}``. ``$LEGSEA_COSIM_CHECKOUT`` names another source
+    tree instead (the mutation check runs the tests on a mutated copy with
+    ``PYTHONPATH`` pointing into it).
     """
+    env = os.environ.get(CHECKOUT_ENV)
+    if env:
+        path = Path(env).expanduser().absolute()
+        if not (path / "pyproject.toml").is_file():
+            raise ProjectFilesError(f"${CHECKOUT_ENV}={env!r} is not a source checkout (no pyproject.toml)")
+        return path
     try:
         dist = metadata.distribution(DIST)
     except metadata.PackageNotFoundError:

@@ -1,0 +1,166 @@
+"""Hand-written mutants for tests/mutants/run.py.
+
+Each mutant replaces every occurrence of ``old`` in ``file`` by ``new``; its
+``group`` names the fast tests that must then fail. Patterns are short and
+keyed on the formula, not on the surrounding code, so that they survive a
+refactor that moves code around; one that no longer matches is reported as
+"not found" (update it here), never counted as a kill.
+"""
+
+CORE = ["tests/test_formulas.py", "tests/test_geometry.py", "tests/test_plant.py",
+        "tests/test_controller.py", "tests/test_params.py", "tests/test_reference.py"]
+GROUPS = {
+    "core": CORE,
+    "slaves": ["tests/test_slave_samples.py", "tests/test_slaves.py"],
+    "compare": ["tests/test_compare.py"],
+    "master": ["tests/test_master_loop.py", "tests/test_master.py"],
+}
+
+GEO = "src/legsea_core/geometry.py"
+PLANT = "src/legsea_core/plant.py"
+CTL = "src/legsea_core/controller.py"
+PID = "src/legsea_core/pid.py"
+REF = "src/legsea_core/reference.py"
+PAR = "src/legsea_core/params.py"
+FMI = "src/legsea_fmi/__init__.py"
+CMP = "cosim/compare.py"
+CLI = "cosim/cli.py"
+MASTER = "cosim/master.py"
+
+
+def _m(name, file, old, new, group):
+    return dict(name=name, file=file, old=old, new=new, group=group)
+
+
+MUTANTS = [
+    # ------------------------------------------------------------------ geometry (Eqs. 2-4, 10, 24)
+    _m("geo.L_sea.sign_d5", GEO, "(c.d4 * math.sin(b) - c.d5 * math.cos(b))", "(c.d4 * math.sin(b) + c.d5 * math.cos(b))", "core"),
+    _m("geo.delta.sign_sigma", GEO, "phi + c.alpha + 0.5 * math.pi - c.sigma", "phi + c.alpha + 0.5 * math.pi + c.sigma", "core"),
+    _m("geo.L2.sign", GEO, "(c.d6 * (c.d5 * cb - c.d4 * sb) - L1 * L1) / L", "(c.d6 * (c.d5 * cb - c.d4 * sb) + L1 * L1) / L", "core"),
+    _m("geo.G2.factor_2", GEO, "((L2 + L) * s * s - 2.0 * q * n)", "((L2 + L) * s * s - 1.9 * q * n)", "core"),
+    _m("geo.G1.power", GEO, "h1 = n / (s * s)", "h1 = n / s", "core"),
+    _m("geo.Gtime.phi_dot_squared", GEO, "g2 * phi_dot * phi_dot + g1 * phi_ddot", "g2 * phi_dot + g1 * phi_ddot", "core"),
+    _m("geo.gravity.mass_ratio", GEO, "return (c.m / c.m_C)", "return (c.m_C / c.m)", "core"),
+    _m("geo.sin_gamma.d7", GEO, "return c.d7 * math.sin(delta(c, phi))", "return c.d6 * math.sin(delta(c, phi))", "core"),
+    _m("geo.G.sign", GEO, "return -L_sea(c, phi) / (c.k", "return L_sea(c, phi) / (c.k", "core"),
+    # ------------------------------------------------------------------ plant (Eqs. 7, 9, 10, 22-25, 28, RK4)
+    _m("plant.rhs.tau_D_sign", PLANT, "sphi + u[1] + tau) / c.J", "sphi - u[1] + tau) / c.J", "core"),
+    _m("plant.rhs.damping_index", PLANT, "(-c.D * w - c.m", "(-c.D * phi - c.m", "core"),
+    _m("plant.rhs.F_R_sign", PLANT, "u[0] - fr_over_mc - c.zeta", "u[0] + fr_over_mc - c.zeta", "core"),
+    _m("plant.rhs.zeta_index", PLANT, "c.zeta * dld - c.omega2 * dl", "c.zeta * dl - c.omega2 * dl", "core"),
+    _m("plant.rhs.tau_sign", PLANT, "tau = -c.k * dl * arm", "tau = c.k * dl * arm", "core"),
+    _m("plant.rhs.mass_ratio", PLANT, "fr_over_mc = (c.m / c.m_C)", "fr_over_mc = (c.m_C / c.m)", "core"),
+    _m("plant.rk4.stage_index", PLANT, "(x0 + h2 * b0, x1 + h2 * b1", "(x0 + h2 * b0, x1 + h2 * a1", "core"),
+    _m("plant.rk4.last_stage_half", PLANT, "rhs(t + h, (x0 + h * c0", "rhs(t + h, (x0 + h2 * c0", "core"),
+    _m("plant.rk4.weight", PLANT, "x1 + h6 * (a1 + 2.0 * b1", "x1 + h6 * (a1 + 1.0 * b1", "core"),
+    _m("plant.outputs.tau_dot_sign", PLANT, "(dld - tau * g1 * w) / g0", "(dld + tau * g1 * w) / g0", "core"),
+    _m("plant.outputs.F_sea_sign", PLANT, "dl, L, -c.k * dl)", "dl, L, c.k * dl)", "core"),
+    _m("plant.initial_state.rate", PLANT, "tau_dot0 * g0 + tau0 * g1 * phi_dot0", "tau_dot0 * g0 + tau0 * g1", "core"),
+    _m("plant.advance.substep", PLANT, "h = step / n", "h = step / (n + 1)", "core"),
+    _m("plant.substeps.floor", PLANT, "int(math.ceil(step / max_internal_step - 1e-9))", "int(math.floor(step / max_internal_step + 0.5))", "core"),
+    # ------------------------------------------------------------------ controller (Eqs. 28, 30, 34, 35, 39, 40, 45, 54, 55, 58)
+    _m("ctl.G2.factor_2", CTL, "sd * sd - 2.0 * qd * nn)", "sd * sd - 1.9 * qd * nn)", "core"),
+    _m("ctl.L2.sign", CTL, "(c.d6 * (c.d5 * cb - c.d4 * sb) - L1 * L1) / L", "(c.d6 * (c.d5 * cb - c.d4 * sb) + L1 * L1) / L", "core"),
+    _m("ctl.G1.power", CTL, "G1 = kappa * nn / (sd * sd)", "G1 = kappa * nn / sd", "core"),
+    _m("ctl.Gdd.x2_squared", CTL, "Gdd = G2 * x2 * x2 + G1 * x2dot", "Gdd = G2 * x2 + G1 * x2dot", "core"),
+    _m("ctl.grav.sin", CTL, "c.g * c.d3 * sx * L /", "c.g * c.d3 * cx * L /", "core"),
+    _m("ctl.f2_30.grav_sign", CTL, "c.zeta * Gd) - grav) / G0", "c.zeta * Gd) + grav) / G0", "core"),
+    _m("ctl.f2_30.zeta_sign", CTL, "(2.0 * Gd + c.zeta * G0)", "(2.0 * Gd - c.zeta * G0)", "core"),
+    _m("ctl.f2_55.factor_2", CTL, "f2 = (-2.0 * z2 * Gd", "f2 = (-z2 * Gd", "core"),
+    _m("ctl.U58.z1_term_sign", CTL, "p.k2 * (z2 - v_1) - (z1 - v_x))", "p.k2 * (z2 - v_1) + (z1 - v_x))", "core"),
+    _m("ctl.U58.k2", CTL, "p.k2 * (z2 - v_1)", "p.k1 * (z2 - v_1)", "core"),
+    _m("ctl.v1_54.factor_2", CTL, "v_x_d - 2.0 * sig * Lam", "v_x_d - 1.0 * sig * Lam", "core"),
+    _m("ctl.v1dot.index", CTL, "p.k1 * (z2 - v_x_d)", "p.k1 * (z2 - v_x)", "core"),
+    _m("ctl.vxdd.factor_2", CTL, "+ 2.0 * (kx1_d * x2", "+ 1.0 * (kx1_d * x2", "core"),
+    _m("ctl.vx35.theta2_sign", CTL, "kr * r + t1 * sx + t2\n", "kr * r + t1 * sx - t2\n", "core"),
+    _m("ctl.law45.Kx1_index", CTL, "-(gx11 * x1 + gx12 * x2) * sig", "-(gx11 * x1 + gx12 * x1) * sig", "core"),
+    _m("ctl.law45.Kr_sign", CTL, "kr_d = -gr * r * sig", "kr_d = gr * r * sig", "core"),
+    _m("ctl.law45.Theta_regressor", CTL, "t1_d = -(gt11 * sx", "t1_d = -(gt11 * cx", "core"),
+    _m("ctl.sig.PB_swap", CTL, "sig = PB0 * e1 + PB1 * e2", "sig = PB1 * e1 + PB0 * e2", "core"),
+    _m("ctl.sig_dot.sign", CTL, "PB0 * (x2 - xmd1)", "PB0 * (x2 + xmd1)", "core"),
+    _m("ctl.refmodel34.index", CTL, "xmd2 = a21 * xm1 + a22 * xm2", "xmd2 = a21 * xm2 + a22 * xm1", "core"),
+    _m("ctl.x2dot.gravity_sign", CTL, "(-c.D * x2 - mgd * sx + z1) / c.J", "(-c.D * x2 + mgd * sx + z1) / c.J", "core"),
+    _m("ctl.x2ddot.input", CTL, "mgd * cx * x2 + z2) / c.J", "mgd * cx * x2 + z1) / c.J", "core"),
+    _m("ctl.filter.gain", CTL, "h / (p.derivative_tau + h)", "h / p.derivative_tau", "core"),
+    _m("ctl.difference.divide", CTL, "raw = (x2 - s[MEM_X2]) / h", "raw = (x2 - s[MEM_X2]) * h", "core"),
+    _m("ctl.step.filter_pending", CTL, "new[FILT_PENDING] = ev.x2dot", "new[FILT_PENDING] = 0.0", "core"),
+    _m("ctl.latch.index", CTL, "new[MEM_X2] = previous_inputs[X2]", "new[MEM_X2] = previous_inputs[X1]", "core"),
+    _m("ctl.lyapunov.trace", CTL, "[b, a + d, c]", "[b, a - d, c]", "core"),
+    _m("ctl.lyapunov.offdiag_half", CTL, "-0.5 * (Q[0][1] + Q[1][0])", "-1.0 * (Q[0][1] + Q[1][0])", "core"),
+    _m("ctl.constants.PB_index", CTL, "PB=(P[0][1], P[1][1])", "PB=(P[0][0], P[1][1])", "core"),
+    _m("ctl.constants.Lambda", CTL, "Lam=1.0 / nominal.J", "Lam=1.0 / nominal.m", "core"),
+    # ------------------------------------------------------------------ PID
+    _m("pid.Kd_angle.rate", PID, "p.Kd_angle * ed", "p.Kd_angle * e", "core"),
+    _m("pid.k_u.omega2", PID, "k_u = G(c, x1) * c.omega2", "k_u = G(c, x1)", "core"),
+    _m("pid.Kd_torque.sign", PID, "- p.Kd_torque * z2)", "+ p.Kd_torque * z2)", "core"),
+    _m("pid.antiwindup.angle", PID, "ia = 0.0 if (raw != tau_ref and e * raw > 0) else e", "ia = e", "core"),
+    _m("pid.antiwindup.torque", PID, "it = 0.0 if (sat_dir != 0 and (k_u * et) * sat_dir > 0) else et", "it = et", "core"),
+    _m("pid.track.target", PID, "th, thd = xm1, xm2", "th, thd = r, rd", "core"),
+    _m("pid.limit.tau", PID, "tau_ref = max(-p.tau_max, min(p.tau_max, raw))", "tau_ref = raw", "core"),
+    _m("pid.ff.gravity", PID, "p.gravity_ff * tau_grav", "tau_grav", "core"),
+    # ------------------------------------------------------------------ reference
+    _m("ref.fourier.angle_addition", REF, "cs * c1 - sn * s1", "cs * c1 + sn * s1", "core"),
+    _m("ref.fourier.rddot_power", REF, "thdd += -wn * wn * (a * cs + b * sn)", "thdd += -wn * (a * cs + b * sn)", "core"),
+    _m("ref.fourier.scale", REF, "k = p.scale * DEG", "k = DEG", "core"),
+    _m("ref.spline.rhs_factor", REF, "rhs = 6.0 * (", "rhs = 3.0 * (", "core"),
+    _m("ref.spline.slope_sign", REF, "(-(3 * a * a - 1) * ms[i]", "((3 * a * a - 1) * ms[i]", "core"),
+    _m("ref.spline.curvature_index", REF, "ydd = a * ms[i] + b * ms[i + 1]", "ydd = a * ms[i] + a * ms[i + 1]", "core"),
+    _m("ref.table.hold_start", REF, "return ys[0], 0.0, 0.0", "return ys[1], 0.0, 0.0", "core"),
+    # ------------------------------------------------------------------ params
+    _m("params.d6.d3_dropped", PAR, "math.hypot(self.d1, self.d2 + self.d3)", "math.hypot(self.d1, self.d2)", "core"),
+    _m("params.sigma.swapped", PAR, "math.atan2(self.d5, self.d4)", "math.atan2(self.d4, self.d5)", "core"),
+    _m("params.J.lever", PAR, "J=self.m * self.d3 ** 2", "J=self.m * self.d2 ** 2", "core"),
+    _m("params.m_C.default", PAR, "m_C = self.m_C if self.m_C is not None else self.m", "m_C = self.m", "core"),
+    _m("params.validate.m_positive", PAR, 'positive=name not in ("D", "g")', 'positive=name not in ("D", "g", "m")', "core"),
+    _m("params.validate.hurwitz", PAR, "a[0][0] + a[1][1] < 0.0", "a[0][0] + a[1][1] < 10.0", "core"),
+    _m("params.validate.spd_det", PAR, "m[0][0] * m[1][1] - m[0][1] * m[1][0] > 0.0", "True", "core"),
+    # ------------------------------------------------------------------ slaves (legsea_fmi and the slave modules)
+    _m("slave.output_index_shift", FMI, "sl._vr_out[len(sl.vars) - 1] = index", "sl._vr_out[len(sl.vars) - 1] = index - 1", "slaves"),
+    _m("slave.plant.state_attr_dropped", "src/plant_fmu/legsea_plant_slave.py", '_state_attrs = ("x", "t")', '_state_attrs = ("t",)', "slaves"),
+    _m("slave.state.internal_not_saved", FMI, "for a in self._state_attrs}", "for a in ()}", "slaves"),
+    _m("slave.inputs_not_stale", FMI, "            Fmi2Slave.set_real(self, [vr], [v])\n    self._stale = True", "            Fmi2Slave.set_real(self, [vr], [v])", "slaves"),
+    _m("slave.new_sample_hook", FMI, "        self._on_new_sample()", "        pass", "slaves"),
+    _m("slave.error_still_steps", FMI, "Fmi2Status.error)\n        return False", "Fmi2Status.error)\n        return True", "slaves"),
+    _m("slave.plant.inputs_swapped", "src/plant_fmu/legsea_plant_slave.py", "(self.U_eq, self.tau_D)", "(self.tau_D, self.U_eq)", "slaves"),
+    _m("slave.plant.singularity_check", "src/plant_fmu/legsea_plant_slave.py", "lever <= 1e-3", "lever <= -1e-3", "slaves"),
+    # ------------------------------------------------------------------ comparison (cosim/compare.py, cli)
+    _m("cmp.dt.min", CMP, "dt = max(tol.atol_t, tol.rtol_t", "dt = min(tol.atol_t, tol.rtol_t", "compare"),
+    _m("cmp.dy.abs_rmax", CMP, "max(rmax - rmin, abs(rmin), tol.nominal)", "max(rmax - rmin, abs(rmax), tol.nominal)", "compare"),
+    _m("cmp.dy.no_abs_rmin", CMP, "max(rmax - rmin, abs(rmin), tol.nominal)", "max(rmax - rmin, tol.nominal)", "compare"),
+    _m("cmp.dy.atol_ignored", CMP, "dy = max(tol.atol_y, ", "dy = max(0.0, ", "compare"),
+    _m("cmp.envelope.knots_ignored", CMP, "np.maximum(np.maximum(ra, rb), kmax) + dy", "np.maximum(ra, rb) + dy", "compare"),
+    _m("cmp.envelope.lower_sign", CMP, "np.minimum(np.minimum(ra, rb), kmin) - dy", "np.minimum(np.minimum(ra, rb), kmin) + dy", "compare"),
+    _m("cmp.envelope.one_sided", CMP, "b = np.clip(t + dt, t_ref[0], t_ref[-1])", "b = np.clip(t, t_ref[0], t_ref[-1])", "compare"),
+    _m("cmp.error.upper_only", CMP, "err = np.maximum(0.0, y - upper) + np.maximum(0.0, lower - y)", "err = np.maximum(0.0, y - upper)", "compare"),
+    _m("cmp.window.upper_ignored", CMP, "hi = np.inf if hi_w is None else hi_w", "hi = np.inf", "compare"),
+    _m("cmp.window.lower_ignored", CMP, "lo = -np.inf if lo_w is None else lo_w", "lo = -np.inf", "compare"),
+    _m("cmp.window.exclusive", CMP, "m = (t_ref >= lo) & (t_ref <= hi)", "m = (t_ref > lo) & (t_ref < hi)", "compare"),
+    _m("cmp.coverage.start", CMP, "t_test[0] > t_ref[0] + dt", "t_test[0] > t_ref[0] + 100 * dt", "compare"),
+    _m("cmp.coverage.end", CMP, "t_test[-1] < t_ref[-1] - dt", "t_test[-1] < t_ref[-1] - 100 * dt", "compare"),
+    _m("cmp.max_error_time.always", CMP, "float(t[k]) if res.violations else None", "float(t[k])", "compare"),
+    _m("cmp.integrated.half", CMP, "np.sum(0.5 * (err[1:] + err[:-1])", "np.sum((err[1:] + err[:-1])", "compare"),
+    _m("cmp.per_signal.first_wins", CMP, "            tol = t\n", "            tol = t\n            break\n", "compare"),
+    _m("cmp.nominals.ignored", CMP, "max(tol.nominal, abs(nominals[name]))", "tol.nominal", "compare"),
+    _m("cmp.reader.separator", CMP, 'sep = ";" if head.count(";") > head.count(",") else ","', 'sep = ","', "compare"),
+    _m("cmp.reader.libcosim_stamp", CMP, r'r"_\d{8}_\d{6}_\d+$"', r'r"_\d{9}_\d{6}_\d+$"', "compare"),
+    _m("cmp.reader.libcosim_strings", CMP, "df = df[[c for c in df.columns if pd.api.types.is_numeric_dtype(df[c])]]", "pass", "compare"),
+    _m("cmp.reader.rename_ignored", CMP, "return df.rename(columns=dict(mapping))", "return df", "compare"),
+    _m("cmp.reader.folder_time_check", CMP, "rtol=0, atol=1e-9)", "rtol=0, atol=1e9)", "compare"),
+    _m("cmp.reader.time_decreasing", CMP, "if np.any(np.diff(t) < 0):", "if False:", "compare"),
+    _m("cmp.cli.map_direction", CLI, "mapping[k.strip()] = v.strip()", "mapping[v.strip()] = k.strip()", "compare"),
+    _m("cmp.cli.exit_fail", CLI, "return 0 if c.passed else 1", "return 0", "compare"),
+    _m("cmp.cli.window_upper", CLI, "float(hi) if hi.strip() else None)", "None)", "compare"),
+    # ------------------------------------------------------------------ master (cosim/master.py)
+    _m("master.time_grid", MASTER, "t = start + k * step", "t = start + (k + 1) * step", "master"),
+    _m("master.offset_dropped", MASTER, "f * seq[si].values[so] + o", "f * seq[si].values[so]", "master"),
+    _m("master.factor_dropped", MASTER, "f * seq[si].values[so] + o", "seq[si].values[so] + o", "master"),
+    _m("master.status_error_ignored", MASTER, "if st > 1:", "if st > 3:", "master"),
+    _m("master.jacobi_is_gauss_seidel", MASTER, 'gs = algorithm == "gauss-seidel"', "gs = True", "master"),
+    _m("master.gauss_seidel_is_jacobi", MASTER, 'gs = algorithm == "gauss-seidel"', "gs = False", "master"),
+    _m("master.record_every", MASTER, "steps_done % every == 0", "steps_done % every == 1", "master"),
+    _m("master.record_time", MASTER, "record(start + steps_done * step)", "record(start + k * step)", "master"),
+    _m("master.step_counter", MASTER, "steps_done = k + 1", "steps_done = k", "master"),
+    _m("master.init_propagation", MASTER, "for _ in range(len(seq)):", "for _ in range(0):", "master"),
+    _m("master.init_log_check", MASTER, "if any(s >= 3 for s, _ in inst.logs):", "if False:", "master"),
+    _m("master.wiring_output_index", MASTER, "src.out_index[con.start_connector]", "src.out_index[con.start_connector] - 1", "master"),
+]
