@@ -143,7 +143,7 @@ def _brute_envelope(t_ref, y_ref, t, dt, dy):
     lo, hi = np.empty(len(t)), np.empty(len(t))
     for i, ti in enumerate(t):
         a, b = max(ti - dt, t_ref[0]), min(ti + dt, t_ref[-1])
-        vals = [y_ref[k] for k in range(len(t_ref)) if a <= t_ref[k] <= b]
+        vals = list(y_ref[(t_ref >= a) & (t_ref <= b)])
         for x in (a, b):
             j = int(np.searchsorted(t_ref, x, side="right"))
             j = min(max(j, 1), len(t_ref) - 1)
@@ -151,7 +151,7 @@ def _brute_envelope(t_ref, y_ref, t, dt, dy):
             if t1 > t0:
                 w = min(max((x - t0) / (t1 - t0), 0.0), 1.0)
                 vals.append(y_ref[j - 1] + w * (y_ref[j] - y_ref[j - 1]))
-            vals += [y_ref[k] for k in range(len(t_ref)) if t_ref[k] == x]
+            vals += list(y_ref[t_ref == x])
         lo[i], hi[i] = min(vals) - dy, max(vals) + dy
     return lo, hi
 
@@ -426,19 +426,22 @@ def test_readers_map_libcosim_strings_and_mismatched_folders(tmp_path):
         read_result(str(lib))
 
 
-def test_cli_window_and_map(tmp_path):
+def test_cli_window_and_map(tmp_path, capsys):
+    from cosim.cli import main
     ref = tmp_path / "ref.csv"
     test = tmp_path / "test.csv"
     pd.DataFrame({"time": T, "x": SINE}).to_csv(ref, index=False)
     pd.DataFrame({"time": T, "y": np.where(T > 6, SINE + 1, SINE)}).to_csv(test, index=False)
-    run = lambda *a: subprocess.run([sys.executable, "-m", "cosim", "compare", *map(str, a)],
-                                    capture_output=True, text=True)
-    p = run(test, ref, "--map", "y=x", "--window", "0:5")
-    assert p.returncode == 0, p.stdout + p.stderr
-    assert "1 of 1 signals pass" in p.stdout
-    p = run(test, ref, "--map", "y=x", "--window", "5:")
-    assert p.returncode == 1 and "0 of 1 signals pass" in p.stdout
-    p = run(test, ref, "--map", "x=y")
-    assert p.returncode == 2 and "--map names column" in p.stderr
-    p = run(test, ref, "--map", "y=x", "--window", "a:b")
-    assert p.returncode == 2 and "--window" in p.stderr and "Traceback" not in p.stderr
+
+    def run(*a):
+        rc = main(["compare", *map(str, a)])
+        out, err = capsys.readouterr()
+        return rc, out, err
+    rc, out, err = run(test, ref, "--map", "y=x", "--window", "0:5")
+    assert rc == 0 and "1 of 1 signals pass" in out, out + err
+    rc, out, err = run(test, ref, "--map", "y=x", "--window", "5:")
+    assert rc == 1 and "0 of 1 signals pass" in out
+    rc, out, err = run(test, ref, "--map", "x=y")
+    assert rc == 2 and "--map names column" in err
+    rc, out, err = run(test, ref, "--map", "y=x", "--window", "a:b")
+    assert rc == 2 and "--window" in err and "Traceback" not in err
