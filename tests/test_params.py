@@ -73,3 +73,38 @@ def test_reference_validation():
         ReferenceParams(period=0.0)
     with pytest.raises(ParameterError, match="same length"):
         ReferenceParams(a=(1.0,), b=(1.0, 2.0))
+
+
+@pytest.mark.parametrize("cls, kw, text", [
+    (PlantParams, dict(zeta=-1.0), "`zeta` must be non-negative"),
+    (PlantParams, dict(g=-9.81), "`g` must be non-negative"),
+    (PlantParams, dict(d6=0.0), "`d6` must be positive"),
+    (PlantParams, dict(m_C=-1.0), "`m_C` must be positive"),
+    (PlantParams, dict(alpha=float("inf")), "`alpha` must be finite"),
+    (PlantParams, dict(alpha=0.25, sigma=0.25 + math.pi / 2), "degenerate SEA at phi=0"),
+    (ControllerParams, dict(gamma_r=0.0), "`gamma_r` must be positive"),
+    (ControllerParams, dict(k1=-1.0), "`k1` must be positive"),
+    (ControllerParams, dict(k2=0.0), "`k2` must be positive"),
+    (ControllerParams, dict(derivative_tau=0.0), "`derivative_tau` must be positive"),
+    (ControllerParams, dict(Bm=(1.0,)), "`Bm` must be a 2-vector"),
+    (ControllerParams, dict(Q=((1.0, 0.0),)), "`Q` must be a 2x2 matrix"),
+    (ControllerParams, dict(Q=((1.0, 0.0), (0.0, "x"))), r"`Q\[1\]\[1\]` must be a number"),
+    (ControllerParams, dict(P=((1.0, 2.0), (2.0, 1.0))), "`P` must be positive definite"),
+    (ControllerParams, dict(gamma_theta=((1.0, 0.0), (0.0, -1.0))), "`gamma_theta` must be positive definite"),
+    (ControllerParams, dict(nominal="plant"), "`nominal` must be a PlantParams"),
+    (ReferenceParams, dict(scale=float("nan")), "`scale` must be finite"),
+    (ReferenceParams, dict(a=(1.0, "x"), b=(1.0, 2.0)), r"`a\[1\]` must be a number"),
+])
+def test_each_check_names_its_parameter(cls, kw, text):
+    with pytest.raises(ParameterError, match=text):
+        cls(**kw)
+
+
+def test_accepted_edge_values_and_metadata():
+    assert PlantParams(D=0.0, g=0.0, zeta=0.0).derived().D == 0.0
+    assert PlantParams(alpha=-0.1, sigma=1.25).derived().alpha == -0.1
+    assert PlantParams.meta("k") == {"unit": "N/m", "description": "SEA spring stiffness k (Table I)"}
+    with pytest.raises(ParameterError, match="unknown PlantParams parameter 'kk'"):
+        PlantParams.meta("kk")
+    assert PlantParams.from_mapping({"m": 3.0}).m == 3.0
+    assert ControllerParams(gamma_r=1).gamma_r == 1.0 and isinstance(ControllerParams(gamma_r=1).gamma_r, float)

@@ -1,14 +1,15 @@
 import csv
 import math
-from pathlib import Path
 
 import pytest
 
 from legsea_core import ParameterError
 from legsea_core.params import ReferenceParams
 from legsea_core.reference import Table, fourier
+from legsea_tools import resources
 
-DATA = Path(__file__).resolve().parents[1] / "data" / "hip_flexion_normative.csv"
+# found as the build finds it: the checkout's data/ or the installed package's copy
+DATA = resources.source("data/hip_flexion_normative.csv")
 
 
 def _normative():
@@ -65,3 +66,20 @@ def test_table_from_csv_and_its_errors(tmp_path):
         Table.from_csv(str(f))
     with pytest.raises(ParameterError, match="cannot be read"):
         Table.from_csv(str(tmp_path / "missing.csv"))
+
+
+@pytest.mark.parametrize("times, values, text", [
+    ([0.0, 1.0], [1.0], "2 times but 1 values"),
+    ([0.0], [1.0], "at least 2 rows, got 1"),
+    ([0.0, float("nan")], [1.0, 2.0], "row 2 is not finite"),
+    ([0.0, 1.0], [1.0, float("inf")], "row 2 is not finite"),
+    ([0.0, 1.0, 0.5], [1.0, 2.0, 3.0], "strictly increasing, row 3 has 0.5 after 1.0"),
+])
+def test_table_rejects_bad_rows(times, values, text):
+    with pytest.raises(ParameterError, match=text):
+        Table(times, values)
+
+
+def test_two_point_table_is_linear():
+    tb = Table([0.0, 2.0], [1.0, 3.0])
+    assert tb(0.5) == (pytest.approx(1.5, rel=1e-15), pytest.approx(1.0, rel=1e-15), 0.0)
