@@ -114,6 +114,13 @@ MUTANTS = [
     _m("params.validate.m_positive", PAR, 'positive=name not in ("D", "g")', 'positive=name not in ("D", "g", "m")', "core"),
     _m("params.validate.hurwitz", PAR, "a[0][0] + a[1][1] < 0.0", "a[0][0] + a[1][1] < 10.0", "core"),
     _m("params.validate.spd_det", PAR, "m[0][0] * m[1][1] - m[0][1] * m[1][0] > 0.0", "True", "core"),
+    _m("params.check.nonnegative", PAR, "if nonnegative and value < 0.0:", "if nonnegative and value < -1.0:", "core"),
+    _m("params.check.finite", PAR, "if not math.isfinite(value):", "if False:", "core"),
+    _m("params.validate.degenerate", PAR, "< 1e-9:", "< -1.0:", "core"),
+    _m("params.validate.k2", PAR, '_check_number("k2", self.k2, positive=True)', '_check_number("k2", self.k2)', "core"),
+    _m("ref.table.strictly_increasing", REF, "if i and not times[i] > times[i - 1]:", "if i and times[i] < times[i - 1]:", "core"),
+    _m("ref.table.finite_values", REF, "if not (math.isfinite(times[i]) and math.isfinite(values[i])):", "if not math.isfinite(times[i]):", "core"),
+    _m("cmp.reader.first_column", CMP, 'if first_col.lower() != "time":', "if False:", "compare"),
     # ------------------------------------------------------------------ slaves (legsea_fmi and the slave modules)
     _m("slave.output_index_shift", FMI, "sl._vr_out[len(sl.vars) - 1] = index", "sl._vr_out[len(sl.vars) - 1] = index - 1", "slaves"),
     _m("slave.plant.state_attr_dropped", "src/plant_fmu/legsea_plant_slave.py", '_state_attrs = ("x", "t")', '_state_attrs = ("t",)', "slaves"),
