@@ -1,14 +1,15 @@
 import csv
 import math
-from pathlib import Path
 
 import pytest
 
 from legsea_core import ParameterError
 from legsea_core.params import ReferenceParams
 from legsea_core.reference import Table, fourier
+from legsea_tools import resources
 
-DATA = Path(__file__).resolve().parents[1] / "data" / "hip_flexion_normative.csv"
+# found as the build finds it: the checkout's data/ or the installed package's copy
+DATA = resources.source("data/hip_flexion_normative.csv")
 
 
 def _normative():
@@ -35,7 +36,7 @@ def test_fourier_derivatives_match_finite_differences():
         assert rd == pytest.approx((rp - rm) / (2 * h), rel=1e-7)
         assert rdd == pytest.approx((rp - 2 * r0 + rm) / (h * h), rel=1e-4)
     assert fourier(p, 0.0)[0] == pytest.approx(-0.1 + 1.3 * math.radians(15.39888 + 22.20865 - 2.66477
-                                                                         - 1.15822 + 0.26384))
+                                                                         - 1.15822 + 0.26384), rel=1e-12)
 
 
 def test_table_spline_interpolates_and_is_smooth():
@@ -56,7 +57,7 @@ def test_table_spline_interpolates_and_is_smooth():
 def test_table_from_csv_and_its_errors(tmp_path):
     f = tmp_path / "gait.csv"
     f.write_text("time,angle\n# comment\n0,0.1\n0.5,0.3\n1.0,0.2\n")
-    assert Table.from_csv(str(f))(0.5)[0] == pytest.approx(0.3)
+    assert Table.from_csv(str(f))(0.5)[0] == pytest.approx(0.3, rel=1e-12)
     f.write_text("time,angle\n0,0.1\n0.5,0.3\n0.5,0.2\n")
     with pytest.raises(ParameterError, match="strictly increasing, row 3"):
         Table.from_csv(str(f))
@@ -65,3 +66,20 @@ def test_table_from_csv_and_its_errors(tmp_path):
         Table.from_csv(str(f))
     with pytest.raises(ParameterError, match="cannot be read"):
         Table.from_csv(str(tmp_path / "missing.csv"))
+
+
+@pytest.mark.parametrize("times, values, text", [
+    ([0.0, 1.0], [1.0], "2 times but 1 values"),
+    ([0.0], [1.0], "at least 2 rows, got 1"),
+    ([0.0, float("nan")], [1.0, 2.0], "row 2 is not finite"),
+    ([0.0, 1.0], [1.0, float("inf")], "row 2 is not finite"),
+    ([0.0, 1.0, 0.5], [1.0, 2.0, 3.0], "strictly increasing, row 3 has 0.5 after 1.0"),
+])
+def test_table_rejects_bad_rows(times, values, text):
+    with pytest.raises(ParameterError, match=text):
+        Table(times, values)
+
+
+def test_two_point_table_is_linear():
+    tb = Table([0.0, 2.0], [1.0, 3.0])
+    assert tb(0.5) == (pytest.approx(1.5, rel=1e-15), pytest.approx(1.0, rel=1e-15), 0.0)
