@@ -458,7 +458,7 @@ def test_natural_spline_three_and_four_knots_by_hand():
     r1, r2 = 6 * (s[1] - s[0]), 6 * (s[2] - s[1])
     det = a11 * a22 - a12 * a21
     M = (0.0, (r1 * a22 - a12 * r2) / det, (a11 * r2 - a21 * r1) / det, 0.0)
-    tb = Table(t, y)
+    tb = Table(t, y, extrapolation="hold")   # held beyond the ends (checked last)
     for k in range(4):
         assert tb.m[k] == pytest.approx(M[k], rel=1e-12, abs=1e-14)
         assert tb(t[k] + 1e-12 if k < 3 else t[k])[0] == pytest.approx(y[k], abs=1e-9)

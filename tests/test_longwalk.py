@@ -155,7 +155,7 @@ def test_reference_jerk_is_the_derivative_of_the_acceleration():
         assert (r, rd, rdd) == fourier(p, t)
         num = (fourier(p, t + h)[2] - fourier(p, t - h)[2]) / (2 * h)
         assert rddd == pytest.approx(num, rel=1e-6)
-    tb = Table([0.0, 1.0, 2.0, 3.0], [0.0, 0.5, 0.2, 0.0])
+    tb = Table([0.0, 1.0, 2.0, 3.0], [0.0, 0.5, 0.2, 0.0], extrapolation="hold")
     num = (tb(1.5 + h)[2] - tb(1.5 - h)[2]) / (2 * h)
     assert tb.jerk(1.5) == pytest.approx(num, rel=1e-6)
     assert tb.jerk(-1.0) == 0.0

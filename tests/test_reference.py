@@ -51,7 +51,8 @@ def test_table_spline_interpolates_and_is_smooth():
     assert ydd == pytest.approx(-4 * math.sin(2.46), abs=5e-2)
     # r'' continuous across a knot
     assert tb(1.0 - 1e-9)[2] == pytest.approx(tb(1.0 + 1e-9)[2], abs=1e-6)
-    assert tb(-5.0) == (ys[0], 0.0, 0.0) and tb(99.0) == (ys[-1], 0.0, 0.0)
+    hold = Table(ts, ys, extrapolation="hold")
+    assert hold(-5.0) == (ys[0], 0.0, 0.0) and hold(99.0) == (ys[-1], 0.0, 0.0)
 
 
 def test_table_from_csv_and_its_errors(tmp_path):
@@ -83,3 +84,44 @@ def test_table_rejects_bad_rows(times, values, text):
 def test_two_point_table_is_linear():
     tb = Table([0.0, 2.0], [1.0, 3.0])
     assert tb(0.5) == (pytest.approx(1.5, rel=1e-15), pytest.approx(1.0, rel=1e-15), 0.0)
+
+
+# ----------------------------------------------------------------------------- extrapolation (issue 8)
+
+def test_table_extrapolation_error_hold_periodic():
+    ts, ys = [0.5, 1.0, 1.5, 2.5], [0.1, 0.4, 0.2, 0.3]
+    err = Table(ts, ys)                       # the default refuses times outside
+    assert err.extrapolation == "error"
+    with pytest.raises(ParameterError, match=r"t = 2\.75 s is outside the reference table's time range "
+                                             r"\[0\.5, 2\.5\] s \(set extrapolation"):
+        err(2.75)
+    with pytest.raises(ParameterError, match="outside"):
+        err.jerk(0.4)
+    hold = Table(ts, ys, extrapolation="hold")
+    assert hold(2.5) == (0.3, 0.0, 0.0) and hold(-1.0) == (0.1, 0.0, 0.0) and hold.jerk(3.0) == 0.0
+    per = Table(ts, ys, extrapolation="periodic")
+    for t in (0.8, 1.25, 2.1):               # the table repeats with period t_N - t_0 = 2 s
+        for k in (1, 3, -2):
+            assert per(t + 2.0 * k) == pytest.approx(err(t), rel=1e-12, abs=1e-15)
+            assert per.jerk(t + 2.0 * k) == pytest.approx(err.jerk(t), rel=1e-12, abs=1e-15)
+    with pytest.raises(ParameterError, match="`extrapolation` must be one of error, hold, periodic"):
+        Table(ts, ys, extrapolation="wrap")
+
+
+def test_gait_source_checks_the_experiment_against_its_table(tmp_path):
+    from legsea_core.params import ReferenceParams
+    from legsea_core.reference import TableSource, check_experiment, source
+    f = tmp_path / "gait.csv"
+    f.write_text("time,angle\n0,0\n1,0.5\n2,0\n")
+    fn = source(ReferenceParams(), TableSource(table_file=str(f)))
+    check_experiment(fn, 0.0, 2.0)            # inside: fine
+    check_experiment(fn, 0.0, None)           # no stop time given: checked when stepping
+    with pytest.raises(ParameterError, match=r"t = 3\.0 s is outside"):
+        check_experiment(fn, 0.0, 3.0)
+    with pytest.raises(ParameterError, match=r"t = -1\.0 s is outside"):
+        check_experiment(fn, -1.0, 1.0)
+    for mode in ("hold", "periodic"):
+        check_experiment(source(ReferenceParams(), TableSource(table_file=str(f), extrapolation=mode)), 0.0, 9.0)
+    check_experiment(source(ReferenceParams(), TableSource()), 0.0, 1e6)   # the Fourier fit has no end
+    with pytest.raises(ParameterError, match="`extrapolation` must be one of"):
+        TableSource(table_file=str(f), extrapolation="")

@@ -106,6 +106,9 @@ def lab(built_fmus, walking_ssd, tmp_path_factory):
     systems["ssp"] = p
     ref = d / "ref.csv"
     ref.write_text('"time","a"\n0.0,1.0\n0.5,2.0\n1.0,3.0\n')
+    gait = d / "short_gait.csv"        # 1 s of gait: shorter than most runs
+    gait.write_text("time,angle\n0,0.2\n0.25,0.4\n0.5,0.3\n0.75,0.1\n1.0,0.2\n")
+    systems["short_gait"] = gait       # a file, not a system: only a placeholder for --set
     return {"dir": d, "fmus": fmus, "systems": systems, "ref": ref, "built": built_fmus}
 
 
@@ -190,6 +193,15 @@ RUN_BAD = [
     ("param-rejected-m", ["run", "{walking}", "--stop", "0.1", "--set", "plant.m=-1"],
      "`m` must be positive, got -1.0"),
     ("param-rejected-D", ["run", "{walking}", "--stop", "0.1", "--set", "plant.D=-1"], "initialization failed"),
+    # issue 8 item 7: a gait table shorter than the run is refused at initialization (extrapolation = error)
+    ("table-shorter-than-run", ["run", "{walking}", "--stop", "2", "--set", "reference.table_file={short_gait}"],
+     "t = 2.0 s is outside the reference table's time range [0.0, 1.0] s"),
+    ("table-extrapolation-unknown", ["run", "{walking}", "--stop", "0.5", "--set",
+                                     "reference.table_file={short_gait}", "--set", "reference.extrapolation=wrap"],
+     "`extrapolation` must be one of error, hold, periodic, got 'wrap'"),
+    # issue 8 item 5: an internal step count beyond the limit is refused at initialization, not stepped
+    ("internal-steps-beyond-limit", ["run", "{walking}", "--stop", "1", "--set", "plant.max_internal_step=1e-9"],
+     "`max_internal_step` = 1e-09 would need 1e+09 RK4 steps"),
     ("out-empty", ["run", "{walking}", "--stop", "0.1", "--out", ""], "the output path is empty"),
     ("out-folder", ["run", "{walking}", "--stop", "0.1", "--out", "results"], "is a folder"),
     ("out-trailing-slash", ["run", "{walking}", "--stop", "0.1", "--out", "results/new/"], "is a folder"),

@@ -122,6 +122,32 @@ def test_reference_slave_fourier_and_table(tmp_path):
     assert get(s2, vr2, "r")[0] == pytest.approx(1.0)
 
 
+def test_reference_slave_refuses_a_run_longer_than_its_table(tmp_path):
+    """extrapolation = error (default): refused when initialization ends, or at the step past the end."""
+    f = tmp_path / "gait.csv"
+    f.write_text("t,angle\n0,0\n1,0.5\n2,0\n")
+    s, vr = make(ref_mod.GaitReference)
+    s.set_string([vr["table_file"]], [str(f)])
+    s.setup_experiment(0.0, 5.0, None)
+    s.exit_initialization_mode()
+    assert s.error and "t = 5.0 s is outside the reference table's time range [0.0, 2.0] s" in s.error
+    assert s.do_step(0.0, 1.0) is False
+    s2, vr2 = make(ref_mod.GaitReference)     # no stop time given: the step past the end fails
+    s2.set_string([vr2["table_file"]], [str(f)])
+    s2.exit_initialization_mode()
+    assert s2.do_step(0.0, 1.0) is True and s2.do_step(1.0, 1.0) is True
+    assert s2.do_step(2.0, 1.0) is False and "outside the reference table" in s2.error
+    for mode, r3 in (("hold", 0.0), ("periodic", 0.5)):
+        s3, vr3 = make(ref_mod.GaitReference)
+        s3.set_string([vr3["table_file"], vr3["extrapolation"]], [str(f), mode])
+        s3.setup_experiment(0.0, 5.0, None)
+        s3.exit_initialization_mode()
+        assert s3.error is None
+        for k in range(3):
+            assert s3.do_step(float(k), 1.0) is True
+        assert get(s3, vr3, "r")[0] == pytest.approx(r3, abs=1e-12), mode   # r(3): held 0 / r(1) = 0.5
+
+
 def test_model_description_declares_dependencies_and_units():
     s, vr = make(ctrl_mod.MracBacksteppingController)
     root = s.to_xml()

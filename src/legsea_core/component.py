@@ -218,7 +218,11 @@ class Component:
       ``aux`` is ``evaluate(k, state, u, h)[1]`` when ``step_uses_evaluation`` (else
       ``None``); raise :class:`StepRejected` with a message to refuse the step;
     - ``latch(state, u_previous) -> state`` (optional): called once per sample, before
-      the first input of a new sample is set, with the inputs of the previous one.
+      the first input of a new sample is set, with the inputs of the previous one;
+    - ``check_experiment(k, start, stop) -> None`` (optional): called when initialization
+      ends, with the experiment's start and stop time (``stop`` None when the host gave
+      none); raise :class:`ParameterError` to refuse an experiment the component cannot
+      run (a table too short for it, an internal step count beyond a limit).
 
     Pure functions: they never keep state of their own, so the FMU state is ``state``.
     """
@@ -235,6 +239,7 @@ class Component:
     latch: Optional[Callable] = None
     step_uses_evaluation: bool = False
     sample_interval: Callable = _no_interval
+    check_experiment: Optional[Callable] = None
 
     def __post_init__(self):
         ins, outs = self.input_names(), self.output_names()

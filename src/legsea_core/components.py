@@ -71,7 +71,8 @@ PLANT = Component(
     parameters=(ParameterGroup(PlantParams), ParameterGroup(PlantSetup)),
     inputs=PLANT_INPUTS, outputs=PLANT_OUTPUTS,
     feedthrough={},   # outputs are functions of the state
-    constants=_plant_constants, initial_state=_plant_initial, evaluate=_plant_evaluate, step=_plant_step)
+    constants=_plant_constants, initial_state=_plant_initial, evaluate=_plant_evaluate, step=_plant_step,
+    check_experiment=lambda k, start, stop: _plant.check_experiment(k[1].max_internal_step, start, stop))
 
 # ------------------------------------------------------------------------------ controllers
 
@@ -158,7 +159,7 @@ GAIT = Component(
              Signal("r_ddot", "rad/s2", "reference hip acceleration"),
              Signal("r_dddot", "rad/s3", "reference hip jerk (for the controller's tracking mode)")),
     feedthrough={},
-    constants=_ref.source, initial_state=lambda fn, t0: [t0],
+    constants=_ref.source, initial_state=lambda fn, t0: [t0], check_experiment=_ref.check_experiment,
     evaluate=lambda fn, s, u, h: (fn(s[0]), None), step=lambda fn, s, u, t, h, aux: [t + h])
 
 SIGNAL = Component(

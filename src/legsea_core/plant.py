@@ -57,6 +57,19 @@ def rk4_step(x: Sequence[float], u: Sequence[float], c: PlantConstants, t: float
 
 
 MAX_SUBSTEPS = 100_000   # per communication step: beyond it a run would hang, not compute
+MAX_TOTAL_STEPS = 10 ** 8  # per experiment (about 10 min of RK4 here): refused at initialization
+
+
+def check_experiment(max_internal_step: float, start: float, stop) -> None:
+    """Refuse, at initialization, an experiment that would need more than MAX_TOTAL_STEPS RK4 steps."""
+    if stop is None or not stop > start:
+        return
+    n = (stop - start) / max_internal_step
+    if not n <= MAX_TOTAL_STEPS:
+        from .errors import ParameterError
+        raise ParameterError(f"`max_internal_step` = {max_internal_step!r} would need {n:.3g} RK4 steps "
+                             f"over the experiment [{start!r}, {stop!r}] s (at most {MAX_TOTAL_STEPS:.0e}); "
+                             "use a larger max_internal_step")
 
 
 def substeps(step: float, max_internal_step: float) -> int:

@@ -5,7 +5,10 @@ Two sources:
   (``shared/data/hip_flexion_normative.csv``), periodic with period T;
 - :class:`Table`: a user's recorded gait (time [s], angle [rad]) through a
   natural cubic spline (C2, so r'' is continuous); outside the table's time
-  range the end values are held with zero rate.
+  range it follows ``extrapolation``: ``error`` (default: a time outside is an
+  error), ``hold`` (the end values, zero rate) or ``periodic`` (the table
+  repeats with period t_N - t_0; r' and r'' jump at the seam unless the table
+  is itself periodic).
 """
 from __future__ import annotations
 
@@ -13,12 +16,13 @@ import bisect
 import csv
 import math
 from dataclasses import dataclass, field
-from typing import List, Sequence, Tuple
+from typing import List, Optional, Sequence, Tuple
 
 from .errors import ParameterError
 from .params import ReferenceParams, _Validated, _meta
 
 TWO_PI = 2.0 * math.pi
+EXTRAPOLATIONS = ("error", "hold", "periodic")
 DEG = math.pi / 180.0
 
 
@@ -58,7 +62,13 @@ def fourier_jerk(p: ReferenceParams, t: float) -> Tuple[float, float, float, flo
 class Table:
     """Natural cubic spline through (t_i, y_i); strictly increasing times."""
 
-    def __init__(self, times: Sequence[float], values: Sequence[float], source: str = "table"):
+    def __init__(self, times: Sequence[float], values: Sequence[float], source: str = "table",
+                 extrapolation: str = "error"):
+        if extrapolation not in EXTRAPOLATIONS:
+            raise ParameterError(f"`extrapolation` must be one of {', '.join(EXTRAPOLATIONS)}, "
+                                 f"got {extrapolation!r}")
+        self.source = source
+        self.extrapolation = extrapolation
         if len(times) != len(values):
             raise ParameterError(f"{source}: {len(times)} times but {len(values)} values")
         if len(times) < 2:
@@ -74,8 +84,20 @@ class Table:
         self.y = [float(v) for v in values]
         self.m = _natural_spline_second_derivatives(self.t, self.y)
 
+    def _inside(self, t: float) -> float:
+        """``t`` mapped into the table's range by the extrapolation rule."""
+        t0, t1 = self.t[0], self.t[-1]
+        if t0 <= t <= t1 or self.extrapolation == "hold":
+            return t
+        if self.extrapolation == "periodic":
+            return t0 + (t - t0) % (t1 - t0)
+        raise ParameterError(
+            f"{self.source}: t = {t!r} s is outside the reference table's time range [{t0!r}, {t1!r}] s "
+            "(set extrapolation = 'periodic' or 'hold' to go beyond it)")
+
     def __call__(self, t: float) -> Tuple[float, float, float]:
         ts, ys, ms = self.t, self.y, self.m
+        t = self._inside(t)
         if t <= ts[0]:
             return ys[0], 0.0, 0.0
         if t >= ts[-1]:
@@ -92,13 +114,14 @@ class Table:
     def jerk(self, t: float) -> float:
         """r_dddot of the spline: piecewise constant (m_i+1 - m_i)/h_i; 0 outside the table."""
         ts, ms = self.t, self.m
+        t = self._inside(t)
         if t <= ts[0] or t >= ts[-1]:
             return 0.0
         i = bisect.bisect_right(ts, t) - 1
         return (ms[i + 1] - ms[i]) / (ts[i + 1] - ts[i])
 
     @classmethod
-    def from_csv(cls, path: str) -> "Table":
+    def from_csv(cls, path: str, extrapolation: str = "error") -> "Table":
         """Read ``time,angle`` rows (s, rad); a header row and ``#`` comments are allowed."""
         times: List[float] = []
         values: List[float] = []
@@ -119,7 +142,7 @@ class Table:
                     values.append(y)
         except OSError as exc:
             raise ParameterError(f"reference file {path!r} cannot be read: {exc.strerror}") from None
-        return cls(times, values, source=path)
+        return cls(times, values, source=path, extrapolation=extrapolation)
 
 
 def _natural_spline_second_derivatives(t: Sequence[float], y: Sequence[float]) -> List[float]:
@@ -147,6 +170,14 @@ class TableSource(_Validated):
     """Where the GaitReference FMU takes its angle from: a CSV table, or the Fourier fit."""
     table_file: str = field(default="", metadata=_meta(
         "", "CSV of time [s], angle [rad] to use instead of the Fourier fit; empty -> Fourier fit"))
+    extrapolation: str = field(default="error", metadata=_meta(
+        "", "outside the table's time range: 'error' (refused), 'hold' (end values, zero rate) or "
+        "'periodic' (the table repeats)"))
+
+    def __post_init__(self):
+        if self.extrapolation not in EXTRAPOLATIONS:
+            raise ParameterError(f"`extrapolation` must be one of {', '.join(EXTRAPOLATIONS)}, "
+                                 f"got {self.extrapolation!r}")
 
 
 def source(p: ReferenceParams, src: TableSource):
@@ -155,10 +186,20 @@ def source(p: ReferenceParams, src: TableSource):
     r_dddot feeds the controller's tracking mode (legsea_core.prefilter).
     """
     if src.table_file:
-        table = Table.from_csv(src.table_file)
+        table = Table.from_csv(src.table_file, extrapolation=src.extrapolation)
 
         def fn(t, _tb=table, _p=p):
             y, yd, ydd = _tb(t)
             return _p.offset + _p.scale * y, _p.scale * yd, _p.scale * ydd, _p.scale * _tb.jerk(t)
+        fn.table = table
         return fn
     return lambda t, _p=p: fourier_jerk(_p, t)
+
+
+def check_experiment(fn, start: float, stop: Optional[float]) -> None:
+    """Refuse, before the run, an experiment that leaves a table with extrapolation 'error'."""
+    table = getattr(fn, "table", None)
+    if table is None or table.extrapolation != "error":
+        return
+    for t in (start,) + ((stop,) if stop is not None else ()):
+        table._inside(t)

@@ -271,12 +271,19 @@ class ComponentSlave(Fmi2Slave):
 
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
         self.time = float(start_time)
+        self._stop = None if stop_time is None else float(stop_time)
         if not self._initialized:
             self._params_changed = True   # the initial state is taken at the start time
 
     def exit_initialization_mode(self):
         if self._params_changed:
             self._apply_parameters()
+        check = self.component.check_experiment
+        if check is not None and self.error is None and self.constants_ is not None:
+            try:
+                check(self.constants_, self.time, getattr(self, "_stop", None))
+            except Exception as exc:   # refused: logged as fmi2Error, never raised into the C layer
+                self._fail(str(exc))
         self._initialized = True
         self._sample_open = False
 
