@@ -11,6 +11,7 @@ CORE = ["tests/test_formulas.py", "tests/test_geometry.py", "tests/test_plant.py
         "tests/test_controller.py", "tests/test_params.py", "tests/test_reference.py"]
 GROUPS = {
     "core": CORE,
+    "robust": ["tests/test_longwalk.py"],
     "slaves": ["tests/test_slave_samples.py", "tests/test_slaves.py"],
     "compare": ["tests/test_compare.py"],
     "master": ["tests/test_master_loop.py", "tests/test_master.py"],
@@ -23,6 +24,10 @@ PID = "src/legsea_core/pid.py"
 REF = "src/legsea_core/reference.py"
 PAR = "src/legsea_core/params.py"
 FMI = "src/legsea_fmi/__init__.py"
+LYA = "src/legsea_core/lyapunov.py"
+COMPS = "src/legsea_core/components.py"
+ADA = "src/legsea_core/adaptation.py"
+PRE = "src/legsea_core/prefilter.py"
 CMP = "cosim/compare.py"
 CLI = "cosim/cli.py"
 MASTER = "cosim/master.py"
@@ -34,15 +39,15 @@ def _m(name, file, old, new, group):
 
 MUTANTS = [
     # ------------------------------------------------------------------ geometry (Eqs. 2-4, 10, 24)
-    _m("geo.L_sea.sign_d5", GEO, "(c.d4 * math.sin(b) - c.d5 * math.cos(b))", "(c.d4 * math.sin(b) + c.d5 * math.cos(b))", "core"),
-    _m("geo.delta.sign_sigma", GEO, "phi + c.alpha + 0.5 * math.pi - c.sigma", "phi + c.alpha + 0.5 * math.pi + c.sigma", "core"),
+    _m("geo.L_sea.sign_d5", GEO, "(c.d4 * sb - c.d5 * cb))", "(c.d4 * sb + c.d5 * cb))", "core"),
+    _m("geo.delta.sign_sigma", GEO, "d = phi + c.alpha + HALF_PI - c.sigma", "d = phi + c.alpha + HALF_PI + c.sigma", "core"),
     _m("geo.L2.sign", GEO, "(c.d6 * (c.d5 * cb - c.d4 * sb) - L1 * L1) / L", "(c.d6 * (c.d5 * cb - c.d4 * sb) + L1 * L1) / L", "core"),
-    _m("geo.G2.factor_2", GEO, "((L2 + L) * s * s - 2.0 * q * n)", "((L2 + L) * s * s - 1.9 * q * n)", "core"),
-    _m("geo.G1.power", GEO, "h1 = n / (s * s)", "h1 = n / s", "core"),
+    _m("geo.G2.factor_2", GEO, "* sd * sd - 2.0 * qd * nn)", "* sd * sd - 1.9 * qd * nn)", "core"),
+    _m("geo.G1.power", GEO, "G1 = kappa * nn / (sd * sd)", "G1 = kappa * nn / sd", "core"),
     _m("geo.Gtime.phi_dot_squared", GEO, "g2 * phi_dot * phi_dot + g1 * phi_ddot", "g2 * phi_dot + g1 * phi_ddot", "core"),
     _m("geo.gravity.mass_ratio", GEO, "return (c.m / c.m_C)", "return (c.m_C / c.m)", "core"),
-    _m("geo.sin_gamma.d7", GEO, "return c.d7 * math.sin(delta(c, phi))", "return c.d6 * math.sin(delta(c, phi))", "core"),
-    _m("geo.G.sign", GEO, "return -L_sea(c, phi) / (c.k", "return L_sea(c, phi) / (c.k", "core"),
+    _m("geo.sin_gamma.d7", GEO, "return c.d7 * sd / L", "return c.d6 * sd / L", "core"),
+    _m("geo.G.sign", GEO, "kappa = -1.0 / (c.k * c.d6 * c.d7)", "kappa = 1.0 / (c.k * c.d6 * c.d7)", "core"),
     # ------------------------------------------------------------------ plant (Eqs. 7, 9, 10, 22-25, 28, RK4)
     _m("plant.rhs.tau_D_sign", PLANT, "sphi + u[1] + tau) / c.J", "sphi - u[1] + tau) / c.J", "core"),
     _m("plant.rhs.damping_index", PLANT, "(-c.D * w - c.m", "(-c.D * phi - c.m", "core"),
@@ -57,13 +62,12 @@ MUTANTS = [
     _m("plant.outputs.F_sea_sign", PLANT, "dl, L, -c.k * dl)", "dl, L, c.k * dl)", "core"),
     _m("plant.initial_state.rate", PLANT, "tau_dot0 * g0 + tau0 * g1 * phi_dot0", "tau_dot0 * g0 + tau0 * g1", "core"),
     _m("plant.advance.substep", PLANT, "h = step / n", "h = step / (n + 1)", "core"),
-    _m("plant.substeps.floor", PLANT, "int(math.ceil(step / max_internal_step - 1e-9))", "int(math.floor(step / max_internal_step + 0.5))", "core"),
+    _m("plant.substeps.floor", PLANT, "int(math.ceil(n - 1e-9))", "int(math.floor(n + 0.5))", "core"),
     # ------------------------------------------------------------------ controller (Eqs. 28, 30, 34, 35, 39, 40, 45, 54, 55, 58)
-    _m("ctl.G2.factor_2", CTL, "sd * sd - 2.0 * qd * nn)", "sd * sd - 1.9 * qd * nn)", "core"),
-    _m("ctl.L2.sign", CTL, "(c.d6 * (c.d5 * cb - c.d4 * sb) - L1 * L1) / L", "(c.d6 * (c.d5 * cb - c.d4 * sb) + L1 * L1) / L", "core"),
-    _m("ctl.G1.power", CTL, "G1 = kappa * nn / (sd * sd)", "G1 = kappa * nn / sd", "core"),
     _m("ctl.Gdd.x2_squared", CTL, "Gdd = G2 * x2 * x2 + G1 * x2dot", "Gdd = G2 * x2 + G1 * x2dot", "core"),
-    _m("ctl.grav.sin", CTL, "c.g * c.d3 * sx * L /", "c.g * c.d3 * cx * L /", "core"),
+    _m("ctl.Gd.rate", CTL, "    Gd = G1 * x2\n", "    Gd = G1 * x1\n", "core"),
+    _m("ctl.kernel.G1_G2_swapped", CTL, "L, _, _, sd, _, G0, G1, G2 = kernel(c, x1)", "L, _, _, sd, _, G0, G2, G1 = kernel(c, x1)", "core"),
+    _m("ctl.grav.sin", CTL, "grav = gravity_term(c, sx, L, sd)", "grav = gravity_term(c, cx, L, sd)", "core"),
     _m("ctl.f2_30.grav_sign", CTL, "c.zeta * Gd) - grav) / G0", "c.zeta * Gd) + grav) / G0", "core"),
     _m("ctl.f2_30.zeta_sign", CTL, "(2.0 * Gd + c.zeta * G0)", "(2.0 * Gd - c.zeta * G0)", "core"),
     _m("ctl.f2_55.factor_2", CTL, "f2 = (-2.0 * z2 * Gd", "f2 = (-z2 * Gd", "core"),
@@ -73,8 +77,8 @@ MUTANTS = [
     _m("ctl.v1dot.index", CTL, "p.k1 * (z2 - v_x_d)", "p.k1 * (z2 - v_x)", "core"),
     _m("ctl.vxdd.factor_2", CTL, "+ 2.0 * (kx1_d * x2", "+ 1.0 * (kx1_d * x2", "core"),
     _m("ctl.vx35.theta2_sign", CTL, "kr * r + t1 * sx + t2\n", "kr * r + t1 * sx - t2\n", "core"),
-    _m("ctl.law45.Kx1_index", CTL, "-(gx11 * x1 + gx12 * x2) * sig", "-(gx11 * x1 + gx12 * x1) * sig", "core"),
-    _m("ctl.law45.Kr_sign", CTL, "kr_d = -gr * r * sig", "kr_d = gr * r * sig", "core"),
+    _m("ctl.law45.Kx1_index", CTL, "-(gx11 * x1 + gx12 * x2) * sa", "-(gx11 * x1 + gx12 * x1) * sa", "core"),
+    _m("ctl.law45.Kr_sign", CTL, "kr_d = -gr * r * sa", "kr_d = gr * r * sa", "core"),
     _m("ctl.law45.Theta_regressor", CTL, "t1_d = -(gt11 * sx", "t1_d = -(gt11 * cx", "core"),
     _m("ctl.sig.PB_swap", CTL, "sig = PB0 * e1 + PB1 * e2", "sig = PB1 * e1 + PB0 * e2", "core"),
     _m("ctl.sig_dot.sign", CTL, "PB0 * (x2 - xmd1)", "PB0 * (x2 + xmd1)", "core"),
@@ -85,8 +89,8 @@ MUTANTS = [
     _m("ctl.difference.divide", CTL, "raw = (x2 - s[MEM_X2]) / h", "raw = (x2 - s[MEM_X2]) * h", "core"),
     _m("ctl.step.filter_pending", CTL, "new[FILT_PENDING] = ev.x2dot", "new[FILT_PENDING] = 0.0", "core"),
     _m("ctl.latch.index", CTL, "new[MEM_X2] = previous_inputs[X2]", "new[MEM_X2] = previous_inputs[X1]", "core"),
-    _m("ctl.lyapunov.trace", CTL, "[b, a + d, c]", "[b, a - d, c]", "core"),
-    _m("ctl.lyapunov.offdiag_half", CTL, "-0.5 * (Q[0][1] + Q[1][0])", "-1.0 * (Q[0][1] + Q[1][0])", "core"),
+    _m("ctl.lyapunov.trace", LYA, "[b, a + d, c]", "[b, a - d, c]", "core"),
+    _m("ctl.lyapunov.offdiag_half", LYA, "-0.5 * (Q[0][1] + Q[1][0])", "-1.0 * (Q[0][1] + Q[1][0])", "core"),
     _m("ctl.constants.PB_index", CTL, "PB=(P[0][1], P[1][1])", "PB=(P[0][0], P[1][1])", "core"),
     _m("ctl.constants.Lambda", CTL, "Lam=1.0 / nominal.J", "Lam=1.0 / nominal.m", "core"),
     # ------------------------------------------------------------------ PID
@@ -122,14 +126,26 @@ MUTANTS = [
     _m("ref.table.finite_values", REF, "if not (math.isfinite(times[i]) and math.isfinite(values[i])):", "if not math.isfinite(times[i]):", "core"),
     _m("cmp.reader.first_column", CMP, 'if first_col.lower() != "time":', "if False:", "compare"),
     # ------------------------------------------------------------------ slaves (legsea_fmi and the slave modules)
-    _m("slave.output_index_shift", FMI, "sl._vr_out[len(sl.vars) - 1] = index", "sl._vr_out[len(sl.vars) - 1] = index - 1", "slaves"),
-    _m("slave.plant.state_attr_dropped", "src/plant_fmu/legsea_plant_slave.py", '_state_attrs = ("x", "t")', '_state_attrs = ("t",)', "slaves"),
-    _m("slave.state.internal_not_saved", FMI, "for a in self._state_attrs}", "for a in ()}", "slaves"),
-    _m("slave.inputs_not_stale", FMI, "            Fmi2Slave.set_real(self, [vr], [v])\n    self._stale = True", "            Fmi2Slave.set_real(self, [vr], [v])", "slaves"),
-    _m("slave.new_sample_hook", FMI, "        self._on_new_sample()", "        pass", "slaves"),
-    _m("slave.error_still_steps", FMI, "Fmi2Status.error)\n        return False", "Fmi2Status.error)\n        return True", "slaves"),
-    _m("slave.plant.inputs_swapped", "src/plant_fmu/legsea_plant_slave.py", "(self.U_eq, self.tau_D)", "(self.tau_D, self.U_eq)", "slaves"),
-    _m("slave.plant.singularity_check", "src/plant_fmu/legsea_plant_slave.py", "lever <= 1e-3", "lever <= -1e-3", "slaves"),
+    # ------------------------------------------------------------------ robust laws and tracking mode (issue 10)
+    _m("ada.sigma.sign", ADA, "d = [d[i] - leak[i] for i in range(5)]", "d = [d[i] + leak[i] for i in range(5)]", "robust"),
+    _m("ada.emod.abs", ADA, "w = rb.sigma + rb.nu * abs(s)", "w = rb.sigma + rb.nu * s", "robust"),
+    _m("ada.theta0.ignored", ADA, "dev = [theta[i] - rb.theta0[i] for i in range(5)]", "dev = [theta[i] for i in range(5)]", "robust"),
+    _m("ada.deadzone.offset", ADA, "        return s - g0, s_d", "        return s, s_d", "robust"),
+    _m("ada.projection.direction", ADA, "(theta[i] >= rb.hi[i] and d[i] > 0.0)", "(theta[i] >= rb.hi[i] and d[i] < 0.0)", "robust"),
+    _m("ada.clip.bounds", ADA, "min(rb.hi[i], max(rb.lo[i], theta[i]))", "max(rb.lo[i], theta[i])", "robust"),
+    _m("pre.command.a1", PRE, "(r_dd + a1 * r_d + a0 * r) / b", "(r_dd + a0 * r_d + a1 * r) / b", "robust"),
+    _m("pre.command.rate", PRE, "(r_ddd + a1 * r_dd + a0 * r_d) / b", "(r_ddd + a1 * r_dd) / b", "robust"),
+    # the slaves are ComponentSlave (src/legsea_fmi) over the declarations (src/legsea_core/components.py)
+    _m("slave.output_index_shift", FMI, "        return float(self._ev[0][i])", "        return float(self._ev[0][i - 1])", "slaves"),
+    _m("slave.state.internal_not_saved", FMI, '"state": copy.deepcopy(self.state)', '"state": None', "slaves"),
+    _m("slave.inputs_not_stale", FMI, "            self._ev_inputs_stale = True", "            pass", "slaves"),
+    _m("slave.feedthrough_ignored", FMI, "(self._ev_inputs_stale and self._direct[i])", "(self._ev_inputs_stale and False)", "slaves"),
+    _m("slave.new_sample_hook", FMI, "                self.state = latch(self.state, list(self._u))", "                pass", "slaves"),
+    _m("slave.error_still_steps", FMI, "                     Fmi2Status.error)\n            return False", "                     Fmi2Status.error)\n            return True", "slaves"),
+    _m("slave.step_rejected_ok", FMI, "            self._fail(str(exc))\n            return False", "            self._fail(str(exc))\n            return True", "slaves"),
+    _m("slave.non_finite_passes", FMI, "            if not math.isfinite(v):", "            if math.isnan(v) and False:", "slaves"),
+    _m("slave.experiment_not_checked", FMI, "        if check is not None and self.error is None", "        if False and check is not None", "slaves"),
+    _m("slave.plant.singularity_check", "src/legsea_core/components.py", "lever <= 1e-3", "lever <= -1e-3", "slaves"),
     # ------------------------------------------------------------------ comparison (cosim/compare.py, cli)
     _m("cmp.dt.min", CMP, "dt = max(tol.atol_t, tol.rtol_t", "dt = min(tol.atol_t, tol.rtol_t", "compare"),
     _m("cmp.dy.abs_rmax", CMP, "max(rmax - rmin, abs(rmin), tol.nominal)", "max(rmax - rmin, abs(rmax), tol.nominal)", "compare"),
@@ -158,15 +174,15 @@ MUTANTS = [
     _m("cmp.cli.exit_fail", CLI, "return 0 if c.passed else 1", "return 0", "compare"),
     _m("cmp.cli.window_upper", CLI, "float(hi) if hi.strip() else None)", "None)", "compare"),
     # ------------------------------------------------------------------ master (cosim/master.py)
-    _m("master.time_grid", MASTER, "t = start + k * step", "t = start + (k + 1) * step", "master"),
+    _m("master.time_grid", MASTER, "advance(seq, start + k * h, h)", "advance(seq, start + (k + 1) * h, h)", "master"),
     _m("master.offset_dropped", MASTER, "f * seq[si].values[so] + o", "f * seq[si].values[so]", "master"),
     _m("master.factor_dropped", MASTER, "f * seq[si].values[so] + o", "seq[si].values[so] + o", "master"),
     _m("master.status_error_ignored", MASTER, "if st > 1:", "if st > 3:", "master"),
-    _m("master.jacobi_is_gauss_seidel", MASTER, 'gs = algorithm == "gauss-seidel"', "gs = True", "master"),
-    _m("master.gauss_seidel_is_jacobi", MASTER, 'gs = algorithm == "gauss-seidel"', "gs = False", "master"),
-    _m("master.record_every", MASTER, "steps_done % every == 0", "steps_done % every == 1", "master"),
-    _m("master.record_time", MASTER, "record(start + steps_done * step)", "record(start + k * step)", "master"),
-    _m("master.step_counter", MASTER, "steps_done = k + 1", "steps_done = k", "master"),
+    _m("master.jacobi_is_gauss_seidel", MASTER, "ALGORITHM_STEPS[algorithm]", "ALGORITHM_STEPS['gauss-seidel']", "master"),
+    _m("master.gauss_seidel_is_jacobi", MASTER, "ALGORITHM_STEPS[algorithm]", "ALGORITHM_STEPS['jacobi']", "master"),
+    _m("master.record_every", MASTER, "if done % every == 0:", "if done % every == 1:", "master"),
+    _m("master.record_time", MASTER, "record(row(start + done * h))", "record(row(start + k * h))", "master"),
+    _m("master.step_counter", MASTER, "                done = k + 1\n", "                done = k\n", "master"),
     _m("master.init_propagation", MASTER, "for _ in range(len(seq)):", "for _ in range(0):", "master"),
     _m("master.init_log_check", MASTER, "if any(s >= 3 for s, _ in inst.logs):", "if False:", "master"),
     _m("master.wiring_output_index", MASTER, "src.out_index[con.start_connector]", "src.out_index[con.start_connector] - 1", "master"),
