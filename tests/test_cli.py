@@ -75,6 +75,6 @@ def test_failure_mid_run_writes_the_rows_so_far(walking_ssd, tmp_path):
 
 def test_check_and_validate(walking_ssd, built_fmus):
     p = cosim("check", walking_ssd)
-    assert p.returncode == 0 and "order reference, plant, controller" in p.stdout
+    assert p.returncode == 0 and "order reference, disturbance, plant, controller" in p.stdout
     p = cosim("validate", built_fmus / "LegSeaPlant.fmu")
     assert p.returncode == 0 and "no problems found" in p.stdout

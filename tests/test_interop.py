@@ -33,7 +33,7 @@ def test_libcosim_runs_walking_ssd_and_agrees_with_our_jacobi(walking_ssd, libco
     lc, _ = libcosim_walking
     ours = simulate(load_system(str(walking_ssd)), stop=2.0, algorithm="jacobi").df
     c = compare_frames(lc, ours, test_path="libcosim", reference_path="cosim jacobi")
-    assert len(c.signals) == 23   # 22 + reference.r_dddot (tracking mode)
+    assert len(c.signals) == 24   # 22 + reference.r_dddot (tracking mode) + disturbance.y
     assert c.passed, [(s.name, s.reason) for s in c.failed]
 
 

@@ -76,7 +76,7 @@ def test_settings_are_validated(walking_ssd):
 
 def test_order_and_output_interval(walking_ssd):
     spec = load_system(str(walking_ssd))
-    assert stepping_order(check_system(spec)) == ["reference", "plant", "controller"]
+    assert stepping_order(check_system(spec)) == ["reference", "disturbance", "plant", "controller"]
     every = simulate(spec, stop=0.1, step=1e-3)
     r = simulate(spec, stop=0.1, step=1e-3, output_interval=1e-2)
     assert r.steps == 100 and every.steps == 100
@@ -85,7 +85,7 @@ def test_order_and_output_interval(walking_ssd):
     assert r.rows == every.rows[::10]
     assert r.settings["output_interval"] == 1e-2
     assert r.columns[0] == "time" and "controller.U_eq" in r.columns
-    assert len(r.columns) == 24   # time + 4 reference + 12 controller + 7 plant
+    assert len(r.columns) == 25   # time + 4 reference + 12 controller + 7 plant + disturbance.y
 
 
 def test_failure_mid_run_keeps_the_rows_and_names_fmu_and_time(walking_ssd):
@@ -135,7 +135,7 @@ def test_zipped_ssp_with_fmus_inside_runs(built_fmus, tmp_path):
     ssp = tmp_path / "walking.ssp"
     with zipfile.ZipFile(ssp, "w") as zf:
         zf.writestr("SystemStructure.ssd", text)
-        for name in ("LegSeaPlant", "MracBacksteppingController", "GaitReference"):
+        for name in ("LegSeaPlant", "MracBacksteppingController", "GaitReference", "SignalSource"):
             zf.write(built_fmus / f"{name}.fmu", f"resources/{name}.fmu")
     spec = load_system(str(ssp))
     assert spec.step_size == 1e-3 and spec.stop_time == 10.0 and spec.algorithm == "gauss-seidel"
@@ -299,7 +299,7 @@ def test_profile_is_the_same_run_with_timers(walking_ssd):
     plain = simulate(spec, stop=0.1)
     prof = simulate(spec, stop=0.1, profile=True)
     assert prof.rows == plain.rows and plain.step_cost == {}
-    assert list(prof.step_cost) == ["reference", "controller", "plant"]
+    assert list(prof.step_cost) == ["reference", "controller", "plant", "disturbance"]
     assert all(0 < c for c in prof.step_cost.values())
     assert sum(prof.step_cost.values()) * prof.steps < prof.wall_time
 
@@ -307,10 +307,10 @@ def test_profile_is_the_same_run_with_timers(walking_ssd):
 def test_explicit_order_is_used_and_changes_the_coupling(walking_ssd):
     spec = load_system(str(walking_ssd))
     default = simulate(spec, stop=0.05)
-    same = simulate(spec, stop=0.05, order=["reference", "plant", "controller"])
-    other = simulate(spec, stop=0.05, order=["controller", "reference", "plant"])
+    same = simulate(spec, stop=0.05, order=["reference", "disturbance", "plant", "controller"])
+    other = simulate(spec, stop=0.05, order=["controller", "reference", "disturbance", "plant"])
     assert same.rows == default.rows
-    assert other.settings["order"] == ["controller", "reference", "plant"]
+    assert other.settings["order"] == ["controller", "reference", "disturbance", "plant"]
     assert other.rows != default.rows and other.rows[0] == default.rows[0]
     jac = simulate(spec, stop=0.05, algorithm="jacobi")
     assert jac.rows != default.rows and jac.settings["algorithm"] == "jacobi"

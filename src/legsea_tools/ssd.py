@@ -6,10 +6,21 @@ writes scenarios/walking.ssd (MRAC + Python plant), walking_pid.ssd (the PID
 controller swapped in) and walking_native.ssd (the C plant swapped in), and the
 long walks of docs/robust.md: walking_long.ssd (the paper's laws, 600 s),
 walking_robust.ssd (the recommended robust adaptation, 600 s) and
-walking_tracking.ssd (the same with the tracking mode on). The
-comparison study writes variants of them (plant parameters off, a disturbance
-source on tau_D) into its output folder. The test suite checks that the shipped
-files are what this module writes.
+walking_tracking.ssd (the same with the tracking mode on), and walking_bindings.ssd
+(parameter bindings that differ from the FMUs' defaults: damping, start angle, gait
+period; the cross-tool test of bindings). The comparison study writes variants of them
+(plant parameters off, a disturbance) into its output folder. The test suite checks
+that the shipped files are what this module writes.
+
+Every system has a ``disturbance`` component (a SignalSource, y = 0 unless its
+parameters say otherwise) wired to plant.tau_D: every input of the plant is connected,
+so a tool that does not apply parameter bindings, or that wires an unconnected input
+anyway (fmpy's ``simulate_ssp``), runs it unchanged, and a disturbance is a parameter
+set of that component. Each file carries the step in three annotations: ours
+(``org.cosim.master``, in DefaultExperiment), libcosim's (``com.opensimulationplatform``,
+in DefaultExperiment) and OMSimulator's (``org.openmodelica``, on the ssd:System: its
+``oms:SimulationInformation`` / ``oms:FixedStepMaster`` is what gives OMSimulator the
+system's type; docs/interop.md cites its source).
 """
 from __future__ import annotations
 
@@ -29,6 +40,17 @@ _DECL = {"mrac": MRAC, "pid": PID}
 CONTROLLER_IN = MRAC.input_names()
 # outputs listed as connectors although nothing is wired to them (recorded for the plots)
 EXTRA_CONNECTORS = {"controller": ("xm1", "e1")}
+# the disturbance source on plant.tau_D, part of every system (module docstring)
+DISTURBANCE_WIRE = ("disturbance", "y", "plant", "tau_D")
+
+# OMSimulator's SSP 1.0 vendor annotation (src/OMSimulatorLib/ssd/Tags.cpp, Model.cpp getSystemType,
+# SystemWC.cpp importFromSSD_SimulationInformation): element names are matched literally with
+# their prefixes ("ssc:Annotation", "oms:Annotations", "oms:SimulationInformation",
+# "oms:FixedStepMaster"); "oms-ma" is its fixed-step master's name.
+OMS_ANNOTATION_TYPE = "org.openmodelica"
+OMS_NS = "https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd"
+OMS_MASTER = "oms-ma"
+OMS_TOLERANCE = 1e-4      # OMSimulator's default; a fixed-step master does not use it
 
 
 def _connectors(role, component, wires):
@@ -42,6 +64,10 @@ def _connectors(role, component, wires):
 # the recommended robust adaptation and the tracking mode (docs/robust.md), as FMU parameters
 from .longwalk_study import RECOMMENDED, TRACKING, fmu_parameters  # noqa: E402
 ROBUST = fmu_parameters(RECOMMENDED)
+# the step between two communication points: a master that accumulates time (fmpy's SSP runner,
+# time += h) and one that counts steps switch at the same step
+BINDINGS = {"plant": {"D": 0.8, "phi0": 0.3}, "reference": {"period": 1.25},
+            "disturbance": {"step_height": 0.1, "step_time": 2.0005}}
 SHIPPED = {"walking.ssd": dict(controller="mrac", plant="python"),
            "walking_pid.ssd": dict(controller="pid", plant="python"),
            "walking_native.ssd": dict(controller="mrac", plant="native"),
@@ -49,29 +75,28 @@ SHIPPED = {"walking.ssd": dict(controller="mrac", plant="python"),
            "walking_robust.ssd": dict(controller="mrac", plant="python", stop=600.0,
                                       parameters={"controller": dict(ROBUST)}),
            "walking_tracking.ssd": dict(controller="mrac", plant="python", stop=600.0,
-                                        parameters={"controller": fmu_parameters(TRACKING)})}
+                                        parameters={"controller": fmu_parameters(TRACKING)}),
+           # bindings that differ from the FMUs' defaults (D = 0.5, phi0 = 0.2, period = 1.0, no disturbance)
+           "walking_bindings.ssd": dict(controller="mrac", plant="python", stop=4.0,
+                                        parameters=BINDINGS)}
 
 
 def walking_ssd(controller: str = "mrac", plant: str = "python", fmu_dir: str = "../fmus",
                 parameters: Optional[Mapping[str, Mapping[str, float]]] = None,
                 disturbance: Optional[Mapping[str, float]] = None, stop: float = 10.0,
                 step: float = 1e-3, name: str = "walking") -> str:
-    """The .ssd text. ``disturbance``: SignalSource parameters wired to plant.tau_D."""
+    """The .ssd text. ``disturbance``: parameters of the SignalSource wired to plant.tau_D
+    (None: its defaults, y = 0)."""
     params: Dict[str, Dict[str, float]] = {"reference": {"period": 1.0}, "controller": {},
-                                           "plant": {"phi0": 0.2}}
-    if disturbance is None:
-        params["plant"]["tau_D"] = 0.0
+                                           "plant": {"phi0": 0.2}, "disturbance": dict(disturbance or {})}
     for comp, values in (parameters or {}).items():
         params.setdefault(comp, {}).update(values)
     wires = list(wires_for({"reference": GAIT, "controller": _DECL[controller], "plant": PLANT}))
-    if disturbance is not None:
-        wires.append(("disturbance", "y", "plant", "tau_D"))
+    wires.append(DISTURBANCE_WIRE)
     comps = [("reference", GAIT.name, _connectors("reference", GAIT, wires)),
              ("controller", CONTROLLERS[controller], _connectors("controller", _DECL[controller], wires)),
-             ("plant", PLANTS[plant], _connectors("plant", PLANT, wires))]
-    if disturbance is not None:
-        comps.append(("disturbance", SIGNAL.name, _connectors("disturbance", SIGNAL, wires)))
-        params["disturbance"] = dict(disturbance)
+             ("plant", PLANTS[plant], _connectors("plant", PLANT, wires)),
+             ("disturbance", SIGNAL.name, _connectors("disturbance", SIGNAL, wires))]
     what = {"mrac": "MRAC back-stepping controller", "pid": "cascade PID controller"}[controller]
     out = ['<?xml version="1.0" encoding="UTF-8"?>',
            f"<!-- Written by legsea_tools.ssd ({name}): gait reference -> {what} <-> leg + SEA plant "
@@ -82,6 +107,7 @@ def walking_ssd(controller: str = "mrac", plant: str = "python", fmu_dir: str = 
            '    xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon"',
            '    xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues"',
            '    xmlns:osp="http://opensimulationplatform.com/SSP/OSPAnnotations"',
+           f'    xmlns:oms="{OMS_NS}"',
            '    xmlns:cosim="urn:cosim">',
            f"  <ssd:System name={quoteattr(name)}>", "    <ssd:Elements>"]
     for cname, fmu, connectors in comps:
@@ -107,7 +133,7 @@ def walking_ssd(controller: str = "mrac", plant: str = "python", fmu_dir: str = 
     out += ["    </ssd:Elements>", "    <ssd:Connections>"]
     out += [f'      <ssd:Connection startElement="{a}" startConnector="{b}" endElement="{c}" endConnector="{d}"/>'
             for a, b, c, d in wires]
-    out += ["    </ssd:Connections>", "  </ssd:System>",
+    out += ["    </ssd:Connections>"] + oms_annotation(step) + ["  </ssd:System>",
             f'  <ssd:DefaultExperiment startTime="0.0" stopTime="{float(stop)!r}">',
             "    <ssd:Annotations>",
             '      <ssc:Annotation type="org.cosim.master">',
@@ -124,6 +150,23 @@ def walking_ssd(controller: str = "mrac", plant: str = "python", fmu_dir: str = 
             "  </ssd:DefaultExperiment>",
             "</ssd:SystemStructureDescription>"]
     return "\n".join(out) + "\n"
+
+
+def oms_annotation(step: float, indent: str = "    ") -> list:
+    """OMSimulator's system annotation (lines, last child of ssd:System): without it OMSimulator
+    cannot tell the system's type and rejects the file ("Unable to add System")."""
+    return [f"{indent}<!-- OMSimulator takes the system's type (a weakly coupled, fixed-step master) and its",
+            f"{indent}     step from its own annotation; names as its reader matches them (with prefixes). -->",
+            f"{indent}<ssd:Annotations>",
+            f'{indent}  <ssc:Annotation type="{OMS_ANNOTATION_TYPE}">',
+            f"{indent}    <oms:Annotations>",
+            f"{indent}      <oms:SimulationInformation>",
+            f'{indent}        <oms:FixedStepMaster description="{OMS_MASTER}" stepSize="{float(step)!r}" '
+            f'absoluteTolerance="{OMS_TOLERANCE!r}" relativeTolerance="{OMS_TOLERANCE!r}"/>',
+            f"{indent}      </oms:SimulationInformation>",
+            f"{indent}    </oms:Annotations>",
+            f"{indent}  </ssc:Annotation>",
+            f"{indent}</ssd:Annotations>"]
 
 
 def main() -> int:
