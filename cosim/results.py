@@ -349,12 +349,50 @@ def versions() -> Dict[str, str]:
     return out
 
 
+def columns(result: Result) -> Dict[str, Dict[str, object]]:
+    """Unit, description, causality and type of every CSV column, from the FMUs' own model
+    descriptions (the CSV header stays as FMPy writes it: names only). A column ``inst.var``
+    is variable ``var`` of the component ``inst``; its unit is the variable's ``unit`` or that
+    of its declared type ("" where the FMU declares none). ``time``: "s", the communication
+    point. A component whose model description cannot be read gives what is known (nothing)."""
+    out: Dict[str, Dict[str, object]] = {"time": dict(unit="s", description="communication point",
+                                                     causality="independent", type="Real")}
+    models: Dict[str, Dict[str, object]] = {}
+    for col in result.columns[1:]:
+        inst, _, var = col.partition(".")
+        if inst not in models:
+            models[inst] = _variables(result.components.get(inst, {}).get("source"))
+        v = models[inst].get(var)
+        if v is None:
+            out[col] = dict(unit="", description="", causality="", type="")
+            continue
+        dt = getattr(v, "declaredType", None)
+        out[col] = dict(unit=getattr(v, "unit", None) or getattr(dt, "unit", None) or "",
+                        description=getattr(v, "description", None) or getattr(dt, "description", None) or "",
+                        causality=v.causality or "", type=v.type or "")
+        display = getattr(v, "displayUnit", None) or getattr(dt, "displayUnit", None)
+        if display and display != out[col]["unit"]:
+            out[col]["displayUnit"] = display
+    return out
+
+
+def _variables(source) -> Dict[str, object]:
+    if not source:
+        return {}
+    try:
+        from fmpy import read_model_description
+        return {v.name: v for v in read_model_description(source, validate=False).modelVariables}
+    except Exception:   # the run's own check read it; a file gone since then only loses the units
+        return {}
+
+
 def sidecar(result: Result) -> Dict[str, object]:
     return {
         "status": result.status,
         "message": result.message,
         "settings": result.settings,
         "components": result.components,
+        "columns": columns(result),
         "warnings": result.warnings,
         "steps": result.steps,
         "rows": len(result.rows),

@@ -92,11 +92,12 @@ MRAC_OUTPUTS = (Signal("U_eq", "m/s2", "control input of the SEA (Eq. 58)"),
                 Signal("xm2", "rad/s", "reference model rate (Eq. 34)"),
                 Signal("e1", "rad", "model-following error x1 - xm1 (Eq. 39)"),
                 Signal("e2", "rad/s", "model-following error x2 - xm2 (Eq. 39)"),
-                Signal("Kx1", "1", "adaptive gain K_x1 (Eq. 45)"),
-                Signal("Kx2", "1", "adaptive gain K_x2 (Eq. 45)"),
-                Signal("Kr", "1", "adaptive gain K_r (Eq. 45)"),
-                Signal("Theta1", "1", "adaptive gain Theta_1 (Eq. 45)"),
-                Signal("Theta2", "1", "adaptive gain Theta_2 (Eq. 45)"))
+                # units from Eq. (35), v_x [N.m] = Kx1 x1 + Kx2 x2 + Kr r + Theta1 sin x1 + Theta2
+                Signal("Kx1", "N.m/rad", "adaptive gain K_x1 (Eq. 45)"),
+                Signal("Kx2", "N.m.s/rad", "adaptive gain K_x2 (Eq. 45)"),
+                Signal("Kr", "N.m/rad", "adaptive gain K_r (Eq. 45)"),
+                Signal("Theta1", "N.m", "adaptive gain Theta_1 (Eq. 45)"),
+                Signal("Theta2", "N.m", "adaptive gain Theta_2 (Eq. 45)"))
 
 
 def _mrac_evaluate(cc, s, u, h):
