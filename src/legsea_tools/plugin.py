@@ -151,6 +151,8 @@ def _bench(a) -> int:
 
 def add_run_arguments(p) -> None:
     p.add_argument("--no-plots", action="store_true", help="do not write the PNG figures")
+    p.add_argument("--plot-window", metavar="START:STOP", default=None,
+                   help="plot only this span [s], e.g. 0:10 or 590: (the metrics are of the whole run)")
     p.add_argument("--transient", type=float, default=None,
                    help=f"seconds excluded from the metrics (default {TRANSIENT:g}; 0 for a run "
                    "that is not longer than that)")
@@ -186,6 +188,15 @@ def check_run(args, spec) -> None:
     start = args.start if args.start is not None else (spec.start_time or 0.0)
     stop = args.stop if args.stop is not None else spec.stop_time
     span = stop - start if stop is not None and math.isfinite(stop) and math.isfinite(start) else None
+    window = getattr(args, "plot_window", None)
+    if window is not None:
+        from .analysis import parse_window
+        try:
+            lo, hi = parse_window(window)
+        except ValueError as exc:
+            raise PluginUsageError(f"--plot-window: {exc}") from None
+        if stop is not None and lo is not None and math.isfinite(stop) and lo >= stop:
+            raise PluginUsageError(f"--plot-window {window!r} starts at or after the run's end ({stop!r} s)")
     if transient is None:
         args.transient = TRANSIENT if span is None or span > TRANSIENT else 0.0
         return
@@ -198,8 +209,10 @@ def check_run(args, spec) -> None:
 def report(result, out, args, log) -> Optional[dict]:
     """Walking metrics (printed) and plots next to the CSV; nothing for other systems."""
     from .scenario import report as walking_report
+    from .analysis import parse_window
     m = walking_report(result.df, out, plots=not getattr(args, "no_plots", False),
-                       transient=getattr(args, "transient", None) or 0.0)
+                       transient=getattr(args, "transient", None) or 0.0,
+                       window=parse_window(getattr(args, "plot_window", None)))
     return m or None
 
 

@@ -28,12 +28,15 @@ def ensure_fmus(log=print) -> None:
     build(log=log)
 
 
-def report(df, csv_path: str, plots: bool = True, transient: float = 2.0, log=print) -> dict:
-    """Metrics (printed) and plots next to the CSV, if the result is a walking loop."""
+def report(df, csv_path: str, plots: bool = True, transient: float = 2.0, log=print,
+           window=None) -> dict:
+    """Metrics (printed) and plots next to the CSV, if the result is a walking loop.
+    ``window``: (start, stop) [s] of the plots (the metrics are of the whole run)."""
     from . import analysis
     missing = analysis.missing_columns(df)
     if missing:
-        log(f"(no walking metrics: the result has no {', '.join(missing[:3])}...)")
+        log(f"(no walking metrics or plots: the result is not a walking loop, it has no "
+            f"{', '.join(missing[:3])}{'...' if len(missing) > 3 else ''})")
         return {}
     m = analysis.metrics(df, transient)
     log("metrics:")
@@ -44,8 +47,10 @@ def report(df, csv_path: str, plots: bool = True, transient: float = 2.0, log=pr
     if plots:
         out = Path(csv_path).parent
         stem = Path(csv_path).stem
-        for p in analysis.plot(df, str(out), prefix=stem):
+        for p in analysis.plot(df, str(out), prefix=stem, window=window):
             log(f"wrote {p}")
+        if not analysis.has_gains(df):
+            log("(no Fig. 5: the controller has no adaptive gains)")
     # JSON-friendly (NaN -> None): the flat metrics plus the per-cycle arrays under "per_cycle"
     from .longwalk import per_cycle
     period = m.get("period_s")
