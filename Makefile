@@ -5,7 +5,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 
-.PHONY: setup build run test mutants stability bench study longwalk scenarios figure references clean
+.PHONY: setup build run test mutants stability bench study longwalk scenarios figure figures references clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -61,9 +61,16 @@ scenarios: $(STAMP)
 references: $(STAMP)
 	$(BIN)/python -m legsea_tools.references
 
-# the README's figure, from a fresh run
-figure: run
-	mkdir -p docs/img && cp results/walking_fig2_angle.png docs/img/walking_fig2_angle.png
+# every figure the README shows, from fresh runs (walking.ssd; the MRAC vs PID study's step scenario)
+figures: $(STAMP)
+	$(BIN)/cosim run
+	$(BIN)/cosim study --out results/study
+	mkdir -p docs/img
+	cp results/walking_fig2_angle.png docs/img/walking_fig2_angle.png
+	cp results/walking_fig4_torque.png docs/img/walking_fig4_torque.png
+	cp results/study/step.png docs/img/study_step.png
+
+figure: figures
 
 clean:
 	rm -rf results fmus/*.fmu fmus/.build-stamp-*

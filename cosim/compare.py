@@ -396,6 +396,7 @@ def write_report(c: Comparison, outdir: str, failed_only: bool = False, plots: b
         json.dump(c.summary(), f, indent=2, default=float)
         f.write("\n")
     chosen = [s for s in c.signals if (not failed_only or not s.passed)]
+    units = {**_sidecar_units(c.reference_path), **_sidecar_units(c.test_path)}
     entries = []
     for s in chosen:
         safe = re.sub(r"[^A-Za-z0-9_.-]", "_", s.name)
@@ -408,7 +409,7 @@ def write_report(c: Comparison, outdir: str, failed_only: bool = False, plots: b
                     f.write(",".join(map(repr, map(float, row))) + "\n")
             files["csv"] = os.path.basename(csv_path)
             if plots:
-                files["png"] = _plot_signal(s, os.path.join(outdir, f"{safe}.png"))
+                files["png"] = _plot_signal(s, os.path.join(outdir, f"{safe}.png"), units.get(s.name, ""))
         entries.append((s, files))
     index = os.path.join(outdir, "index.html")
     with open(index, "w") as f:
@@ -440,22 +441,61 @@ def _esc(text: str) -> str:
             .replace("'", "&#39;"))
 
 
-def _plot_signal(s: SignalResult, path: str) -> str:
+def _sidecar_units(path: str) -> Dict[str, str]:
+    """Units of a result's columns from its JSON sidecar (``columns``, as cosim run writes it),
+    or {} (no sidecar, another tool's file)."""
+    try:
+        with open(os.path.splitext(str(path))[0] + ".json") as f:
+            cols = json.load(f).get("columns") or {}
+        return {k: str(v.get("unit") or "") for k, v in cols.items() if isinstance(v, dict)}
+    except (OSError, ValueError, AttributeError):
+        return {}
+
+
+def failing_span(s: SignalResult, pad: float = 0.25) -> Optional[Tuple[float, float]]:
+    """The time span holding every sample outside the tube, padded by ``pad`` of its length
+    (at least 5 samples' spacing), or None (the signal passed)."""
+    if s.error is None or not np.any(s.error > 0):
+        return None
+    tb = s.time[s.error > 0]
+    dt = float(np.median(np.diff(s.time))) if s.time.size > 1 else 0.0
+    width = max(float(tb[-1] - tb[0]), 10 * dt)
+    extra = max(pad * width, 5 * dt)
+    return (max(float(s.time[0]), float(tb[0]) - extra), min(float(s.time[-1]), float(tb[-1]) + extra))
+
+
+def _plot_signal(s: SignalResult, path: str, unit: str = "") -> str:
+    """Reference, tube and test over the whole span; for a failing signal whose failures fill
+    less than half of it, a second row zoomed on them; the distance outside the tube below."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 5), sharex=True, gridspec_kw={"height_ratios": [3, 1]})
-    a1.fill_between(s.time, s.lower, s.upper, color="C0", alpha=0.2, label="tube")
-    a1.plot(s.time, s.reference, color="C0", lw=1, label="reference")
-    a1.plot(s.time, s.test, color="C1", lw=1, ls="--", label="test")
+    span = failing_span(s)
+    zoom = span is not None and (span[1] - span[0]) < 0.5 * (float(s.time[-1]) - float(s.time[0]))
+    rows = 3 if zoom else 2
+    fig, axes = plt.subplots(rows, 1, figsize=(9.5, 2.6 * rows + 0.6),
+                             gridspec_kw={"height_ratios": [3, 3, 1.5][:rows - 1] + [1.5]})
+    ylab = f"{s.name} [{unit}]" if unit else s.name
+    views = [(axes[0], None)] + ([(axes[1], span)] if zoom else [])
     bad = s.error > 0
-    if np.any(bad):
-        a1.plot(s.time[bad], s.test[bad], "rx", ms=4, label="outside")
-    a1.set_title(f"{s.name}: {'pass' if s.passed else 'FAIL'}")
-    a1.legend(loc="best")
-    a2.plot(s.time, s.error, color="C3")
-    a2.set(xlabel="time [s]", ylabel="error")
-    for a in (a1, a2):
+    for ax, window in views:
+        m = (np.ones(s.time.size, bool) if window is None
+             else (s.time >= window[0]) & (s.time <= window[1]))
+        ax.fill_between(s.time[m], s.lower[m], s.upper[m], color="C0", alpha=0.2, label="tube")
+        ax.plot(s.time[m], s.reference[m], color="C0", lw=1, label="reference")
+        ax.plot(s.time[m], s.test[m], color="C1", lw=1, ls="--", label="test")
+        if np.any(bad & m):
+            ax.plot(s.time[bad & m], s.test[bad & m], "rx", ms=4, label="outside the tube")
+        ax.set_ylabel(ylab)
+        if window is not None:
+            ax.set_title(f"zoom on the failures: {window[0]:.6g} .. {window[1]:.6g} s", fontsize="medium")
+            axes[0].axvspan(window[0], window[1], color="r", alpha=0.08, lw=0)
+    axes[0].set_title(f"{s.name}: {'pass' if s.passed else 'FAIL'}"
+                      + ("" if s.passed else f" ({s.violations} sample(s) outside the tube)"))
+    axes[0].legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, fontsize="small")
+    axes[-1].plot(s.time, s.error, color="C3")
+    axes[-1].set(xlabel="time [s]", ylabel=f"outside the tube{f' [{unit}]' if unit else ''}")
+    for a in axes:
         a.grid(alpha=0.3)
     fig.tight_layout()
     fig.savefig(path, dpi=100)

@@ -111,27 +111,49 @@ def _write_tables(rows, out_dir: Path) -> None:
 
 
 def _plots(runs, out_dir: Path) -> None:
+    """Per scenario: angle, model-following error, SEA torque and control effort of both
+    controllers; the disturbance's start marked; legends outside the curves."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from .analysis import label, qlabel
     for scen in SCENARIOS:
         if not all((scen, c) in runs for c in CONTROLLERS):
             continue
-        fig, (a1, a2) = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+        fig, axes = plt.subplots(4, 1, figsize=(10, 9), sharex=True)
+        a1, a2, a3, a4 = axes
         ref = runs[(scen, "mrac")]
         t = ref["time"].to_numpy()
-        a1.plot(t, ref["reference.r"], "k--", lw=1, label="r")
-        a1.plot(t, ref["controller.xm1"], color="0.5", lw=1, label="$x_{m1}$")
+        a1.plot(t, ref["reference.r"], "k--", lw=1, label="desired $r$")
+        a1.plot(t, ref["controller.xm1"], color="0.5", lw=1, label="reference model $x_{m1}$")
         for ctl, color in zip(CONTROLLERS, ("C0", "C3")):
             df = runs[(scen, ctl)]
             a1.plot(t, df["plant.phi"], color=color, lw=1.2, label=f"$x_1$ {ctl.upper()}")
-            a2.plot(t, df["plant.phi"] - df["controller.xm1"], color=color, lw=1, label=f"{ctl.upper()}")
-        a1.set(ylabel="angle [rad]", title=f"scenario {scen}: MRAC back-stepping vs cascade PID")
-        a2.set(xlabel="time [s]", ylabel="$x_1 - x_{m1}$ [rad]")
+            a2.plot(t, df["plant.phi"] - df["controller.xm1"], color=color, lw=1, label=ctl.upper())
+            a3.plot(t, df["plant.tau_sea"], color=color, lw=1, label=ctl.upper())
+            a4.plot(t, df["controller.U_eq"], color=color, lw=1, label=ctl.upper())
+        dist = SCENARIOS[scen].get("disturbance") or {}
+        what = ""
+        if dist.get("step_height"):
+            ts = float(dist.get("step_time", 0.0))
+            what = f"disturbance: step of {dist['step_height']:g} N.m at t = {ts:g} s"
+            for a in axes:
+                a.axvline(ts, color="k", lw=0.8, ls=":", label="disturbance step" if a is a1 else None)
+        elif dist.get("amplitude"):
+            what = (f"disturbance: {dist['amplitude']:g} sin(2π·{dist.get('frequency', 1.0):g} t) N.m "
+                    "from t = 0")
+        elif SCENARIOS[scen].get("parameters"):
+            what = "plant: " + ", ".join(f"{k} = {v:g}" for k, v in SCENARIOS[scen]["parameters"]["plant"].items())
+        a1.set(ylabel=label("plant.phi", "hip angle"),
+               title=f"scenario {scen}: MRAC back-stepping vs cascade PID" + (f"\n{what}" if what else ""))
+        a2.set(ylabel=label("controller.e1", "error $x_1 - x_{m1}$"))
         a2.set_ylim(-0.1, 0.1)
-        for a in (a1, a2):
+        a3.set(ylabel=qlabel("plant.tau_sea"))
+        a4.set(xlabel="time $t$ [s]", ylabel=qlabel("controller.U_eq"))
+        for a in axes:
             a.grid(alpha=0.3)
-            a.legend(loc="upper right", fontsize=8)
+            a.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, fontsize=8)
+        fig.align_ylabels(axes)
         fig.tight_layout()
         fig.savefig(out_dir / f"{scen}.png", dpi=100)
         plt.close(fig)
