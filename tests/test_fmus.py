@@ -25,6 +25,9 @@ def test_fmpy_validate_reports_no_problem(built_fmus, name):
 def _max_rel_diff(df, d):
     worst = 0.0
     for c in df.columns:
+        if c == "disturbance.y" and c not in d:     # the system's disturbance source; tau_D = 0 in-process
+            assert not df[c].to_numpy().any()
+            continue
         a, b = np.asarray(d[c]), df[c].to_numpy()
         worst = max(worst, float(np.max(np.abs(a - b)) / (1.0 + np.max(np.abs(a)))))
     return worst

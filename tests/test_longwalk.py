@@ -242,6 +242,9 @@ def test_shipped_long_walks_equal_the_in_process_loop(scenario_ssd, name, kw):
     assert r.ok, r.message
     d = simulate(control=ControllerParams(**kw), stop=1.5)
     for c in r.df.columns:
+        if c == "disturbance.y":        # the system's disturbance source (y = 0); tau_D = 0 in-process
+            assert not r.df[c].to_numpy().any()
+            continue
         a, b = np.asarray(d[c]), r.df[c].to_numpy()
         assert float(np.max(np.abs(a - b)) / (1.0 + np.max(np.abs(a)))) < 1e-11, c
 

@@ -37,9 +37,9 @@ def test_gauss_seidel_hands_on_fresh_values_and_jacobi_old_ones(walking_ssd):
     gs = simulate(spec, stop=0.05, step=H, algorithm="gauss-seidel")
     ja = simulate(spec, stop=0.05, step=H, algorithm="jacobi")
     late = simulate(spec, stop=0.05, step=H, algorithm="gauss-seidel",
-                    order=["controller", "plant", "reference"])
+                    order=["controller", "plant", "reference", "disturbance"])
     assert gs.ok and ja.ok and late.ok
-    assert gs.settings["order"] == ["reference", "plant", "controller"]
+    assert gs.settings["order"] == ["reference", "disturbance", "plant", "controller"]
     fresh, old = _xm2_residuals(gs.df)
     assert fresh < 1e-15 and old > 1e-7
     for r in (ja, late):
