@@ -192,21 +192,24 @@ def plot_cycles(cycles_by_label: Dict[str, Dict[str, List[float]]], path: str, t
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    rows = (("peak_abs_tau_sea", "peak |tau_SEA| [N m]", False), ("peak_abs_U_eq", "peak |U_eq|", True),
-            ("max_abs_e1", "max |x1 - x_m1| [rad]", True), ("hf_fraction_tau_sea", "HF fraction tau_SEA", True))
-    fig, axes = plt.subplots(len(rows), 1, figsize=(9, 9), sharex=True)
+    rows = (("peak_abs_tau_sea", "peak SEA torque $|\\tau_{SEA}|$ [N.m]", False),
+            ("peak_abs_U_eq", "peak control input $|U_{eq}|$ [m/s2]", True),
+            ("max_abs_e1", "max angle error $|x_1 - x_{m1}|$ [rad]", True),
+            ("hf_fraction_tau_sea", f"HF fraction of $\\tau_{{SEA}}$ (> {CUTOFF_HZ:g} Hz) [1]", True))
+    fig, axes = plt.subplots(len(rows), 1, figsize=(10.5, 9), sharex=True)
     for ax, (key, label, logy) in zip(axes, rows):
         for name, c in cycles_by_label.items():
             if c["t_start"]:
                 ax.plot(c["t_start"], c[key], lw=1, label=name)
-        ax.set_ylabel(label)
+        ax.set_ylabel(label, fontsize="small")
         if logy:
             ax.set_yscale("log")
         ax.grid(alpha=0.3)
-    axes[-1].axhline(THRESHOLD, color="k", ls="--", lw=0.8)
-    axes[-1].set_xlabel("cycle start [s]")
+    axes[-1].axhline(THRESHOLD, color="k", ls="--", lw=0.8, label="burst threshold")
+    axes[-1].set_xlabel("gait cycle start $t$ [s]")
     axes[0].set_title(title)
-    axes[0].legend(fontsize=7, ncol=3, loc="best")
+    axes[0].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
+    fig.align_ylabels(axes)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
