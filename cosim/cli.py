@@ -69,7 +69,12 @@ def _parser(plugins: List[Any]) -> argparse.ArgumentParser:
     r.add_argument("--output-interval", type=float, help="recording interval [s], a multiple of --step")
     r.add_argument("--order", help="Gauss-Seidel stepping order, comma separated component names")
     r.add_argument("--out", help="CSV to write (default results/<system name>.csv); a .json sidecar "
-                   "is written next to it")
+                   "is written next to it; a name ending in .parquet writes Parquet")
+    r.add_argument("--format", dest="out_format", choices=("csv", "parquet"),
+                   help="output format (default: from the --out suffix, else csv)")
+    r.add_argument("--record", metavar="GLOBS",
+                   help="record only the outputs matching these comma-separated glob patterns, "
+                   "e.g. 'plant.*,controller.U_eq' (time is always recorded)")
     r.add_argument("--max-values", type=float, default=-1, metavar="N",
                    help="refuse runs recording more than N values (rows x columns; default 2e8 "
                    "for the CSV; 0 = no limit)")
@@ -169,7 +174,7 @@ def _hard_abort():
 def _cmd_run(a, plugins) -> int:
     from . import simulate
     from .master import Signals, parse_overrides
-    from .results import CsvRecorder
+    from .results import recorder_for
 
     system = a.system
     if system is None:
@@ -180,8 +185,10 @@ def _cmd_run(a, plugins) -> int:
     for p in plugins:
         _hook(p, "check_run", a, spec)
     overrides = parse_overrides(a.overrides)
-    out = a.out if a.out is not None else os.path.join("results", f"{spec.name or 'result'}.csv")
-    rec = CsvRecorder(out)
+    ext = ".parquet" if a.out_format == "parquet" else ".csv"
+    out = a.out if a.out is not None else os.path.join("results", f"{spec.name or 'result'}{ext}")
+    rec = recorder_for(out, a.out_format)
+    record = [g.strip() for g in a.record.split(",")] if a.record is not None else None
     max_values = None if a.max_values == 0 else a.max_values
     # SIGINT/SIGTERM: the first stops the run between steps, a second aborts at once --
     # except while the results are put in place (critical), where it waits for the end
@@ -192,7 +199,7 @@ def _cmd_run(a, plugins) -> int:
                           allow_unconnected=a.allow_unconnected,
                           order=[n.strip() for n in a.order.split(",")] if a.order else None,
                           progress=_progress(a.quiet), recorder=rec, max_values=max_values,
-                          handle_signals=signals)
+                          handle_signals=signals, record=record)
         signals.critical = True
         rc, side = _finish_run(a, plugins, result, rec, out)
         late = bool(signals.flag) and result.status != "interrupted"

@@ -83,6 +83,15 @@ def read_result(path: str, mapping: Optional[Mapping[str, str]] = None):
         return _rename(df, mapping, path)
     if not os.path.isfile(path):
         raise CompareError(f"{path}: no such file")
+    with open(path, "rb") as f:
+        magic = f.read(4)
+    if magic == b"PAR1":      # Parquet (cosim run --out x.parquet)
+        try:
+            import pyarrow.parquet as pq
+            df = pq.read_table(path).to_pandas()
+        except Exception as exc:  # noqa: BLE001 - pyarrow's errors name the problem
+            raise CompareError(f"{path}: not a readable Parquet file: {exc}") from None
+        return _checked(df, path, mapping)
     with open(path, "r", newline="") as f:
         first = f.readline()
     if not first.strip():
@@ -103,6 +112,12 @@ def read_result(path: str, mapping: Optional[Mapping[str, str]] = None):
             df = pd.read_csv(path, sep=sep)
     except (ValueError, pd.errors.ParserError) as exc:
         raise CompareError(f"{path}: not a readable CSV: {exc}") from None
+    return _checked(df, path, mapping)
+
+
+def _checked(df, path, mapping):
+    """``df`` with its first column named ``time``, numeric, time finite and not decreasing."""
+    import pandas as pd
     df.columns = [str(c).strip() for c in df.columns]
     first_col = df.columns[0]
     if first_col.lower() != "time":
@@ -167,27 +182,44 @@ class _RangeExtremum:
 
 def _interp(t_ref, y_ref, t, side):
     """Piecewise-linear r(t); at a duplicate time (event) take the left or right value."""
+    return _interp_at(t_ref, y_ref, t, _interp_index(t_ref, t, side))
+
+
+def _interp_index(t_ref, t, side):
     i = np.searchsorted(t_ref, t, side="right" if side == "right" else "left")
-    i = np.clip(i, 1, len(t_ref) - 1)
+    return np.clip(i, 1, len(t_ref) - 1)
+
+
+def _interp_at(t_ref, y_ref, t, i):
     t0, t1 = t_ref[i - 1], t_ref[i]
     y0, y1 = y_ref[i - 1], y_ref[i]
     w = np.where(t1 > t0, (t - t0) / np.where(t1 > t0, t1 - t0, 1.0), 1.0)
     return y0 + np.clip(w, 0.0, 1.0) * (y1 - y0)
 
 
-def envelope(t_ref: np.ndarray, y_ref: np.ndarray, t: np.ndarray, dt: float, dy: float):
-    """Lower and upper tube limits L(t), U(t) at times ``t``."""
+def envelope(t_ref: np.ndarray, y_ref: np.ndarray, t: np.ndarray, dt: float, dy: float,
+             index_cache: Optional[dict] = None):
+    """Lower and upper tube limits L(t), U(t) at times ``t``.
+
+    ``index_cache``: a dict shared by calls with the same ``t_ref`` and ``t`` (the signals of one
+    comparison): the time indices of the tube, which depend on the times and ``dt`` only, are
+    then found once, not per signal."""
     t_ref = np.asarray(t_ref, dtype=float)
     y_ref = np.asarray(y_ref, dtype=float)
     t = np.asarray(t, dtype=float)
     if len(t_ref) == 1:
         return np.full_like(t, y_ref[0] - dy), np.full_like(t, y_ref[0] + dy)
-    a = np.clip(t - dt, t_ref[0], t_ref[-1])
-    b = np.clip(t + dt, t_ref[0], t_ref[-1])
-    ra = _interp(t_ref, y_ref, a, "left")
-    rb = _interp(t_ref, y_ref, b, "right")
-    i0 = np.searchsorted(t_ref, a, side="left")
-    i1 = np.searchsorted(t_ref, b, side="right")
+    idx = index_cache.get(dt) if index_cache is not None else None
+    if idx is None:
+        a = np.clip(t - dt, t_ref[0], t_ref[-1])
+        b = np.clip(t + dt, t_ref[0], t_ref[-1])
+        idx = (a, b, _interp_index(t_ref, a, "left"), _interp_index(t_ref, b, "right"),
+               np.searchsorted(t_ref, a, side="left"), np.searchsorted(t_ref, b, side="right"))
+        if index_cache is not None:
+            index_cache[dt] = idx
+    a, b, ia, ib, i0, i1 = idx
+    ra = _interp_at(t_ref, y_ref, a, ia)
+    rb = _interp_at(t_ref, y_ref, b, ib)
     kmax, kmin = _RangeExtremum(y_ref).query(i0, i1)
     upper = np.maximum(np.maximum(ra, rb), kmax) + dy
     lower = np.minimum(np.minimum(ra, rb), kmin) - dy
@@ -248,7 +280,7 @@ class Comparison:
 
 def compare_signal(name: str, t_test, y_test, t_ref, y_ref, tol: Tolerance = Tolerance(),
                    window: Tuple[Optional[float], Optional[float]] = (None, None),
-                   keep_arrays: bool = False) -> SignalResult:
+                   keep_arrays: bool = False, index_cache: Optional[dict] = None) -> SignalResult:
     t_test = np.asarray(t_test, dtype=float)
     y_test = np.asarray(y_test, dtype=float)
     t_ref = np.asarray(t_ref, dtype=float)
@@ -285,7 +317,7 @@ def compare_signal(name: str, t_test, y_test, t_ref, y_ref, tol: Tolerance = Tol
         res.max_error = math.inf
         res.violations = int(np.sum(~np.isfinite(y)))
         return res
-    lower, upper = envelope(t_ref, y_ref, t, dt, dy)
+    lower, upper = envelope(t_ref, y_ref, t, dt, dy, index_cache)
     err = np.maximum(0.0, y - upper) + np.maximum(0.0, lower - y)
     res.violations = int(np.count_nonzero(err > 0))
     res.fraction_outside = res.violations / len(t) if len(t) else 0.0
@@ -332,6 +364,7 @@ def compare_frames(test, ref, *, tolerance: Tolerance = Tolerance(),
     t_test = test["time"].to_numpy(dtype=float)
     t_ref = ref["time"].to_numpy(dtype=float)
     out = []
+    cache: dict = {}      # the tube's time indices, found once for all signals (same times)
     for name in ref_cols:
         tol = _tolerance_for(name, tolerance, per_signal)
         if nominals and name in nominals:
@@ -341,7 +374,7 @@ def compare_frames(test, ref, *, tolerance: Tolerance = Tolerance(),
                                     tolerance=asdict(tol)))
             continue
         out.append(compare_signal(name, t_test, test[name].to_numpy(dtype=float), t_ref,
-                                  ref[name].to_numpy(dtype=float), tol, window, keep_arrays))
+                                  ref[name].to_numpy(dtype=float), tol, window, keep_arrays, cache))
     return Comparison(test_path, reference_path, out, window)
 
 
@@ -491,9 +524,17 @@ def benchmark(rows: int = 100_000, signals: int = 20, repeats: int = 5, folder: 
         total.append(t2 - t0)
         tube.append(t2 - t1)
     mt = statistics.median(total)
-    print(f"compare: {rows} rows x {signals} signals, {repeats} repeats (median; min-max)")
+    la = os.getloadavg()
+    print(f"compare: {rows} rows x {signals} signals, {repeats} repeats (median; min-max); "
+          f"{os.cpu_count()} cores, load average {la[0]:.2f} {la[1]:.2f} {la[2]:.2f}")
     print(f"  read both files + compare: {mt:.3f} s ({min(total):.3f}-{max(total):.3f})")
     print(f"  compare only (tube):       {statistics.median(tube):.3f} s "
           f"({min(tube):.3f}-{max(tube):.3f}); {sum(s.passed for s in c.signals)} of {signals} pass")
-    print(f"  target < 2 s: {'met' if mt < 2.0 else 'NOT met'}")
+    # the verdict from the spread: met when even the slowest repeat is under the target,
+    # missed when even the fastest is not, else the median decides and the spread is named
+    lo, hi = min(total), max(total)
+    verdict = ("met" if hi < 2.0 else "missed" if lo >= 2.0 else
+               f"{'met' if mt < 2.0 else 'missed'} by the median only (the spread {lo:.3f}-{hi:.3f} s "
+               "straddles the target: machine load)")
+    print(f"  target < 2 s (read both files + compare): {verdict}")
     return 0

@@ -980,6 +980,25 @@ def _resolve_settings(spec: SystemSpec, start, stop, step, algorithm, output_int
     return float(start), float(stop), float(step), algorithm, every, n_steps
 
 
+def _record_filter(columns: List[str], patterns: Optional[Sequence[str]]):
+    """(recorded columns, row -> recorded row or None for all) for ``record`` globs."""
+    if patterns is None:
+        return list(columns), None
+    import fnmatch
+    import operator
+    pats = [p.strip() for p in patterns if p.strip()]
+    if not pats:
+        raise ConfigError(["`record` names no variable: give glob patterns such as 'plant.*'"])
+    unmatched = [p for p in pats if not any(fnmatch.fnmatchcase(c, p) for c in columns)]
+    if unmatched:
+        raise ConfigError([f"`record` pattern {p!r} matches no output (outputs: "
+                           f"{', '.join(columns[1:6])}{', ...' if len(columns) > 6 else ''})" for p in unmatched])
+    keep = [0] + [i for i, c in enumerate(columns) if i and any(fnmatch.fnmatchcase(c, p) for p in pats)]
+    if len(keep) == 1:
+        return ["time"], lambda row: (row[0],)
+    return [columns[i] for i in keep], operator.itemgetter(*keep)
+
+
 def simulate(spec: SystemSpec, *, start: Optional[float] = None, stop: Optional[float] = None,
              step: Optional[float] = None, algorithm: Optional[str] = None,
              output_interval: Optional[float] = None, overrides: Optional[Mapping[str, object]] = None,
@@ -987,7 +1006,8 @@ def simulate(spec: SystemSpec, *, start: Optional[float] = None, stop: Optional[
              progress: Optional[Callable[[float, float], None]] = None,
              profile: bool = False, recorder: Optional[Recorder] = None,
              max_values: Optional[float] = -1, handle_signals: Union[bool, "Signals"] = False,
-             on_abort: Optional[Callable[[], None]] = None) -> Result:
+             on_abort: Optional[Callable[[], None]] = None,
+             record: Optional[Sequence[str]] = None) -> Result:
     """Check and run ``spec``.
 
     Misuse raises ConfigError (nothing is run). An FMU failing mid-run returns a Result with
@@ -1004,6 +1024,8 @@ def simulate(spec: SystemSpec, *, start: Optional[float] = None, stop: Optional[
     signal deletes the unzipped FMUs and the recorder's temporary file and calls ``on_abort``
     (default: raise KeyboardInterrupt). A ``Signals`` object may be passed instead, which the
     caller has entered (and can keep entered while it writes the results).
+    ``record``: glob patterns (``plant.*``, ``controller.U_eq``): only the output columns matching
+    one are recorded (``time`` always); a pattern that matches nothing is a ConfigError.
     """
     start, stop, step, algorithm, every, n_steps = _resolve_settings(
         spec, start, stop, step, algorithm, output_interval)
@@ -1023,11 +1045,14 @@ def simulate(spec: SystemSpec, *, start: Optional[float] = None, stop: Optional[
                   for c in spec.components}
 
     sim = CoSimulation(cs, order_names, algorithm, start, stop, step, profile=profile)
+    columns, pick = _record_filter(sim.columns, record)
+    if record is not None:
+        settings["record"] = list(record)
     budget = recorder.budget if max_values == -1 else max_values
     n_rows = n_steps // every + 1
-    if budget is not None and budget > 0 and n_rows * len(sim.columns) > budget:
-        raise ConfigError([f"the run would record {n_rows} rows x {len(sim.columns)} values = "
-                           f"{n_rows * len(sim.columns):.3g} values, more than the budget of {budget:.3g} "
+    if budget is not None and budget > 0 and n_rows * len(columns) > budget:
+        raise ConfigError([f"the run would record {n_rows} rows x {len(columns)} values = "
+                           f"{n_rows * len(columns):.3g} values, more than the budget of {budget:.3g} "
                            f"for {type(recorder).__name__}; record less often (output_interval) or "
                            "raise the budget (max_values, --max-values; 0 = no limit)"])
 
@@ -1041,7 +1066,11 @@ def simulate(spec: SystemSpec, *, start: Optional[float] = None, stop: Optional[
     if signals is not None:
         signals.cleanups += [sim.remove_files, recorder.abort]
     phase = "instantiation"
-    recorder.open(sim.columns)
+    recorder.open(columns)
+    rec = recorder.record
+    if pick is not None:
+        def rec(row, _r=rec, _pick=pick):
+            _r(_pick(row))
     try:
         if own:
             signals.__enter__()
@@ -1049,7 +1078,7 @@ def simulate(spec: SystemSpec, *, start: Optional[float] = None, stop: Optional[
             phase = "initialization"
             sim.initialize()
             phase = "step"
-            steps_done = sim.run(n_steps, every, recorder.record, progress,
+            steps_done = sim.run(n_steps, every, rec, progress,
                                  signals.flag if signals is not None else ())
     except StepFailure as exc:
         status, message, failed_in = "failed", str(exc), phase
@@ -1080,7 +1109,7 @@ def simulate(spec: SystemSpec, *, start: Optional[float] = None, stop: Optional[
         status, failed_in = "failed", "output"
         message = f"cannot write the results: {exc}"
     wall = _time.perf_counter() - t_wall0
-    result = Result(sim.columns, recorder.rows, status, message, settings, components, cs.warnings,
+    result = Result(columns, recorder.rows, status, message, settings, components, cs.warnings,
                     wall, steps_done, failed_in=failed_in)
     if profile and steps_done:
         result.step_cost = {n: sim.costs.get(n, 0.0) / steps_done for n in names}

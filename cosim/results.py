@@ -86,6 +86,7 @@ class CsvRecorder(Recorder):
     precision) -- byte-identical to :func:`write_csv`. Memory is constant (one chunk).
     """
     budget = 2e8          # values: a CSV of about 4 GB
+    SUFFIX = ".csv"       # of a fallback file
 
     def __init__(self, path: str, run_id: Optional[str] = None):
         self.path, self.side = check_output(path)
@@ -145,7 +146,7 @@ class CsvRecorder(Recorder):
         """A write failed: continue in a fallback file that starts with the good bytes."""
         first_error = f"cannot write {self.tmp!r}: {exc.strerror or exc}"
         for d in _rescue_dirs():
-            cand = os.path.join(d, f"cosim-rescued-{self.run_id}.csv")
+            cand = os.path.join(d, f"cosim-rescued-{self.run_id}{self.SUFFIX}")
             try:
                 fd = os.open(cand, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
             except OSError:
@@ -227,7 +228,7 @@ class CsvRecorder(Recorder):
     def _move_to_rescue(self, text: str, reason: str):
         import shutil
         for d in _rescue_dirs():
-            cand = os.path.join(d, f"cosim-rescued-{self.run_id}.csv")
+            cand = os.path.join(d, f"cosim-rescued-{self.run_id}{self.SUFFIX}")
             try:
                 shutil.copyfile(self.tmp, cand)
                 _atomic_text(os.path.splitext(cand)[0] + ".json", text)
@@ -268,6 +269,118 @@ class _CsvRows:
     def dataframe(self):
         import pandas as pd
         return pd.read_csv(self._file(), float_precision="round_trip")
+
+
+class ParquetRecorder(CsvRecorder):
+    """Stream rows to a Parquet file (pyarrow), one row group of ``PARQUET_CHUNK`` rows at a time.
+
+    Why Parquet: a long run's results are read back by column (a signal over time), which a
+    columnar file serves without parsing the rest; doubles are stored bit for bit (no text
+    round trip), compressed, with the schema (column names) in the file; pyarrow, pandas,
+    polars, DuckDB, Spark and MATLAB read it, and pyarrow is already a dependency (the sweep
+    tables). A row group is written as soon as it is full, so memory stays constant, and the
+    file is put in place the same way as the CSV (temporary name, then ``os.replace`` under
+    the folder lock, with its sidecar). Difference from the CSV: a Parquet file is unreadable
+    until its footer is written, so when writing fails mid-run the rows are not rescued to a
+    fallback file (the CSV is; use it when the disk may fill up).
+    """
+    budget = 2e9          # values: about 16 GB of doubles before compression
+    SUFFIX = ".parquet"
+
+    def open(self, columns):
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+        try:
+            os.makedirs(self.folder, exist_ok=True)
+        except OSError as exc:
+            raise OutputError(f"cannot create the folder {self.folder!r}: {exc.strerror}") from None
+        self.tmp = os.path.join(self.folder, f".{os.path.basename(self.path)}.{self.run_id}.tmp")
+        try:
+            os.close(os.open(self.tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644))
+        except OSError as exc:
+            raise OutputError(f"cannot write in {self.folder!r}: {exc.strerror}") from None
+        self.columns = list(columns)
+        self._pa = pa
+        self.schema = pa.schema([(c, pa.float64()) for c in self.columns])
+        self.writer = pq.ParquetWriter(self.tmp, self.schema, compression="zstd")
+        self.fd = -1          # "open" for CsvRecorder.close/abort
+        self.buf = []
+        buf = self.buf
+        flush = self.flush
+
+        def record(row):
+            buf.append(row)
+            if len(buf) >= PARQUET_CHUNK:
+                flush()
+        self.record = record
+
+    def flush(self) -> None:
+        if self.buf:
+            pa = self._pa
+            cols = [pa.array(c, type=pa.float64()) for c in zip(*self.buf)]
+            self.writer.write_batch(pa.RecordBatch.from_arrays(cols, schema=self.schema),
+                                    row_group_size=len(self.buf))
+            self.n += len(self.buf)
+            del self.buf[:]
+
+    def close(self) -> None:
+        if self._closed or self.fd is None:
+            return
+        try:
+            self.flush()
+        finally:
+            self.writer.close()
+            self.fd = None
+            self._closed = True
+        h = hashlib.sha256()
+        with open(self.tmp, "rb") as f:
+            for chunk in iter(lambda: f.read(1 << 20), b""):
+                h.update(chunk)
+        self.sha = h
+
+    def abort(self) -> None:
+        if self.fd is not None:
+            try:
+                self.writer.close()
+            except Exception:  # noqa: BLE001 - leaving anyway
+                pass
+            self.fd = None
+        if self.tmp and not self.rescued:
+            _unlink(self.tmp)
+        self._closed = True
+
+    def commit(self, result: Result, extra: Optional[dict] = None) -> Tuple[str, str, Optional[str]]:
+        return super().commit(result, dict(extra or {}, format="parquet"))
+
+    @property
+    def rows(self):
+        return _ParquetRows(self)
+
+
+PARQUET_CHUNK = 16384     # rows per row group
+
+
+class _ParquetRows(_CsvRows):
+    def __iter__(self):
+        import pyarrow.parquet as pq
+        f = pq.ParquetFile(self._file())
+        for i in range(f.num_row_groups):
+            cols = f.read_row_group(i).columns
+            yield from zip(*(c.to_pylist() for c in cols))
+
+    def dataframe(self):
+        import pyarrow.parquet as pq
+        return pq.read_table(self._file()).to_pandas()
+
+
+def recorder_for(path: str, fmt: Optional[str] = None, run_id: Optional[str] = None) -> CsvRecorder:
+    """The streaming recorder for ``path``: Parquet when ``fmt`` is 'parquet' or the name ends
+    in ``.parquet``, else CSV."""
+    if fmt not in (None, "csv", "parquet"):
+        raise OutputError(f"output format must be 'csv' or 'parquet', got {fmt!r}")
+    if fmt == "parquet" or (fmt is None and str(path).lower().endswith(".parquet")):
+        return ParquetRecorder(path, run_id)
+    return CsvRecorder(path, run_id)
 
 
 class _FolderLock:
@@ -340,12 +453,17 @@ def write_csv(result: Result, path: str) -> str:
 
 def versions() -> Dict[str, str]:
     out = {"python": sys.version.split()[0], "platform": platform.platform()}
-    for mod in ("fmpy", "pythonfmu", "numpy", "pandas", "cosim"):
+    # the installed distributions' metadata, not an import: importing pandas only to record its
+    # version cost 0.2 s and 35 MB per run (issue 9)
+    from importlib import metadata
+    for mod, dist in (("fmpy", "fmpy"), ("pythonfmu", "pythonfmu"), ("numpy", "numpy"), ("pandas", "pandas"),
+                      ("pyarrow", "pyarrow")):
         try:
-            m = __import__(mod)
-            out[mod] = getattr(m, "__version__", "unknown")
-        except Exception:
+            out[mod] = metadata.version(dist)
+        except Exception:  # noqa: BLE001 - not installed
             continue
+    from . import __version__
+    out["cosim"] = __version__
     return out
 
 
