@@ -61,13 +61,16 @@ def _files(name: str) -> List[Tuple[str, Path]]:
     return files
 
 
-NATIVE = ("LegSeaPlantNative",)   # C FMUs, built after the pythonfmu ones they mirror
+# C FMUs (legsea_tools.native.NATIVES), built after the pythonfmu ones they mirror
+NATIVE = ("LegSeaPlantNative", "MracBacksteppingControllerNative", "GaitReferenceNative")
+NATIVE_BASE = {"LegSeaPlantNative": "LegSeaPlant", "MracBacksteppingControllerNative": "MracBacksteppingController",
+               "GaitReferenceNative": "GaitReference"}
 
 
 def digest(name: str) -> str:
     if name in NATIVE:
         from .native import source_digest
-        return source_digest(digest("LegSeaPlant"))
+        return source_digest(digest(NATIVE_BASE[name]), name)
     import pythonfmu
     h = hashlib.sha256(f"pythonfmu {pythonfmu.__version__}\n".encode())
     for rel, f in _files(name):
@@ -126,12 +129,13 @@ def _build_native(name: str, dest: Path, force: bool, log) -> Tuple[str, Path, b
     path = dest / f"{name}.fmu"
     if not force and is_current(name, dest):
         return name, path, False
-    base = dest / "LegSeaPlant.fmu"
-    if not is_current("LegSeaPlant", dest):
-        build(dest, force=False, names=["LegSeaPlant"], log=log)
+    base_name = NATIVE_BASE[name]
+    base = dest / f"{base_name}.fmu"
+    if not is_current(base_name, dest):
+        build(dest, force=False, names=[base_name], log=log)
     log(f"building {_shown(path)}")
     try:
-        build_native(base, dest, digest(name))
+        build_native(base, dest, digest(name), name)
     except NativeBuildError as exc:
         raise BuildError(f"building {name} failed: {exc}") from None
     _stamp(dest, name).write_text(json.dumps({"digest": digest(name)}) + "\n")

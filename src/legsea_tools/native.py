@@ -1,17 +1,20 @@
-"""Build LegSeaPlantNative.fmu: the plant in C, compiled with the machine's C compiler.
+"""Build the C FMUs: LegSeaPlantNative, MracBacksteppingControllerNative, GaitReferenceNative.
 
-Its variables are those of the pythonfmu FMU LegSeaPlant by construction: the
-modelDescription.xml is LegSeaPlant's with the model identifier, GUID and
-generation tool changed, and the C header of value references and start values
-(``legsea_plant_native_vars.h``) is generated from the plant's declaration
-(legsea_core.components.PLANT, the same one the Python FMU's variables come from;
-the build checks that the two agree). NaN start values (derived parameters) are
-written as ``NAN``. The FMU carries
-``sources/`` (the C file and that header) and a ``linux64`` binary.
+Each is compiled with the machine's C compiler from its C source (``NATIVES``) and the shared
+headers in ``src/native_common`` (the one C geometry kernel ``legsea_sea_kernel.h``; the FMI
+layer ``legsea_native_fmi.h`` of the controller and the gait, the C counterpart of
+legsea_fmi.ComponentSlave). Their variables are those of the pythonfmu FMU they mirror by
+construction: the modelDescription.xml is that FMU's with the model identifier, GUID and
+generation tool changed, and the C header of value references, names and start values
+(``<model>_vars.h``) is generated from the component's declaration (legsea_core.components,
+the same one the Python FMU's variables come from; the build checks that the two agree).
+NaN start values (derived parameters) are written as ``NAN``. Each FMU carries ``sources/``
+(the C file and the headers) and a ``linux64`` binary.
 """
 from __future__ import annotations
 
 import hashlib
+import json
 import math
 import os
 import shutil
@@ -19,14 +22,45 @@ import subprocess
 import tempfile
 import uuid
 import zipfile
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Dict, List
 
 from . import resources
 
+
+@dataclass(frozen=True)
+class Native:
+    base: str          # the pythonfmu FMU it mirrors
+    component: str     # its declaration in legsea_core.components
+    source: str        # checkout-relative C file
+    header: str        # generated header name
+    generic: bool      # uses legsea_native_fmi.h (String parameters, VAR_NAMES)
+    description: str
+
+
+NATIVES: Dict[str, Native] = {
+    "LegSeaPlantNative": Native(
+        "LegSeaPlant", "PLANT", "src/plant_native/legsea_plant_native.c", "legsea_plant_native_vars.h", False,
+        "Humanoid lower limb driven by a linear series elastic actuator, in C: the same model, variables and "
+        "state handling as the pythonfmu FMU LegSeaPlant (Eqs. (1)-(32) of Luu et al.). No Python needed."),
+    "MracBacksteppingControllerNative": Native(
+        "MracBacksteppingController", "MRAC", "src/controller_native/legsea_mrac_native.c",
+        "legsea_mrac_native_vars.h", True,
+        "MRAC with back-stepping for the SEA-driven leg, in C: the same laws, options (robust adaptation, "
+        "tracking mode), variables and state handling as the pythonfmu FMU MracBacksteppingController "
+        "(Eqs. (33)-(58) of Luu et al.). No Python needed."),
+    "GaitReferenceNative": Native(
+        "GaitReference", "GAIT", "src/reference_native/legsea_gait_native.c", "legsea_gait_native_vars.h", True,
+        "Gait reference (Fourier fit of normative hip flexion), in C: the same variables as the pythonfmu FMU "
+        "GaitReference; a table_file is refused (Fourier fit only). No Python needed."),
+}
+COMMON = ("src/native_common/legsea_sea_kernel.h", "src/native_common/legsea_native_fmi.h")
+
+# the plant's names, kept for callers of the first version
 NAME = "LegSeaPlantNative"
-SOURCE = resources.source("src/plant_native/legsea_plant_native.c")
-HEADER = "legsea_plant_native_vars.h"
+SOURCE = resources.source(NATIVES[NAME].source)
+HEADER = NATIVES[NAME].header
 
 
 class NativeBuildError(RuntimeError):
@@ -38,27 +72,37 @@ def _variables(md_xml: bytes) -> List[Dict[str, str]]:
     root = etree.fromstring(md_xml)
     out = []
     for sv in root.find("ModelVariables"):
-        real = sv.find("Real")
-        if real is None:
-            raise NativeBuildError(f"variable {sv.get('name')!r} is not Real; the C plant handles Real only")
-        out.append({"name": sv.get("name"), "vr": int(sv.get("valueReference")),
+        typ = sv.find("Real")
+        kind = "Real"
+        if typ is None:
+            typ, kind = sv.find("String"), "String"
+        if typ is None:
+            raise NativeBuildError(f"variable {sv.get('name')!r} is neither Real nor String; the C FMUs "
+                                   "handle Real and String only")
+        out.append({"name": sv.get("name"), "vr": int(sv.get("valueReference")), "kind": kind,
                     "causality": sv.get("causality"), "variability": sv.get("variability") or "",
-                    "start": real.get("start")})
+                    "start": typ.get("start")})
     return out
 
 
-def declared_variables(component=None) -> List[Dict[str, str]]:
+def _component(name: str):
+    from legsea_core import components
+    return getattr(components, name)
+
+
+def declared_variables(component=None, strings: bool = False) -> List[Dict[str, str]]:
     """The variables of a component's FMU in value-reference order, from its declaration."""
     if component is None:
-        from legsea_core.components import PLANT as component
+        component = _component("PLANT")
     out = []
     for v in component.variables():
-        if v.kind != "Real":
-            raise NativeBuildError(f"variable {v.name!r} is not Real; the C plant handles Real only")
-        out.append({"name": v.name, "causality": "parameter", "variability": v.variability, "start": v.start})
-    out += [{"name": s.name, "causality": "input", "variability": "continuous", "start": 0.0}
+        if v.kind not in (("Real", "String") if strings else ("Real",)):
+            raise NativeBuildError(f"variable {v.name!r} is {v.kind}; this C FMU handles Real only")
+        out.append({"name": v.name, "kind": v.kind, "causality": "parameter", "variability": v.variability,
+                    "start": v.start})
+    out += [{"name": s.name, "kind": "Real", "causality": "input", "variability": "continuous", "start": 0.0}
             for s in component.inputs]
-    out += [{"name": s.name, "causality": "output", "variability": "continuous", "start": None}
+    out += [{"name": s.name, "kind": "Real", "causality": "output", "variability": "continuous", "start": None}
             for s in component.outputs]
     for i, v in enumerate(out):
         v["vr"] = i
@@ -70,7 +114,11 @@ def _c_double(value) -> str:
     return "NAN" if math.isnan(x) else repr(x)
 
 
-def header(variables: List[Dict[str, str]], guid: str) -> str:
+def _c_ident(name: str) -> str:
+    return "".join(ch if ch.isalnum() or ch == "_" else "_" for ch in name)
+
+
+def header(variables: List[Dict[str, str]], guid: str, model: str = "LegSeaPlant", generic: bool = False) -> str:
     vrs = [v["vr"] for v in variables]
     if vrs != list(range(len(vrs))):
         raise NativeBuildError("value references must be 0..N-1 in order")
@@ -78,37 +126,44 @@ def header(variables: List[Dict[str, str]], guid: str) -> str:
     n_par = kinds.count("parameter")
     if kinds[:n_par] != ["parameter"] * n_par or any(k not in ("parameter", "input", "output") for k in kinds):
         raise NativeBuildError("expected parameters first, then inputs and outputs")
-    lines = ["/* generated by legsea_tools.native from the declaration of LegSeaPlant: do not edit */",
-             "#ifndef LEGSEA_PLANT_NATIVE_VARS_H", "#define LEGSEA_PLANT_NATIVE_VARS_H",
+    guard = _c_ident(model).upper() + ("_NATIVE_VARS_H" if not generic else "_C_VARS_H")
+    if not generic:
+        guard = "LEGSEA_PLANT_NATIVE_VARS_H"
+    lines = [f"/* generated by legsea_tools.native from the declaration of {model}: do not edit */",
+             f"#ifndef {guard}", f"#define {guard}",
              f'#define MODEL_GUID "{guid}"', f"#define N_VARS {len(variables)}",
              f"#define LAST_PARAMETER_VR {n_par - 1}"]
     outs = [v["vr"] for v in variables if v["causality"] == "output"]
     lines.append(f"#define N_OUTPUTS {len(outs)}")
     lines.append("enum {")
-    lines += [f"    VR_{v['name']} = {v['vr']}," for v in variables]
+    lines += [f"    VR_{_c_ident(v['name'])} = {v['vr']}," for v in variables]
     lines.append("};")
-    starts = [_c_double(v["start"]) if v["start"] is not None else "0.0" for v in variables]
+    is_str = [v.get("kind") == "String" for v in variables]
+    starts = ["0.0" if s or v["start"] is None else _c_double(v["start"]) for v, s in zip(variables, is_str)]
     lines.append("static const double START_VALUES[N_VARS] = {" + ", ".join(starts) + "};")
     lines.append("static const int OUTPUT_VRS[N_OUTPUTS] = {" + ", ".join(map(str, outs)) + "};")
     lines.append("static const int IS_OUTPUT[N_VARS] = {"
                  + ", ".join("1" if v["causality"] == "output" else "0" for v in variables) + "};")
     lines.append("static const int IS_FIXED[N_VARS] = {"
                  + ", ".join("1" if v["variability"] == "fixed" else "0" for v in variables) + "};")
+    if generic:
+        lines.append("static const int IS_STRING[N_VARS] = {" + ", ".join("1" if s else "0" for s in is_str) + "};")
+        lines.append("static const char *const STRING_START[N_VARS] = {"
+                     + ", ".join(json.dumps(str(v["start"])) if s else "0" for v, s in zip(variables, is_str)) + "};")
+        lines.append("#define VAR_NAMES {" + ", ".join(json.dumps(v["name"]) for v in variables) + "}")
     lines.append("#endif")
     return "\n".join(lines) + "\n"
 
 
-def model_description(python_md: bytes, guid: str) -> bytes:
+def model_description(python_md: bytes, guid: str, name: str = NAME) -> bytes:
     from lxml import etree
     root = etree.fromstring(python_md)
-    root.set("modelName", NAME)
+    root.set("modelName", name)
     root.set("guid", guid)
     root.set("generationTool", "legsea cosim build (C source compiled with the machine's C compiler)")
-    root.set("description", "Humanoid lower limb driven by a linear series elastic actuator, in C: "
-             "the same model, variables and state handling as the pythonfmu FMU LegSeaPlant "
-             "(Eqs. (1)-(32) of Luu et al.). No Python needed.")
+    root.set("description", NATIVES[name].description)
     cs = root.find("CoSimulation")
-    cs.set("modelIdentifier", NAME)
+    cs.set("modelIdentifier", name)
     cs.set("needsExecutionTool", "false")
     cs.set("canGetAndSetFMUstate", "true")
     cs.set("canSerializeFMUstate", "true")
@@ -116,40 +171,46 @@ def model_description(python_md: bytes, guid: str) -> bytes:
     return etree.tostring(root, xml_declaration=True, encoding="UTF-8", pretty_print=True)
 
 
-def build(python_fmu: Path, dest: Path, digest: str) -> Path:
+def build(python_fmu: Path, dest: Path, digest: str, name: str = NAME) -> Path:
+    """Build the C FMU ``name`` (a key of NATIVES) next to the pythonfmu FMU it mirrors."""
     from fmpy import platform as plat
+    nat = NATIVES[name]
     if plat != "linux64":
-        raise NativeBuildError(f"the native plant is built for linux64 only (this is {plat})")
+        raise NativeBuildError(f"the native FMUs are built for linux64 only (this is {plat})")
     cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
     if not cc:
         raise NativeBuildError("no C compiler found (set CC, or install gcc)")
     import fmpy
+    source = resources.source(nat.source)
+    common = [resources.source(c) for c in COMMON]
     with zipfile.ZipFile(python_fmu) as zf:
         py_md = zf.read("modelDescription.xml")
-    guid = str(uuid.uuid5(uuid.NAMESPACE_URL, f"urn:legsea:{NAME}:{digest}"))
-    md = model_description(py_md, guid)
-    declared = declared_variables()
+    guid = str(uuid.uuid5(uuid.NAMESPACE_URL, f"urn:legsea:{name}:{digest}"))
+    md = model_description(py_md, guid, name)
+    declared = declared_variables(_component(nat.component), strings=nat.generic)
     in_md = _variables(md)
     key = lambda vs: [(v["name"], v["vr"], v["causality"]) for v in vs]
     if key(declared) != key(in_md):
-        raise NativeBuildError("LegSeaPlant.fmu's variables differ from the plant's declaration; rebuild it")
-    hdr = header(declared, guid)
+        raise NativeBuildError(f"{nat.base}.fmu's variables differ from the declaration; rebuild it")
+    hdr = header(declared, guid, nat.base, nat.generic)
     with tempfile.TemporaryDirectory(prefix="legsea_native_") as tmp:
         tmp = Path(tmp)
-        (tmp / HEADER).write_text(hdr)
-        so = tmp / f"{NAME}.so"
+        (tmp / nat.header).write_text(hdr)
+        so = tmp / f"{name}.so"
         cmd = [cc, "-shared", "-fPIC", "-O2", "-std=c99", "-D_DEFAULT_SOURCE", "-Wall", "-Werror",
                "-fvisibility=default", "-I", str(Path(fmpy.__file__).parent / "c-code"), "-I", str(tmp),
-               str(SOURCE), "-o", str(so), "-lm"]
+               "-I", str(common[0].parent), str(source), "-o", str(so), "-lm"]
         proc = subprocess.run(cmd, capture_output=True, text=True)
         if proc.returncode != 0:
-            raise NativeBuildError(f"compiling {SOURCE.name} failed: {proc.stderr.strip()[-800:]}")
-        out = dest / f"{NAME}.fmu"
+            raise NativeBuildError(f"compiling {source.name} failed: {proc.stderr.strip()[-800:]}")
+        out = dest / f"{name}.fmu"
         with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as zf:
             zf.writestr("modelDescription.xml", md)
-            zf.write(so, f"binaries/linux64/{NAME}.so")
-            zf.write(SOURCE, f"sources/{SOURCE.name}")
-            zf.writestr(f"sources/{HEADER}", hdr)
+            zf.write(so, f"binaries/linux64/{name}.so")
+            zf.write(source, f"sources/{source.name}")
+            for c in common:
+                zf.write(c, f"sources/{c.name}")
+            zf.writestr(f"sources/{nat.header}", hdr)
             docs = resources.source("docs/fmu")
             for f in sorted(docs.rglob("*")) if docs.is_dir() else []:
                 if f.is_file():
@@ -157,8 +218,10 @@ def build(python_fmu: Path, dest: Path, digest: str) -> Path:
     return out
 
 
-def source_digest(python_digest: str) -> str:
+def source_digest(python_digest: str, name: str = NAME) -> str:
     h = hashlib.sha256(python_digest.encode())
-    h.update(SOURCE.read_bytes())
+    h.update(resources.source(NATIVES[name].source).read_bytes())
+    for c in COMMON:
+        h.update(resources.source(c).read_bytes())
     h.update(Path(__file__).read_bytes())
     return h.hexdigest()

@@ -3,7 +3,8 @@
     python -m legsea_tools.ssd          (or: make scenarios)
 
 writes scenarios/walking.ssd (MRAC + Python plant), walking_pid.ssd (the PID
-controller swapped in) and walking_native.ssd (the C plant swapped in), and the
+controller swapped in), walking_native.ssd (all native: the C gait reference, C controller and
+C plant) and walking_native_plant.ssd (only the C plant swapped in), and the
 long walks of docs/robust.md: walking_long.ssd (the paper's laws, 600 s),
 walking_robust.ssd (the recommended robust adaptation, 600 s) and
 walking_tracking.ssd (the same with the tracking mode on). The
@@ -23,9 +24,11 @@ from . import ROOT
 from legsea_core.components import GAIT, MRAC, PID, PLANT, SIGNAL, wires_for
 
 # everything below comes from the component declarations (legsea_core.components)
-CONTROLLERS = {"mrac": MRAC.name, "pid": PID.name}
-PLANTS = {"python": PLANT.name, "native": "LegSeaPlantNative"}   # the C plant mirrors PLANT's variables
-_DECL = {"mrac": MRAC, "pid": PID}
+# the C FMUs (legsea_tools.native) mirror their declaration's variables
+CONTROLLERS = {"mrac": MRAC.name, "pid": PID.name, "mrac_native": "MracBacksteppingControllerNative"}
+PLANTS = {"python": PLANT.name, "native": "LegSeaPlantNative"}
+REFERENCES = {"python": GAIT.name, "native": "GaitReferenceNative"}
+_DECL = {"mrac": MRAC, "pid": PID, "mrac_native": MRAC}
 CONTROLLER_IN = MRAC.input_names()
 # outputs listed as connectors although nothing is wired to them (recorded for the plots)
 EXTRA_CONNECTORS = {"controller": ("xm1", "e1")}
@@ -44,7 +47,8 @@ from .longwalk_study import RECOMMENDED, TRACKING, fmu_parameters  # noqa: E402
 ROBUST = fmu_parameters(RECOMMENDED)
 SHIPPED = {"walking.ssd": dict(controller="mrac", plant="python"),
            "walking_pid.ssd": dict(controller="pid", plant="python"),
-           "walking_native.ssd": dict(controller="mrac", plant="native"),
+           "walking_native.ssd": dict(controller="mrac_native", plant="native", reference="native"),
+           "walking_native_plant.ssd": dict(controller="mrac", plant="native"),
            "walking_long.ssd": dict(controller="mrac", plant="python", stop=600.0),
            "walking_robust.ssd": dict(controller="mrac", plant="python", stop=600.0,
                                       parameters={"controller": dict(ROBUST)}),
@@ -55,7 +59,7 @@ SHIPPED = {"walking.ssd": dict(controller="mrac", plant="python"),
 def walking_ssd(controller: str = "mrac", plant: str = "python", fmu_dir: str = "../fmus",
                 parameters: Optional[Mapping[str, Mapping[str, float]]] = None,
                 disturbance: Optional[Mapping[str, float]] = None, stop: float = 10.0,
-                step: float = 1e-3, name: str = "walking") -> str:
+                step: float = 1e-3, name: str = "walking", reference: str = "python") -> str:
     """The .ssd text. ``disturbance``: SignalSource parameters wired to plant.tau_D."""
     params: Dict[str, Dict[str, float]] = {"reference": {"period": 1.0}, "controller": {},
                                            "plant": {"phi0": 0.2}}
@@ -66,16 +70,22 @@ def walking_ssd(controller: str = "mrac", plant: str = "python", fmu_dir: str = 
     wires = list(wires_for({"reference": GAIT, "controller": _DECL[controller], "plant": PLANT}))
     if disturbance is not None:
         wires.append(("disturbance", "y", "plant", "tau_D"))
-    comps = [("reference", GAIT.name, _connectors("reference", GAIT, wires)),
+    comps = [("reference", REFERENCES[reference], _connectors("reference", GAIT, wires)),
              ("controller", CONTROLLERS[controller], _connectors("controller", _DECL[controller], wires)),
              ("plant", PLANTS[plant], _connectors("plant", PLANT, wires))]
     if disturbance is not None:
         comps.append(("disturbance", SIGNAL.name, _connectors("disturbance", SIGNAL, wires)))
         params["disturbance"] = dict(disturbance)
-    what = {"mrac": "MRAC back-stepping controller", "pid": "cascade PID controller"}[controller]
+    what = {"mrac": "MRAC back-stepping controller", "pid": "cascade PID controller",
+            "mrac_native": "MRAC back-stepping controller"}[controller]
+    lang = "C" if plant == "native" else "Python"
+    if reference == "native" or controller.endswith("_native"):
+        lang = ", ".join(f"{role} in {'C' if c else 'Python'}" for role, c in
+                         (("reference", reference == "native"), ("controller", controller.endswith("_native")),
+                          ("plant", plant == "native")))
     out = ['<?xml version="1.0" encoding="UTF-8"?>',
            f"<!-- Written by legsea_tools.ssd ({name}): gait reference -> {what} <-> leg + SEA plant "
-           f"({'C' if plant == 'native' else 'Python'}).",
+           f"({lang}).",
            "     FMU sources are relative to this file; build them with `cosim build`. -->",
            f'<ssd:SystemStructureDescription version="1.0" name={quoteattr(name)}',
            '    xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription"',

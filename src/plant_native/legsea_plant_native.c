@@ -9,7 +9,8 @@
  *   tau_SEA = -k Delta d6 d7 sin(delta) / L_SEA                               Eqs. (4), (23)
  *   F_R/m_C = (m/m_C) g d3 sin(phi) L_SEA / (d6 d7 sin delta)                 Eq. (9)
  *   L_SEA^2 = d4^2 + d5^2 + d6^2 + 2 d6 (d4 sin b - d5 cos b), b = alpha+phi  Eq. (10)
- * with every geometric term from one function, sea_kernel (the mirror of legsea_core.geometry.kernel),
+ * with every geometric term from one function, sea_kernel (the mirror of legsea_core.geometry.kernel,
+ * in src/native_common/legsea_sea_kernel.h, shared with the C controller),
  * integrated by classical RK4 with inputs held, in the fewest equal substeps not larger
  * than max_internal_step. Value references and start values come from
  * legsea_plant_native_vars.h, generated from the Python FMU by `cosim build`.
@@ -26,13 +27,10 @@
 #include "fmi2Functions.h"
 #include "legsea_plant_native_vars.h"
 
-#ifndef M_PI
-#define M_PI 3.14159265358979323846
-#endif
+#include "legsea_sea_kernel.h"
 
-typedef struct {
-    double m, D, k, d3, d4, d5, d6, d7, alpha, sigma, m_C, zeta, g, J, omega2;
-} consts_t;
+/* the plant's parameters 0..14 are PlantParams' fields in the order plant_constants() reads them */
+typedef char plant_parameter_order_check[(VR_m == 0 && (int)VR_sigma == (int)PP_sigma) ? 1 : -1];
 
 typedef struct {
     double v[N_VARS];     /* every variable by value reference */
@@ -57,64 +55,14 @@ static void logf_(comp_t *c, fmi2Status st, const char *fmt, ...) {
     if (c->cb.logger) c->cb.logger(c->cb.componentEnvironment, c->name, st, "logStatusError", "%s", buf);
 }
 
-/* resolve the constants (NaN means derived, as in the Python FMU); NULL or an error message */
+/* resolve the constants (legsea_sea_kernel.h) and check the RK4 substep; NULL or an error message */
 static const char *configure(const double *v, consts_t *c, char *err, size_t n) {
-    static const int positive[] = {VR_m, VR_k, VR_d1, VR_d2, VR_d3, VR_d4, VR_d5};
-    static const char *pnames[] = {"m", "k", "d1", "d2", "d3", "d4", "d5"};
-    for (int i = 0; i < 7; i++) {
-        double x = v[positive[i]];
-        if (!isfinite(x)) { snprintf(err, n, "`%s` must be finite, got %.17g", pnames[i], x); return err; }
-        if (!(x > 0)) { snprintf(err, n, "`%s` must be positive, got %.17g", pnames[i], x); return err; }
-    }
-    static const int nonneg[] = {VR_D, VR_g, VR_zeta};
-    static const char *nnames[] = {"D", "g", "zeta"};
-    for (int i = 0; i < 3; i++) {
-        double x = v[nonneg[i]];
-        if (!isfinite(x)) { snprintf(err, n, "`%s` must be finite, got %.17g", nnames[i], x); return err; }
-        if (x < 0) { snprintf(err, n, "`%s` must be non-negative, got %.17g", nnames[i], x); return err; }
-    }
+    if (plant_constants(v + VR_m, "", c, err, n)) return err;
     if (!(v[VR_max_internal_step] > 0)) {
         snprintf(err, n, "`max_internal_step` must be positive, got %.17g", v[VR_max_internal_step]);
         return err;
     }
-    c->m = v[VR_m]; c->D = v[VR_D]; c->k = v[VR_k]; c->d3 = v[VR_d3]; c->d4 = v[VR_d4]; c->d5 = v[VR_d5];
-    c->zeta = v[VR_zeta]; c->g = v[VR_g];
-    c->d6 = !isnan(v[VR_d6]) ? v[VR_d6] : hypot(v[VR_d1], v[VR_d2] + v[VR_d3]);
-    c->d7 = !isnan(v[VR_d7]) ? v[VR_d7] : hypot(v[VR_d4], v[VR_d5]);
-    c->alpha = !isnan(v[VR_alpha]) ? v[VR_alpha] : atan2(v[VR_d1], v[VR_d2] + v[VR_d3]);
-    c->sigma = !isnan(v[VR_sigma]) ? v[VR_sigma] : atan2(v[VR_d5], v[VR_d4]);
-    c->m_C = !isnan(v[VR_m_C]) ? v[VR_m_C] : c->m;
-    static const char *dnames[] = {"m_C", "d6", "d7"};
-    const double dvals[] = {c->m_C, c->d6, c->d7};
-    for (int i = 0; i < 3; i++)
-        if (!(dvals[i] > 0) || !isfinite(dvals[i])) {
-            snprintf(err, n, "`%s` must be positive, got %.17g", dnames[i], dvals[i]);
-            return err;
-        }
-    if (!isfinite(c->alpha) || !isfinite(c->sigma)) { snprintf(err, n, "`alpha` and `sigma` must be finite"); return err; }
-    c->J = c->m * c->d3 * c->d3;
-    c->omega2 = c->k / c->m_C;
     return NULL;
-}
-
-/* The geometry kernel, the one C mirror of legsea_core.geometry.kernel (same operations, same order):
- * order 0 fills k[0..1] = L (Eq. 10), sin delta; order 2 fills k[0..7] =
- * L, L', L'', sin delta, cos delta, G, G', G'' (Eq. 24 and its phi-derivatives). */
-static void sea_kernel(const consts_t *c, double phi, int order, double *k) {
-    double b = c->alpha + phi, sb = sin(b), cb = cos(b);
-    double L = sqrt(c->d4 * c->d4 + c->d5 * c->d5 + c->d6 * c->d6 + 2.0 * c->d6 * (c->d4 * sb - c->d5 * cb));
-    double d = phi + c->alpha + 0.5 * M_PI - c->sigma, sd = sin(d);
-    k[0] = L; k[1] = sd;
-    if (order == 0) return;
-    double qd = cos(d);
-    double L1 = c->d6 * (c->d4 * cb + c->d5 * sb) / L;
-    double L2 = (c->d6 * (c->d5 * cb - c->d4 * sb) - L1 * L1) / L;
-    double kappa = -1.0 / (c->k * c->d6 * c->d7);
-    double nn = L1 * sd - L * qd;
-    k[0] = L; k[1] = L1; k[2] = L2; k[3] = sd; k[4] = qd;
-    k[5] = kappa * L / sd;
-    k[6] = kappa * nn / (sd * sd);
-    k[7] = kappa * ((L2 + L) * sd * sd - 2.0 * qd * nn) / (sd * sd * sd);
 }
 
 /* Eqs. (28), (22), (9), (23): same operations, same order as legsea_core.plant.rhs */
