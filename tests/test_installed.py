@@ -23,7 +23,7 @@ pytestmark = pytest.mark.fmu
 ROOT = Path(__file__).resolve().parents[1]
 SKIP = {".git", ".venv", "fmus", "results", "build", ".pytest_cache", ".hypothesis", "__pycache__"}
 FMUS = ("LegSeaPlant", "MracBacksteppingController", "GaitReference", "PidController",
-        "SignalSource", "LegSeaPlantNative")
+        "SignalSource", "LegSeaPlantNative", "MracBacksteppingControllerNative", "GaitReferenceNative")
 
 
 def _ignore(folder, names):
@@ -62,6 +62,8 @@ def test_the_wheel_carries_the_build_sources(installed):
     for rel in ("src/plant_fmu/legsea_plant_slave.py", "src/controller_fmu/legsea_mrac_slave.py",
                 "src/controller_fmu/legsea_pid_slave.py", "src/reference_fmu/legsea_gait_slave.py",
                 "src/signal_fmu/legsea_signal_slave.py", "src/plant_native/legsea_plant_native.c",
+                "src/controller_native/legsea_mrac_native.c", "src/reference_native/legsea_gait_native.c",
+                "src/native_common/legsea_sea_kernel.h", "src/native_common/legsea_native_fmi.h",
                 "scenarios/walking.ssd", "scenarios/walking_pid.ssd", "scenarios/walking_native.ssd",
                 "data/hip_flexion_normative.csv", "docs/fmu/index.html"):
         assert f"legsea_tools/_project/{rel}" in names, rel

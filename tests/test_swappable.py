@@ -97,7 +97,7 @@ def test_native_geometry_kernel_is_the_python_kernel(native_lib):
 
 def test_native_plant_in_closed_loop_matches_the_python_plant(scenario_ssd):
     a = simulate(load_system(str(scenario_ssd("walking"))), stop=10.0)
-    b = simulate(load_system(str(scenario_ssd("walking_native"))), stop=10.0)
+    b = simulate(load_system(str(scenario_ssd("walking_native_plant"))), stop=10.0)
     assert a.ok and b.ok, (a.message, b.message)
     # tight tube: 1e-9 relative in value, no time slack (documented in docs/swappable.md)
     c = compare_frames(b.df, a.df, tolerance=Tolerance(rtol_t=0.0, rtol_y=1e-9, nominal=1e-9))
