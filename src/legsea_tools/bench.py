@@ -1,118 +1,262 @@
 """Benchmark of the walking co-simulation (``cosim bench``): measures and prints, asserts nothing.
 
-Runs, interleaved ``repeats`` times, (a) the three FMUs in the master and
-(b) the same loop in-process without FMI, and prints medians, the real-time
-factor, their ratio, and the cost per communication step of each FMU
-(set inputs + doStep + get outputs, from one extra profiled run); then the
-same .ssd in our master (Jacobi) and in libcosim, if libcosimpy is installed.
+Every figure is a median of interleaved repeats with its min-max, printed with the machine's
+core count and load average; every target is a ratio measured in the same run, printed as
+"met" / "missed" from the spread of the per-repeat ratios (met: every repeat meets it; missed:
+none does; otherwise the median decides and the line says that the spread straddles the target).
+What runs (docs/performance.md says how to reproduce each figure):
+
+- the default system (three pythonfmu FMUs, scenarios/walking.ssd) and the same loop in-process
+  without FMI (legsea_core.closed_loop);
+- the floor: three do-nothing pythonfmu FMUs of the same input/output widths in the same master
+  (legsea_tools.bench_floor builds them), and three do-nothing C FMUs;
+- the all-native system (scenarios/walking_native.ssd: C gait, C controller, C plant);
+- per-FMU cost from timers around each FMU's own FMI calls (profiled runs, repeated), and the
+  master's loop (the loop time, from a full run minus a one-step run, less the FMUs' own time);
+- CSV and Parquet writing per row, start-up of ``cosim run --stop 0.001``, peak memory of a long run;
+- our master against libcosim on the same FMUs, with and without file output.
 """
 from __future__ import annotations
 
+import os
 import statistics
+import subprocess
+import sys
+import tempfile
 import time
+from pathlib import Path
+from typing import Callable, Dict, List, Sequence
+
+
+def _load() -> str:
+    la = os.getloadavg()
+    return f"load average {la[0]:.2f} {la[1]:.2f} {la[2]:.2f}"
+
+
+def _spread(v: Sequence[float], scale: float = 1.0, fmt: str = ".3f") -> str:
+    return (f"{statistics.median(v) * scale:{fmt}} ({min(v) * scale:{fmt}}-{max(v) * scale:{fmt}})")
+
+
+def verdict(ratios: Sequence[float], target: float, at_most: bool) -> str:
+    """'met' / 'missed' from the spread of per-repeat ratios against ``target``."""
+    ok = [(r <= target) if at_most else (r >= target) for r in ratios]
+    med = statistics.median(ratios)
+    rel = "<=" if at_most else ">="
+    head = f"target {rel} {target:g}: ratio {med:.2f} (per-repeat {min(ratios):.2f}-{max(ratios):.2f})"
+    if all(ok):
+        return f"{head}: met"
+    if not any(ok):
+        return f"{head}: missed"
+    m = (med <= target) if at_most else (med >= target)
+    return f"{head}: {'met' if m else 'missed'} by the median only (the spread straddles the target)"
+
+
+def _interleaved(runs: Dict[str, Callable[[], float]], repeats: int) -> Dict[str, List[float]]:
+    out = {k: [] for k in runs}
+    for _ in range(repeats):
+        for k, f in runs.items():
+            out[k].append(f())
+    return out
+
+
+def _timed_sim(spec, stop, step, **kw) -> Callable[[], float]:
+    from cosim import simulate
+
+    def run():
+        t0 = time.perf_counter()
+        r = simulate(spec, stop=stop, step=step, **kw)
+        dt = time.perf_counter() - t0
+        if not r.ok:
+            raise RuntimeError(f"{spec.path}: {r.message}")
+        return dt
+    return run
 
 
 def main(repeats: int = 5, stop: float = 10.0, step: float = 1e-3) -> int:
-    from cosim import load_system, simulate
+    from cosim import load_system
     from legsea_core.closed_loop import simulate as in_process
+    from . import ROOT
+    from .bench_floor import build_c_floor, build_python_floor, floor_ssd
     from .scenario import WALKING_SSD, ensure_fmus
 
     if repeats < 1:
         raise ValueError(f"`repeats` must be at least 1, got {repeats!r}")
     ensure_fmus()
-    spec = load_system(str(WALKING_SSD))
     n = int(round(stop / step))
-    fmu_t, ip_t = [], []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        r = simulate(spec, stop=stop, step=step)
-        fmu_t.append(time.perf_counter() - t0)
-        if not r.ok:
-            print(f"co-simulation failed: {r.message}")
-            return 1
-        t0 = time.perf_counter()
-        in_process(step=step, stop=stop)
-        ip_t.append(time.perf_counter() - t0)
-    prof = simulate(spec, stop=stop, step=step, profile=True)
-    mf, mi = statistics.median(fmu_t), statistics.median(ip_t)
-    print(f"walking scenario: {stop:g} s simulated, step {step * 1e3:g} ms, {n} steps, "
-          f"{repeats} interleaved repeats (median; min-max)")
-    print(f"  FMU co-simulation (fmpy master): {mf:.3f} s  ({min(fmu_t):.3f}-{max(fmu_t):.3f})  "
-          f"real-time factor {stop / mf:.1f}x")
-    print(f"  in-process, no FMI:              {mi:.3f} s  ({min(ip_t):.3f}-{max(ip_t):.3f})  "
-          f"real-time factor {stop / mi:.1f}x")
-    print(f"  ratio FMU / in-process:          {mf / mi:.2f}")
-    print("  cost per communication step (profiled run, includes timer overhead):")
-    total = 0.0
-    for name, c in prof.step_cost.items():
-        total += c
-        print(f"    {name:<12} {c * 1e6:7.1f} us")
-    prof_step = prof.wall_time / n
-    print(f"    master and recording {(prof_step - total) * 1e6:7.1f} us "
-          f"(of {prof_step * 1e6:.1f} us per step in that run; median unprofiled {mf / n * 1e6:.1f} us)")
-    target = 20.0
-    print(f"  target >= {target:g}x real time at 1 ms: {'met' if stop / mf >= target else 'NOT met'}")
-    _native(repeats, stop, step)
-    _libcosim(spec, repeats, stop, step)
+    print(f"cosim bench: {stop:g} s simulated at {step * 1e3:g} ms ({n} steps), {repeats} interleaved repeats, "
+          f"median (min-max); {os.cpu_count()} cores, {_load()}")
+    with tempfile.TemporaryDirectory(prefix="cosim_bench_") as tmp:
+        tmp = Path(tmp)
+        specs = {"default (pythonfmu)": load_system(str(WALKING_SSD)),
+                 "floor: 3 do-nothing pythonfmu": load_system(str(floor_ssd(build_python_floor(tmp), tmp / "py.ssd"))),
+                 "all-native (C)": load_system(str(ROOT / "scenarios" / "walking_native.ssd")),
+                 "floor: 3 do-nothing C": load_system(str(floor_ssd(build_c_floor(tmp), tmp / "c.ssd")))}
+        runs = {k: _timed_sim(sp, stop, step) for k, sp in specs.items()}
+
+        def ip():
+            t0 = time.perf_counter()
+            in_process(step=step, stop=stop)
+            return time.perf_counter() - t0
+        runs["in-process, no FMI"] = ip
+        t = _interleaved(runs, repeats)
+        print(f"  after the runs: {_load()}")
+        for k, v in t.items():
+            print(f"  {k:<32} {_spread(v)} s   {stop / statistics.median(v):6.1f}x real time, "
+                  f"{statistics.median(v) / n * 1e6:6.1f} us/step")
+        ratio = lambda a, b: [x / y for x, y in zip(t[a], t[b])]
+        d, pf, nat, cf = "default (pythonfmu)", "floor: 3 do-nothing pythonfmu", "all-native (C)", "floor: 3 do-nothing C"
+        print("  targets (ratios of the same repeat):")
+        print(f"    default / pythonfmu floor            {verdict(ratio(d, pf), 1.5, True)}")
+        print(f"    default / in-process                 {verdict(ratio(d, 'in-process, no FMI'), 1.6, True)}")
+        print(f"    default / all-native                 {verdict(ratio(d, nat), 5.0, False)}")
+        print(f"    all-native / C floor                 {verdict(ratio(nat, cf), 1.3, True)}")
+        _breakdown({d: specs[d], nat: specs[nat]}, repeats, stop, step, n)
+    _recording(repeats)
+    _startup(repeats)
+    _memory()
+    _libcosim(load_system(str(WALKING_SSD)), repeats, stop, step)
     return 0
 
 
-def _native(repeats: int, stop: float, step: float) -> None:
-    """The walking scenario with the Python plant and with the C plant, interleaved."""
-    from cosim import load_system, simulate
-    from . import ROOT
-    specs = {k: load_system(str(ROOT / "scenarios" / f)) for k, f in
-             (("python plant", "walking.ssd"), ("native plant", "walking_native.ssd"))}
-    times = {k: [] for k in specs}
+def _breakdown(specs, repeats: int, stop: float, step: float, n: int) -> None:
+    """Per-FMU cost (timers around each FMU's own calls) and the master's loop, from profiled runs."""
+    from cosim import simulate
+    print(f"  where the time goes per step (profiled runs, {repeats} interleaved repeats, median (min-max) us):")
+    rows: Dict[str, Dict[str, List[float]]] = {k: {} for k in specs}
     for _ in range(repeats):
-        for k, sp in specs.items():
-            t0 = time.perf_counter()
-            r = simulate(sp, stop=stop, step=step)
-            times[k].append(time.perf_counter() - t0)
-            if not r.ok:
-                print(f"{k}: failed: {r.message}")
-                return
-    med = {k: statistics.median(v) for k, v in times.items()}
-    print(f"walking scenario with the Python plant and with the C plant ({repeats} interleaved repeats, median):")
-    for k in specs:
-        prof = simulate(specs[k], stop=stop, step=step, profile=True).step_cost
-        costs = ", ".join(f"{n} {c * 1e6:.1f} us" for n, c in prof.items())
-        print(f"  {k}: {med[k]:.3f} s, real-time factor {stop / med[k]:.1f}x; per step: {costs}")
-    print(f"  ratio native / python: {med['native plant'] / med['python plant']:.2f}")
+        for name, spec in specs.items():
+            one = simulate(spec, stop=step, step=step, profile=True)       # setup and teardown only
+            full = simulate(spec, stop=stop, step=step, profile=True)
+            loop = (full.wall_time - one.wall_time) / (n - 1)
+            own = sum(full.step_cost.values())
+            for fmu, c in full.step_cost.items():
+                rows[name].setdefault(fmu, []).append(c)
+            rows[name].setdefault("master loop + recording", []).append(loop - own)
+            rows[name].setdefault("(whole loop)", []).append(loop)
+    for name, r in rows.items():
+        print("    " + name + ": " + ", ".join(f"{k} {_spread(v, 1e6, '.1f')}" for k, v in r.items()))
+
+
+def _recording(repeats: int, rows: int = 100_000) -> None:
+    """CSV and Parquet writing per row, the walking system's width (24 columns), in the recorder alone."""
+    import random
+    from cosim.results import CsvRecorder, ParquetRecorder
+    rng = random.Random(1)
+    cols = ["time"] + [f"c.v{i}" for i in range(23)]
+    data = [tuple(rng.uniform(-1, 1) for _ in cols) for _ in range(rows)]
+    res: Dict[str, List[float]] = {"CSV": [], "Parquet": []}
+    with tempfile.TemporaryDirectory(prefix="cosim_bench_rec_") as d:
+        for _ in range(repeats):
+            for k, cls in (("CSV", CsvRecorder), ("Parquet", ParquetRecorder)):
+                rec = cls(os.path.join(d, f"x.{k.lower()}"))
+                rec.open(cols)
+                record = rec.record
+                t0 = time.perf_counter()
+                for row in data:
+                    record(row)
+                rec.close()
+                res[k].append((time.perf_counter() - t0) / rows)
+                rec.abort()
+    print(f"recording {rows} rows x {len(cols)} columns in the recorder ({repeats} repeats; {_load()}):")
+    for k, v in res.items():
+        print(f"  {k:<8} {_spread(v, 1e6, '.2f')} us/row")
+    ok = [x <= 3e-6 for x in res["CSV"]]
+    print(f"  target CSV <= 3 us/row: {'met' if all(ok) else 'missed' if not any(ok) else 'median decides: ' + ('met' if statistics.median(res['CSV']) <= 3e-6 else 'missed')}")
+
+
+def _cosim_cmd() -> List[str]:
+    return [sys.executable, "-m", "cosim"]
+
+
+def _startup(repeats: int) -> None:
+    """`cosim run --stop 0.001 --quiet --no-plots` against the interpreter with fmpy imported (the floor)
+    and against the same run with pandas imported first (what the run path imported before issue 9)."""
+    with tempfile.TemporaryDirectory(prefix="cosim_bench_start_") as d:
+        args = ["run", "--stop", "0.001", "--quiet", "--no-plots", "--out", os.path.join(d, "s.csv")]
+        cmds = {"cosim run --stop 0.001": _cosim_cmd() + args,
+                "same, pandas imported first (as before)": [sys.executable, "-c",
+                    "import pandas, sys, cosim.cli; sys.exit(cosim.cli.main(sys.argv[1:]))"] + args,
+                "python -c 'import fmpy.fmi2' (floor)": [sys.executable, "-c", "import fmpy.fmi2"]}
+        t: Dict[str, List[float]] = {k: [] for k in cmds}
+        for _ in range(repeats):
+            for k, c in cmds.items():
+                t0 = time.perf_counter()
+                subprocess.run(c, check=True, capture_output=True)
+                t[k].append(time.perf_counter() - t0)
+    print(f"start-up ({repeats} interleaved repeats; {_load()}):")
+    for k, v in t.items():
+        print(f"  {k:<42} {_spread(v)} s")
+    r = [a / b for a, b in zip(t["cosim run --stop 0.001"], t["same, pandas imported first (as before)"])]
+    print(f"  now / with pandas on the run path: {verdict(r, 0.5, True)}  (the before/after against the old "
+          "checkout is in docs/performance.md)")
+
+
+def _memory(stop: float = 600.0) -> None:
+    """Peak RSS of `cosim run --stop 600 --quiet --no-plots` (default system, 1 ms, CSV streamed),
+    from ``/usr/bin/time -f %M`` (GNU time) around the child."""
+    import shutil
+    gtime = shutil.which("time", path="/usr/bin:/bin")
+    if gtime is None:
+        print("memory: /usr/bin/time not found, skipped")
+        return
+    with tempfile.TemporaryDirectory(prefix="cosim_bench_mem_") as d:
+        t0 = time.perf_counter()
+        proc = subprocess.run([gtime, "-f", "%M"] + _cosim_cmd() + ["run", "--stop", str(stop), "--quiet", "--no-plots",
+                                                                 "--out", os.path.join(d, "long.csv")],
+                              capture_output=True, text=True)
+        wall = time.perf_counter() - t0
+    if proc.returncode != 0:
+        print(f"memory: the long run failed: {proc.stderr.strip()[-300:]}")
+        return
+    peak_kb = int(proc.stderr.strip().splitlines()[-1])
+    print(f"memory: cosim run --stop {stop:g} (default system, CSV streamed, {int(round(stop * 1000)) + 1} rows): "
+          f"peak RSS {peak_kb / 1024:.0f} MB (/usr/bin/time -f %M), {wall:.1f} s wall; target <= 200 MB: "
+          f"{'met' if peak_kb / 1024 <= 200 else 'missed'}")
 
 
 def _libcosim(spec, repeats: int, stop: float, step: float) -> None:
-    """Our master against libcosim on the same .ssd, FMUs and step, interleaved."""
-    import tempfile
+    """Our master against libcosim on the same .ssd, FMUs and step, interleaved; with and without files."""
     from cosim import simulate
     from cosim.errors import CosimError
     from cosim.libcosim import run
+    from cosim.results import CsvRecorder
     try:
         import libcosimpy  # noqa: F401  (only: is it installed?)
     except ImportError:
         print("libcosim: libcosimpy not installed, skipped")
         return
-    ours, lc_rec, lc_bare = [], [], []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        r = simulate(spec, stop=stop, step=step, algorithm="jacobi")
-        ours.append(time.perf_counter() - t0)
-        if not r.ok:
-            print(f"co-simulation (jacobi) failed: {r.message}")
-            return
-        try:
-            with tempfile.TemporaryDirectory() as d:
-                lc_rec.append(run(spec.path, stop, d, step))
-            lc_bare.append(run(spec.path, stop, None, step))
-        except CosimError as exc:
-            print(f"libcosim: {exc}")
-            return
-    mo, mr, mb = (statistics.median(x) for x in (ours, lc_rec, lc_bare))
-    print(f"walking scenario in our master and in libcosim (same FMUs, Jacobi, step {step * 1e3:g} ms, "
-          f"{repeats} interleaved repeats, median):")
-    print(f"  cosim (fmpy), rows kept in memory:        {mo:.3f} s")
-    print(f"  libcosim, file observer (every variable): {mr:.3f} s   ratio libcosim/cosim {mr / mo:.2f}")
-    print(f"  libcosim, no observer:                    {mb:.3f} s   ratio libcosim/cosim {mb / mo:.2f}")
+    t: Dict[str, List[float]] = {k: [] for k in ("ours, no file", "ours, CSV", "libcosim, no observer",
+                                                 "libcosim, file observer")}
+    with tempfile.TemporaryDirectory(prefix="cosim_bench_lc_") as d:
+        for i in range(repeats):
+            # libcosim's figure is what cosim.libcosim.run times: simulate_until alone (no loading,
+            # no instantiation). Ours likewise: Result.wall_time of the run less that of a one-step
+            # run (instantiation, initialization, teardown), plus putting the CSV in place.
+            setup = simulate(spec, stop=step, step=step, algorithm="jacobi").wall_time
+            r = simulate(spec, stop=stop, step=step, algorithm="jacobi")
+            t["ours, no file"].append(r.wall_time - setup)
+            rec = CsvRecorder(os.path.join(d, f"ours{i}.csv"))
+            r2 = simulate(spec, stop=stop, step=step, algorithm="jacobi", recorder=rec)
+            t0 = time.perf_counter()
+            rec.commit(r2)
+            t["ours, CSV"].append(r2.wall_time - setup + time.perf_counter() - t0)
+            if not (r.ok and r2.ok):
+                print(f"co-simulation (jacobi) failed: {r.message or r2.message}")
+                return
+            try:
+                t["libcosim, no observer"].append(run(spec.path, stop, None, step))
+                with tempfile.TemporaryDirectory(dir=d) as o:
+                    t["libcosim, file observer"].append(run(spec.path, stop, o, step))
+            except CosimError as exc:
+                print(f"libcosim: {exc}")
+                return
+    print(f"our master and libcosim on the same FMUs (Jacobi, {repeats} interleaved repeats; {_load()}):")
+    for k, v in t.items():
+        print(f"  {k:<26} {_spread(v)} s")
+    r_bare = [b / a for a, b in zip(t["ours, no file"], t["libcosim, no observer"])]
+    r_file = [b / a for a, b in zip(t["ours, CSV"], t["libcosim, file observer"])]
+    print(f"  libcosim / ours, no file output:  {verdict(r_bare, 2.0, False)}")
+    print(f"  libcosim / ours, with file output: {verdict(r_file, 2.0, False)}")
 
 
 def sweep_main(runs: int = 64, stop: float = 10.0, step: float = 1e-3, worker_counts=(1, 2)) -> int:
