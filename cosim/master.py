@@ -425,6 +425,7 @@ class Result:
     steps: int
     step_cost: Dict[str, float] = field(default_factory=dict)  # seconds per step in each FMU's own calls (profile)
     failed_in: str = ""
+    loop_time: float = 0.0      # seconds spent stepping (the loop alone: no setup, initialization, teardown)
 
     @property
     def df(self):
@@ -1057,6 +1058,7 @@ def simulate(spec: SystemSpec, *, start: Optional[float] = None, stop: Optional[
                            "raise the budget (max_values, --max-values; 0 = no limit)"])
 
     t_wall0 = _time.perf_counter()
+    loop_time = 0.0
     status, message, failed_in = "ok", "", ""
     steps_done = 0
     sim.steps_done = 0
@@ -1078,8 +1080,10 @@ def simulate(spec: SystemSpec, *, start: Optional[float] = None, stop: Optional[
             phase = "initialization"
             sim.initialize()
             phase = "step"
+            t_loop0 = _time.perf_counter()
             steps_done = sim.run(n_steps, every, rec, progress,
                                  signals.flag if signals is not None else ())
+            loop_time = _time.perf_counter() - t_loop0
     except StepFailure as exc:
         status, message, failed_in = "failed", str(exc), phase
         if phase != "step":
@@ -1110,7 +1114,7 @@ def simulate(spec: SystemSpec, *, start: Optional[float] = None, stop: Optional[
         message = f"cannot write the results: {exc}"
     wall = _time.perf_counter() - t_wall0
     result = Result(columns, recorder.rows, status, message, settings, components, cs.warnings,
-                    wall, steps_done, failed_in=failed_in)
+                    wall, steps_done, failed_in=failed_in, loop_time=loop_time)
     if profile and steps_done:
         result.step_cost = {n: sim.costs.get(n, 0.0) / steps_done for n in names}
     return result

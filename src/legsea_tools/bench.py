@@ -6,10 +6,10 @@ core count and load average; every target is a ratio measured in the same run, p
 none does; otherwise the median decides and the line says that the spread straddles the target).
 What runs (docs/performance.md says how to reproduce each figure):
 
-- the default system (three pythonfmu FMUs, scenarios/walking.ssd) and the same loop in-process
+- the default system (four pythonfmu FMUs, scenarios/walking.ssd) and the same loop in-process
   without FMI (legsea_core.closed_loop);
-- the floor: three do-nothing pythonfmu FMUs of the same input/output widths in the same master
-  (legsea_tools.bench_floor builds them), and three do-nothing C FMUs;
+- the floor: four do-nothing pythonfmu FMUs of the same input/output widths in the same master
+  (legsea_tools.bench_floor builds them), and four do-nothing C FMUs;
 - the all-native system (scenarios/walking_native.ssd: C gait, C controller, C plant);
 - per-FMU cost from timers around each FMU's own FMI calls (profiled runs, repeated), and the
   master's loop (the loop time, from a full run minus a one-step run, less the FMUs' own time);
@@ -88,9 +88,9 @@ def main(repeats: int = 5, stop: float = 10.0, step: float = 1e-3) -> int:
     with tempfile.TemporaryDirectory(prefix="cosim_bench_") as tmp:
         tmp = Path(tmp)
         specs = {"default (pythonfmu)": load_system(str(WALKING_SSD)),
-                 "floor: 3 do-nothing pythonfmu": load_system(str(floor_ssd(build_python_floor(tmp), tmp / "py.ssd"))),
+                 "floor: 4 do-nothing pythonfmu": load_system(str(floor_ssd(build_python_floor(tmp), tmp / "py.ssd"))),
                  "all-native (C)": load_system(str(ROOT / "scenarios" / "walking_native.ssd")),
-                 "floor: 3 do-nothing C": load_system(str(floor_ssd(build_c_floor(tmp), tmp / "c.ssd")))}
+                 "floor: 4 do-nothing C": load_system(str(floor_ssd(build_c_floor(tmp), tmp / "c.ssd")))}
         runs = {k: _timed_sim(sp, stop, step) for k, sp in specs.items()}
 
         def ip():
@@ -104,7 +104,7 @@ def main(repeats: int = 5, stop: float = 10.0, step: float = 1e-3) -> int:
             print(f"  {k:<32} {_spread(v)} s   {stop / statistics.median(v):6.1f}x real time, "
                   f"{statistics.median(v) / n * 1e6:6.1f} us/step")
         ratio = lambda a, b: [x / y for x, y in zip(t[a], t[b])]
-        d, pf, nat, cf = "default (pythonfmu)", "floor: 3 do-nothing pythonfmu", "all-native (C)", "floor: 3 do-nothing C"
+        d, pf, nat, cf = "default (pythonfmu)", "floor: 4 do-nothing pythonfmu", "all-native (C)", "floor: 4 do-nothing C"
         print("  targets (ratios of the same repeat):")
         print(f"    default / pythonfmu floor            {verdict(ratio(d, pf), 1.5, True)}")
         print(f"    default / in-process                 {verdict(ratio(d, 'in-process, no FMI'), 1.6, True)}")
@@ -125,9 +125,8 @@ def _breakdown(specs, repeats: int, stop: float, step: float, n: int) -> None:
     rows: Dict[str, Dict[str, List[float]]] = {k: {} for k in specs}
     for _ in range(repeats):
         for name, spec in specs.items():
-            one = simulate(spec, stop=step, step=step, profile=True)       # setup and teardown only
             full = simulate(spec, stop=stop, step=step, profile=True)
-            loop = (full.wall_time - one.wall_time) / (n - 1)
+            loop = full.loop_time / max(1, full.steps)   # the stepping loop alone, timed by the master
             own = sum(full.step_cost.values())
             for fmu, c in full.step_cost.items():
                 rows[name].setdefault(fmu, []).append(c)

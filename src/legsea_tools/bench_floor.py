@@ -1,7 +1,7 @@
 """The floors of ``cosim bench``: do-nothing FMUs with the walking system's input/output widths.
 
-Three pythonfmu FMUs and three C FMUs whose inputs and outputs are those of the gait reference,
-the MRAC controller and the plant (same names, from the declarations), whose doStep does nothing
+Four pythonfmu FMUs and four C FMUs whose inputs and outputs are those of the gait reference,
+the MRAC controller, the plant and the disturbance source (same names, from the declarations), whose doStep does nothing
 and whose outputs stay 0; wired exactly as scenarios/walking.ssd (the same generator, other FMU
 sources). Running them in the same master measures what the FMI crossing and the master cost
 without any model math: the floor the default and the all-native systems are measured against.
@@ -18,12 +18,13 @@ import zipfile
 from pathlib import Path
 from typing import Dict, List, Tuple
 
-from legsea_core.components import GAIT, MRAC, PLANT
+from legsea_core.components import GAIT, MRAC, PLANT, SIGNAL
 
 # role -> (floor name, the one parameter the walking .ssd binds (or a dummy), the declaration)
 ROLES = {"reference": ("FloorReference", "period", GAIT), "controller": ("FloorController", "k1", MRAC),
-         "plant": ("FloorPlant", "phi0", PLANT)}
-SHIPPED = {"reference": "GaitReference", "controller": "MracBacksteppingController", "plant": "LegSeaPlant"}
+         "plant": ("FloorPlant", "phi0", PLANT), "disturbance": ("FloorSignal", "offset", SIGNAL)}
+SHIPPED = {"reference": "GaitReference", "controller": "MracBacksteppingController", "plant": "LegSeaPlant",
+           "disturbance": "SignalSource"}
 
 _SLAVE = '''from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real
 
@@ -71,7 +72,7 @@ def _names(decl) -> Tuple[List[str], List[str]]:
 
 
 def build_python_floor(folder: Path) -> Dict[str, Path]:
-    """The three do-nothing pythonfmu FMUs in ``folder`` (built in a child, as `cosim build` does)."""
+    """The four do-nothing pythonfmu FMUs in ``folder`` (built in a child, as `cosim build` does)."""
     out = {}
     for role, (name, param, decl) in ROLES.items():
         ins, outs = _names(decl)
