@@ -108,7 +108,9 @@ def read_result(path: str, mapping: Optional[Mapping[str, str]] = None):
     if first_col.lower() != "time":
         raise CompareError(f"{path}: the first column is {first_col!r}, expected 'time'")
     df = df.rename(columns={first_col: "time"})
-    bad = [c for c in df.columns if not pd.api.types.is_numeric_dtype(df[c])]
+    df = _typed_columns(df)
+    bad = [c for c in df.columns if not pd.api.types.is_numeric_dtype(df[c])
+           and c not in df.attrs.get("strings", ())]
     if bad:
         raise CompareError(f"{path}: non-numeric column(s) {', '.join(bad[:5])}")
     t = df["time"].to_numpy(dtype=float)
@@ -120,13 +122,91 @@ def read_result(path: str, mapping: Optional[Mapping[str, str]] = None):
     return _rename(df, mapping, path)
 
 
+def _typed_columns(df):
+    """Columns of other FMI types as FMPy (and fmusim) write them: Booleans
+    (``True``/``False``, ``true``/``false``) become 1.0/0.0; an array column (its values
+    separated by spaces, ``"1 2 3"``) becomes ``name[1]``, ``name[2]``, ... (1-based, as
+    FMI indexes arrays); a column none of whose values is a number is a String (or hex
+    Binary) signal, compared for equality (:func:`compare_strings`), listed in
+    ``df.attrs["strings"]``. A column mixing numbers and text is left to be refused."""
+    import pandas as pd
+    strings = []
+    out = {}
+    for c in df.columns:
+        col = df[c]
+        if pd.api.types.is_bool_dtype(col):
+            out[c] = col.astype(float)
+            continue
+        if pd.api.types.is_numeric_dtype(col) or c == "time":
+            out[c] = col
+            continue
+        text = col.astype(str).str.strip()
+        low = text.str.lower()
+        if len(low) and low.isin(["true", "false"]).all():
+            out[c] = (low == "true").astype(float)
+            continue
+        parts = text.str.split()
+        n = parts.map(len)
+        if len(n) and n.min() == n.max() and n.iloc[0] > 1:
+            try:
+                arr = np.array([[float(v) for v in p] for p in parts])
+            except ValueError:
+                arr = None
+            if arr is not None:
+                for i in range(arr.shape[1]):
+                    out[f"{c}[{i + 1}]"] = arr[:, i]
+                continue
+        if not pd.to_numeric(text, errors="coerce").notna().any():
+            out[c] = text
+            strings.append(c)
+            continue
+        out[c] = col
+    res = pd.DataFrame(out, index=df.index)
+    res.attrs["strings"] = strings
+    return res
+
+
+def compare_strings(name: str, t_test, y_test, t_ref, y_ref, tol: Tolerance = Tolerance(),
+                    window: Tuple[Optional[float], Optional[float]] = (None, None)) -> SignalResult:
+    """A String (or Binary) signal: every test sample in the reference's time range must equal
+    a reference value held within dt of its time (the value before the window included)."""
+    t_test, t_ref = np.asarray(t_test, dtype=float), np.asarray(t_ref, dtype=float)
+    y_test, y_ref = np.asarray(y_test, dtype=object), np.asarray(y_ref, dtype=object)
+    res = SignalResult(name=name, passed=False, tolerance=asdict(tol))
+    lo = -np.inf if window[0] is None else window[0]
+    hi = np.inf if window[1] is None else window[1]
+    m = (t_test >= max(lo, t_ref[0])) & (t_test <= min(hi, t_ref[-1]))
+    t, y = t_test[m], y_test[m]
+    if len(t) == 0:
+        res.reason = "no samples in the time window"
+        return res
+    dt = max(tol.atol_t, tol.rtol_t * float(t_ref[-1] - t_ref[0]))
+    res.delta_t, res.samples = dt, int(len(t))
+    i0 = np.maximum(np.searchsorted(t_ref, t - dt, "left") - 1, 0)
+    i1 = np.searchsorted(t_ref, t + dt, "right")
+    bad = [k for k in range(len(t)) if str(y[k]) not in {str(v) for v in y_ref[i0[k]:i1[k]]}]
+    res.violations = len(bad)
+    res.fraction_outside = len(bad) / len(t)
+    res.passed = not bad
+    if bad:
+        k = bad[0]
+        res.max_error_time = float(t[k])
+        res.max_error = 1.0
+        res.reason = (f"{len(bad)} sample(s) differ, the first at t={float(t[k])!r}: "
+                      f"{str(y[k])!r}, the reference has {str(y_ref[min(i0[k] + 1, len(y_ref) - 1)])!r}")
+    return res
+
+
 def _rename(df, mapping, path):
     if not mapping:
         return df
     missing = [k for k in mapping if k not in df.columns]
     if missing:
         raise CompareError(f"{path}: --map names column(s) not in the file: {', '.join(missing)}")
-    return df.rename(columns=dict(mapping))
+    strings = [mapping.get(c, c) for c in df.attrs.get("strings", ())]
+    df = df.rename(columns=dict(mapping))
+    df.attrs["strings"] = strings
+    return df
 
 
 # ------------------------------------------------------------------------------ the tube
@@ -339,6 +419,11 @@ def compare_frames(test, ref, *, tolerance: Tolerance = Tolerance(),
         if name not in test.columns:
             out.append(SignalResult(name=name, passed=False, reason="missing in the test result",
                                     tolerance=asdict(tol)))
+            continue
+        strings = set(ref.attrs.get("strings", ())) | set(test.attrs.get("strings", ()))
+        if name in strings:
+            out.append(compare_strings(name, t_test, test[name].astype(str).to_numpy(), t_ref,
+                                       ref[name].astype(str).to_numpy(), tol, window))
             continue
         out.append(compare_signal(name, t_test, test[name].to_numpy(dtype=float), t_ref,
                                   ref[name].to_numpy(dtype=float), tol, window, keep_arrays))

@@ -1,4 +1,4 @@
-"""Check and run a co-simulation of FMI 2.0 co-simulation FMUs with fmpy.
+"""Check and run a co-simulation of FMI 2.0 and FMI 3.0 co-simulation FMUs with fmpy.
 
 Algorithms (docs/cosim.md), on the integer grid t_k = start + k*step:
 
@@ -11,8 +11,9 @@ Algorithms (docs/cosim.md), on the integer grid t_k = start + k*step:
 
 Before the first step the inputs are propagated through the system during
 initialization mode, so that outputs with direct feedthrough are consistent
-at the start time. Only Real signals are connected; parameters and input
-start values of any FMI type can be set.
+at the start time. Scalar Real, Integer, Enumeration, Boolean and String signals are
+connected (both ends of one kind); every output of any type is recorded; an FMU that asks
+to terminate ends the run orderly (``Result.terminated``).
 """
 from __future__ import annotations
 
@@ -32,6 +33,92 @@ STATUS = ["ok", "warning", "discard", "error", "fatal", "pending"]
 def _t(t: float) -> str:
     # a grid time for messages: 0.3, not 0.30000000000000004
     return repr(round(t, 12))
+
+
+# ----------------------------------------------------------------------------- FMI types
+#
+# One table for both FMI versions: a variable's declared type -> its "kind" (what can be
+# connected to what: Float32 and Float64 are both Real, the integer widths are all Integer)
+# and the raw getter/setter with the ctypes element type. FMI 2 getters take
+# (c, vr*, nvr, values*), FMI 3 getters (c, vr*, nvr, values*, nValues).
+
+KINDS = {"Real": "Real", "Float64": "Real", "Float32": "Real",
+         "Integer": "Integer", "Int8": "Integer", "UInt8": "Integer", "Int16": "Integer",
+         "UInt16": "Integer", "Int32": "Integer", "UInt32": "Integer", "Int64": "Integer",
+         "UInt64": "Integer", "Enumeration": "Enumeration", "Boolean": "Boolean",
+         "String": "String", "Binary": "Binary", "Clock": "Clock"}
+
+
+def kind(var) -> str:
+    """'Real', 'Integer', 'Enumeration', 'Boolean', 'String', 'Binary' or 'Clock'."""
+    return KINDS.get(var.type, var.type)
+
+
+def _fmi3(md) -> bool:
+    return str(md.fmiVersion).startswith("3")
+
+
+def _accessor(fmi3: bool, type_: str):
+    """(getter name, setter name, ctypes element type) for a variable type."""
+    c = ctypes
+    if not fmi3:
+        if type_ == "Real":
+            return "fmi2GetReal", "fmi2SetReal", c.c_double
+        if type_ in ("Integer", "Enumeration"):
+            return "fmi2GetInteger", "fmi2SetInteger", c.c_int
+        if type_ == "Boolean":
+            return "fmi2GetBoolean", "fmi2SetBoolean", c.c_int
+        return "fmi2GetString", "fmi2SetString", c.c_char_p
+    ct = {"Float64": c.c_double, "Float32": c.c_float, "Int8": c.c_int8, "UInt8": c.c_uint8,
+          "Int16": c.c_int16, "UInt16": c.c_uint16, "Int32": c.c_int32, "UInt32": c.c_uint32,
+          "Int64": c.c_int64, "UInt64": c.c_uint64, "Boolean": c.c_bool, "String": c.c_char_p,
+          "Enumeration": c.c_int64, "Binary": c.POINTER(c.c_uint8)}[type_]
+    name = "Int64" if type_ == "Enumeration" else type_
+    return f"fmi3Get{name}", f"fmi3Set{name}", ct
+
+
+def size(var, variables: Mapping[str, object]) -> int:
+    """Number of values of ``var``: 1 for a scalar, the product of its dimensions for an
+    FMI 3 array (a dimension given by a structural parameter takes that parameter's start)."""
+    n = 1
+    by_vr = None
+    for d in getattr(var, "dimensions", None) or ():
+        if d.start not in (None, ""):
+            n *= int(d.start)
+            continue
+        ref = d.variable
+        if ref is None:
+            if by_vr is None:
+                by_vr = {v.valueReference: v for v in variables.values()}
+            ref = by_vr.get(d.valueReference)
+        n *= int(ref.start) if ref is not None and ref.start not in (None, "") else 0
+    return n
+
+
+def is_array(var) -> bool:
+    return bool(getattr(var, "dimensions", None))
+
+
+def _to_python(type_: str, raw, binary_size: int = 0):
+    if type_ in ("Real", "Float64", "Float32"):
+        return float(raw)
+    if type_ == "Boolean":
+        return bool(raw)
+    if type_ == "String":
+        return raw.decode("utf-8", "replace") if raw is not None else ""
+    if type_ == "Binary":
+        return bytes(ctypes.cast(raw, ctypes.POINTER(ctypes.c_uint8 * binary_size)).contents) if raw else b""
+    return int(raw)
+
+
+def _to_c(type_: str, value):
+    if type_ == "String":
+        return str(value).encode("utf-8")
+    if type_ == "Boolean":
+        return bool(value)
+    if type_ in ("Real", "Float64", "Float32"):
+        return float(value)
+    return int(value)
 
 
 # ----------------------------------------------------------------------------- checking
@@ -61,8 +148,8 @@ def _read_model(comp: ComponentSpec, problems: List[str]) -> Optional[_Model]:
         problems.append(f"component {comp.name!r}: cannot read the modelDescription of "
                         f"{comp.source!r}: {exc}")
         return None
-    if md.fmiVersion != "2.0":
-        problems.append(f"component {comp.name!r}: FMI version {md.fmiVersion!r}, expected '2.0'")
+    if md.fmiVersion != "2.0" and not str(md.fmiVersion).startswith("3."):
+        problems.append(f"component {comp.name!r}: FMI version {md.fmiVersion!r}, expected '2.0' or '3.0'")
         return None
     if md.coSimulation is None:
         problems.append(f"component {comp.name!r}: {comp.source!r} does not support co-simulation")
@@ -117,7 +204,14 @@ def zip_problems(path: str) -> List[str]:
 
 
 def _convert(var, value, where: str, problems: List[str]):
-    t = var.type
+    t = kind(var)
+    if is_array(var):
+        problems.append(f"{where}: {var.name} is an array variable; setting arrays is not supported")
+        return None
+    if t in ("Binary", "Clock"):
+        problems.append(f"{where}: {var.name} is a {t} variable; only Real, Integer, Enumeration, "
+                        "Boolean and String values can be set")
+        return None
     try:
         if t == "Real":
             if isinstance(value, bool):
@@ -171,6 +265,7 @@ def check_system(spec: SystemSpec, overrides: Optional[Mapping[str, object]] = N
     problems: List[str] = []
     warnings: List[str] = []
     models: Dict[str, _Model] = {}
+    allow_unconnected = allow_unconnected or getattr(spec, "single_fmu", False)
     for comp in spec.components:
         m = _read_model(comp, problems)
         if m is not None:
@@ -199,8 +294,23 @@ def check_system(spec: SystemSpec, overrides: Optional[Mapping[str, object]] = N
                 problems.append(f"{where}: {elem}.{conn} has causality {v.causality!r}, "
                                 f"expected {role!r} (connections go output -> input)")
                 ok = False
-            elif v.type != "Real":
-                problems.append(f"{where}: {elem}.{conn} is {v.type}; only Real signals can be connected")
+            elif kind(v) in ("Binary", "Clock") or is_array(v):
+                what = "an array" if is_array(v) else f"a {v.type} variable"
+                problems.append(f"{where}: {elem}.{conn} is {what}; only scalar Real, Integer, "
+                                "Enumeration, Boolean and String signals can be connected")
+                ok = False
+        if ok:
+            src = models[con.start_element].vars[con.start_connector]
+            dst = models[con.end_element].vars[con.end_connector]
+            if kind(src) != kind(dst):
+                problems.append(f"{where}: {con.start_element}.{con.start_connector} is {src.type} but "
+                                f"{con.end_element}.{con.end_connector} is {dst.type}; connected "
+                                "signals must be of the same type (Real, Integer, Enumeration, "
+                                "Boolean or String)")
+                ok = False
+            elif kind(src) != "Real" and (con.factor != 1.0 or con.offset != 0.0):
+                problems.append(f"{where}: a linear transformation (factor {con.factor!r}, offset "
+                                f"{con.offset!r}) applies to Real signals only, not to {src.type}")
                 ok = False
         if ok:
             key = (con.end_element, con.end_connector)
@@ -342,16 +452,32 @@ class StepFailure(Exception):
 _StepFailure = StepFailure   # old private name
 
 
-def _status_label(st: int) -> str:
-    return f"fmi2{STATUS[st].capitalize()}" if 0 <= st < len(STATUS) else f"status {st}"
+def _status_label(st: int, prefix: str = "fmi2") -> str:
+    return f"{prefix}{STATUS[st].capitalize()}" if 0 <= st < len(STATUS) else f"status {st}"
 
 
-def failure(inst: "_Instance", function: str, st: int, t: Optional[float] = None) -> StepFailure:
-    """The one builder of failure messages for an FMI call that returned ``st``."""
+class Terminated(Exception):
+    """An FMU asked to end the simulation (FMI 2: fmi2DoStep returned fmi2Discard and
+    fmi2GetBooleanStatus(fmi2Terminated) is true; FMI 3: fmi3DoStep set terminateSimulation).
+    Not a failure: the run ends orderly after recording the outputs at ``t_end``."""
+
+    def __init__(self, component: str, t: Optional[float], t_end: Optional[float]):
+        super().__init__(f"component {component!r} requested termination at t="
+                         f"{_t(t_end) if t_end is not None and math.isfinite(t_end) else _t(t)}")
+        self.component, self.t, self.t_end = component, t, t_end
+
+
+def failure(inst: "_Instance", function: str, st: int, t: Optional[float] = None) -> Exception:
+    """The one builder of failure messages for an FMI call that returned ``st``; a doStep that
+    ended because the FMU asks to terminate gives ``Terminated`` instead."""
+    if function.endswith("DoStep") and st == 2:
+        t_end = inst.terminated()
+        if t_end is not None:
+            return Terminated(inst.name, t, t_end)
     detail = inst.last_error()
     at = f" at t={_t(t)}" if t is not None else ""
-    return StepFailure(f"component {inst.name!r} failed in {function}{at} with {_status_label(st)}"
-                       + (f": {detail}" if detail else ""))
+    return StepFailure(f"component {inst.name!r} failed in {function}{at} with "
+                       f"{_status_label(st, inst.prefix)}" + (f": {detail}" if detail else ""))
 
 
 class _LogRouter:
@@ -371,6 +497,8 @@ class _LogRouter:
         self.cb = None
 
     def callbacks(self, inst: "_Instance"):
+        if inst.fmi3:
+            return self.callbacks3(inst)
         from fmpy import calloc, free
         from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                                fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
@@ -390,6 +518,22 @@ class _LogRouter:
         except Exception:  # noqa: BLE001 - no proxy on this platform: raw messages
             pass
         return cb
+
+    def callbacks3(self, inst: "_Instance"):
+        """FMI 3: (instanceEnvironment token, fmi3LogMessageCallback); messages come
+        formatted already, so no proxy is needed."""
+        from fmpy.fmi3 import fmi3LogMessageCallback
+        if getattr(self, "cb3", None) is None:
+            self.cb3 = fmi3LogMessageCallback(self._route3)
+        token = next(self.tokens)
+        self.table[token] = inst
+        inst.log_token = token
+        return token, self.cb3
+
+    def _route3(self, env, status, category, message) -> None:
+        inst = self.table.get(env) if env is not None else None
+        if inst is not None:
+            inst.logger(env, None, status, category, message)
 
     def release(self, inst: "_Instance") -> None:
         self.table.pop(getattr(inst, "log_token", None), None)
@@ -425,6 +569,8 @@ class Result:
     steps: int
     step_cost: Dict[str, float] = field(default_factory=dict)  # seconds per step in each FMU's own calls (profile)
     failed_in: str = ""
+    # an FMU asked to end the run (status stays 'ok'): {"component": name, "time": t}
+    terminated: Dict[str, object] = field(default_factory=dict)
 
     @property
     def df(self):
@@ -492,29 +638,51 @@ class _CapturedStderr:
 
 
 class _Instance:
-    """One FMU instance, with the raw FMI functions bound for the hot loop."""
+    """One FMU instance (FMI 2 or FMI 3), with the raw FMI functions bound for the hot loop.
+
+    ``values`` holds the recorded outputs in the model's variable order (Real as float,
+    Integer/Enumeration as int, Boolean as bool, String as str, Binary as bytes, an FMI 3
+    array as a tuple). An instance whose outputs are all scalar Real (Float64) and whose
+    connected inputs are all Real takes the fast path (``n_out``/``n_in``: one
+    Get/SetReal per step into prepared ctypes arrays); any other instance reads and sets
+    through its typed ``getters``/``setters`` groups (``n_out``/``n_in`` are then 0)."""
 
     def __init__(self, name: str, model: _Model, unzipdir: str):
-        from fmpy.fmi2 import FMU2Slave
         self.name = name
         self.model = model
         md = model.md
-        self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir,
-                             modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+        self.fmi3 = _fmi3(md)
+        self.prefix = "fmi3" if self.fmi3 else "fmi2"
+        if self.fmi3:
+            from fmpy.fmi3 import FMU3Slave
+            self.fmu = FMU3Slave(guid=md.guid, unzipDirectory=unzipdir,
+                                 modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+        else:
+            from fmpy.fmi2 import FMU2Slave
+            self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir,
+                                 modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
         self.c = None
         self.logs: List[Tuple[int, str]] = []
-        self.outputs = [v for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
+        self.outputs = recorded_outputs(md)
         self.out_index = {v.name: i for i, v in enumerate(self.outputs)}
-        self.n_out = len(self.outputs)
-        self.out_vr = (ctypes.c_uint * max(1, self.n_out))(*[v.valueReference for v in self.outputs])
-        self.out_vals = (ctypes.c_double * max(1, self.n_out))()
-        self.values = [0.0] * self.n_out
+        self.sizes = [size(v, model.vars) for v in self.outputs]
+        real = "Float64" if self.fmi3 else "Real"
+        self.plain_out = all(v.type == real and not is_array(v) for v in self.outputs)
+        n = len(self.outputs)
+        self.n_out = n if self.plain_out else 0
+        self.out_vr = (ctypes.c_uint * max(1, n))(*[v.valueReference for v in self.outputs])
+        self.out_vals = (ctypes.c_double * max(1, n))()
+        self.values: list = [0.0] * n
+        self.getters: list = []        # typed read groups (not plain_out)
         self.inputs: List[Tuple[int, int, float, float]] = []   # (src position in seq, src output, factor, offset)
+        self.setters: list = []        # typed write groups (an input that is not Real)
         self.in_vr = None
         self.in_vals = None
         self.n_in = 0
         self.initialized = False
         self.cost = 0.0
+        self.stop_requested: Optional[float] = None   # FMI 3: terminateSimulation (its time)
+        self.last_successful: Optional[float] = None
 
     def logger(self, env, instance, status, category, message):
         text = message.decode("utf-8", "replace") if message else ""
@@ -530,11 +698,24 @@ class _Instance:
         return ""
 
     def wire(self, in_names: List[str], sources: List[Tuple[int, int, float, float]]):
-        self.n_in = len(in_names)
-        vrs = [self.model.vars[n].valueReference for n in in_names]
-        self.in_vr = (ctypes.c_uint * max(1, self.n_in))(*vrs)
-        self.in_vals = (ctypes.c_double * max(1, self.n_in))()
-        self.inputs = sources
+        real = "Float64" if self.fmi3 else "Real"
+        vars_ = [self.model.vars[n] for n in in_names]
+        if all(v.type == real for v in vars_):
+            self.n_in = len(in_names)
+            self.in_vr = (ctypes.c_uint * max(1, self.n_in))(*[v.valueReference for v in vars_])
+            self.in_vals = (ctypes.c_double * max(1, self.n_in))()
+            self.inputs = sources
+            return
+        # typed groups: one Set call per type, values converted from the source's values
+        groups: Dict[str, list] = {}
+        for v, src in zip(vars_, sources):
+            groups.setdefault(v.type, []).append((v, src))
+        self.inputs = []
+        for type_, members in groups.items():
+            _, setter, ct = _accessor(self.fmi3, type_)
+            n = len(members)
+            vr = (ctypes.c_uint * n)(*[v.valueReference for v, _ in members])
+            self.setters.append([setter, type_, vr, (ct * n)(), n, [s for _, s in members]])
 
     def instantiate(self, callbacks) -> None:
         global PYTHONFMU_LOADED
@@ -542,7 +723,10 @@ class _Instance:
             PYTHONFMU_LOADED = True
         with _CapturedStderr() as printed:
             try:
-                self.fmu.instantiate(callbacks=callbacks, loggingOn=True)
+                if self.fmi3:
+                    self._instantiate3(callbacks)
+                else:
+                    self.fmu.instantiate(callbacks=callbacks, loggingOn=True)
                 failed = False
             except Exception:  # noqa: BLE001 - fmpy raises a plain Exception for a NULL component
                 failed = True
@@ -551,14 +735,105 @@ class _Instance:
             extra = printed.last_line()
             if extra and extra not in detail:
                 detail = f"{detail} ({extra})" if detail else extra
-            raise StepFailure(f"component {self.name!r} failed in fmi2Instantiate"
+            fn = "fmi3InstantiateCoSimulation" if self.fmi3 else "fmi2Instantiate"
+            raise StepFailure(f"component {self.name!r} failed in {fn}"
                               + (f": {detail}" if detail else " (it returned no instance)"))
         printed.replay()
         f = self.fmu._functions
         self.c = self.fmu.component
-        self.do_step = f["fmi2DoStep"]
-        self.get_real = f["fmi2GetReal"]
-        self.set_real = f["fmi2SetReal"]
+        if self.fmi3:
+            self._bind3(f)
+        else:
+            self.do_step = f["fmi2DoStep"]
+            self.get_real = f["fmi2GetReal"]
+            self.set_real = f["fmi2SetReal"]
+        if not self.plain_out:
+            groups: Dict[str, list] = {}
+            pos = 0
+            for v, n in zip(self.outputs, self.sizes):
+                groups.setdefault(v.type, []).append((v, pos, n))
+                pos += 1
+            for type_, members in groups.items():
+                getter, _, ct = _accessor(self.fmi3, type_)
+                nv = sum(n for _, _, n in members)
+                vr = (ctypes.c_uint * len(members))(*[v.valueReference for v, _, _ in members])
+                fn = self._getter(f, getter, type_, len(members), nv)
+                self.getters.append((fn, getter, type_, vr, (ct * max(1, nv))(),
+                                     [(p, n, is_array(v)) for v, p, n in members]))
+        for g in self.setters:
+            g[0] = self._setter(f, g[0], g[1])
+
+    def _instantiate3(self, env) -> None:
+        """fmi3InstantiateCoSimulation with the router's instanceEnvironment token and logger
+        (fmpy's FMU3Slave.instantiate passes no environment); no event mode, no early return."""
+        from fmpy.fmi3 import fmi3IntermediateUpdateCallback
+        token, logger = env
+        self.fmu.logMessage = logger
+        self.fmu.intermediateUpdate = fmi3IntermediateUpdateCallback()
+        md = self.model.md
+        res = os.path.join(self.fmu.unzipDirectory, "resources") + os.path.sep
+        self.fmu.component = self.fmu.fmi3InstantiateCoSimulation(
+            self.name.encode("utf-8"), (md.guid or "").encode("utf-8"), res.encode("utf-8"),
+            False, True, False, False, (ctypes.c_uint * 0)(), 0, ctypes.c_void_p(token),
+            logger, self.fmu.intermediateUpdate)
+        if not self.fmu.component:
+            raise RuntimeError("NULL instance")
+
+    def _bind3(self, f) -> None:
+        """FMI 3 functions with the FMI 2 call shapes the loop uses. fmi3DoStep's
+        terminateSimulation is reported to the loop as a status above fmi3Warning (its one
+        check then catches it) and turned into an orderly end by ``failure``."""
+        raw_step, raw_get, raw_set = f["fmi3DoStep"], f["fmi3GetFloat64"], f["fmi3SetFloat64"]
+        ev, term, early = ctypes.c_bool(), ctypes.c_bool(), ctypes.c_bool()
+        last = ctypes.c_double()
+        refs = (ctypes.byref(ev), ctypes.byref(term), ctypes.byref(early), ctypes.byref(last))
+        me = self
+
+        def do_step(c, t, h, no_set_prior):
+            st = raw_step(c, t, h, bool(no_set_prior), *refs)
+            if term.value and st <= 1:
+                me.stop_requested = last.value if early.value else t + h
+                return 2
+            return st
+
+        def get_real(c, vr, n, vals):
+            return raw_get(c, vr, n, vals, n)
+
+        def set_real(c, vr, n, vals):
+            return raw_set(c, vr, n, vals, n)
+        self.do_step, self.get_real, self.set_real = do_step, get_real, set_real
+
+    def _getter(self, f, name: str, type_: str, nvr: int, nv: int):
+        raw = f[name]
+        if not self.fmi3:
+            return raw
+        if type_ == "Binary":
+            sizes = (ctypes.c_size_t * max(1, nv))()
+            self.binary_sizes = sizes
+            return lambda c, vr, n, vals: raw(c, vr, n, sizes, vals, nv)
+        return lambda c, vr, n, vals: raw(c, vr, n, vals, nv)
+
+    def _setter(self, f, name: str, type_: str):
+        raw = f[name]
+        if not self.fmi3:
+            return raw
+        return lambda c, vr, n, vals: raw(c, vr, n, vals, n)
+
+    def terminated(self) -> Optional[float]:
+        """The time at which this instance asked to end the simulation, or None."""
+        if self.fmi3:
+            return self.stop_requested
+        from fmpy.fmi2 import fmi2LastSuccessfulTime, fmi2Terminated
+        flag, t_last = ctypes.c_int(0), ctypes.c_double(float("nan"))
+        f = self.fmu._functions
+        try:
+            if f["fmi2GetBooleanStatus"](self.c, fmi2Terminated, ctypes.byref(flag)) > 1 or not flag.value:
+                return None
+            if f["fmi2GetRealStatus"](self.c, fmi2LastSuccessfulTime, ctypes.byref(t_last)) > 1:
+                t_last.value = float("nan")
+        except Exception:  # noqa: BLE001 - an FMU without the status functions
+            return None
+        return t_last.value
 
     def call(self, function: str, *args, t: Optional[float] = None) -> int:
         """The funnel: call the raw FMI ``function`` on this instance and check its status."""
@@ -568,15 +843,15 @@ class _Instance:
         return st
 
     def set_value(self, var, value) -> None:
+        getter, setter, ct = _accessor(self.fmi3, var.type)
+        n = size(var, self.model.vars)
+        vals = value if isinstance(value, (list, tuple)) else [value] * max(1, n)
         vr = (ctypes.c_uint * 1)(var.valueReference)
-        if var.type == "Real":
-            self.call("fmi2SetReal", vr, 1, (ctypes.c_double * 1)(value))
-        elif var.type in ("Integer", "Enumeration"):
-            self.call("fmi2SetInteger", vr, 1, (ctypes.c_int * 1)(value))
-        elif var.type == "Boolean":
-            self.call("fmi2SetBoolean", vr, 1, (ctypes.c_int * 1)(1 if value else 0))
+        arr = (ct * len(vals))(*[_to_c(var.type, x) for x in vals])
+        if self.fmi3:
+            self.call(setter, vr, 1, arr, len(vals))
         else:
-            self.call("fmi2SetString", vr, 1, (ctypes.c_char_p * 1)(str(value).encode("utf-8")))
+            self.call(setter, vr, 1, arr)
 
     def exchange(self, seq: List["_Instance"], t: Optional[float] = None) -> None:
         exchange(seq, self, t)
@@ -599,10 +874,20 @@ class _Instance:
         self.do_step = timed(self.do_step)
         self.set_real = timed(self.set_real)
         self.get_real = timed(self.get_real)
+        self.getters = [(timed(g[0]),) + tuple(g[1:]) for g in self.getters]
+        for g in self.setters:
+            g[0] = timed(g[0])
+
+
+def recorded_outputs(md) -> list:
+    """The outputs that are recorded: every output of any type, in the model's order,
+    except clocks (FMI 3 clocks tick, they carry no value to sample)."""
+    return [v for v in md.modelVariables if v.causality == "output" and kind(v) != "Clock"]
 
 
 def exchange(seq: List[_Instance], inst: _Instance, t: Optional[float] = None) -> None:
-    """Set the inputs of ``inst`` from the current outputs of ``seq`` (factor * value + offset)."""
+    """Set the inputs of ``inst`` from the current outputs of ``seq`` (factor * value + offset
+    for Real; other types are copied)."""
     if inst.n_in:
         vals = inst.in_vals
         j = 0
@@ -611,16 +896,42 @@ def exchange(seq: List[_Instance], inst: _Instance, t: Optional[float] = None) -
             j += 1
         st = inst.set_real(inst.c, inst.in_vr, inst.n_in, vals)
         if st > 1:
-            raise failure(inst, "fmi2SetReal", st, t)
+            raise failure(inst, "fmi3SetFloat64" if inst.fmi3 else "fmi2SetReal", st, t)
+    for fn, type_, vr, vals, n, srcs in inst.setters:
+        for j, (si, so, f, o) in enumerate(srcs):
+            v = seq[si].values[so]
+            vals[j] = _to_c(type_, f * v + o if kind_of_type(type_) == "Real" else v)
+        st = fn(inst.c, vr, n, vals)
+        if st > 1:
+            raise failure(inst, _accessor(inst.fmi3, type_)[1], st, t)
+
+
+def kind_of_type(type_: str) -> str:
+    return KINDS.get(type_, type_)
 
 
 def read(inst: _Instance, t: Optional[float] = None) -> None:
-    """Read the Real outputs of ``inst`` into its ``values``."""
+    """Read the outputs of ``inst`` into its ``values``."""
     if inst.n_out:
         st = inst.get_real(inst.c, inst.out_vr, inst.n_out, inst.out_vals)
         if st > 1:
-            raise failure(inst, "fmi2GetReal", st, t)
+            raise failure(inst, "fmi3GetFloat64" if inst.fmi3 else "fmi2GetReal", st, t)
         inst.values = inst.out_vals[:inst.n_out]
+        return
+    values = inst.values
+    for fn, name, type_, vr, vals, slots in inst.getters:
+        st = fn(inst.c, vr, len(slots), vals)
+        if st > 1:
+            raise failure(inst, name, st, t)
+        k = 0
+        for pos, n, arr in slots:
+            if type_ == "Binary":
+                values[pos] = _to_python(type_, vals[k], inst.binary_sizes[k])
+            elif arr:
+                values[pos] = tuple(_to_python(type_, vals[k + i]) for i in range(n))
+            else:
+                values[pos] = _to_python(type_, vals[k])
+            k += n
 
 
 # ----------------------------------------------------------------------------- algorithms
@@ -654,14 +965,18 @@ def gauss_seidel(seq: List[_Instance], t: float, h: float) -> None:
             st = inst.set_real(c, inst.in_vr, inst.n_in, vals)
             if st > 1:
                 raise failure(inst, "fmi2SetReal", st, t)
+        elif inst.setters:          # inputs of other types (or FMI 3 Float32)
+            exchange(seq, inst, t)
         st = inst.do_step(c, t, h, 1)
         if st > 1:
-            raise failure(inst, "fmi2DoStep", st, t)
+            raise failure(inst, inst.prefix + "DoStep", st, t)
         if inst.n_out:
             st = inst.get_real(c, inst.out_vr, inst.n_out, inst.out_vals)
             if st > 1:
                 raise failure(inst, "fmi2GetReal", st, t)
             inst.values = inst.out_vals[:inst.n_out]
+        elif inst.getters:          # outputs of other types or arrays
+            read(inst, t)
 
 
 @register_algorithm("jacobi")
@@ -672,7 +987,7 @@ def jacobi(seq: List[_Instance], t: float, h: float) -> None:
     for inst in seq:
         st = inst.do_step(inst.c, t, h, 1)
         if st > 1:
-            raise failure(inst, "fmi2DoStep", st, t)
+            raise failure(inst, inst.prefix + "DoStep", st, t)
     for inst in seq:
         read(inst, t)
 
@@ -681,6 +996,37 @@ ALGORITHMS = tuple(ALGORITHM_STEPS)
 
 
 # ----------------------------------------------------------------------------- recording
+
+class Columns(list):
+    """The column names a recorder is opened with, and in ``kinds`` each column's kind
+    ('Real', 'Integer', 'Enumeration', 'Boolean', 'String', 'Binary' or 'Array'), so that a
+    recorder can format non-Real values (:func:`cell`); a plain list means all Real."""
+
+    def __init__(self, names=(), kinds=None):
+        super().__init__(names)
+        self.kinds = list(kinds) if kinds is not None else ["Real"] * len(self)
+
+
+def cell(value) -> str:
+    """One CSV cell as FMPy's writer (fmpy.util.write_csv) writes it: a float with ``repr``
+    (full precision), an integer as digits, a Boolean as ``True``/``False``, an array as its
+    values separated by spaces (``%.16g``), Binary as hex; a String as it is, quoted only when
+    it holds a comma, quote or line break (FMPy does not quote, which breaks such files)."""
+    if type(value) is float:
+        return float.__repr__(value)
+    if isinstance(value, bool):
+        return "True" if value else "False"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, tuple):
+        return " ".join(f"{v:.16g}" if isinstance(v, float) else str(v) for v in value)
+    if isinstance(value, (bytes, bytearray)):
+        return value.hex()
+    text = str(value)
+    if any(ch in text for ch in ',"\n\r'):
+        return '"' + text.replace('"', '""') + '"'
+    return text
+
 
 class Recorder:
     """Where the rows go. ``open(columns)`` once, ``record(row)`` per recorded time (a tuple,
@@ -794,11 +1140,13 @@ class CoSimulation:
         self.costs: Dict[str, float] = {}
         self.steps_done = 0
         spec = checked.spec
-        self.columns = ["time"]
+        self.columns = Columns(["time"])
         names = [c.name for c in spec.components]
         for n in names:
-            self.columns += [f"{n}.{v.name}" for v in checked.models[n].md.modelVariables
-                             if v.causality == "output" and v.type == "Real"]
+            outs = recorded_outputs(checked.models[n].md)
+            self.columns += [f"{n}.{v.name}" for v in outs]
+            self.columns.kinds += ["Array" if is_array(v) else kind(v) for v in outs]
+        self.terminated: Optional[Terminated] = None
 
     # -- setup
     def __enter__(self) -> "CoSimulation":
@@ -851,8 +1199,11 @@ class CoSimulation:
         seq = self.seq
         self.trace("initialize")
         for inst in seq:
-            inst.call("fmi2SetupExperiment", 0, 0.0, self.start, 1, self.stop)
-            inst.call("fmi2EnterInitializationMode")
+            if inst.fmi3:
+                inst.call("fmi3EnterInitializationMode", False, 0.0, self.start, True, self.stop)
+            else:
+                inst.call("fmi2SetupExperiment", 0, 0.0, self.start, 1, self.stop)
+                inst.call("fmi2EnterInitializationMode")
             for var, value in self.cs.values[inst.name].items():
                 inst.set_value(inst.model.vars[var], value)
         for _ in range(len(seq)):
@@ -860,7 +1211,7 @@ class CoSimulation:
                 inst.exchange(seq)
                 inst.read()
         for inst in seq:
-            inst.call("fmi2ExitInitializationMode")
+            inst.call(f"{inst.prefix}ExitInitializationMode")
             inst.initialized = True
             inst.read()
         for inst in seq:
@@ -894,7 +1245,12 @@ class CoSimulation:
             for k in range(n_steps):
                 if stop_flag:
                     raise Interrupted
-                advance(seq, start + k * h, h)
+                try:
+                    advance(seq, start + k * h, h)
+                except Terminated as term:
+                    self._terminate(term, start + k * h, h, record, row)
+                    done = k + 1
+                    return done
                 done = k + 1
                 if done % every == 0:
                     record(row(start + done * h))
@@ -907,13 +1263,30 @@ class CoSimulation:
             self.steps_done = done
         return n_steps
 
+    def _terminate(self, term: "Terminated", t: float, h: float, record, row) -> None:
+        """An FMU asked to end the simulation in the step [t, t + h]: read every output once
+        more and record a last row at the time it reached (its last successful time where
+        it gives one inside the step, else t + h), as FMPy does; then the run ends."""
+        t_end = term.t_end
+        if t_end is None or not math.isfinite(t_end) or not (t < t_end <= t + h * (1 + 1e-12)):
+            t_end = t + h
+        term.t_end = t_end
+        self.terminated = term
+        for inst in self.seq:
+            if inst.c is not None:
+                try:
+                    read(inst, t)
+                except (StepFailure, Terminated):
+                    pass
+        record(row(t_end))
+
     # -- teardown
     def close(self) -> None:
         import shutil
         for inst in self.instances.values():
             if inst.initialized:
                 try:
-                    inst.fmu._functions["fmi2Terminate"](inst.c)
+                    inst.fmu._functions[f"{inst.prefix}Terminate"](inst.c)
                 except Exception:  # noqa: BLE001 - best effort on the way out
                     pass
                 inst.initialized = False
@@ -1080,8 +1453,12 @@ def simulate(spec: SystemSpec, *, start: Optional[float] = None, stop: Optional[
         status, failed_in = "failed", "output"
         message = f"cannot write the results: {exc}"
     wall = _time.perf_counter() - t_wall0
+    terminated = {}
+    if sim.terminated is not None and status == "ok":
+        terminated = {"component": sim.terminated.component, "time": sim.terminated.t_end}
+        message = str(sim.terminated)
     result = Result(sim.columns, recorder.rows, status, message, settings, components, cs.warnings,
-                    wall, steps_done, failed_in=failed_in)
+                    wall, steps_done, failed_in=failed_in, terminated=terminated)
     if profile and steps_done:
         result.step_cost = {n: sim.costs.get(n, 0.0) / steps_done for n in names}
     return result

@@ -115,7 +115,7 @@ class CsvRecorder(Recorder):
         self.columns = list(columns)
         self._write((",".join(f'"{c}"' for c in columns) + "\n").encode())
         self.buf = []
-        rep = float.__repr__
+        rep = _formatter(columns)
         buf = self.buf
         flush = self.flush
 
@@ -319,6 +319,16 @@ def _atomic_text(path: str, text: str) -> None:
         raise
 
 
+def _formatter(columns):
+    """float.__repr__ when every column is Real (the fast path), else the master's ``cell``
+    (integers, booleans, strings, arrays as FMPy writes them)."""
+    kinds = getattr(columns, "kinds", None)
+    if kinds is None or all(k == "Real" for k in kinds):
+        return float.__repr__
+    from .master import cell
+    return cell
+
+
 def write_csv(result: Result, path: str) -> str:
     """Comma separated, quoted header (``"time","inst.var",...``), floats as repr (full precision).
     Written to a unique temporary file and moved into place (atomic)."""
@@ -328,7 +338,7 @@ def write_csv(result: Result, path: str) -> str:
     try:
         with open(tmp, "w", newline="") as f:
             f.write(",".join(f'"{c}"' for c in result.columns) + "\n")
-            rep = float.__repr__
+            rep = _formatter(result.columns)
             for row in result.rows:
                 f.write(",".join(map(rep, row)) + "\n")
         os.replace(tmp, real)
@@ -357,6 +367,7 @@ def sidecar(result: Result) -> Dict[str, object]:
         "components": result.components,
         "warnings": result.warnings,
         "steps": result.steps,
+        **({"terminated": result.terminated} if getattr(result, "terminated", None) else {}),
         "rows": len(result.rows),
         "wall_time_s": result.wall_time,
         "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),

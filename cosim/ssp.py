@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import shutil
 import tempfile
 import weakref
@@ -70,6 +71,7 @@ class SystemSpec:
     step_size: Optional[float] = None
     algorithm: Optional[str] = None
     order: Optional[List[str]] = None
+    single_fmu: bool = False     # a bare .fmu run as a one-component system (inputs keep start values)
 
     def component(self, name: str) -> ComponentSpec:
         for c in self.components:
@@ -129,6 +131,8 @@ def load_system(path: str) -> SystemSpec:
     A .ssp is unzipped into a temporary folder that lives as long as the returned spec
     (removed when it is garbage collected, at interpreter exit at the latest, and at once
     when loading fails)."""
+    if str(path).lower().endswith(".fmu"):
+        return system_from_fmu(path)
     made: List[str] = []
     try:
         return _load_system(path, made)
@@ -136,6 +140,31 @@ def load_system(path: str) -> SystemSpec:
         for d in made:
             shutil.rmtree(d, ignore_errors=True)
         raise
+
+
+def system_from_fmu(path: str) -> SystemSpec:
+    """A bare FMU as a one-component system: the component is named after the file (its
+    outputs are recorded as ``<stem>.<variable>``), nothing is connected (inputs keep their
+    start values, with a warning each), and start, stop and step come from the FMU's
+    DefaultExperiment; without a stepSize the step is (stop - start) / 500, FMPy's default."""
+    if not os.path.isfile(path):
+        raise ConfigError([f"FMU {path!r} does not exist"])
+    from fmpy import read_model_description
+    try:
+        md = read_model_description(path)
+    except Exception as exc:  # fmpy raises plain exceptions for unreadable files
+        raise ConfigError([f"cannot read the modelDescription of {path!r}: {exc}"]) from None
+    ex = md.defaultExperiment
+    f = lambda v: float(v) if v not in (None, "") else None  # noqa: E731
+    start = f(ex.startTime) if ex is not None else None
+    stop = f(ex.stopTime) if ex is not None else None
+    step = f(ex.stepSize) if ex is not None else None
+    if step is None and stop is not None:
+        step = (stop - (start or 0.0)) / 500
+    name = re.sub(r"[^A-Za-z0-9_]", "_", os.path.splitext(os.path.basename(path))[0]) or "fmu"
+    return SystemSpec(name=name, path=os.path.abspath(path),
+                      components=[ComponentSpec(name, os.path.abspath(path))], connections=[],
+                      start_time=start, stop_time=stop, step_size=step, single_fmu=True)
 
 
 def _load_system(path: str, made: List[str]) -> SystemSpec:
