@@ -200,6 +200,13 @@ def compare_strings(name: str, t_test, y_test, t_ref, y_ref, tol: Tolerance = To
 def _rename(df, mapping, path):
     if not mapping:
         return df
+    mapping = dict(mapping)
+    for k, v in list(mapping.items()):    # an array column maps its elements k[i] -> v[i]
+        if k not in df.columns:
+            elems = [c for c in df.columns if c.startswith(k + "[") and c.endswith("]")]
+            if elems:
+                del mapping[k]
+                mapping.update({c: v + c[len(k):] for c in elems})
     missing = [k for k in mapping if k not in df.columns]
     if missing:
         raise CompareError(f"{path}: --map names column(s) not in the file: {', '.join(missing)}")

@@ -602,3 +602,56 @@ def test_valgrind_finds_no_pythonfmu_exit_read_in_cosim_run(lab, tmp_path):
     text = log.read_text()
     assert "finalizePythonInterpreter" not in text
     assert run.leftovers() == []
+
+
+# ----------------------------------------------------------------------------- FMUs nobody here wrote
+# (issue 14 item 8; the FMI Reference FMUs in ../shared/reference-fmus)
+
+REFERENCE_FMUS = (ROOT / ".." / ".." / "shared" / "reference-fmus").resolve()
+needs_reference_fmus = pytest.mark.skipif(not REFERENCE_FMUS.is_dir(), reason="no Reference FMUs")
+
+
+@needs_reference_fmus
+@pytest.mark.parametrize("version", ["fmi2", "fmi3"])
+def test_a_bare_fmu_runs_in_its_default_experiment_exit_0(tmp_path, version):
+    run = Run(tmp_path)
+    p = run("run", REFERENCE_FMUS / version / "Dahlquist.fmu", "--out", PREV, "--quiet")
+    assert p.returncode == 0, p.stderr
+    assert "Traceback" not in p.stderr
+    side = _pair_is_consistent(run.prev)
+    assert side["status"] == "ok" and side["steps"] == 100 and side["settings"]["step"] == 0.1
+    assert run.prev.read_text().splitlines()[0] == '"time","Dahlquist.x"'
+    assert run.leftovers() == []
+
+
+@needs_reference_fmus
+@pytest.mark.parametrize("version", ["fmi2", "fmi3"])
+def test_a_termination_request_is_an_orderly_end_exit_0(tmp_path, version):
+    run = Run(tmp_path)
+    p = run("run", REFERENCE_FMUS / version / "Stair.fmu", "--out", PREV, "--quiet")
+    assert p.returncode == 0, p.stderr
+    assert "component 'Stair' requested termination at t=9.0" in p.stdout
+    side = _pair_is_consistent(run.prev)
+    assert side["status"] == "ok" and side["terminated"] == {"component": "Stair", "time": 9.0}
+    assert run.prev.read_text().splitlines()[-1] == "9.0,10"
+    assert run.leftovers() == []
+
+
+@needs_reference_fmus
+def test_a_boolean_connected_to_an_integer_is_exit_2_naming_both(tmp_path):
+    run = Run(tmp_path)
+    ssd = run.ws / "mismatch.ssd"
+    ssd.write_text(f"""<?xml version="1.0" encoding="UTF-8"?>
+<ssd:SystemStructureDescription version="1.0" name="mismatch"
+    xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription">
+  <ssd:System name="mismatch"><ssd:Elements>
+    <ssd:Component name="a" source="{REFERENCE_FMUS}/fmi2/Feedthrough.fmu"/>
+    <ssd:Component name="b" source="{REFERENCE_FMUS}/fmi3/Feedthrough.fmu"/></ssd:Elements>
+  <ssd:Connections><ssd:Connection startElement="a" startConnector="Boolean_output"
+      endElement="b" endConnector="Int32_input"/></ssd:Connections></ssd:System>
+  <ssd:DefaultExperiment startTime="0" stopTime="1"/>
+</ssd:SystemStructureDescription>
+""")
+    p = run("run", ssd, "--step", "0.1", "--allow-unconnected", "--out", PREV)
+    expect(p, 2, "a.Boolean_output is Boolean but b.Int32_input is Int32", run)
+    assert run.untouched()
