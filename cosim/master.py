@@ -647,6 +647,11 @@ class _Instance:
     Get/SetReal per step into prepared ctypes arrays); any other instance reads and sets
     through its typed ``getters``/``setters`` groups (``n_out``/``n_in`` are then 0)."""
 
+    # defaults of an FMI 2 instance (also for instances made without __init__, in tests)
+    fmi3, prefix, n_errors, stop_requested = False, "fmi2", 0, None
+    getters: list = []
+    setters: list = []
+
     def __init__(self, name: str, model: _Model, unzipdir: str):
         self.name = name
         self.model = model
@@ -682,10 +687,13 @@ class _Instance:
         self.initialized = False
         self.cost = 0.0
         self.stop_requested: Optional[float] = None   # FMI 3: terminateSimulation (its time)
+        self.n_errors = 0                              # messages logged with fmi2Error/Fatal
         self.last_successful: Optional[float] = None
 
     def logger(self, env, instance, status, category, message):
         text = message.decode("utf-8", "replace") if message else ""
+        if status >= 3:
+            self.n_errors += 1
         self.logs.append((int(status), text))
         if len(self.logs) > 200:
             del self.logs[:100]
@@ -820,9 +828,16 @@ class _Instance:
         return lambda c, vr, n, vals: raw(c, vr, n, vals, n)
 
     def terminated(self) -> Optional[float]:
-        """The time at which this instance asked to end the simulation, or None."""
+        """The time at which this instance asked to end the simulation, or None.
+
+        FMI 2: fmi2Terminated after an fmi2Discard. pythonfmu 0.7.0 reports fmi2Terminated
+        true after *every* refused step, so a Discard is a termination request only when
+        the FMU logged no error (status fmi2Error or worse); with one, it is a failure
+        carrying that message."""
         if self.fmi3:
             return self.stop_requested
+        if self.n_errors:
+            return None
         from fmpy.fmi2 import fmi2LastSuccessfulTime, fmi2Terminated
         flag, t_last = ctypes.c_int(0), ctypes.c_double(float("nan"))
         f = self.fmu._functions
@@ -844,7 +859,7 @@ class _Instance:
 
     def set_value(self, var, value) -> None:
         getter, setter, ct = _accessor(self.fmi3, var.type)
-        n = size(var, self.model.vars)
+        n = size(var, self.model.vars) if is_array(var) else 1
         vals = value if isinstance(value, (list, tuple)) else [value] * max(1, n)
         vr = (ctypes.c_uint * 1)(var.valueReference)
         arr = (ct * len(vals))(*[_to_c(var.type, x) for x in vals])
@@ -896,7 +911,7 @@ def exchange(seq: List[_Instance], inst: _Instance, t: Optional[float] = None) -
             j += 1
         st = inst.set_real(inst.c, inst.in_vr, inst.n_in, vals)
         if st > 1:
-            raise failure(inst, "fmi3SetFloat64" if inst.fmi3 else "fmi2SetReal", st, t)
+            raise failure(inst, "fmi3SetFloat64" if inst.prefix == "fmi3" else "fmi2SetReal", st, t)
     for fn, type_, vr, vals, n, srcs in inst.setters:
         for j, (si, so, f, o) in enumerate(srcs):
             v = seq[si].values[so]
@@ -915,7 +930,7 @@ def read(inst: _Instance, t: Optional[float] = None) -> None:
     if inst.n_out:
         st = inst.get_real(inst.c, inst.out_vr, inst.n_out, inst.out_vals)
         if st > 1:
-            raise failure(inst, "fmi3GetFloat64" if inst.fmi3 else "fmi2GetReal", st, t)
+            raise failure(inst, "fmi3GetFloat64" if inst.prefix == "fmi3" else "fmi2GetReal", st, t)
         inst.values = inst.out_vals[:inst.n_out]
         return
     values = inst.values

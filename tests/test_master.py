@@ -186,6 +186,10 @@ class FakeInstance:
         self.state = 0.0
         self.received = []
         self.statuses = statuses or {}
+        self.setters, self.getters, self.prefix = (), (), "fmi2"   # typed groups: none
+
+    def terminated(self):
+        return None
 
     def last_error(self):
         return f"{self.name} says why"
