@@ -207,3 +207,15 @@ def test_a_termination_request_inside_a_system_ends_it_orderly(tmp_path):
     df = r.df
     assert df["stair.counter"].iloc[-1] == 10
     assert list(df["f.Int32_output"].iloc[:-1]) == list(df["stair.counter"].iloc[:-1])
+
+
+def test_cosim_validate_check_and_doctor_take_fmi3(capsys):
+    import cosim.cli
+    fmus = sorted(str(p) for p in (REF / "fmi3").glob("*.fmu"))
+    assert cosim.cli.main(["validate", *fmus]) == 0
+    out = capsys.readouterr().out
+    assert out.count("no problems found") == len(fmus) == 9
+    assert cosim.cli.main(["check", str(REF / "fmi3" / "Feedthrough.fmu")]) == 0
+    assert cosim.cli.main(["doctor", str(REF / "fmi3" / "Stair.fmu")]) == 0
+    out = capsys.readouterr().out
+    assert "FMI 3.0 co-simulation" in out and "binaries/x86_64-linux/Stair.so is there" in out
