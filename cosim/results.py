@@ -116,7 +116,7 @@ class CsvRecorder(Recorder):
         self.columns = list(columns)
         self._write((",".join(f'"{c}"' for c in columns) + "\n").encode())
         self.buf = []
-        rep = float.__repr__
+        rep = _formatter(columns)
         buf = self.buf
         flush = self.flush
 
@@ -301,7 +301,13 @@ class ParquetRecorder(CsvRecorder):
             raise OutputError(f"cannot write in {self.folder!r}: {exc.strerror}") from None
         self.columns = list(columns)
         self._pa = pa
-        self.schema = pa.schema([(c, pa.float64()) for c in self.columns])
+        # the column's FMI kind (cosim.master.Columns.kinds; a plain list: all Real) -> Arrow type;
+        # an FMI 3 array is stored as a list of doubles
+        kinds = getattr(columns, "kinds", None) or ["Real"] * len(self.columns)
+        arrow = {"Real": pa.float64(), "Integer": pa.int64(), "Enumeration": pa.int64(), "Boolean": pa.bool_(),
+                 "String": pa.string(), "Binary": pa.binary(), "Array": pa.list_(pa.float64())}
+        self.types = [arrow.get(k, pa.float64()) for k in kinds]
+        self.schema = pa.schema([(c, t) for c, t in zip(self.columns, self.types)])
         self.writer = pq.ParquetWriter(self.tmp, self.schema, compression="zstd")
         self.fd = -1          # "open" for CsvRecorder.close/abort
         self.buf = []
@@ -317,7 +323,7 @@ class ParquetRecorder(CsvRecorder):
     def flush(self) -> None:
         if self.buf:
             pa = self._pa
-            cols = [pa.array(c, type=pa.float64()) for c in zip(*self.buf)]
+            cols = [pa.array(c, type=t) for c, t in zip(zip(*self.buf), self.types)]
             self.writer.write_batch(pa.RecordBatch.from_arrays(cols, schema=self.schema),
                                     row_group_size=len(self.buf))
             self.n += len(self.buf)
@@ -432,6 +438,16 @@ def _atomic_text(path: str, text: str) -> None:
         raise
 
 
+def _formatter(columns):
+    """float.__repr__ when every column is Real (the fast path), else the master's ``cell``
+    (integers, booleans, strings, arrays as FMPy writes them)."""
+    kinds = getattr(columns, "kinds", None)
+    if kinds is None or all(k == "Real" for k in kinds):
+        return float.__repr__
+    from .master import cell
+    return cell
+
+
 def write_csv(result: Result, path: str) -> str:
     """Comma separated, quoted header (``"time","inst.var",...``), floats as repr (full precision).
     Written to a unique temporary file and moved into place (atomic)."""
@@ -441,7 +457,7 @@ def write_csv(result: Result, path: str) -> str:
     try:
         with open(tmp, "w", newline="") as f:
             f.write(",".join(f'"{c}"' for c in result.columns) + "\n")
-            rep = float.__repr__
+            rep = _formatter(result.columns)
             for row in result.rows:
                 f.write(",".join(map(rep, row)) + "\n")
         os.replace(tmp, real)
@@ -513,6 +529,7 @@ def sidecar(result: Result) -> Dict[str, object]:
         "columns": columns(result),
         "warnings": result.warnings,
         "steps": result.steps,
+        **({"terminated": result.terminated} if getattr(result, "terminated", None) else {}),
         "rows": len(result.rows),
         "wall_time_s": result.wall_time,
         "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),

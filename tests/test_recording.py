@@ -92,3 +92,38 @@ def test_compare_finds_the_tube_indices_once_with_the_same_verdicts():
     alone = [compare.compare_signal(n, t, test[n].to_numpy(), t, ref[n].to_numpy()) for n in ("a.x", "a.y")]
     assert [s.summary() for s in c.signals] == [s.summary() for s in alone]
     assert [s.passed for s in c.signals] == [True, False]
+
+
+def test_parquet_keeps_every_fmi_type_as_the_csv_does(tmp_path):
+    """Integer, Boolean, String (FMI 2 Feedthrough) and array (FMI 3 StateSpace) columns in
+    Parquet: typed columns, the same values as the CSV of the same run, read alike by compare."""
+    import pyarrow.parquet as pq
+    from pathlib import Path
+    from cosim.compare import read_result
+    shared = Path(__file__).resolve().parents[2] / "shared" / "reference-fmus"
+    if not shared.is_dir():
+        pytest.skip("the FMI Reference FMUs (../shared/reference-fmus) are not here")
+    for fmu, expect in ((shared / "fmi2" / "Feedthrough.fmu",
+                         {"Feedthrough.Int32_output": "int64", "Feedthrough.Boolean_output": "bool",
+                          "Feedthrough.String_output": "string", "Feedthrough.Enumeration_output": "int64"}),
+                        (shared / "fmi3" / "StateSpace.fmu", {"StateSpace.y": "list<element: double>"})):
+        outs = {}
+        for suffix in (".csv", ".parquet"):
+            out = tmp_path / f"{fmu.stem}{suffix}"
+            p = subprocess.run([sys.executable, "-m", "cosim", "run", str(fmu), "--out", str(out), "--quiet"],
+                               capture_output=True, text=True, cwd=tmp_path)
+            assert p.returncode == 0, p.stderr
+            outs[suffix] = out
+        schema = pq.read_schema(outs[".parquet"])
+        for name, typ in expect.items():
+            assert str(schema.field(name).type) == typ, (name, schema.field(name).type)
+        a, b = read_result(str(outs[".csv"])), read_result(str(outs[".parquet"]))
+        assert list(a.columns) == list(b.columns)
+        for c in a.columns:
+            if c in a.attrs.get("strings", ()):
+                assert (a[c].astype(str) == b[c].astype(str)).all(), c
+            elif "[" in c:    # array elements: the CSV writes them as FMPy does (%.16g), Parquet keeps every bit
+                np.testing.assert_allclose(a[c].to_numpy(dtype=float), b[c].to_numpy(dtype=float), rtol=1e-15,
+                                           atol=0, err_msg=c)
+            else:
+                np.testing.assert_array_equal(a[c].to_numpy(dtype=float), b[c].to_numpy(dtype=float), err_msg=c)
