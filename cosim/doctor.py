@@ -11,7 +11,9 @@ Checks, in order, and reports every problem found:
    self-contained); then (for an .fmu file) the FMU is instantiated and
    initialized once with its start values in a child process, so that a slave
    that raises or crashes is caught here and not in a run;
-4. what the host needs: pythonfmu's binary does not link libpython and finds
+4. which mode the FMU is in: self-loading (its binary is legsea's shim, which loads
+   libpython itself: resources/legsea_pyshim.txt; docs/interop.md) or plain pythonfmu,
+   where the host must provide libpython; for a plain one, what the host needs: pythonfmu's binary does not link libpython and finds
    the Python C API in the host process. A Python host (fmpy, libcosimpy)
    has it; any other host (a C program, Simulink, OMSimulator) needs
    libpython loaded first (LD_PRELOAD) and PYTHONHOME set to an interpreter
@@ -155,6 +157,11 @@ def diagnose(path: str) -> Tuple[Report, Optional[Dict[str, str]]]:
                     r.bad(p)
             else:
                 r.ok("instantiated and initialized once with its start values (in a child process)")
+        shim = shim_mode(folder, ident)
+        if shim is not None:
+            r.info(shim[0])
+            return r, shim[1]
+        r.info("mode: needs LD_PRELOAD (pythonfmu's binary; the host must provide libpython)")
         env = host_environment()
         lib = env.get("LD_PRELOAD") or env.get("DYLD_INSERT_LIBRARIES")
         if lib and not os.path.isfile(lib):
@@ -164,6 +171,29 @@ def diagnose(path: str) -> Tuple[Report, Optional[Dict[str, str]]]:
     finally:
         if tmp:
             shutil.rmtree(tmp, ignore_errors=True)
+
+
+SHIM_CONFIG = ("resources", "legsea_pyshim.txt")
+
+
+def shim_mode(folder: str, ident: str) -> Optional[Tuple[str, Dict[str, str]]]:
+    """For a self-loading FMU (its binary a shim that loads libpython itself): what it will
+    load and what a host needs (nothing, or LEGSEA_LIBPYTHON when the recorded library is
+    not on this machine); None for a plain pythonfmu FMU."""
+    cfg = os.path.join(folder, *SHIM_CONFIG)
+    if not os.path.isfile(cfg):
+        return None
+    rec = dict(l.split("=", 1) for l in open(cfg).read().splitlines() if "=" in l)
+    lib, home = rec.get("libpython", ""), rec.get("home", "")
+    text = (f"mode: self-loading (binaries/linux64/{ident}.so is a shim that loads libpython itself, "
+            f"then {ident}_pythonfmu.so); recorded libpython {lib or '(none)'}, PYTHONHOME {home or '(none)'}")
+    if lib and os.path.isfile(lib):
+        return text + "; this machine has it: a non-Python host needs no environment " \
+                      "(LEGSEA_LIBPYTHON overrides the library)", {}
+    env = host_environment()
+    mine = env.get("LD_PRELOAD") or env.get("DYLD_INSERT_LIBRARIES") or ""
+    return text + "; NOT on this machine: set LEGSEA_LIBPYTHON", \
+        {"LEGSEA_LIBPYTHON": mine, "PYTHONHOME": env["PYTHONHOME"]}
 
 
 def _instantiate_in_child(path: str) -> List[str]:
@@ -212,7 +242,11 @@ def main(path: str, env_only: bool = False) -> int:
         return 0
     for tag, text in report.lines:
         print(f"  {tag:<5} {text}" if tag else text)
-    if env:
+    if env and "LEGSEA_LIBPYTHON" in env:
+        print("A host that is not Python must be told which libpython to load:")
+        for k, v in env.items():
+            print(f"  export {k}={v}")
+    elif env:
         ver = f"{sys.version_info.major}.{sys.version_info.minor}"
         print(f"A host that is not Python (a C program, Simulink, OMSimulator, a HIL rig) must load "
               f"libpython {ver} before it loads this FMU, and find its standard library:")

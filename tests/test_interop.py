@@ -15,6 +15,7 @@ from cosim.compare import compare_frames, read_result
 
 pytestmark = pytest.mark.fmu
 NAMES = ("LegSeaPlant", "MracBacksteppingController", "GaitReference")
+PYTHON_FMUS = NAMES + ("PidController", "SignalSource")   # every pythonfmu FMU cosim build makes
 
 
 # ------------------------------------------------------------------------------------ libcosim
@@ -119,22 +120,18 @@ def _fmpy_like_the_host(fmu, inputs, step, stop, sets):
     return pd.DataFrame(rows, columns=["time"] + [v.name for v in outs])
 
 
-@pytest.mark.parametrize("name", NAMES)
-def test_c_host_runs_each_fmu_like_fmpy_with_the_doctors_environment(name, built_fmus, chost, tmp_path):
+def _run_in_c_host(name, built_fmus, chost, tmp_path, env):
     fmu = built_fmus / f"{name}.fmu"
     folder = tmp_path / name
     with zipfile.ZipFile(fmu) as zf:
         zf.extractall(folder)
-    env = _doctor_env(fmu)
-    assert set(env) == {"PYTHONHOME", "LD_PRELOAD"}
     in_csv, inputs = _inputs(name, tmp_path)
     out_csv = tmp_path / f"{name}_out.csv"
     sets = {"phi0": 0.25} if name == "LegSeaPlant" else {}
     cmd = [str(chost), str(folder), str(in_csv), str(out_csv), "--step", "0.001", "--stop", "0.5"]
     for k, v in sets.items():
         cmd += ["--set", f"{k}={v!r}"]
-    # exactly the environment cosim doctor printed, nothing inherited
-    p = subprocess.run(cmd, capture_output=True, text=True, env={"PATH": "/usr/bin:/bin", **env})
+    p = subprocess.run(cmd, capture_output=True, text=True, env=env)
     assert p.returncode == 0, p.stderr
     host = read_result(str(out_csv))
     ref = _fmpy_like_the_host(fmu, inputs, 0.001, 0.5, sets)
@@ -144,14 +141,87 @@ def test_c_host_runs_each_fmu_like_fmpy_with_the_doctors_environment(name, built
                                    err_msg=f"{name}.{c}")
 
 
-def test_c_host_without_the_environment_fails_clearly(built_fmus, chost, tmp_path):
+@pytest.mark.parametrize("name", PYTHON_FMUS)
+def test_c_host_runs_each_fmu_like_fmpy_with_an_empty_environment(name, built_fmus, chost, tmp_path):
+    """The self-loading shim: no LD_PRELOAD, no PYTHONHOME, no PATH (``env -i``)."""
+    assert _doctor_env(built_fmus / f"{name}.fmu") == {}     # doctor: nothing needed
+    _run_in_c_host(name, built_fmus, chost, tmp_path, env={})
+
+
+def _plain(built_fmus, tmp_path):
+    """LegSeaPlant.fmu as pythonfmu made it: its original binary back in place, no shim."""
+    dst = tmp_path / "plain" / "LegSeaPlant.fmu"
+    dst.parent.mkdir()
+    with zipfile.ZipFile(built_fmus / "LegSeaPlant.fmu") as zin, zipfile.ZipFile(dst, "w") as zout:
+        for item in zin.infolist():
+            data = zin.read(item.filename)
+            if item.filename in ("binaries/linux64/LegSeaPlant.so", "resources/legsea_pyshim.txt",
+                                 "sources/legsea_pyshim.c"):
+                continue
+            if item.filename == "binaries/linux64/LegSeaPlant_pythonfmu.so":
+                item.filename = "binaries/linux64/LegSeaPlant.so"
+            zout.writestr(item, data)
+    return dst
+
+
+def test_c_host_runs_a_plain_pythonfmu_fmu_with_the_doctors_environment(built_fmus, chost, tmp_path):
+    plain = _plain(built_fmus, tmp_path)
+    env = _doctor_env(plain)
+    assert set(env) == {"PYTHONHOME", "LD_PRELOAD"}
+    # exactly the environment cosim doctor printed, nothing inherited
+    _run_in_c_host("LegSeaPlant", plain.parent, chost, tmp_path, env={"PATH": "/usr/bin:/bin", **env})
+
+
+def test_c_host_with_a_plain_fmu_and_no_environment_fails_clearly(built_fmus, chost, tmp_path):
+    folder = tmp_path / "plant"
+    with zipfile.ZipFile(_plain(built_fmus, tmp_path)) as zf:
+        zf.extractall(folder)
+    in_csv, _ = _inputs("LegSeaPlant", tmp_path)
+    p = subprocess.run([str(chost), str(folder), str(in_csv), str(tmp_path / "o.csv"), "--step", "0.001",
+                        "--stop", "0.01"], capture_output=True, text=True, env={})
+    assert p.returncode == 2 and "undefined symbol" in p.stderr
+
+
+def test_shim_without_a_libpython_logs_why_and_instantiate_fails(built_fmus, chost, tmp_path):
     folder = tmp_path / "plant"
     with zipfile.ZipFile(built_fmus / "LegSeaPlant.fmu") as zf:
         zf.extractall(folder)
     in_csv, _ = _inputs("LegSeaPlant", tmp_path)
     p = subprocess.run([str(chost), str(folder), str(in_csv), str(tmp_path / "o.csv"), "--step", "0.001",
-                        "--stop", "0.01"], capture_output=True, text=True, env={"PATH": "/usr/bin:/bin"})
-    assert p.returncode == 2 and "undefined symbol" in p.stderr
+                        "--stop", "0.01"], capture_output=True, text=True,
+                       env={"LEGSEA_LIBPYTHON": str(tmp_path / "libpython3.99.so.1.0")})
+    assert p.returncode == 1
+    assert "[ERROR]" in p.stderr and "no libpython could be loaded" in p.stderr
+    assert "libpython3.99.so.1.0" in p.stderr and "fmi2Instantiate failed" in p.stderr
+
+
+def test_shim_override_and_verbose_mode(built_fmus, chost, tmp_path):
+    """LEGSEA_LIBPYTHON names the library; PYTHONHOME is derived from its prefix."""
+    from legsea_tools.shim import interpreter
+    folder = tmp_path / "gait"
+    with zipfile.ZipFile(built_fmus / "GaitReference.fmu") as zf:
+        zf.extractall(folder)
+    in_csv, _ = _inputs("GaitReference", tmp_path)
+    lib = interpreter()["libpython"]
+    p = subprocess.run([str(chost), str(folder), str(in_csv), str(tmp_path / "o.csv"), "--step", "0.001",
+                        "--stop", "0.01"], capture_output=True, text=True,
+                       env={"LEGSEA_LIBPYTHON": lib, "LEGSEA_PYSHIM_VERBOSE": "1"})
+    assert p.returncode == 0, p.stderr
+    home = os.path.dirname(os.path.dirname(lib))
+    assert f"loaded {lib} globally; PYTHONHOME={home}" in p.stderr
+
+
+def test_shim_inside_a_python_host_loads_nothing(built_fmus, tmp_path):
+    """In fmpy (a Python process) the shim finds the C API already there: no second libpython."""
+    code = ("import sys, fmpy; r = fmpy.simulate_fmu(sys.argv[1], stop_time=0.01, output_interval=0.001,"
+            " logger=lambda *a: print(a[-1].decode() if isinstance(a[-1], bytes) else a[-1]),"
+            " debug_logging=True); print('rows', len(r))")
+    p = subprocess.run([sys.executable, "-c", code, str(built_fmus / "GaitReference.fmu")],
+                       capture_output=True, text=True, cwd=tmp_path,
+                       env={**os.environ, "LEGSEA_PYSHIM_VERBOSE": "1"})
+    assert p.returncode == 0, p.stderr
+    assert "already has the Python C API; nothing loaded" in p.stdout
+    assert "rows 11" in p.stdout
 
 
 # ------------------------------------------------------------------------------------ doctor
@@ -190,4 +260,19 @@ def test_doctor_on_good_fmus(built_fmus):
         p = subprocess.run([sys.executable, "-m", "cosim", "doctor", str(built_fmus / f"{name}.fmu")],
                            capture_output=True, text=True)
         assert p.returncode == 0, p.stdout + p.stderr
-        assert "self-contained" in p.stdout and "export LD_PRELOAD=" in p.stdout
+        assert "self-contained" in p.stdout and "mode: self-loading" in p.stdout
+        assert "export LD_PRELOAD=" not in p.stdout
+
+
+def test_doctor_names_the_plain_mode(built_fmus, tmp_path):
+    p = subprocess.run([sys.executable, "-m", "cosim", "doctor", str(_plain(built_fmus, tmp_path))],
+                       capture_output=True, text=True)
+    assert p.returncode == 0, p.stdout + p.stderr
+    assert "mode: needs LD_PRELOAD" in p.stdout and "export LD_PRELOAD=" in p.stdout
+
+
+def test_doctor_on_a_shimmed_fmu_whose_libpython_is_elsewhere(built_fmus, tmp_path):
+    bad = _broken(built_fmus, tmp_path, replace=("resources/legsea_pyshim.txt",
+                                                 b"libpython=/nowhere/libpython3.11.so.1.0\nhome=/nowhere\n"))
+    env = _doctor_env(bad)
+    assert set(env) == {"LEGSEA_LIBPYTHON", "PYTHONHOME"}

@@ -72,6 +72,8 @@ def digest(name: str) -> str:
     h = hashlib.sha256(f"pythonfmu {pythonfmu.__version__}\n".encode())
     for rel, f in _files(name):
         h.update(rel.encode() + b"\0" + f.read_bytes() + b"\0")
+    from . import shim
+    h.update(shim.SOURCE_REL.encode() + b"\0" + shim.source().read_bytes() + b"\0")
     return h.hexdigest()
 
 
@@ -154,6 +156,8 @@ def _build_one(name: str, dest: Path) -> Path:
     built = Path(path)
     if built.name != f"{name}.fmu":
         raise BuildError(f"{script} produced {built.name}, expected {name}.fmu")
+    from . import shim
+    shim.apply(built)     # self-loading: finds libpython itself in a non-Python host
     _stamp(dest, name).write_text(json.dumps({"digest": digest(name)}) + "\n")
     return built
 

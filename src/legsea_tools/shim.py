@@ -1,0 +1,101 @@
+"""Make a pythonfmu FMU self-loading: the C shim of src/pyshim becomes its linux64 binary.
+
+pythonfmu's binary needs the Python C API from the host process (docs/interop.md).
+:func:`apply` rewrites a built FMU in place:
+
+- ``binaries/linux64/<id>.so`` (pythonfmu's) becomes ``binaries/linux64/<id>_pythonfmu.so``;
+- the shim, compiled here with the machine's C compiler (``-Wall -Werror``), becomes
+  ``binaries/linux64/<id>.so``; it loads libpython with global symbols, then
+  pythonfmu's library, and forwards every FMI 2.0 function to it;
+- ``resources/legsea_pyshim.txt`` records the building interpreter: ``libpython=`` (its
+  shared library), ``home=`` (``sys.base_prefix``, the PYTHONHOME the shim sets when
+  the host has none), ``version=``;
+- ``sources/legsea_pyshim.c``, the shim's source, so a user can rebuild it.
+
+Nothing else changes (modelDescription.xml, resources/, win64 binaries), so the FMU
+runs exactly as before in a Python host, where the shim loads nothing.
+"""
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+import sysconfig
+import tempfile
+import zipfile
+from pathlib import Path
+from typing import Dict, Optional
+
+from . import resources
+
+SOURCE_REL = "src/pyshim/legsea_pyshim.c"
+CONFIG = "resources/legsea_pyshim.txt"
+SUFFIX = "_pythonfmu.so"
+
+
+class ShimError(RuntimeError):
+    pass
+
+
+def source() -> Path:
+    return resources.source(SOURCE_REL)
+
+
+def interpreter() -> Dict[str, str]:
+    """What the shim records of this interpreter: its shared libpython and its prefix."""
+    libdir = sysconfig.get_config_var("LIBDIR") or ""
+    soname = sysconfig.get_config_var("INSTSONAME") or sysconfig.get_config_var("LDLIBRARY") or ""
+    lib = os.path.join(libdir, soname)
+    if not (soname.endswith(".so") or ".so." in soname) or not os.path.isfile(lib):
+        raise ShimError(f"this Python ({sys.executable}) has no shared libpython ({lib or 'none'}); "
+                        "a self-loading FMU needs a Python built with --enable-shared")
+    return {"libpython": lib, "home": sys.base_prefix,
+            "version": f"{sys.version_info.major}.{sys.version_info.minor}"}
+
+
+def compile_shim(out: Path) -> Path:
+    cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
+    if not cc:
+        raise ShimError("no C compiler found (set CC, or install gcc)")
+    import fmpy
+    cmd = [cc, "-shared", "-fPIC", "-O2", "-std=c99", "-Wall", "-Werror", "-I",
+           str(Path(fmpy.__file__).parent / "c-code"), str(source()), "-o", str(out), "-ldl", "-lpthread"]
+    p = subprocess.run(cmd, capture_output=True, text=True)
+    if p.returncode != 0:
+        raise ShimError(f"compiling {source().name} failed: {p.stderr.strip()[-800:]}")
+    return out
+
+
+def is_shimmed(fmu: Path) -> bool:
+    with zipfile.ZipFile(fmu) as zf:
+        return CONFIG in zf.namelist()
+
+
+def apply(fmu: Path, shim: Optional[Path] = None) -> Path:
+    """Rewrite ``fmu`` (a pythonfmu .fmu) in place as a self-loading FMU; return it."""
+    from fmpy import read_model_description
+    fmu = Path(fmu)
+    ident = read_model_description(str(fmu)).coSimulation.modelIdentifier
+    binary = f"binaries/linux64/{ident}.so"
+    info = interpreter()
+    with tempfile.TemporaryDirectory(prefix="legsea_shim_") as tmp:
+        tmp = Path(tmp)
+        so = Path(shim) if shim is not None else compile_shim(tmp / "shim.so")
+        out = tmp / fmu.name
+        with zipfile.ZipFile(fmu) as zin, zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as zout:
+            names = zin.namelist()
+            if CONFIG in names:
+                raise ShimError(f"{fmu} is already self-loading")
+            if binary not in names:
+                raise ShimError(f"{fmu} has no {binary}")
+            for item in zin.infolist():
+                data = zin.read(item.filename)
+                if item.filename == binary:
+                    item.filename = binary[:-3] + SUFFIX
+                zout.writestr(item, data)
+            zout.write(so, binary)
+            zout.writestr(CONFIG, "".join(f"{k}={v}\n" for k, v in info.items()))
+            zout.write(source(), "sources/legsea_pyshim.c")
+        shutil.move(str(out), str(fmu))
+    return fmu
