@@ -73,6 +73,14 @@ def _parser(plugins: List[Any]) -> argparse.ArgumentParser:
     r.add_argument("--max-values", type=float, default=-1, metavar="N",
                    help="refuse runs recording more than N values (rows x columns; default 2e8 "
                    "for the CSV; 0 = no limit)")
+    r.add_argument("--realtime", type=float, nargs="?", const=1.0, default=None, metavar="FACTOR",
+                   help="hold each step to the wall clock: FACTOR 1 (the default) = real time, "
+                        "0.5 = half speed; achieved timing in the sidecar's 'realtime' (docs/hil.md)")
+    r.add_argument("--overrun", choices=("warn", "stop"), default="warn",
+                   help="with --realtime: a step that starts late counts and the run ends with a "
+                        "warning (warn), or the run stops there, exit 1, rows kept (stop)")
+    r.add_argument("--overrun-tolerance", type=float, default=None, metavar="SECONDS",
+                   help="with --realtime: lateness that counts as an overrun (default 10%% of a period)")
     r.add_argument("--quiet", action="store_true", help="no progress and no metrics")
     _add_run_options(r)
     r.set_defaults(cosim_command=_cmd_run)
@@ -192,7 +200,8 @@ def _cmd_run(a, plugins) -> int:
                           allow_unconnected=a.allow_unconnected,
                           order=[n.strip() for n in a.order.split(",")] if a.order else None,
                           progress=_progress(a.quiet), recorder=rec, max_values=max_values,
-                          handle_signals=signals)
+                          handle_signals=signals, realtime=a.realtime, overrun=a.overrun,
+                          overrun_tolerance=a.overrun_tolerance)
         signals.critical = True
         rc, side = _finish_run(a, plugins, result, rec, out)
         late = bool(signals.flag) and result.status != "interrupted"
@@ -234,6 +243,11 @@ def _finish_run(a, plugins, result, rec, out):
     shown = (out, sidecar_path(out)) if note is None else (csv, side)
     print(f"{verb} {result.steps} steps of {st['step']:g} s ({st['algorithm']}) in "
           f"{result.wall_time:.2f} s wall; wrote {shown[0]} and {shown[1]}")
+    rt = getattr(result, "realtime", None)
+    if rt and rt.get("paced_steps"):
+        print(f"real time x{rt['factor']:g}: lateness mean {rt['mean_lateness_s'] * 1e3:.3f} ms, "
+              f"p99 {rt['p99_lateness_s'] * 1e3:.3f} ms, max {rt['max_lateness_s'] * 1e3:.3f} ms; "
+              f"{rt['overruns']} overruns ({rt['overruns_per_1000_steps']:.3g} per 1000 steps)")
     if note is not None:
         print(f"cosim run: error: {note}; the results were saved to {csv} instead", file=sys.stderr)
         return 1, None

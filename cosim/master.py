@@ -425,6 +425,7 @@ class Result:
     steps: int
     step_cost: Dict[str, float] = field(default_factory=dict)  # seconds per step in each FMU's own calls (profile)
     failed_in: str = ""
+    realtime: Dict[str, object] = field(default_factory=dict)  # achieved timing of a paced run (RealTime.summary)
 
     @property
     def df(self):
@@ -773,6 +774,96 @@ class Signals:
 _Signals = Signals
 
 
+class RealTime:
+    """Real-time pacing (``cosim run --realtime [FACTOR]``; docs/hil.md).
+
+    Step k (from t_k to t_k+1) starts no earlier than its deadline
+    d_k = w0 + k*h/factor on the wall clock (``time.perf_counter``), w0 being the start
+    of step 0: the loop sleeps until ``spin`` seconds before d_k, then spins. After the
+    last step it waits for d_n, so a run takes (stop - start)/factor of wall time. The
+    deadlines stay on this absolute grid: a late step is not skipped, the following
+    ones run back to back until the loop is on time again.
+
+    The lateness of step k is s_k - d_k, s_k the time it actually starts (k = 1..n,
+    d_n being the end of the run): sleep and wake-up jitter plus any overrun of the steps
+    before. A step is an *overrun* when its lateness exceeds ``tolerance`` (default
+    10 % of the period h/factor). ``overrun="warn"`` counts them (and the run ends with a
+    warning); ``"stop"`` ends the run at the first one with status 'failed' (the rows so
+    far kept), naming the step and its lateness.
+    """
+
+    POLICIES = ("warn", "stop")
+
+    def __init__(self, factor: float = 1.0, overrun: str = "warn", tolerance: Optional[float] = None,
+                 spin: float = 2e-4):
+        problems = []
+        if isinstance(factor, bool) or not isinstance(factor, (int, float)) or not (
+                math.isfinite(factor) and factor > 0):
+            problems.append(f"`realtime` factor must be a positive number, got {factor!r}")
+        if overrun not in self.POLICIES:
+            problems.append(f"`overrun` must be one of {', '.join(self.POLICIES)}, got {overrun!r}")
+        if tolerance is not None and not (isinstance(tolerance, (int, float)) and tolerance >= 0):
+            problems.append(f"`overrun_tolerance` must be a number >= 0 [s], got {tolerance!r}")
+        if problems:
+            raise ConfigError(problems)
+        self.factor, self.policy, self.tolerance, self.spin = float(factor), overrun, tolerance, spin
+        self.late = None
+        self.overruns = 0
+        self.first_overrun: Optional[Tuple[int, float]] = None
+
+    def begin(self, n_steps: int, start: float, h: float) -> Callable[[int], None]:
+        """Return wait(k), to be called before step k (and with k = n after the last)."""
+        from array import array
+        period = h / self.factor
+        tol = self.tolerance if self.tolerance is not None else 0.1 * period
+        self.period, self.tol, self.start, self.h = period, tol, start, h
+        late = self.late = array("d")
+        perf, sleep, spin = _time.perf_counter, _time.sleep, self.spin
+        w0 = [0.0]
+
+        def wait(k: int) -> None:
+            if k == 0:
+                w0[0] = perf()
+                return
+            deadline = w0[0] + k * period
+            now = perf()
+            if now < deadline - spin:
+                sleep(deadline - spin - now)
+            while perf() < deadline:
+                pass
+            lateness = perf() - deadline
+            late.append(lateness)
+            if lateness > tol:
+                self.overruns += 1
+                if self.first_overrun is None:
+                    self.first_overrun = (k, lateness)
+                if self.policy == "stop":
+                    raise StepFailure(
+                        f"real-time overrun: step {k} (t={_t(start + k * h)}) started "
+                        f"{lateness * 1e3:.3f} ms after its deadline (tolerance {tol * 1e3:.3f} ms, "
+                        f"period {period * 1e3:.3f} ms at factor {self.factor:g})")
+        return wait
+
+    def summary(self) -> Dict[str, object]:
+        """What the sidecar records under ``realtime`` (seconds)."""
+        late = sorted(self.late or ())
+        n = len(late)
+
+        def pct(q):
+            return late[min(n - 1, int(math.ceil(q / 100.0 * n)) - 1)] if n else None
+        out = dict(factor=self.factor, overrun_policy=self.policy, overrun_tolerance_s=getattr(self, "tol", None),
+                   period_s=getattr(self, "period", None), spin_s=self.spin, paced_steps=n,
+                   mean_lateness_s=(sum(late) / n) if n else None, min_lateness_s=late[0] if n else None,
+                   max_lateness_s=late[-1] if n else None,
+                   p50_lateness_s=pct(50), p90_lateness_s=pct(90), p99_lateness_s=pct(99),
+                   p999_lateness_s=pct(99.9), overruns=self.overruns,
+                   overruns_per_1000_steps=(1000.0 * self.overruns / n) if n else None)
+        if self.first_overrun is not None:
+            k, x = self.first_overrun
+            out["first_overrun"] = dict(step=k, t=self.start + k * self.h, lateness_s=x)
+        return out
+
+
 class CoSimulation:
     """A checked system as running FMU instances: ``with CoSimulation(...) as sim:
     sim.initialize(); sim.step(k) ...``. Leaving the block terminates the initialized
@@ -875,10 +966,12 @@ class CoSimulation:
         return tuple(r)
 
     def run(self, n_steps: int, every: int, record: Callable, progress=None,
-            stop_flag: Sequence = ()) -> int:
+            stop_flag: Sequence = (), pacer: Optional[RealTime] = None) -> int:
         """Step ``n_steps`` times on t_k = start + k*h, recording every ``every`` steps; return
-        the steps done. Stops between steps when ``stop_flag`` becomes true (raises Interrupted)."""
+        the steps done. Stops between steps when ``stop_flag`` becomes true (raises Interrupted).
+        ``pacer``: hold each step to the wall clock (:class:`RealTime`)."""
         start, h, seq, advance = self.start, self.h, self.seq, self.advance
+        pace = pacer.begin(n_steps, start, h) if pacer is not None else None
         col_inst = self.col_inst
 
         def row(t):
@@ -894,6 +987,8 @@ class CoSimulation:
             for k in range(n_steps):
                 if stop_flag:
                     raise Interrupted
+                if pace is not None:
+                    pace(k)
                 advance(seq, start + k * h, h)
                 done = k + 1
                 if done % every == 0:
@@ -903,6 +998,8 @@ class CoSimulation:
                     if now >= t_next or done == n_steps:
                         progress(start + done * h, self.stop)
                         t_next = now + 0.25
+            if pace is not None:
+                pace(n_steps)
         finally:
             self.steps_done = done
         return n_steps
@@ -987,7 +1084,8 @@ def simulate(spec: SystemSpec, *, start: Optional[float] = None, stop: Optional[
              progress: Optional[Callable[[float, float], None]] = None,
              profile: bool = False, recorder: Optional[Recorder] = None,
              max_values: Optional[float] = -1, handle_signals: Union[bool, "Signals"] = False,
-             on_abort: Optional[Callable[[], None]] = None) -> Result:
+             on_abort: Optional[Callable[[], None]] = None, realtime: Optional[float] = None,
+             overrun: str = "warn", overrun_tolerance: Optional[float] = None) -> Result:
     """Check and run ``spec``.
 
     Misuse raises ConfigError (nothing is run). An FMU failing mid-run returns a Result with
@@ -1004,7 +1102,11 @@ def simulate(spec: SystemSpec, *, start: Optional[float] = None, stop: Optional[
     signal deletes the unzipped FMUs and the recorder's temporary file and calls ``on_abort``
     (default: raise KeyboardInterrupt). A ``Signals`` object may be passed instead, which the
     caller has entered (and can keep entered while it writes the results).
+    ``realtime``: a factor (1 = real time, 0.5 = half speed) to hold each step to the wall
+    clock; ``overrun`` ('warn' or 'stop') and ``overrun_tolerance`` [s]: see :class:`RealTime`;
+    the achieved timing is in ``Result.realtime``.
     """
+    pacer = RealTime(realtime, overrun, overrun_tolerance) if realtime is not None else None
     start, stop, step, algorithm, every, n_steps = _resolve_settings(
         spec, start, stop, step, algorithm, output_interval)
     cs = check_system(spec, overrides, allow_unconnected)
@@ -1016,6 +1118,8 @@ def simulate(spec: SystemSpec, *, start: Optional[float] = None, stop: Optional[
                     algorithm=algorithm, output_interval=step * every, order=order_names,
                     overrides={k: v for k, v in (overrides or {}).items()},
                     allow_unconnected=allow_unconnected)
+    if pacer is not None:
+        settings.update(realtime=pacer.factor, overrun=pacer.policy, overrun_tolerance=overrun_tolerance)
     components = {c.name: dict(source=c.source, sha256=_sha256(c.source),
                                modelIdentifier=cs.models[c.name].md.coSimulation.modelIdentifier,
                                generationTool=cs.models[c.name].md.generationTool,
@@ -1050,7 +1154,7 @@ def simulate(spec: SystemSpec, *, start: Optional[float] = None, stop: Optional[
             sim.initialize()
             phase = "step"
             steps_done = sim.run(n_steps, every, recorder.record, progress,
-                                 signals.flag if signals is not None else ())
+                                 signals.flag if signals is not None else (), pacer=pacer)
     except StepFailure as exc:
         status, message, failed_in = "failed", str(exc), phase
         if phase != "step":
@@ -1082,6 +1186,14 @@ def simulate(spec: SystemSpec, *, start: Optional[float] = None, stop: Optional[
     wall = _time.perf_counter() - t_wall0
     result = Result(sim.columns, recorder.rows, status, message, settings, components, cs.warnings,
                     wall, steps_done, failed_in=failed_in)
+    if pacer is not None:
+        result.realtime = pacer.summary()
+        if pacer.overruns and pacer.policy == "warn":
+            k, x = pacer.first_overrun
+            result.warnings.append(
+                f"real time: {pacer.overruns} of {len(pacer.late)} steps overran (started more than "
+                f"{pacer.tol * 1e3:.3g} ms late); the first at step {k} (t={_t(start + k * step)}), "
+                f"{x * 1e3:.3f} ms late; max lateness {max(pacer.late) * 1e3:.3f} ms")
     if profile and steps_done:
         result.step_cost = {n: sim.costs.get(n, 0.0) / steps_done for n in names}
     return result

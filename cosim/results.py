@@ -359,6 +359,7 @@ def sidecar(result: Result) -> Dict[str, object]:
         "steps": result.steps,
         "rows": len(result.rows),
         "wall_time_s": result.wall_time,
+        **({"realtime": result.realtime} if getattr(result, "realtime", None) else {}),
         "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
         "versions": versions(),
     }
