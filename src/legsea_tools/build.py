@@ -29,7 +29,10 @@ SLAVES: Dict[str, str] = {
     "GaitReference": "src/reference_fmu/legsea_gait_slave.py",
     "PidController": "src/controller_fmu/legsea_pid_slave.py",
     "SignalSource": "src/signal_fmu/legsea_signal_slave.py",
+    "NetworkBridge": "src/bridge_fmu/legsea_bridge_slave.py",
 }
+# modules bundled in resources/ beside the slave module, per FMU
+EXTRAS: Dict[str, Tuple[str, ...]] = {"NetworkBridge": ("src/bridge_fmu/legsea_bridge_link.py",)}
 BUNDLED = ("src/legsea_core", "src/legsea_fmi")
 DOCS = "docs/fmu"
 
@@ -50,6 +53,7 @@ def _files(name: str) -> List[Tuple[str, Path]]:
     depend on where the files are found.
     """
     files = [(SLAVES[name], resources.source(SLAVES[name]))]  # native ones: native.source_digest
+    files += [(rel, resources.source(rel)) for rel in EXTRAS.get(name, ())]
     for pkg in BUNDLED:
         base = _bundled(pkg)
         files += [(f"{pkg}/{p.relative_to(base).as_posix()}", p)
@@ -150,7 +154,8 @@ def _build_one(name: str, dest: Path) -> Path:
     from pythonfmu import FmuBuilder
     script = resources.source(SLAVES[name])
     docs = resources.source(DOCS)
-    path = FmuBuilder.build_FMU(script, dest=dest, project_files=[_bundled(p) for p in BUNDLED],
+    path = FmuBuilder.build_FMU(script, dest=dest, project_files=[_bundled(p) for p in BUNDLED]
+                                + [resources.source(rel) for rel in EXTRAS.get(name, ())],
                                 documentation_folder=docs if docs.is_dir() else None,
                                 canGetAndSetFMUstate=True, canSerializeFMUstate=True)
     built = Path(path)

@@ -3,7 +3,8 @@
 The master (``cosim``) imports nothing of the project; through this plugin (contract in
 :mod:`cosim.plugins`) the command line gets:
 
-- the commands ``build``, ``stability``, ``study``, ``bench``, ``sweep`` and ``longwalk``;
+- the commands ``build``, ``stability``, ``study``, ``bench``, ``sweep``, ``longwalk`` and
+  ``rig`` (the plant served over the NetworkBridge protocol, docs/hil.md);
 - for ``cosim run``: the default system (scenarios/walking.ssd), rebuilding the project's
   FMUs that a system uses before it runs, and after a run the walking metrics and plots
   (``--transient``, ``--no-plots``).
@@ -85,6 +86,20 @@ def add_commands(sub) -> None:
                     help="instead: 64 walks on 1 and on 2 local Dask workers (parallel efficiency)")
     be.set_defaults(handler=_bench)
 
+    rg = sub.add_parser("rig", help="serve the plant FMU over the NetworkBridge protocol (UDP), in real "
+                        "time, for walking_hil.ssd (docs/hil.md)")
+    rg.add_argument("--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1)")
+    rg.add_argument("--port", type=int, default=50510, help="UDP port (default 50510; 0 = any free one)")
+    rg.add_argument("--fmu", default=None, help="the plant FMU served (default fmus/LegSeaPlant.fmu, rebuilt "
+                    "if its sources changed)")
+    rg.add_argument("--set", dest="values", action="append", default=[], metavar="NAME=VALUE",
+                    help="a plant parameter (default: those of walking.ssd, phi0=0.2)")
+    rg.add_argument("--drop-every", type=int, default=0, metavar="N",
+                    help="TEST/DIAGNOSTIC: do not answer every Nth step (a lost reply)")
+    rg.add_argument("--no-pacing", action="store_true",
+                    help="DIAGNOSTIC: step as fast as steps arrive, not in real time")
+    rg.set_defaults(handler=_rig)
+
 
 def _longwalk(a) -> int:
     from .longwalk_study import main
@@ -99,6 +114,40 @@ def _build(a) -> int:
     for _name, path, rebuilt in build(force=a.force, log=lambda m: None):
         print(f"{'built' if rebuilt else 'up to date'}: {path}")
     return 0
+
+
+def _rig(a) -> int:
+    if not 0 <= a.port <= 65535:
+        raise PluginUsageError(f"--port must be in 0..65535, got {a.port!r}")
+    if a.drop_every < 0:
+        raise PluginUsageError(f"--drop-every must be >= 0, got {a.drop_every!r}")
+    values = None
+    if a.values:
+        values = {}
+        for item in a.values:
+            k, sep, v = item.partition("=")
+            try:
+                values[k.strip()] = float(v)
+            except ValueError:
+                sep = ""
+            if not sep or not k.strip():
+                raise PluginUsageError(f"--set expects NAME=NUMBER, got {item!r}")
+    fmu = a.fmu
+    if fmu is None:
+        from .build import build
+        from . import resources
+        build(names=["LegSeaPlant"], log=lambda m: None)
+        fmu = str(resources.fmu_dir() / "LegSeaPlant.fmu")
+    elif not os.path.isfile(fmu):
+        raise PluginUsageError(f"--fmu {fmu!r}: no such file")
+    from .rig import serve
+    try:
+        return serve(fmu, a.host, a.port, values, a.drop_every, not a.no_pacing,
+                     log=lambda m: print(m, flush=True))
+    except ValueError as exc:
+        raise PluginUsageError(str(exc)) from None
+    except OSError as exc:
+        raise PluginUsageError(f"cannot listen on udp {a.host}:{a.port}: {exc}") from None
 
 
 TRANSIENT = 2.0     # the metrics' transient in stability and study
@@ -198,8 +247,14 @@ def check_run(args, spec) -> None:
 def report(result, out, args, log) -> Optional[dict]:
     """Walking metrics (printed) and plots next to the CSV; nothing for other systems."""
     from .scenario import report as walking_report
-    m = walking_report(result.df, out, plots=not getattr(args, "no_plots", False),
-                       transient=getattr(args, "transient", None) or 0.0)
+    df = result.df
+    m = walking_report(df, out, plots=not getattr(args, "no_plots", False),
+                       transient=getattr(args, "transient", None) or 0.0) or {}
+    # a NetworkBridge's counters (walking_hil.ssd): their final values go in the sidecar's metrics
+    for col in df.columns:
+        if col.endswith((".lost_packets", ".late_packets")) and len(df):
+            m[col] = int(df[col].iloc[-1])
+            log(f"{col}: {m[col]}")
     return m or None
 
 

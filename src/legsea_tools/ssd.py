@@ -20,15 +20,19 @@ from xml.sax.saxutils import quoteattr
 
 from . import ROOT
 
+from legsea_core.bridge import COUNTERS
 from legsea_core.components import GAIT, MRAC, PID, PLANT, SIGNAL, wires_for
 
 # everything below comes from the component declarations (legsea_core.components)
 CONTROLLERS = {"mrac": MRAC.name, "pid": PID.name}
-PLANTS = {"python": PLANT.name, "native": "LegSeaPlantNative"}   # the C plant mirrors PLANT's variables
+PLANTS = {"python": PLANT.name, "native": "LegSeaPlantNative",   # the C plant mirrors PLANT's variables
+          "bridge": "NetworkBridge"}      # the plant on a rig (legsea_core.bridge: PLANT's signals + counters)
 _DECL = {"mrac": MRAC, "pid": PID}
 CONTROLLER_IN = MRAC.input_names()
 # outputs listed as connectors although nothing is wired to them (recorded for the plots)
 EXTRA_CONNECTORS = {"controller": ("xm1", "e1")}
+# walking_hil.ssd: the bridge's parameters, pointed at `cosim rig`'s default address (docs/hil.md)
+BRIDGE_PARAMETERS = {"host": "127.0.0.1", "port": 50510.0, "timeout": 0.0008, "policy": "hold"}
 
 
 def _connectors(role, component, wires):
@@ -45,6 +49,7 @@ ROBUST = fmu_parameters(RECOMMENDED)
 SHIPPED = {"walking.ssd": dict(controller="mrac", plant="python"),
            "walking_pid.ssd": dict(controller="pid", plant="python"),
            "walking_native.ssd": dict(controller="mrac", plant="native"),
+           "walking_hil.ssd": dict(controller="mrac", plant="bridge"),
            "walking_long.ssd": dict(controller="mrac", plant="python", stop=600.0),
            "walking_robust.ssd": dict(controller="mrac", plant="python", stop=600.0,
                                       parameters={"controller": dict(ROBUST)}),
@@ -61,6 +66,9 @@ def walking_ssd(controller: str = "mrac", plant: str = "python", fmu_dir: str = 
                                            "plant": {"phi0": 0.2}}
     if disturbance is None:
         params["plant"]["tau_D"] = 0.0
+    if plant == "bridge":        # the rig holds the plant's parameters (cosim rig: phi0=0.2)
+        del params["plant"]["phi0"]
+        params["plant"].update(BRIDGE_PARAMETERS)
     for comp, values in (parameters or {}).items():
         params.setdefault(comp, {}).update(values)
     wires = list(wires_for({"reference": GAIT, "controller": _DECL[controller], "plant": PLANT}))
@@ -68,14 +76,15 @@ def walking_ssd(controller: str = "mrac", plant: str = "python", fmu_dir: str = 
         wires.append(("disturbance", "y", "plant", "tau_D"))
     comps = [("reference", GAIT.name, _connectors("reference", GAIT, wires)),
              ("controller", CONTROLLERS[controller], _connectors("controller", _DECL[controller], wires)),
-             ("plant", PLANTS[plant], _connectors("plant", PLANT, wires))]
+             ("plant", PLANTS[plant], _connectors("plant", PLANT, wires)
+              + ([(s.name, "output") for s in COUNTERS] if plant == "bridge" else []))]
     if disturbance is not None:
         comps.append(("disturbance", SIGNAL.name, _connectors("disturbance", SIGNAL, wires)))
         params["disturbance"] = dict(disturbance)
     what = {"mrac": "MRAC back-stepping controller", "pid": "cascade PID controller"}[controller]
     out = ['<?xml version="1.0" encoding="UTF-8"?>',
            f"<!-- Written by legsea_tools.ssd ({name}): gait reference -> {what} <-> leg + SEA plant "
-           f"({'C' if plant == 'native' else 'Python'}).",
+           f"({ {'native': 'C', 'bridge': 'on a rig, through NetworkBridge: run `cosim rig` first'}.get(plant, 'Python')}).",
            "     FMU sources are relative to this file; build them with `cosim build`. -->",
            f'<ssd:SystemStructureDescription version="1.0" name={quoteattr(name)}',
            '    xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription"',

@@ -1,0 +1,63 @@
+"""NetworkBridge FMU: the plant on a remote endpoint over UDP (docs/hil.md).
+
+Variables from the declaration (legsea_core.bridge.BRIDGE); the I/O is in the bundled
+legsea_bridge_link. Initialization ends with the handshake (the rig's outputs at the
+start time); each do_step sends the inputs and takes the reply as the outputs. A reply
+that does not arrive within ``timeout``: ``policy=hold`` keeps the last sample and
+counts it in ``lost_packets``; ``policy=fail`` fails the step (fmi2Discard, logged).
+"""
+from legsea_core import bridge as _bridge
+from legsea_core.bridge import BRIDGE
+from legsea_fmi import ComponentSlave
+from pythonfmu.enums import Fmi2Status
+
+import legsea_bridge_link as _link
+
+
+class NetworkBridge(ComponentSlave):
+    component = BRIDGE
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self._net = None
+        self._seq = 0
+
+    def exit_initialization_mode(self):
+        super().exit_initialization_mode()
+        if self.error is not None:
+            return
+        p = self.constants_
+        try:
+            self._net = _link.Link(p.host, int(p.port), p.timeout, p.connect_timeout)
+            y0 = self._net.hello(_bridge.split(p.inputs), _bridge.split(p.outputs), self.time)
+        except _link.LinkError as exc:
+            self._fail(str(exc))
+            return
+        self.state = _bridge.with_sample(p, self.state, y0)
+        self._ev = None
+
+    def do_step(self, current_time, step_size):
+        if self._params_changed:
+            self._apply_parameters()
+        if self.error is not None or self._net is None:
+            self.log(f"{self.instance_name}: cannot step at t={round(current_time, 12)!r}: "
+                     f"{self.error or 'not connected'}", Fmi2Status.error)
+            return False
+        self._sample_open = False
+        p, net = self.constants_, self._net
+        self._seq += 1
+        y = net.step(self._seq, current_time, step_size, _bridge.sent(p, self._u))
+        state = self.state if y is None else _bridge.with_sample(p, self.state, y)
+        self.state = state[:-2] + [float(net.lost), float(net.late)]
+        self.time = current_time + step_size
+        self._evaluate(step_size)
+        if y is None and p.policy == "fail":
+            self._fail(f"no reply from {p.host}:{int(p.port)} to step {self._seq} (t={round(current_time, 12)!r}) "
+                       f"within {p.timeout:g} s (policy fail)")
+            return False
+        return True
+
+    def terminate(self):
+        if self._net is not None:
+            self._net.close()
+            self._net = None

@@ -1,0 +1,259 @@
+"""Hardware in the loop without hardware: the NetworkBridge FMU against `cosim rig` (docs/hil.md).
+
+Every rig is started here on 127.0.0.1 on a free port (--port 0, it prints the port) and
+stopped here.
+"""
+import json
+import re
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from cosim import load_system, simulate
+from cosim.compare import Tolerance, compare_frames
+from cosim.master import MemoryRecorder
+from legsea_core.components import PLANT
+
+pytestmark = pytest.mark.fmu
+ROOT = __import__("pathlib").Path(__file__).resolve().parents[1]
+
+
+class Rig:
+    def __init__(self, built_fmus, *args):
+        self.p = subprocess.Popen([sys.executable, "-m", "cosim", "rig", "--port", "0", "--fmu",
+                                   str(built_fmus / "LegSeaPlant.fmu"), *args],
+                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        line = self.p.stdout.readline()
+        assert "serving LegSeaPlant on udp 127.0.0.1:" in line, line + self.p.stderr.read()
+        self.port = int(re.search(r"127\.0\.0\.1:(\d+)", line).group(1))
+
+    def kill(self):
+        self.p.kill()
+        self.p.wait(5)
+
+    def stop(self):
+        if self.p.poll() is None:
+            self.p.terminate()
+            try:
+                self.p.wait(5)
+            except subprocess.TimeoutExpired:
+                self.p.kill()
+                self.p.wait(5)
+        out = self.p.stdout.read()
+        self.p.stdout.close()
+        self.p.stderr.close()
+        return out
+
+
+@pytest.fixture
+def rig(built_fmus):
+    rigs = []
+
+    def start(*args):
+        r = Rig(built_fmus, *args)
+        rigs.append(r)
+        return r
+    yield start
+    for r in rigs:
+        r.stop()
+
+
+def _hil_ssd(tmp_path, built_fmus, port):
+    text = (ROOT / "scenarios" / "walking_hil.ssd").read_text()
+    text = text.replace('source="../fmus/', f'source="{built_fmus}/')
+    assert 'name="port"><ssv:Real value="50510.0"' in text          # the rig's default address
+    text = text.replace('name="port"><ssv:Real value="50510.0"', f'name="port"><ssv:Real value="{float(port)!r}"')
+    p = tmp_path / "hil.ssd"
+    p.write_text(text)
+    return p
+
+
+def _open_loop_ssd(tmp_path, built_fmus, port, plant):
+    """SignalSource -> U_eq of the plant or the bridge; nothing fed back."""
+    comp = {"plant": "LegSeaPlant", "bridge": "NetworkBridge"}[plant]
+    params = ('<ssv:Parameter name="phi0"><ssv:Real value="0.2"/></ssv:Parameter>' if plant == "plant" else
+              f'<ssv:Parameter name="port"><ssv:Real value="{float(port)!r}"/></ssv:Parameter>'
+              '<ssv:Parameter name="timeout"><ssv:Real value="0.5"/></ssv:Parameter>')
+    outs = "".join(f'<ssd:Connector name="{s.name}" kind="output"><ssc:Real/></ssd:Connector>'
+                   for s in PLANT.outputs)
+    text = f'''<?xml version="1.0" encoding="UTF-8"?>
+<ssd:SystemStructureDescription version="1.0" name="open"
+    xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription"
+    xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon"
+    xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues">
+  <ssd:System name="open"><ssd:Elements>
+    <ssd:Component name="u" type="application/x-fmu-sharedlibrary" source="{built_fmus}/SignalSource.fmu">
+      <ssd:Connectors><ssd:Connector name="y" kind="output"><ssc:Real/></ssd:Connector></ssd:Connectors>
+      <ssd:ParameterBindings><ssd:ParameterBinding><ssd:ParameterValues><ssv:ParameterSet version="1.0" name="u">
+        <ssv:Parameters><ssv:Parameter name="amplitude"><ssv:Real value="0.5"/></ssv:Parameter>
+        <ssv:Parameter name="frequency"><ssv:Real value="3.0"/></ssv:Parameter></ssv:Parameters>
+      </ssv:ParameterSet></ssd:ParameterValues></ssd:ParameterBinding></ssd:ParameterBindings>
+    </ssd:Component>
+    <ssd:Component name="plant" type="application/x-fmu-sharedlibrary" source="{built_fmus}/{comp}.fmu">
+      <ssd:Connectors><ssd:Connector name="U_eq" kind="input"><ssc:Real/></ssd:Connector>
+        <ssd:Connector name="tau_D" kind="input"><ssc:Real/></ssd:Connector>{outs}</ssd:Connectors>
+      <ssd:ParameterBindings><ssd:ParameterBinding><ssd:ParameterValues><ssv:ParameterSet version="1.0" name="plant">
+        <ssv:Parameters>{params}</ssv:Parameters>
+      </ssv:ParameterSet></ssd:ParameterValues></ssd:ParameterBinding></ssd:ParameterBindings>
+    </ssd:Component>
+  </ssd:Elements><ssd:Connections>
+    <ssd:Connection startElement="u" startConnector="y" endElement="plant" endConnector="U_eq"/>
+  </ssd:Connections></ssd:System>
+</ssd:SystemStructureDescription>
+'''
+    p = tmp_path / f"open_{plant}.ssd"
+    p.write_text(text)
+    return p
+
+
+def test_bridge_is_the_plant_one_step_late_exactly(built_fmus, rig, tmp_path):
+    """Open loop, no losses (rig unpaced, a long timeout): the bridge's outputs at t_k+1 are
+    the plant's at t_k, bit for bit."""
+    r = rig("--no-pacing")
+    hil = simulate(load_system(str(_open_loop_ssd(tmp_path, built_fmus, r.port, "bridge"))), stop=0.3,
+                   step=1e-3, allow_unconnected=True).df
+    sim = simulate(load_system(str(_open_loop_ssd(tmp_path, built_fmus, r.port, "plant"))), stop=0.3,
+                   step=1e-3, allow_unconnected=True).df
+    assert len(hil) == len(sim) == 301
+    assert hil["plant.lost_packets"].iloc[-1] == 0 and hil["plant.late_packets"].iloc[-1] == 0
+    for s in PLANT.outputs:
+        c = f"plant.{s.name}"
+        assert hil[c].iloc[0] == sim[c].iloc[0], c                # the welcome: outputs at the start
+        np.testing.assert_array_equal(hil[c].to_numpy()[1:], sim[c].to_numpy()[:-1], err_msg=c)
+    assert np.ptp(sim["plant.phi"]) > 1e-3                         # the plant did move
+
+
+def test_walking_hil_in_real_time_against_the_rig(built_fmus, rig, tmp_path, capsys):
+    """walking_hil.ssd against the paced rig, the master paced (--realtime), 1 s. The loop has
+    one step more delay than walking.ssd (the bridge's outputs at t_k+1 are the plant's at t_k),
+    so it is a different discrete loop: it is compared with walking.ssd run with Jacobi (whose
+    plant also steps with the controller's output of a step before), the plant's signals taken
+    one step earlier. Measured here: max |d phi| 7.2e-4 rad in the start transient, without
+    lost packets; the default tube is NOT met there (docs/hil.md). Asserted: the counters in the
+    CSV and the sidecar, the pacing record, and |d phi| below 2e-3 rad."""
+    r = rig()
+    out = tmp_path / "hil.csv"
+    p = subprocess.run([sys.executable, "-m", "cosim", "run", str(_hil_ssd(tmp_path, built_fmus, r.port)),
+                        "--stop", "1", "--realtime", "--out", str(out), "--no-plots", "--transient", "0"],
+                       capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    side = json.loads((tmp_path / "hil.json").read_text())
+    hil = pd.read_csv(out)
+    lost, late = int(hil["plant.lost_packets"].iloc[-1]), int(hil["plant.late_packets"].iloc[-1])
+    assert side["metrics"]["plant.lost_packets"] == lost and side["metrics"]["plant.late_packets"] == late
+    assert f"plant.lost_packets: {lost}" in p.stderr
+    assert side["realtime"]["paced_steps"] == 1000
+    ssd = (ROOT / "scenarios" / "walking.ssd").read_text().replace('source="../fmus/', f'source="{built_fmus}/')
+    (tmp_path / "walking.ssd").write_text(ssd)
+    ref = simulate(load_system(str(tmp_path / "walking.ssd")), stop=1.0, algorithm="jacobi").df
+    cols = [f"plant.{s.name}" for s in PLANT.outputs]
+    shifted = hil[cols].shift(-1).iloc[:-1]
+    d_phi = float(np.max(np.abs(shifted["plant.phi"].to_numpy() - ref["plant.phi"].to_numpy()[:-1])))
+    c = compare_frames(pd.concat([hil[["time"]].iloc[:-1], shifted], axis=1), ref[["time"] + cols].iloc[:-1],
+                       tolerance=Tolerance(atol_t=0.02))
+    rt = side["realtime"]
+    with capsys.disabled():
+        print(f"\n  walking_hil 1 s vs rig: {lost} lost, {late} late replies; lateness p99 "
+              f"{rt['p99_lateness_s'] * 1e3:.3f} ms; max |d phi| vs Jacobi {d_phi:.3g} rad; "
+              f"{len(c.failed)} of {len(c.signals)} plant signals outside the tube (atol_t 20 ms)")
+    assert d_phi < 2e-3
+
+
+def test_dropped_replies_are_held_and_counted(built_fmus, rig, tmp_path):
+    r = rig("--no-pacing", "--drop-every", "10")
+    res = simulate(load_system(str(_hil_ssd(tmp_path, built_fmus, r.port))), stop=0.1, step=1e-3,
+                   overrides={"plant.timeout": 0.02})
+    assert res.ok, res.message
+    df = res.df
+    assert df["plant.lost_packets"].iloc[-1] == 10          # steps 10, 20, ..., 100
+    assert df["plant.late_packets"].iloc[-1] == 0            # a dropped reply never comes
+    # step 10 (row 10) got no reply: its outputs are those of row 9, held
+    assert df["plant.phi"].iloc[10] == df["plant.phi"].iloc[9]
+    assert df["plant.phi"].iloc[11] != df["plant.phi"].iloc[10]
+    assert df["plant.lost_packets"].iloc[9] == 0 and df["plant.lost_packets"].iloc[10] == 1
+
+
+def test_policy_fail_stops_at_the_first_lost_reply(built_fmus, rig, tmp_path):
+    r = rig("--no-pacing", "--drop-every", "7")
+    res = simulate(load_system(str(_hil_ssd(tmp_path, built_fmus, r.port))), stop=0.1, step=1e-3,
+                   overrides={"plant.timeout": 0.02, "plant.policy": "fail"})
+    assert res.status == "failed" and res.failed_in == "step"
+    assert "no reply from 127.0.0.1" in res.message and "to step 7 (t=0.006)" in res.message
+    assert len(res.rows) == 7                                 # t = 0 .. 0.006
+
+
+def test_a_killed_rig_never_blocks_the_master_past_the_timeout(built_fmus, rig, tmp_path):
+    r = rig("--no-pacing")
+    timeout = 0.005
+
+    class KillAt(MemoryRecorder):
+        def __init__(self):
+            super().__init__()
+            keep = self.record
+
+            def record(row):
+                keep(row)
+                if abs(row[0] - 0.02) < 1e-9:
+                    r.kill()
+            self.record = record
+    t0 = time.perf_counter()
+    res = simulate(load_system(str(_hil_ssd(tmp_path, built_fmus, r.port))), stop=0.1,
+                   step=1e-3, recorder=KillAt(), overrides={"plant.timeout": timeout})
+    wall = time.perf_counter() - t0
+    assert res.ok, res.message
+    df = res.df
+    lost = int(df["plant.lost_packets"].iloc[-1])
+    assert 78 <= lost <= 80                                   # every step after t = 0.02
+    assert (df["plant.phi"].iloc[-lost:] == df["plant.phi"].iloc[-lost - 1]).all()   # held
+    assert wall < lost * timeout + 5.0                        # each lost step waited about the timeout
+
+
+def test_no_rig_fails_the_initialization_clearly(built_fmus, tmp_path):
+    import socket
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()                                                 # a port where nobody listens
+    p = subprocess.run([sys.executable, "-m", "cosim", "run",
+                        str(_hil_ssd(tmp_path, built_fmus, port)), "--set", "plant.connect_timeout=0.3",
+                        "--stop", "0.01",
+                        "--out", str(tmp_path / "x.csv"), "--quiet"], capture_output=True, text=True)
+    assert p.returncode == 2, p.stderr
+    assert f"no welcome from the rig at 127.0.0.1:{port} within 0.3 s" in p.stderr
+    assert "Traceback" not in p.stderr
+
+
+def test_rig_refuses_unknown_signals(built_fmus, rig, tmp_path):
+    r = rig("--no-pacing")
+    res = simulate(load_system(str(_hil_ssd(tmp_path, built_fmus, r.port))), stop=0.01, step=1e-3,
+                   overrides={"plant.outputs": "phi,phi_dot,tau_sea,tau_sea_dot,delta,L_sea,F_sea"})
+    assert res.ok                                             # the declared names: welcome
+    from legsea_tools.rig import link_module
+    L = link_module()
+    assert L.parse_hello(L.hello_text(["U_eq"], ["phi"])) == (["U_eq"], ["phi"])
+    with pytest.raises(L.ProtocolError, match="shorter than the 28-byte header"):
+        L.unpack(b"LSEA")
+    kind, seq, t, h, v = L.unpack(L.pack(L.STEP, 5, 0.25, 1e-3, [1.5, -2.0]))
+    assert (kind, seq, t, h, v) == (L.STEP, 5, 0.25, 1e-3, [1.5, -2.0])
+
+
+def test_bridge_parameter_checks():
+    from legsea_core.bridge import BridgeParams
+    from legsea_core.errors import ParameterError
+    with pytest.raises(ParameterError, match="`policy` must be one of hold, fail, got 'drop'"):
+        BridgeParams(policy="drop")
+    with pytest.raises(ParameterError, match="`port` must be a whole number in 1..65535"):
+        BridgeParams(port=70000.0)
+    with pytest.raises(ParameterError, match="`outputs` must list each of"):
+        BridgeParams(outputs="phi,phi")
+    with pytest.raises(ParameterError, match="`timeout` must be a positive number"):
+        BridgeParams(timeout=0.0)
+
+
+def test_rig_bad_arguments_are_usage_errors():
+    p = subprocess.run([sys.executable, "-m", "cosim", "rig", "--drop-every", "-1"], capture_output=True, text=True)
+    assert p.returncode == 2 and "--drop-every must be >= 0" in p.stderr and "Traceback" not in p.stderr
