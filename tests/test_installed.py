@@ -23,7 +23,7 @@ pytestmark = pytest.mark.fmu
 ROOT = Path(__file__).resolve().parents[1]
 SKIP = {".git", ".venv", "fmus", "results", "build", ".pytest_cache", ".hypothesis", "__pycache__"}
 FMUS = ("LegSeaPlant", "MracBacksteppingController", "GaitReference", "PidController",
-        "SignalSource", "LegSeaPlantNative")
+        "SignalSource", "NetworkBridge", "LegSeaPlantNative")
 
 
 def _ignore(folder, names):
