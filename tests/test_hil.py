@@ -257,3 +257,17 @@ def test_bridge_parameter_checks():
 def test_rig_bad_arguments_are_usage_errors():
     p = subprocess.run([sys.executable, "-m", "cosim", "rig", "--drop-every", "-1"], capture_output=True, text=True)
     assert p.returncode == 2 and "--drop-every must be >= 0" in p.stderr and "Traceback" not in p.stderr
+
+
+def test_the_rig_serves_the_plant_of_walking_ssd():
+    """The rig's default parameters are the plant's bindings in walking.ssd (and nothing else
+    than phi0 and the input tau_D is bound there)."""
+    import xml.etree.ElementTree as ET
+    from legsea_tools.rig import WALKING_PLANT
+    ns = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
+          "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues"}
+    root = ET.parse(ROOT / "scenarios" / "walking.ssd").getroot()
+    plant = [c for c in root.iter(f"{{{ns['ssd']}}}Component") if c.get("name") == "plant"][0]
+    bound = {p.get("name"): float(p.find("ssv:Real", ns).get("value"))
+             for p in plant.iter(f"{{{ns['ssv']}}}Parameter")}
+    assert {k: v for k, v in bound.items() if k != "tau_D"} == WALKING_PLANT

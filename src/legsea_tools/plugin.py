@@ -93,7 +93,7 @@ def add_commands(sub) -> None:
     rg.add_argument("--fmu", default=None, help="the plant FMU served (default fmus/LegSeaPlant.fmu, rebuilt "
                     "if its sources changed)")
     rg.add_argument("--set", dest="values", action="append", default=[], metavar="NAME=VALUE",
-                    help="a plant parameter (default: those of walking.ssd, phi0=0.2)")
+                    help="a plant parameter, on top of those of walking.ssd (phi0=0.2)")
     rg.add_argument("--drop-every", type=int, default=0, metavar="N",
                     help="TEST/DIAGNOSTIC: do not answer every Nth step (a lost reply)")
     rg.add_argument("--no-pacing", action="store_true",

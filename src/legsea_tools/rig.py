@@ -94,7 +94,7 @@ class Plant:
 def serve(fmu: str, host: str = "127.0.0.1", port: int = 50510, values: Optional[Dict[str, float]] = None,
           drop_every: int = 0, pacing: bool = True, log=print) -> int:
     L = link_module()
-    plant = Plant(fmu, WALKING_PLANT if values is None else values)
+    plant = Plant(fmu, {**WALKING_PLANT, **(values or {})})
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.bind((host, port))
     sock.settimeout(0.25)
