@@ -271,3 +271,17 @@ def test_the_rig_serves_the_plant_of_walking_ssd():
     bound = {p.get("name"): float(p.find("ssv:Real", ns).get("value"))
              for p in plant.iter(f"{{{ns['ssv']}}}Parameter")}
     assert {k: v for k, v in bound.items() if k != "tau_D"} == WALKING_PLANT
+
+
+def test_a_rig_behind_the_master_gives_late_replies(built_fmus, rig, tmp_path):
+    """The rig steps in real time (5 ms steps: 5 ms each), the master does not (unpaced) and
+    waits 0.5 ms per step: the rig falls behind, its replies miss their steps (lost) and
+    arrive later (late)."""
+    r = rig()
+    res = simulate(load_system(str(_hil_ssd(tmp_path, built_fmus, r.port))), stop=0.2, step=5e-3,
+                   overrides={"plant.timeout": 5e-4})
+    assert res.ok, res.message
+    df = res.df
+    lost, late = int(df["plant.lost_packets"].iloc[-1]), int(df["plant.late_packets"].iloc[-1])
+    assert lost >= 10 and 1 <= late <= lost        # a late reply is one whose step was lost first
+    assert (np.diff(df["plant.late_packets"].to_numpy()) >= 0).all()

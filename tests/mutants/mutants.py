@@ -14,6 +14,7 @@ GROUPS = {
     "slaves": ["tests/test_slave_samples.py", "tests/test_slaves.py"],
     "compare": ["tests/test_compare.py"],
     "master": ["tests/test_master_loop.py", "tests/test_master.py"],
+    "hil": ["tests/test_realtime.py", "tests/test_hil.py", "tests/test_interop.py"],
 }
 
 GEO = "src/legsea_core/geometry.py"
@@ -26,6 +27,8 @@ FMI = "src/legsea_fmi/__init__.py"
 CMP = "cosim/compare.py"
 CLI = "cosim/cli.py"
 MASTER = "cosim/master.py"
+LINK = "src/bridge_fmu/legsea_bridge_link.py"
+SHIM = "src/pyshim/legsea_pyshim.c"
 
 
 def _m(name, file, old, new, group):
@@ -170,4 +173,10 @@ MUTANTS = [
     _m("master.init_propagation", MASTER, "for _ in range(len(seq)):", "for _ in range(0):", "master"),
     _m("master.init_log_check", MASTER, "if any(s >= 3 for s, _ in inst.logs):", "if False:", "master"),
     _m("master.wiring_output_index", MASTER, "src.out_index[con.start_connector]", "src.out_index[con.start_connector] - 1", "master"),
+    # ------------------------------------------------------------------ real time, HIL, the shim (docs/hil.md)
+    _m("hil.pacing_early", MASTER, "deadline = w0[0] + k * period", "deadline = w0[0] + (k - 1) * period", "hil"),
+    _m("hil.overruns_not_counted", MASTER, "self.overruns += 1", "self.overruns += 0", "hil"),
+    _m("hil.lost_not_counted", LINK, "self.lost += 1", "self.lost += 0", "hil"),
+    _m("hil.late_not_counted", LINK, "self.late += 1", "self.late += 0", "hil"),
+    _m("hil.shim_no_pythonhome", SHIM, 'setenv("PYTHONHOME", home, 0)', "(void)0", "hil"),
 ]
