@@ -207,8 +207,10 @@ def test_a_killed_rig_never_blocks_the_master_past_the_timeout(built_fmus, rig, 
     assert res.ok, res.message
     df = res.df
     lost = int(df["plant.lost_packets"].iloc[-1])
-    assert 78 <= lost <= 80                                   # every step after t = 0.02
-    assert (df["plant.phi"].iloc[-lost:] == df["plant.phi"].iloc[-lost - 1]).all()   # held
+    # killed after the row at t = 0.02 (step 20): every one of steps 21..100 is lost (a loaded
+    # machine may lose one before, too)
+    assert lost - int(df["plant.lost_packets"].iloc[20]) == 80
+    assert (df["plant.phi"].iloc[21:] == df["plant.phi"].iloc[20]).all()   # held
     assert wall < lost * timeout + 5.0                        # each lost step waited about the timeout
 
 
