@@ -23,10 +23,12 @@ ROOT = __import__("pathlib").Path(__file__).resolve().parents[1]
 
 
 class Rig:
-    def __init__(self, built_fmus, *args):
+    def __init__(self, built_fmus, tmp, *args):
+        # its unzipped FMU goes into the test's temp folder (also when the test kills it)
+        env = {**__import__("os").environ, "TMPDIR": str(tmp)}
         self.p = subprocess.Popen([sys.executable, "-m", "cosim", "rig", "--port", "0", "--fmu",
                                    str(built_fmus / "LegSeaPlant.fmu"), *args],
-                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
         line = self.p.stdout.readline()
         assert "serving LegSeaPlant on udp 127.0.0.1:" in line, line + self.p.stderr.read()
         self.port = int(re.search(r"127\.0\.0\.1:(\d+)", line).group(1))
@@ -50,11 +52,13 @@ class Rig:
 
 
 @pytest.fixture
-def rig(built_fmus):
+def rig(built_fmus, tmp_path):
     rigs = []
 
     def start(*args):
-        r = Rig(built_fmus, *args)
+        tmp = tmp_path / f"rig{len(rigs)}"
+        tmp.mkdir()
+        r = Rig(built_fmus, tmp, *args)
         rigs.append(r)
         return r
     yield start

@@ -43,9 +43,10 @@ class Plant:
     """The served FMU (fmpy), reset on every HELLO."""
 
     def __init__(self, fmu: str, values: Dict[str, float]):
+        import tempfile
         from fmpy import extract, read_model_description
         self.md = read_model_description(fmu)
-        self.dir = extract(fmu)
+        self.dir = extract(fmu, tempfile.mkdtemp(prefix="cosim_rig_"))
         self.vars = {v.name: v for v in self.md.modelVariables}
         self.values = dict(values)
         unknown = [k for k in self.values if k not in self.vars]
@@ -80,6 +81,10 @@ class Plant:
         self.fmu.setReal(self.in_vr, u)
         self.fmu.doStep(self.t, h)
         self.t += h
+
+    def remove_files(self) -> None:
+        import shutil
+        shutil.rmtree(self.dir, ignore_errors=True)
 
     def close(self) -> None:
         if self.fmu is not None:
@@ -145,6 +150,7 @@ def serve(fmu: str, host: str = "127.0.0.1", port: int = 50510, values: Optional
                 peer = None
     finally:
         plant.close()
+        plant.remove_files()
         sock.close()
         log(f"cosim rig: stopped after {served} steps ({dropped} replies dropped)")
     return 0
