@@ -532,6 +532,7 @@ def sidecar(result: Result) -> Dict[str, object]:
         **({"terminated": result.terminated} if getattr(result, "terminated", None) else {}),
         "rows": len(result.rows),
         "wall_time_s": result.wall_time,
+        **({"realtime": result.realtime} if getattr(result, "realtime", None) else {}),
         "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
         "versions": versions(),
     }

@@ -23,8 +23,8 @@ pytestmark = pytest.mark.fmu
 ROOT = Path(__file__).resolve().parents[1]
 SKIP = {".git", ".venv", "fmus", "results", "build", ".pytest_cache", ".hypothesis", "__pycache__"}
 FMUS = ("LegSeaPlant", "MracBacksteppingController", "GaitReference", "PidController",
-        "SignalSource", "LegSeaPlantNative", "MracBacksteppingControllerNative", "GaitReferenceNative",
-        "SignalSourceNative")
+        "SignalSource", "NetworkBridge", "LegSeaPlantNative", "MracBacksteppingControllerNative",
+        "GaitReferenceNative", "SignalSourceNative")
 
 
 def _ignore(folder, names):

@@ -146,8 +146,13 @@ def _fmpy_frame(result, step):
 STOP, STEP, AFTER = 3.0, 1e-3, 1.5
 
 
+# walking_hil.ssd's plant is a rig behind NetworkBridge (docs/hil.md): it needs `cosim rig` running and
+# answers in real time, so it is no simulation to compare step by step; tests/test_hil.py runs it
+SIMULATED = [n for n in SHIPPED if n != "walking_hil.ssd"]
+
+
 @pytest.mark.fmu
-@pytest.mark.parametrize("name", SHIPPED)
+@pytest.mark.parametrize("name", SIMULATED)
 def test_fmpy_simulate_ssp_runs_every_shipped_scenario_like_our_jacobi(name, built_fmus, scenario_ssd, tmp_path):
     from fmpy.ssp.simulation import simulate_ssp
     ssp = _as_ssp(name, built_fmus, tmp_path)

@@ -32,12 +32,14 @@ from xml.sax.saxutils import quoteattr
 
 from . import ROOT
 
+from legsea_core.bridge import COUNTERS
 from legsea_core.components import GAIT, MRAC, PID, PLANT, SIGNAL, wires_for
 
 # everything below comes from the component declarations (legsea_core.components)
 # the C FMUs (legsea_tools.native) mirror their declaration's variables
 CONTROLLERS = {"mrac": MRAC.name, "pid": PID.name, "mrac_native": "MracBacksteppingControllerNative"}
-PLANTS = {"python": PLANT.name, "native": "LegSeaPlantNative"}
+PLANTS = {"python": PLANT.name, "native": "LegSeaPlantNative",
+          "bridge": "NetworkBridge"}      # the plant on a rig (legsea_core.bridge: PLANT's signals + counters)
 REFERENCES = {"python": GAIT.name, "native": "GaitReferenceNative"}
 SIGNALS = {"python": SIGNAL.name, "native": "SignalSourceNative"}
 _DECL = {"mrac": MRAC, "pid": PID, "mrac_native": MRAC}
@@ -55,6 +57,8 @@ OMS_ANNOTATION_TYPE = "org.openmodelica"
 OMS_NS = "https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd"
 OMS_MASTER = "oms-ma"
 OMS_TOLERANCE = 1e-4      # OMSimulator's default; a fixed-step master does not use it
+# walking_hil.ssd: the bridge's parameters, pointed at `cosim rig`'s default address (docs/hil.md)
+BRIDGE_PARAMETERS = {"host": "127.0.0.1", "port": 50510.0, "timeout": 0.0008, "policy": "hold"}
 
 
 def _connectors(role, component, wires):
@@ -76,6 +80,7 @@ SHIPPED = {"walking.ssd": dict(controller="mrac", plant="python"),
            "walking_pid.ssd": dict(controller="pid", plant="python"),
            "walking_native.ssd": dict(controller="mrac_native", plant="native", reference="native"),
            "walking_native_plant.ssd": dict(controller="mrac", plant="native"),
+           "walking_hil.ssd": dict(controller="mrac", plant="bridge"),
            "walking_long.ssd": dict(controller="mrac", plant="python", stop=600.0),
            "walking_robust.ssd": dict(controller="mrac", plant="python", stop=600.0,
                                       parameters={"controller": dict(ROBUST)}),
@@ -95,6 +100,9 @@ def walking_ssd(controller: str = "mrac", plant: str = "python", fmu_dir: str = 
     take the C FMUs; with all three native the disturbance source is the C one too."""
     params: Dict[str, Dict[str, float]] = {"reference": {"period": 1.0}, "controller": {},
                                            "plant": {"phi0": 0.2}, "disturbance": dict(disturbance or {})}
+    if plant == "bridge":        # the rig holds the plant's parameters (cosim rig: phi0=0.2)
+        del params["plant"]["phi0"]
+        params["plant"].update(BRIDGE_PARAMETERS)
     for comp, values in (parameters or {}).items():
         params.setdefault(comp, {}).update(values)
     wires = list(wires_for({"reference": GAIT, "controller": _DECL[controller], "plant": PLANT}))
@@ -102,11 +110,12 @@ def walking_ssd(controller: str = "mrac", plant: str = "python", fmu_dir: str = 
     native = reference == "native" and plant == "native" and controller.endswith("_native")
     comps = [("reference", REFERENCES[reference], _connectors("reference", GAIT, wires)),
              ("controller", CONTROLLERS[controller], _connectors("controller", _DECL[controller], wires)),
-             ("plant", PLANTS[plant], _connectors("plant", PLANT, wires)),
+             ("plant", PLANTS[plant], _connectors("plant", PLANT, wires)
+              + ([(s.name, "output") for s in COUNTERS] if plant == "bridge" else [])),
              ("disturbance", SIGNALS["native" if native else "python"], _connectors("disturbance", SIGNAL, wires))]
     what = {"mrac": "MRAC back-stepping controller", "pid": "cascade PID controller",
             "mrac_native": "MRAC back-stepping controller"}[controller]
-    lang = "C" if plant == "native" else "Python"
+    lang = {"native": "C", "bridge": "on a rig, through NetworkBridge: run `cosim rig` first"}.get(plant, "Python")
     if reference == "native" or controller.endswith("_native"):
         lang = ", ".join(f"{role} in {'C' if c else 'Python'}" for role, c in
                          (("reference", reference == "native"), ("controller", controller.endswith("_native")),
