@@ -170,7 +170,7 @@ MUTANTS = [
     _m("cmp.reader.separator", CMP, 'sep = ";" if head.count(";") > head.count(",") else ","', 'sep = ","', "compare"),
     _m("cmp.reader.libcosim_stamp", CMP, r'r"_\d{8}_\d{6}_\d+$"', r'r"_\d{9}_\d{6}_\d+$"', "compare"),
     _m("cmp.reader.libcosim_strings", CMP, "df = df[[c for c in df.columns if pd.api.types.is_numeric_dtype(df[c])]]", "pass", "compare"),
-    _m("cmp.reader.rename_ignored", CMP, "return df.rename(columns=dict(mapping))", "return df", "compare"),
+    _m("cmp.reader.rename_ignored", CMP, "    df = df.rename(columns=dict(mapping))\n", "    df = df\n", "compare"),
     _m("cmp.reader.folder_time_check", CMP, "rtol=0, atol=1e-9)", "rtol=0, atol=1e9)", "compare"),
     _m("cmp.reader.time_decreasing", CMP, "if np.any(np.diff(t) < 0):", "if False:", "compare"),
     _m("cmp.cli.map_direction", CLI, "mapping[k.strip()] = v.strip()", "mapping[v.strip()] = k.strip()", "compare"),
