@@ -20,9 +20,29 @@ def load_slave(rel: str):
     return mod
 
 
+@pytest.fixture(scope="session", autouse=True)
+def _temporary_files_in_pytests_folder(tmp_path_factory):
+    """Every temporary file of the session (fmpy's unzipped FMUs, Dask's scratch space, the
+    child processes' files) goes below pytest's own base folder, which pytest rotates (it
+    keeps the last three runs), so the suite leaves nothing of its own in the temp folder."""
+    import os
+    import tempfile
+    folder = tmp_path_factory.getbasetemp() / "tmp"
+    folder.mkdir(exist_ok=True)
+    old_env, old_dir = os.environ.get("TMPDIR"), tempfile.tempdir
+    os.environ["TMPDIR"] = str(folder)
+    tempfile.tempdir = str(folder)
+    yield folder
+    tempfile.tempdir = old_dir
+    if old_env is None:
+        os.environ.pop("TMPDIR", None)
+    else:
+        os.environ["TMPDIR"] = old_env
+
+
 @pytest.fixture(scope="session")
 def built_fmus(tmp_path_factory):
-    """The three FMUs built from the sources into a temporary folder (once per session)."""
+    """Every FMU of the project built from the sources into a temporary folder (once per session)."""
     from legsea_tools.build import build
     dest = tmp_path_factory.mktemp("fmus")
     build(dest=dest, force=True, log=lambda m: None)
