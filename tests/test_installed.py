@@ -62,7 +62,10 @@ def test_the_wheel_carries_the_build_sources(installed):
     names = set(zipfile.ZipFile(installed["wheel"]).namelist())
     for rel in ("src/plant_fmu/legsea_plant_slave.py", "src/controller_fmu/legsea_mrac_slave.py",
                 "src/controller_fmu/legsea_pid_slave.py", "src/reference_fmu/legsea_gait_slave.py",
-                "src/signal_fmu/legsea_signal_slave.py", "src/plant_native/legsea_plant_native.c",
+                "src/signal_fmu/legsea_signal_slave.py",
+                "src/plant_fmu3/legsea_plant_slave3.py", "src/controller_fmu3/legsea_mrac_slave3.py",
+                "src/controller_fmu3/legsea_pid_slave3.py", "src/reference_fmu3/legsea_gait_slave3.py",
+                "src/signal_fmu3/legsea_signal_slave3.py", "scenarios/walking_fmi3.ssd", "src/plant_native/legsea_plant_native.c",
                 "src/controller_native/legsea_mrac_native.c", "src/reference_native/legsea_gait_native.c",
                 "src/signal_native/legsea_signal_native.c",
                 "src/native_common/legsea_sea_kernel.h", "src/native_common/legsea_native_fmi.h",

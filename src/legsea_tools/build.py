@@ -32,6 +32,17 @@ SLAVES: Dict[str, str] = {
 }
 BUNDLED = ("src/legsea_core", "src/legsea_fmi")
 DOCS = "docs/fmu"
+# FMI 3.0 builds of the same declarations (pythonfmu3, legsea_fmi3): fmus/fmi3/<Name>.fmu, so the
+# model identifiers stay the FMI 2 names; built by the name "fmi3/<Name>"
+FMI3 = "fmi3/"
+SLAVES3: Dict[str, str] = {
+    "LegSeaPlant": "src/plant_fmu3/legsea_plant_slave3.py",
+    "MracBacksteppingController": "src/controller_fmu3/legsea_mrac_slave3.py",
+    "GaitReference": "src/reference_fmu3/legsea_gait_slave3.py",
+    "PidController": "src/controller_fmu3/legsea_pid_slave3.py",
+    "SignalSource": "src/signal_fmu3/legsea_signal_slave3.py",
+}
+BUNDLED3 = ("src/legsea_core", "src/legsea_fmi3")
 
 
 class BuildError(RuntimeError):
@@ -49,8 +60,12 @@ def _files(name: str) -> List[Tuple[str, Path]]:
     The names are those of a checkout in either layout, so a digest does not
     depend on where the files are found.
     """
-    files = [(SLAVES[name], resources.source(SLAVES[name]))]  # native ones: native.source_digest
-    for pkg in BUNDLED:
+    if name.startswith(FMI3):
+        script, bundled = SLAVES3[name[len(FMI3):]], BUNDLED3
+    else:
+        script, bundled = SLAVES[name], BUNDLED
+    files = [(script, resources.source(script))]  # native ones: native.source_digest
+    for pkg in bundled:
         base = _bundled(pkg)
         files += [(f"{pkg}/{p.relative_to(base).as_posix()}", p)
                   for p in sorted(base.rglob("*.py")) if "__pycache__" not in p.parts]
@@ -71,15 +86,26 @@ def digest(name: str) -> str:
     if name in NATIVE:
         from .native import source_digest
         return source_digest(digest(NATIVE_BASE[name]), name)
-    import pythonfmu
-    h = hashlib.sha256(f"pythonfmu {pythonfmu.__version__}\n".encode())
+    if name.startswith(FMI3):
+        import pythonfmu3
+        h = hashlib.sha256(f"pythonfmu3 {pythonfmu3.__version__}\n".encode())
+    else:
+        import pythonfmu
+        h = hashlib.sha256(f"pythonfmu {pythonfmu.__version__}\n".encode())
     for rel, f in _files(name):
         h.update(rel.encode() + b"\0" + f.read_bytes() + b"\0")
     return h.hexdigest()
 
 
 def _stamp(dest: Path, name: str) -> Path:
+    if name.startswith(FMI3):
+        return dest / "fmi3" / f".build-stamp-{name[len(FMI3):]}.json"
     return dest / f".build-stamp-{name}.json"
+
+
+def all_names() -> List[str]:
+    """Every FMU ``build`` knows: the pythonfmu ones, the C ones, the FMI 3.0 ones ("fmi3/<Name>")."""
+    return list(SLAVES) + list(NATIVE) + [FMI3 + n for n in SLAVES3]
 
 
 def is_current(name: str, dest: Path) -> bool:
@@ -104,12 +130,12 @@ def build(dest: Optional[Path] = None, force: bool = False, names: Optional[List
     dest = Path(dest) if dest is not None else resources.fmu_dir()
     dest.mkdir(parents=True, exist_ok=True)
     out = []
-    for name in names or list(SLAVES) + list(NATIVE):
+    for name in names or all_names():
         if name in NATIVE:
             out.append(_build_native(name, dest, force, log))
             continue
-        if name not in SLAVES:
-            raise BuildError(f"unknown FMU {name!r}; known: {', '.join(list(SLAVES) + list(NATIVE))}")
+        if name not in SLAVES and not (name.startswith(FMI3) and name[len(FMI3):] in SLAVES3):
+            raise BuildError(f"unknown FMU {name!r}; known: {', '.join(all_names())}")
         path = dest / f"{name}.fmu"
         if not force and is_current(name, dest):
             out.append((name, path, False))
@@ -149,6 +175,8 @@ def _shown(path: Path) -> Path:
 
 
 def _build_one(name: str, dest: Path) -> Path:
+    if name.startswith(FMI3):
+        return _build_one3(name, dest)
     from pythonfmu import FmuBuilder
     script = resources.source(SLAVES[name])
     docs = resources.source(DOCS)
@@ -158,6 +186,23 @@ def _build_one(name: str, dest: Path) -> Path:
     built = Path(path)
     if built.name != f"{name}.fmu":
         raise BuildError(f"{script} produced {built.name}, expected {name}.fmu")
+    _stamp(dest, name).write_text(json.dumps({"digest": digest(name)}) + "\n")
+    return built
+
+
+def _build_one3(name: str, dest: Path) -> Path:
+    from pythonfmu3 import FmuBuilder
+    base = name[len(FMI3):]
+    script = resources.source(SLAVES3[base])
+    docs = resources.source(DOCS)
+    (dest / "fmi3").mkdir(parents=True, exist_ok=True)
+    path = FmuBuilder.build_FMU(script, dest=dest / "fmi3", project_files=[_bundled(p) for p in BUNDLED3],
+                                documentation_folder=docs if docs.is_dir() else None,
+                                canGetAndSetFMUState=True, canSerializeFMUState=True,
+                                canHandleVariableCommunicationStepSize=True)  # pythonfmu3 0.3.4 writes false otherwise
+    built = Path(path)
+    if built.name != f"{base}.fmu":
+        raise BuildError(f"{script} produced {built.name}, expected {base}.fmu")
     _stamp(dest, name).write_text(json.dumps({"digest": digest(name)}) + "\n")
     return built
 

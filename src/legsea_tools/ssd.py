@@ -7,7 +7,8 @@ controller swapped in), walking_native.ssd (all native: the C gait reference, C 
 C plant and C disturbance source) and walking_native_plant.ssd (only the C plant swapped in), and the
 long walks of docs/robust.md: walking_long.ssd (the paper's laws, 600 s),
 walking_robust.ssd (the recommended robust adaptation, 600 s) and
-walking_tracking.ssd (the same with the tracking mode on), and walking_bindings.ssd
+walking_tracking.ssd (the same with the tracking mode on), walking_fmi3.ssd (walking.ssd
+with the FMI 3.0 builds of the same FMUs, fmus/fmi3/), and walking_bindings.ssd
 (parameter bindings that differ from the FMUs' defaults: damping, start angle, gait
 period; the cross-tool test of bindings). The comparison study writes variants of them
 (plant parameters off, a disturbance) into its output folder. The test suite checks
@@ -83,16 +84,23 @@ SHIPPED = {"walking.ssd": dict(controller="mrac", plant="python"),
                                         parameters={"controller": fmu_parameters(TRACKING)}),
            # bindings that differ from the FMUs' defaults (D = 0.5, phi0 = 0.2, period = 1.0, no disturbance)
            "walking_bindings.ssd": dict(controller="mrac", plant="python", stop=4.0,
-                                        parameters=BINDINGS)}
+                                        parameters=BINDINGS),
+           # the FMI 3.0 builds (pythonfmu3, legsea_fmi3) of walking.ssd's FMUs
+           "walking_fmi3.ssd": dict(controller="mrac", plant="python", fmi=3)}
 
 
 def walking_ssd(controller: str = "mrac", plant: str = "python", fmu_dir: str = "../fmus",
                 parameters: Optional[Mapping[str, Mapping[str, float]]] = None,
                 disturbance: Optional[Mapping[str, float]] = None, stop: float = 10.0,
-                step: float = 1e-3, name: str = "walking", reference: str = "python") -> str:
+                step: float = 1e-3, name: str = "walking", reference: str = "python", fmi: int = 2) -> str:
     """The .ssd text. ``disturbance``: parameters of the SignalSource wired to plant.tau_D
     (None: its defaults, y = 0). ``reference``/``plant`` 'native' and controller 'mrac_native'
-    take the C FMUs; with all three native the disturbance source is the C one too."""
+    take the C FMUs; with all three native the disturbance source is the C one too.
+    ``fmi=3``: the FMI 3.0 builds of the Python FMUs, in ``fmu_dir``/fmi3."""
+    if fmi not in (2, 3) or (fmi == 3 and "native" in (plant, reference, controller)):
+        raise ValueError(f"fmi must be 2, or 3 with the Python FMUs only; got fmi={fmi!r}")
+    if fmi == 3:
+        fmu_dir = f"{fmu_dir}/fmi3"
     params: Dict[str, Dict[str, float]] = {"reference": {"period": 1.0}, "controller": {},
                                            "plant": {"phi0": 0.2}, "disturbance": dict(disturbance or {})}
     for comp, values in (parameters or {}).items():
@@ -107,6 +115,8 @@ def walking_ssd(controller: str = "mrac", plant: str = "python", fmu_dir: str = 
     what = {"mrac": "MRAC back-stepping controller", "pid": "cascade PID controller",
             "mrac_native": "MRAC back-stepping controller"}[controller]
     lang = "C" if plant == "native" else "Python"
+    if fmi == 3:
+        lang = "Python, FMI 3.0"
     if reference == "native" or controller.endswith("_native"):
         lang = ", ".join(f"{role} in {'C' if c else 'Python'}" for role, c in
                          (("reference", reference == "native"), ("controller", controller.endswith("_native")),
