@@ -144,10 +144,13 @@ def _fmpy_frame(result, step):
 
 
 STOP, STEP, AFTER = 3.0, 1e-3, 1.5
+# fmpy 0.3.32's simulate_ssp loads every FMU as FMI 2 (fmpy/ssp/simulation.py: FMU2Slave), so it
+# cannot run walking_fmi3.ssd (docs/interop.md "FMI 3.0 builds"); its FMUs are run by tests/test_fmi3_builds.py
+FMPY_SSP = [n for n in SHIPPED if n != "walking_fmi3.ssd"]
 
 
 @pytest.mark.fmu
-@pytest.mark.parametrize("name", SHIPPED)
+@pytest.mark.parametrize("name", FMPY_SSP)
 def test_fmpy_simulate_ssp_runs_every_shipped_scenario_like_our_jacobi(name, built_fmus, scenario_ssd, tmp_path):
     from fmpy.ssp.simulation import simulate_ssp
     ssp = _as_ssp(name, built_fmus, tmp_path)
