@@ -186,3 +186,27 @@ def test_a_bad_parameter_of_an_fmi3_fmu_is_one_clear_error_exit_2(scenario_ssd, 
     assert "Traceback" not in p.stderr
     assert lines == ["cosim run: error: initialization failed: component 'plant' logged an error: "
                      "plant: `m` must be positive, got -1.0"], p.stderr
+
+
+@pytest.mark.parametrize("name", sorted(SLAVES3))
+def test_fmpys_simulate_fmu_runs_each_fmi3_build_like_its_fmi2_build(built_fmus, name):
+    """Another FMI 3 host: fmpy's own simulate_fmu (FMU3Slave), each FMU alone with its defaults."""
+    from fmpy import simulate_fmu
+    kw = dict(stop_time=0.5, output_interval=1e-3, fmi_type="CoSimulation")
+    r2 = simulate_fmu(str(built_fmus / f"{name}.fmu"), **kw)
+    r3 = simulate_fmu(_fmu3(built_fmus, name), **kw)
+    assert r3.dtype.names == r2.dtype.names and len(r3) == len(r2) == 501
+    for n in r2.dtype.names:
+        assert np.array_equal(r3[n], r2[n]), n
+
+
+def test_without_a_stop_time_a_short_gait_table_fails_when_the_run_leaves_it(scenario_ssd, tmp_path):
+    """pythonfmu3 0.3.4 passes no stop time, so the FMI 2 build's initialization check cannot
+    run; the step that leaves the table is refused instead, and the rows so far are kept."""
+    table = tmp_path / "short.csv"
+    table.write_text("time,angle\n0,0\n0.5,0.1\n1.0,0\n")
+    r = simulate(load_system(str(scenario_ssd("walking_fmi3"))), stop=1.5,
+                 overrides={"reference.table_file": str(table)})
+    assert r.status == "failed" and r.failed_in == "step", r.message
+    assert "t = 1.001 s is outside the reference table's time range [0.0, 1.0] s" in r.message
+    assert len(r.rows) == 1001

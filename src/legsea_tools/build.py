@@ -10,6 +10,10 @@ docs in ``documentation/``. A stamp file records a digest of every source an
 FMU is made of; an FMU is rebuilt only when that digest changes (or
 ``force``). Each build runs in a fresh interpreter so that nothing the build
 imports leaks into the calling process.
+
+The FMI 3.0 builds of the same five Python FMUs (pythonfmu3, ``legsea_fmi3``
+bundled instead of ``legsea_fmi``) go to ``fmus/fmi3/<Name>.fmu`` under the same
+model identifiers; build one by the name ``fmi3/<Name>``.
 """
 from __future__ import annotations
 
@@ -103,9 +107,15 @@ def _stamp(dest: Path, name: str) -> Path:
     return dest / f".build-stamp-{name}.json"
 
 
+def has_pythonfmu3() -> bool:
+    import importlib.util
+    return importlib.util.find_spec("pythonfmu3") is not None
+
+
 def all_names() -> List[str]:
-    """Every FMU ``build`` knows: the pythonfmu ones, the C ones, the FMI 3.0 ones ("fmi3/<Name>")."""
-    return list(SLAVES) + list(NATIVE) + [FMI3 + n for n in SLAVES3]
+    """Every FMU ``build`` knows: the pythonfmu ones, the C ones, and the FMI 3.0 ones
+    ("fmi3/<Name>") where pythonfmu3 is installed (it is in the ``test`` extra, not a dependency)."""
+    return list(SLAVES) + list(NATIVE) + ([FMI3 + n for n in SLAVES3] if has_pythonfmu3() else [])
 
 
 def is_current(name: str, dest: Path) -> bool:
@@ -136,6 +146,8 @@ def build(dest: Optional[Path] = None, force: bool = False, names: Optional[List
             continue
         if name not in SLAVES and not (name.startswith(FMI3) and name[len(FMI3):] in SLAVES3):
             raise BuildError(f"unknown FMU {name!r}; known: {', '.join(all_names())}")
+        if name.startswith(FMI3) and not has_pythonfmu3():
+            raise BuildError(f"building {name} needs pythonfmu3 (pip install 'pythonfmu3>=0.3.4,<0.4')")
         path = dest / f"{name}.fmu"
         if not force and is_current(name, dest):
             out.append((name, path, False))
