@@ -15,6 +15,7 @@ GROUPS = {
     "slaves": ["tests/test_slave_samples.py", "tests/test_slaves.py"],
     "compare": ["tests/test_compare.py"],
     "master": ["tests/test_master_loop.py", "tests/test_master.py"],
+    "fmi3": ["tests/test_fmi3_builds.py"],
 }
 
 GEO = "src/legsea_core/geometry.py"
@@ -24,6 +25,7 @@ PID = "src/legsea_core/pid.py"
 REF = "src/legsea_core/reference.py"
 PAR = "src/legsea_core/params.py"
 FMI = "src/legsea_fmi/__init__.py"
+FMI3 = "src/legsea_fmi3/__init__.py"
 LYA = "src/legsea_core/lyapunov.py"
 COMPS = "src/legsea_core/components.py"
 ADA = "src/legsea_core/adaptation.py"
@@ -145,6 +147,12 @@ MUTANTS = [
     _m("slave.step_rejected_ok", FMI, "            self._fail(str(exc))\n            return False", "            self._fail(str(exc))\n            return True", "slaves"),
     _m("slave.non_finite_passes", FMI, "            if not math.isfinite(v):", "            if math.isnan(v) and False:", "slaves"),
     _m("slave.experiment_not_checked", FMI, "        if check is not None and self.error is None", "        if False and check is not None", "slaves"),
+    # the FMI 3 twin (src/legsea_fmi3), through its built FMUs
+    _m("fmi3.new_sample_hook", FMI3, "                self.state = latch(self.state, list(self._u))", "                pass", "fmi3"),
+    _m("fmi3.state.internal_not_saved", FMI3, '"state": copy.deepcopy(self.state)', '"state": None', "fmi3"),
+    _m("fmi3.dependencies_dropped", FMI3, "tuple(d for d in ins if d in deps)", "tuple(d for d in ins if d in deps)[:1]", "fmi3"),
+    _m("fmi3.output_index_shift", FMI3, "        return float(self._ev[0][i])", "        return float(self._ev[0][i - 1])", "fmi3"),
+    _m("fmi3.error_still_steps", FMI3, "                     Fmi3Status.error)\n            return False", "                     Fmi3Status.error)\n            return True", "fmi3"),
     _m("slave.plant.singularity_check", "src/legsea_core/components.py", "lever <= 1e-3", "lever <= -1e-3", "slaves"),
     # ------------------------------------------------------------------ comparison (cosim/compare.py, cli)
     _m("cmp.dt.min", CMP, "dt = max(tol.atol_t, tol.rtol_t", "dt = min(tol.atol_t, tol.rtol_t", "compare"),
