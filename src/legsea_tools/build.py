@@ -10,6 +10,10 @@ docs in ``documentation/``. A stamp file records a digest of every source an
 FMU is made of; an FMU is rebuilt only when that digest changes (or
 ``force``). Each build runs in a fresh interpreter so that nothing the build
 imports leaks into the calling process.
+
+The FMI 3.0 builds of the same five Python FMUs (pythonfmu3, ``legsea_fmi3``
+bundled instead of ``legsea_fmi``) go to ``fmus/fmi3/<Name>.fmu`` under the same
+model identifiers; build one by the name ``fmi3/<Name>``.
 """
 from __future__ import annotations
 
@@ -35,6 +39,17 @@ SLAVES: Dict[str, str] = {
 EXTRAS: Dict[str, Tuple[str, ...]] = {"NetworkBridge": ("src/bridge_fmu/legsea_bridge_link.py",)}
 BUNDLED = ("src/legsea_core", "src/legsea_fmi")
 DOCS = "docs/fmu"
+# FMI 3.0 builds of the same declarations (pythonfmu3, legsea_fmi3): fmus/fmi3/<Name>.fmu, so the
+# model identifiers stay the FMI 2 names; built by the name "fmi3/<Name>"
+FMI3 = "fmi3/"
+SLAVES3: Dict[str, str] = {
+    "LegSeaPlant": "src/plant_fmu3/legsea_plant_slave3.py",
+    "MracBacksteppingController": "src/controller_fmu3/legsea_mrac_slave3.py",
+    "GaitReference": "src/reference_fmu3/legsea_gait_slave3.py",
+    "PidController": "src/controller_fmu3/legsea_pid_slave3.py",
+    "SignalSource": "src/signal_fmu3/legsea_signal_slave3.py",
+}
+BUNDLED3 = ("src/legsea_core", "src/legsea_fmi3")
 
 
 class BuildError(RuntimeError):
@@ -52,9 +67,13 @@ def _files(name: str) -> List[Tuple[str, Path]]:
     The names are those of a checkout in either layout, so a digest does not
     depend on where the files are found.
     """
-    files = [(SLAVES[name], resources.source(SLAVES[name]))]  # native ones: native.source_digest
+    if name.startswith(FMI3):
+        script, bundled = SLAVES3[name[len(FMI3):]], BUNDLED3
+    else:
+        script, bundled = SLAVES[name], BUNDLED
+    files = [(script, resources.source(script))]  # native ones: native.source_digest
     files += [(rel, resources.source(rel)) for rel in EXTRAS.get(name, ())]
-    for pkg in BUNDLED:
+    for pkg in bundled:
         base = _bundled(pkg)
         files += [(f"{pkg}/{p.relative_to(base).as_posix()}", p)
                   for p in sorted(base.rglob("*.py")) if "__pycache__" not in p.parts]
@@ -75,8 +94,12 @@ def digest(name: str) -> str:
     if name in NATIVE:
         from .native import source_digest
         return source_digest(digest(NATIVE_BASE[name]), name)
-    import pythonfmu
-    h = hashlib.sha256(f"pythonfmu {pythonfmu.__version__}\n".encode())
+    if name.startswith(FMI3):
+        import pythonfmu3
+        h = hashlib.sha256(f"pythonfmu3 {pythonfmu3.__version__}\n".encode())
+    else:
+        import pythonfmu
+        h = hashlib.sha256(f"pythonfmu {pythonfmu.__version__}\n".encode())
     for rel, f in _files(name):
         h.update(rel.encode() + b"\0" + f.read_bytes() + b"\0")
     from . import shim
@@ -85,7 +108,20 @@ def digest(name: str) -> str:
 
 
 def _stamp(dest: Path, name: str) -> Path:
+    if name.startswith(FMI3):
+        return dest / "fmi3" / f".build-stamp-{name[len(FMI3):]}.json"
     return dest / f".build-stamp-{name}.json"
+
+
+def has_pythonfmu3() -> bool:
+    import importlib.util
+    return importlib.util.find_spec("pythonfmu3") is not None
+
+
+def all_names() -> List[str]:
+    """Every FMU ``build`` knows: the pythonfmu ones, the C ones, and the FMI 3.0 ones
+    ("fmi3/<Name>") where pythonfmu3 is installed (it is in the ``test`` extra, not a dependency)."""
+    return list(SLAVES) + list(NATIVE) + ([FMI3 + n for n in SLAVES3] if has_pythonfmu3() else [])
 
 
 def is_current(name: str, dest: Path) -> bool:
@@ -110,12 +146,14 @@ def build(dest: Optional[Path] = None, force: bool = False, names: Optional[List
     dest = Path(dest) if dest is not None else resources.fmu_dir()
     dest.mkdir(parents=True, exist_ok=True)
     out = []
-    for name in names or list(SLAVES) + list(NATIVE):
+    for name in names or all_names():
         if name in NATIVE:
             out.append(_build_native(name, dest, force, log))
             continue
-        if name not in SLAVES:
-            raise BuildError(f"unknown FMU {name!r}; known: {', '.join(list(SLAVES) + list(NATIVE))}")
+        if name not in SLAVES and not (name.startswith(FMI3) and name[len(FMI3):] in SLAVES3):
+            raise BuildError(f"unknown FMU {name!r}; known: {', '.join(all_names())}")
+        if name.startswith(FMI3) and not has_pythonfmu3():
+            raise BuildError(f"building {name} needs pythonfmu3 (pip install 'pythonfmu3>=0.3.4,<0.4')")
         path = dest / f"{name}.fmu"
         if not force and is_current(name, dest):
             out.append((name, path, False))
@@ -155,6 +193,8 @@ def _shown(path: Path) -> Path:
 
 
 def _build_one(name: str, dest: Path) -> Path:
+    if name.startswith(FMI3):
+        return _build_one3(name, dest)
     from pythonfmu import FmuBuilder
     script = resources.source(SLAVES[name])
     docs = resources.source(DOCS)
@@ -167,6 +207,23 @@ def _build_one(name: str, dest: Path) -> Path:
         raise BuildError(f"{script} produced {built.name}, expected {name}.fmu")
     from . import shim
     shim.apply(built)     # self-loading: finds libpython itself in a non-Python host
+    _stamp(dest, name).write_text(json.dumps({"digest": digest(name)}) + "\n")
+    return built
+
+
+def _build_one3(name: str, dest: Path) -> Path:
+    from pythonfmu3 import FmuBuilder
+    base = name[len(FMI3):]
+    script = resources.source(SLAVES3[base])
+    docs = resources.source(DOCS)
+    (dest / "fmi3").mkdir(parents=True, exist_ok=True)
+    path = FmuBuilder.build_FMU(script, dest=dest / "fmi3", project_files=[_bundled(p) for p in BUNDLED3],
+                                documentation_folder=docs if docs.is_dir() else None,
+                                canGetAndSetFMUState=True, canSerializeFMUState=True,
+                                canHandleVariableCommunicationStepSize=True)  # pythonfmu3 0.3.4 writes false otherwise
+    built = Path(path)
+    if built.name != f"{base}.fmu":
+        raise BuildError(f"{script} produced {built.name}, expected {base}.fmu")
     _stamp(dest, name).write_text(json.dumps({"digest": digest(name)}) + "\n")
     return built
 
