@@ -103,16 +103,20 @@ class CsvRecorder(Recorder):
         self._closed = False
 
     # -- Recorder
-    def open(self, columns):
+    def _create_tmp(self) -> int:
+        """Create the unique temporary file next to the target (its folder too); its descriptor."""
         try:
             os.makedirs(self.folder, exist_ok=True)
         except OSError as exc:
             raise OutputError(f"cannot create the folder {self.folder!r}: {exc.strerror}") from None
         self.tmp = os.path.join(self.folder, f".{os.path.basename(self.path)}.{self.run_id}.tmp")
         try:
-            self.fd = os.open(self.tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+            return os.open(self.tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
         except OSError as exc:
             raise OutputError(f"cannot write in {self.folder!r}: {exc.strerror}") from None
+
+    def open(self, columns):
+        self.fd = self._create_tmp()
         self.columns = list(columns)
         self._write((",".join(f'"{c}"' for c in columns) + "\n").encode())
         self.buf = []
@@ -290,15 +294,7 @@ class ParquetRecorder(CsvRecorder):
     def open(self, columns):
         import pyarrow as pa
         import pyarrow.parquet as pq
-        try:
-            os.makedirs(self.folder, exist_ok=True)
-        except OSError as exc:
-            raise OutputError(f"cannot create the folder {self.folder!r}: {exc.strerror}") from None
-        self.tmp = os.path.join(self.folder, f".{os.path.basename(self.path)}.{self.run_id}.tmp")
-        try:
-            os.close(os.open(self.tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644))
-        except OSError as exc:
-            raise OutputError(f"cannot write in {self.folder!r}: {exc.strerror}") from None
+        os.close(self._create_tmp())     # pyarrow's writer reopens it by name
         self.columns = list(columns)
         self._pa = pa
         # the column's FMI kind (cosim.master.Columns.kinds; a plain list: all Real) -> Arrow type;
