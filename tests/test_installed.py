@@ -66,6 +66,7 @@ def test_the_wheel_carries_the_build_sources(installed):
                 "src/plant_fmu3/legsea_plant_slave3.py", "src/controller_fmu3/legsea_mrac_slave3.py",
                 "src/controller_fmu3/legsea_pid_slave3.py", "src/reference_fmu3/legsea_gait_slave3.py",
                 "src/signal_fmu3/legsea_signal_slave3.py", "scenarios/walking_fmi3.ssd", "src/plant_native/legsea_plant_native.c",
+                "src/plant_native/legsea_plant_native_fmi3.c",
                 "src/controller_native/legsea_mrac_native.c", "src/reference_native/legsea_gait_native.c",
                 "src/signal_native/legsea_signal_native.c",
                 "src/native_common/legsea_sea_kernel.h", "src/native_common/legsea_native_fmi.h",

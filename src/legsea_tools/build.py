@@ -88,12 +88,17 @@ def _files(name: str) -> List[Tuple[str, Path]]:
 NATIVE = ("LegSeaPlantNative", "MracBacksteppingControllerNative", "GaitReferenceNative", "SignalSourceNative")
 NATIVE_BASE = {"LegSeaPlantNative": "LegSeaPlant", "MracBacksteppingControllerNative": "MracBacksteppingController",
                "GaitReferenceNative": "GaitReference", "SignalSourceNative": "SignalSource"}
+# the FMI 3.0 build of the C plant (native.build3), after the pythonfmu3 FMU it mirrors
+NATIVE3 = {FMI3 + "LegSeaPlantNative": FMI3 + "LegSeaPlant"}
 
 
 def digest(name: str) -> str:
     if name in NATIVE:
         from .native import source_digest
         return source_digest(digest(NATIVE_BASE[name]), name)
+    if name in NATIVE3:
+        from .native import source_digest3
+        return source_digest3(digest(NATIVE3[name]), name[len(FMI3):])
     if name.startswith(FMI3):
         import pythonfmu3
         h = hashlib.sha256(f"pythonfmu3 {pythonfmu3.__version__}\n".encode())
@@ -121,7 +126,7 @@ def has_pythonfmu3() -> bool:
 def all_names() -> List[str]:
     """Every FMU ``build`` knows: the pythonfmu ones, the C ones, and the FMI 3.0 ones
     ("fmi3/<Name>") where pythonfmu3 is installed (it is in the ``test`` extra, not a dependency)."""
-    return list(SLAVES) + list(NATIVE) + ([FMI3 + n for n in SLAVES3] if has_pythonfmu3() else [])
+    return list(SLAVES) + list(NATIVE) + ([FMI3 + n for n in SLAVES3] + list(NATIVE3) if has_pythonfmu3() else [])
 
 
 def is_current(name: str, dest: Path) -> bool:
@@ -149,6 +154,9 @@ def build(dest: Optional[Path] = None, force: bool = False, names: Optional[List
     for name in names or all_names():
         if name in NATIVE:
             out.append(_build_native(name, dest, force, log))
+            continue
+        if name in NATIVE3 and has_pythonfmu3():
+            out.append(_build_native3(name, dest, force, log))
             continue
         if name not in SLAVES and not (name.startswith(FMI3) and name[len(FMI3):] in SLAVES3):
             raise BuildError(f"unknown FMU {name!r}; known: {', '.join(all_names())}")
@@ -180,6 +188,23 @@ def _build_native(name: str, dest: Path, force: bool, log) -> Tuple[str, Path, b
     log(f"building {_shown(path)}")
     try:
         build_native(base, dest, digest(name), name)
+    except NativeBuildError as exc:
+        raise BuildError(f"building {name} failed: {exc}") from None
+    _stamp(dest, name).write_text(json.dumps({"digest": digest(name)}) + "\n")
+    return name, path, True
+
+
+def _build_native3(name: str, dest: Path, force: bool, log) -> Tuple[str, Path, bool]:
+    from .native import NativeBuildError, build3
+    path = dest / f"{name}.fmu"
+    if not force and is_current(name, dest):
+        return name, path, False
+    base_name = NATIVE3[name]
+    if not is_current(base_name, dest):
+        build(dest, force=False, names=[base_name], log=log)
+    log(f"building {_shown(path)}")
+    try:
+        build3(dest / f"{base_name}.fmu", dest / "fmi3", digest(name), name[len(FMI3):])
     except NativeBuildError as exc:
         raise BuildError(f"building {name} failed: {exc}") from None
     _stamp(dest, name).write_text(json.dumps({"digest": digest(name)}) + "\n")
