@@ -88,7 +88,7 @@ def _files(name: str) -> List[Tuple[str, Path]]:
 NATIVE = ("LegSeaPlantNative", "MracBacksteppingControllerNative", "GaitReferenceNative", "SignalSourceNative")
 NATIVE_BASE = {"LegSeaPlantNative": "LegSeaPlant", "MracBacksteppingControllerNative": "MracBacksteppingController",
                "GaitReferenceNative": "GaitReference", "SignalSourceNative": "SignalSource"}
-# the FMI 3.0 build of the C plant (native.build3), after the pythonfmu3 FMU it mirrors
+# the FMI 3.0 build of the C plant (native3.build3), after the pythonfmu3 FMU it mirrors
 NATIVE3 = {FMI3 + "LegSeaPlantNative": FMI3 + "LegSeaPlant"}
 
 
@@ -97,7 +97,7 @@ def digest(name: str) -> str:
         from .native import source_digest
         return source_digest(digest(NATIVE_BASE[name]), name)
     if name in NATIVE3:
-        from .native import source_digest3
+        from .native3 import source_digest3
         return source_digest3(digest(NATIVE3[name]), name[len(FMI3):])
     if name.startswith(FMI3):
         import pythonfmu3
@@ -195,7 +195,7 @@ def _build_native(name: str, dest: Path, force: bool, log) -> Tuple[str, Path, b
 
 
 def _build_native3(name: str, dest: Path, force: bool, log) -> Tuple[str, Path, bool]:
-    from .native import NativeBuildError, build3
+    from .native3 import NativeBuildError, build3
     path = dest / f"{name}.fmu"
     if not force and is_current(name, dest):
         return name, path, False
