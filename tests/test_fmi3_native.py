@@ -132,3 +132,14 @@ def test_a_bad_parameter_of_the_fmi3_c_plant_is_one_clear_error_exit_2(native3_s
     assert "Traceback" not in p.stderr
     assert lines == ["cosim run: error: initialization failed: component 'plant' failed in "
                      "fmi3ExitInitializationMode with fmi3Error: plant: `m` must be positive, got -1"], p.stderr
+
+
+def test_fmpys_simulate_fmu_runs_the_fmi3_c_plant_like_the_fmi2_c_plant(built_fmus):
+    """Another FMI 3 host: fmpy's simulate_fmu (FMU3Slave), the plant alone with its defaults."""
+    from fmpy import simulate_fmu
+    kw = dict(stop_time=0.5, output_interval=1e-3, fmi_type="CoSimulation")
+    r2 = simulate_fmu(str(built_fmus / f"{NAME}.fmu"), **kw)
+    r3 = simulate_fmu(_path(built_fmus), **kw)
+    assert r3.dtype.names == r2.dtype.names and len(r3) == len(r2) == 501
+    for n in r2.dtype.names:
+        assert np.array_equal(r3[n], r2[n]), n
