@@ -24,7 +24,7 @@ ROOT = Path(__file__).resolve().parents[1]
 SKIP = {".git", ".venv", "fmus", "results", "build", ".pytest_cache", ".hypothesis", "__pycache__"}
 FMUS = ("LegSeaPlant", "MracBacksteppingController", "GaitReference", "PidController",
         "SignalSource", "NetworkBridge", "LegSeaPlantNative", "MracBacksteppingControllerNative",
-        "GaitReferenceNative", "SignalSourceNative")
+        "GaitReferenceNative", "SignalSourceNative", "fmi3/LegSeaPlantNative")
 
 
 def _ignore(folder, names):
