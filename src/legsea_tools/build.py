@@ -155,7 +155,10 @@ def build(dest: Optional[Path] = None, force: bool = False, names: Optional[List
         if name in NATIVE:
             out.append(_build_native(name, dest, force, log))
             continue
-        if name in NATIVE3 and has_pythonfmu3():
+        if name in NATIVE3:
+            if not has_pythonfmu3():
+                raise BuildError(f"building {name} needs pythonfmu3 (its modelDescription is {NATIVE3[name]}'s; "
+                                 "pip install 'pythonfmu3>=0.3.4,<0.4')")
             out.append(_build_native3(name, dest, force, log))
             continue
         if name not in SLAVES and not (name.startswith(FMI3) and name[len(FMI3):] in SLAVES3):
