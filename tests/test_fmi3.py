@@ -64,6 +64,7 @@ def test_a_pythonfmu3_fmu_is_clean_under_fmpys_fmi3_validation(gain3):
     assert validate_fmu(str(gain3)) == []
 
 
+@pytest.mark.skipif(not REF.is_dir(), reason=f"no Reference FMUs at {REF} (../shared beside the checkout)")
 def test_a_mixed_fmi2_fmi3_system_runs(gain3, tmp_path):
     """Dahlquist (FMI 2, C) x -> Gain3 (FMI 3, Python) u: y = k x of the step before in
     Gauss-Seidel order (Dahlquist first), n counts the steps."""
