@@ -111,3 +111,44 @@ def fmu_rollback(path: str, instance: str = "rollback"):
     f.terminate()
     f.freeInstance()
     return first, restored, deserialized
+
+
+def fmi3_plant_rollback(path: str, instance: str):
+    """Through an FMI 3 plant's binary: step, save (and serialize) the state, step on, step with
+    another input, restore, step again. Returns (outputs from the saved state, after the other
+    input, after restoring, after deserializing, the time read after the first two steps)."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi3 import FMU3Slave
+    md = read_model_description(path)
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    f = FMU3Slave(guid=md.guid, unzipDirectory=extract(path),
+                  modelIdentifier=md.coSimulation.modelIdentifier, instanceName=instance)
+    f.instantiate()
+    try:
+        f.enterInitializationMode(startTime=0.0)
+        f.exitInitializationMode()
+        outs = [vr[n] for n in ("phi", "phi_dot", "tau_sea", "tau_sea_dot")]
+        f.setFloat64([vr["U_eq"]], [0.4])
+        f.doStep(0.0, 1e-3)
+        state = f.getFMUState()
+        blob = f.serializeFMUState(state)
+        f.doStep(1e-3, 1e-3)
+        first = f.getFloat64(outs)
+        time = f.getFloat64([vr["time"]])[0]
+        f.setFloat64([vr["U_eq"]], [-3.0])
+        f.doStep(2e-3, 1e-3)
+        moved = f.getFloat64(outs)
+        f.setFMUState(state)
+        f.setFloat64([vr["U_eq"]], [0.4])
+        f.doStep(1e-3, 1e-3)
+        restored = f.getFloat64(outs)
+        f.doStep(2e-3, 1e-3)
+        f.setFMUState(f.deserializeFMUState(blob))
+        f.setFloat64([vr["U_eq"]], [0.4])
+        f.doStep(1e-3, 1e-3)
+        deserialized = f.getFloat64(outs)
+        f.freeFMUState(state)
+        f.terminate()
+    finally:
+        f.freeInstance()
+    return first, moved, restored, deserialized, time

@@ -112,33 +112,8 @@ def _fmu3_slave(path, instance):
 def test_fmi3_state_rollback_through_the_binary(built_fmus):
     """fmi3GetFMUState / SetFMUState / Serialize / Deserialize: step, save, step on with another
     input, restore, step again: the same outputs as from the saved state."""
-    f, vr = _fmu3_slave(_fmu3(built_fmus, "LegSeaPlant"), "rollback3")
-    try:
-        f.enterInitializationMode(startTime=0.0)
-        f.exitInitializationMode()
-        outs = [vr[n] for n in ("phi", "phi_dot", "tau_sea", "tau_sea_dot")]
-        f.setFloat64([vr["U_eq"]], [0.4])
-        f.doStep(0.0, 1e-3)
-        state = f.getFMUState()
-        blob = f.serializeFMUState(state)
-        f.doStep(1e-3, 1e-3)
-        first = f.getFloat64(outs)
-        f.setFloat64([vr["U_eq"]], [-3.0])
-        f.doStep(2e-3, 1e-3)
-        moved = f.getFloat64(outs)
-        f.setFMUState(state)
-        f.setFloat64([vr["U_eq"]], [0.4])
-        f.doStep(1e-3, 1e-3)
-        restored = f.getFloat64(outs)
-        f.doStep(2e-3, 1e-3)
-        f.setFMUState(f.deserializeFMUState(blob))
-        f.setFloat64([vr["U_eq"]], [0.4])
-        f.doStep(1e-3, 1e-3)
-        deserialized = f.getFloat64(outs)
-        f.freeFMUState(state)
-        f.terminate()
-    finally:
-        f.freeInstance()
+    from conftest import fmi3_plant_rollback
+    first, moved, restored, deserialized, _ = fmi3_plant_rollback(_fmu3(built_fmus, "LegSeaPlant"), "rollback3")
     assert moved != first
     assert first == restored == deserialized
 

@@ -86,40 +86,9 @@ def test_the_fmi3_c_plant_gives_the_fmi2_python_systems_results(scenario_ssd, na
 
 
 def test_fmi3_c_plant_state_rollback_through_the_binary(built_fmus):
-    from fmpy import extract, read_model_description
-    from fmpy.fmi3 import FMU3Slave
-    md = read_model_description(_path(built_fmus))
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    f = FMU3Slave(guid=md.guid, unzipDirectory=extract(_path(built_fmus)), modelIdentifier=NAME,
-                  instanceName="rollback3c")
-    f.instantiate()
-    try:
-        f.enterInitializationMode(startTime=0.0)
-        f.exitInitializationMode()
-        outs = [vr[n] for n in ("phi", "phi_dot", "tau_sea", "tau_sea_dot")]
-        f.setFloat64([vr["U_eq"]], [0.4])
-        f.doStep(0.0, 1e-3)
-        state = f.getFMUState()
-        blob = f.serializeFMUState(state)
-        f.doStep(1e-3, 1e-3)
-        first = f.getFloat64(outs)
-        assert f.getFloat64([vr["time"]]) == [2e-3]
-        f.setFloat64([vr["U_eq"]], [-3.0])
-        f.doStep(2e-3, 1e-3)
-        moved = f.getFloat64(outs)
-        f.setFMUState(state)
-        f.setFloat64([vr["U_eq"]], [0.4])
-        f.doStep(1e-3, 1e-3)
-        restored = f.getFloat64(outs)
-        f.doStep(2e-3, 1e-3)
-        f.setFMUState(f.deserializeFMUState(blob))
-        f.setFloat64([vr["U_eq"]], [0.4])
-        f.doStep(1e-3, 1e-3)
-        deserialized = f.getFloat64(outs)
-        f.freeFMUState(state)
-        f.terminate()
-    finally:
-        f.freeInstance()
+    from conftest import fmi3_plant_rollback
+    first, moved, restored, deserialized, time = fmi3_plant_rollback(_path(built_fmus), "rollback3c")
+    assert time == 2e-3
     assert moved != first
     assert first == restored == deserialized
 
