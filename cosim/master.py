@@ -1153,12 +1153,17 @@ class RealTime:
     10 % of the period h/factor). ``overrun="warn"`` counts them (and the run ends with a
     warning); ``"stop"`` ends the run at the first one with status 'failed' (the rows so
     far kept), naming the step and its lateness.
+
+    ``clock`` and ``sleep`` (default ``time.perf_counter`` and ``time.sleep``) are the
+    wall clock and the way to wait on it; the tests pass a simulated clock to check the
+    schedule exactly, independently of the machine's load.
     """
 
     POLICIES = ("warn", "stop")
 
     def __init__(self, factor: float = 1.0, overrun: str = "warn", tolerance: Optional[float] = None,
-                 spin: float = 2e-4):
+                 spin: float = 2e-4, clock: Optional[Callable[[], float]] = None,
+                 sleep: Optional[Callable[[float], None]] = None):
         problems = []
         if isinstance(factor, bool) or not isinstance(factor, (int, float)) or not (
                 math.isfinite(factor) and factor > 0):
@@ -1170,6 +1175,7 @@ class RealTime:
         if problems:
             raise ConfigError(problems)
         self.factor, self.policy, self.tolerance, self.spin = float(factor), overrun, tolerance, spin
+        self.clock, self.sleep = clock or _time.perf_counter, sleep or _time.sleep
         self.late = None
         self.overruns = 0
         self.first_overrun: Optional[Tuple[int, float]] = None
@@ -1181,7 +1187,7 @@ class RealTime:
         tol = self.tolerance if self.tolerance is not None else 0.1 * period
         self.period, self.tol, self.start, self.h = period, tol, start, h
         late = self.late = array("d")
-        perf, sleep, spin = _time.perf_counter, _time.sleep, self.spin
+        perf, sleep, spin = self.clock, self.sleep, self.spin
         w0 = [0.0]
 
         def wait(k: int) -> None:

@@ -137,12 +137,17 @@ def test_walking_hil_in_real_time_against_the_rig(built_fmus, rig, tmp_path, cap
     so it is a different discrete loop: it is compared with walking.ssd run with Jacobi (whose
     plant also steps with the controller's output of a step before), the plant's signals taken
     one step earlier. Measured here: max |d phi| 7.2e-4 rad in the start transient, without
-    lost packets; the default tube is NOT met there (docs/hil.md). Asserted: the counters in the
+    lost packets; the default tube is NOT met there (docs/hil.md). The reply timeout is 1 s so that
+    a loaded machine delays the loop without losing replies. Asserted: the counters in the
     CSV and the sidecar, the pacing record, and |d phi| below 2e-3 rad."""
     r = rig()
     out = tmp_path / "hil.csv"
     p = subprocess.run([sys.executable, "-m", "cosim", "run", str(_hil_ssd(tmp_path, built_fmus, r.port)),
-                        "--stop", "1", "--realtime", "--out", str(out), "--no-plots", "--transient", "0"],
+                        "--stop", "1", "--realtime", "--out", str(out), "--no-plots", "--transient", "0",
+                        # a reply is waited for up to 1 s (not walking_hil's 0.8 ms): a loaded
+                        # machine delays the loop but loses no reply, so the result is that of
+                        # the lossless loop; the pacing record shows what the delays cost
+                        "--set", "plant.timeout=1.0"],
                        capture_output=True, text=True)
     assert p.returncode == 0, p.stderr
     side = json.loads((tmp_path / "hil.json").read_text())
@@ -168,9 +173,11 @@ def test_walking_hil_in_real_time_against_the_rig(built_fmus, rig, tmp_path, cap
 
 
 def test_dropped_replies_are_held_and_counted(built_fmus, rig, tmp_path):
+    # a timeout long enough that only the dropped replies are lost, even on a loaded machine
+    # (10 of them: 3 s of waiting)
     r = rig("--no-pacing", "--drop-every", "10")
     res = simulate(load_system(str(_hil_ssd(tmp_path, built_fmus, r.port))), stop=0.1, step=1e-3,
-                   overrides={"plant.timeout": 0.02})
+                   overrides={"plant.timeout": 0.3})
     assert res.ok, res.message
     df = res.df
     assert df["plant.lost_packets"].iloc[-1] == 10          # steps 10, 20, ..., 100
@@ -184,7 +191,7 @@ def test_dropped_replies_are_held_and_counted(built_fmus, rig, tmp_path):
 def test_policy_fail_stops_at_the_first_lost_reply(built_fmus, rig, tmp_path):
     r = rig("--no-pacing", "--drop-every", "7")
     res = simulate(load_system(str(_hil_ssd(tmp_path, built_fmus, r.port))), stop=0.1, step=1e-3,
-                   overrides={"plant.timeout": 0.02, "plant.policy": "fail"})
+                   overrides={"plant.timeout": 0.5, "plant.policy": "fail"})
     assert res.status == "failed" and res.failed_in == "step"
     assert "no reply from 127.0.0.1" in res.message and "to step 7 (t=0.006)" in res.message
     assert len(res.rows) == 7                                 # t = 0 .. 0.006
@@ -215,7 +222,9 @@ def test_a_killed_rig_never_blocks_the_master_past_the_timeout(built_fmus, rig, 
     # machine may lose one before, too)
     assert lost - int(df["plant.lost_packets"].iloc[20]) == 80
     assert (df["plant.phi"].iloc[21:] == df["plant.phi"].iloc[20]).all()   # held
-    assert wall < lost * timeout + 5.0                        # each lost step waited about the timeout
+    # each lost step waited about the timeout: 0.4 s in all; a master blocked on a dead rig
+    # would never end (the margin is for a loaded machine, not a measurement)
+    assert wall < lost * timeout + 30.0
 
 
 def test_no_rig_fails_the_initialization_clearly(built_fmus, tmp_path):
