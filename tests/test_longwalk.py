@@ -260,5 +260,24 @@ def test_longwalk_study_writes_its_table_and_plots(tmp_path, capsys):
     assert rows["n_cycles"].min() == 2.0
     assert "| paper (Eq. 45) | nominal | gauss-seidel |" in (out / "longwalk.md").read_text()
     assert len(list(out.glob("cycles_*.png"))) == 4
+    # on the sweep engine: one row per walk in runs/, its per-cycle arrays kept with it
+    runs = pd.read_parquet(out / "runs" / "runs.parquet")
+    assert len(runs) == 8 and set(runs["status"]) == {"ok"}
+    assert list(runs["max_abs_e1_after"]) == list(rows["max_abs_e1_after"])
+    done = [json.loads(x) for x in (out / "runs" / "done.jsonl").read_text().splitlines()]
+    assert len(done) == 8
+    for d in done:
+        cyc = d["extra"]["cycles"]
+        assert len(cyc["t_start"]) == d["metrics"]["n_cycles"] == 2
+        assert max(cyc["peak_abs_tau_sea"]) == pytest.approx(d["metrics"]["cycle_peak_tau_sea_first"]
+                                                            * d["metrics"]["cycle_peak_tau_sea_max_ratio"])
+    # the same command again resumes: nothing is walked again, the same table and plots
+    first = (out / "longwalk.csv").read_text()
+    (out / "cycles_nominal_jacobi.png").unlink()
+    assert longwalk_study.main(["--stop", "4.5", "--jobs", "1", "--laws", "paper (Eq. 45),PID",
+                                "--out", str(out)]) == 0
+    assert "(0 run now, 8 resumed)" in (out / "longwalk.md").read_text()
+    assert (out / "longwalk.csv").read_text() == first
+    assert (out / "cycles_nominal_jacobi.png").stat().st_size > 10000
     assert longwalk_study.main(["--laws", "nope", "--out", str(out)]) == 2
     assert "unknown law" in capsys.readouterr().err

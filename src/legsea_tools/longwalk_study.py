@@ -9,19 +9,24 @@ nominal plant and with the plant's damping D and mass m 20 % above Table I
 in-process loop (legsea_core.closed_loop.simulate, which equals the FMU
 co-simulation to 1e-12, tests/test_fmus.py and tests/test_longwalk.py), so
 the whole study runs in minutes on two cores; samples are recorded every
-2 ms (Nyquist 250 Hz, well above the bursts' ~28 Hz). Writes
-``longwalk.csv`` (one row per run: the walking metrics of
-legsea_tools.analysis.metrics, for the PID those that need no adaptive
-gain), ``longwalk.md`` (the table of docs/robust.md) and per-cycle plots
-``cycles_<plant>_<algorithm>.png``.
+2 ms (Nyquist 250 Hz, well above the bursts' ~28 Hz). The walks run on the
+sweep engine (legsea_tools.sweep.run_sweep, a local Dask cluster of ``--jobs``
+worker processes or ``--scheduler``): each walk is one case, its metrics a
+row and its per-cycle arrays kept with it in ``OUT/runs/done.jsonl``, so the
+same command again resumes an interrupted study. Writes ``longwalk.csv`` (one
+row per run: the walking metrics of legsea_tools.analysis.metrics, for the
+PID those that need no adaptive gain), ``longwalk.md`` (the table of
+docs/robust.md), per-cycle plots ``cycles_<plant>_<algorithm>.png`` and the
+engine's ``runs/runs.parquet``, ``runs/runs.csv``, ``runs/sweep.json``.
 """
 from __future__ import annotations
 
 import argparse
+import hashlib
+import json
 import math
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Dict, List, Optional, Sequence
 
@@ -66,8 +71,8 @@ COLUMNS = ("law", "plant", "algorithm", "status", "wall_s", "burst", "burst_time
            "drift_Theta2_per_s", "max_abs_Kx1", "max_abs_Kx2", "max_abs_Kr", "max_abs_Theta1", "max_abs_Theta2")
 
 
-def run_one(law: str, plant: str, scheme: str, stop: float, period: float = 1.0):
-    """One walk; returns (row of COLUMNS, per-cycle arrays)."""
+def run_one(law: str, plant: str, scheme: str, stop: float, period: float = 1.0, with_frame: bool = False):
+    """One walk; returns (row of COLUMNS, per-cycle arrays) [and its DataFrame, with_frame]."""
     import numpy as np
     import pandas as pd
     from legsea_core.closed_loop import simulate
@@ -95,7 +100,7 @@ def run_one(law: str, plant: str, scheme: str, stop: float, period: float = 1.0)
     row = {"law": law, "plant": plant, "algorithm": scheme, "status": status, "wall_s": wall}
     for c in COLUMNS[5:]:
         row[c] = m.get(c, math.nan)
-    return row, lw["cycles"]
+    return (row, lw["cycles"], df) if with_frame else (row, lw["cycles"])
 
 
 def _fmt(v) -> str:
@@ -126,14 +131,49 @@ def table(rows: Sequence[Dict[str, object]]) -> str:
     return "\n".join(out)
 
 
-def _job(args):
-    return args, run_one(*args)
+def fingerprint(law: str, plant: str) -> str:
+    """What determines a walk besides its settings: the law's and the plant's definitions, the
+    sampling, and the source of the core and of the metrics (a changed model is run again)."""
+    import legsea_core
+    from . import analysis, longwalk
+    h = hashlib.sha256(json.dumps({"law": law, "spec": LAWS[law], "plant": PLANTS[plant],
+                                   "record_every": RECORD_EVERY}, sort_keys=True, default=str).encode())
+    for f in sorted(Path(legsea_core.__file__).parent.glob("*.py")) + [Path(analysis.__file__),
+                                                                       Path(longwalk.__file__), Path(__file__)]:
+        h.update(f.read_bytes())
+    return h.hexdigest()
+
+
+def cases(laws: Sequence[str], stop: float):
+    """One sweep case per (plant, algorithm, law), in the table's order."""
+    from .sweep import Case, case_key
+    out = []
+    for plant in PLANTS:
+        for scheme in SCHEMES:
+            for law in laws:
+                params = {"law": law, "plant": plant, "algorithm": scheme}
+                settings = {"stop": float(stop), "step": 1e-3, "algorithm": scheme}
+                key = case_key(fingerprint(law, plant), settings, params, (), 2.0, False, runner="longwalk")
+                out.append(Case(len(out), key, "longwalk", params, settings, {}))
+    return out
+
+
+def walk(case):
+    """The sweep task: one walk in the worker -> its metrics and per-cycle arrays."""
+    from .sweep import RunOutput
+    p = case.params
+    row, cyc, df = run_one(p["law"], p["plant"], p["algorithm"], case.settings["stop"], with_frame=True)
+    status = "ok" if row["status"] == "ok" else "failed"
+    return RunOutput(status, "" if status == "ok" else str(row["status"]), df, len(df) - 1, row["wall_s"],
+                     metrics={c: row[c] for c in COLUMNS[5:]}, extra={"cycles": cyc})
 
 
 def main(argv: Optional[List[str]] = None) -> int:
     ap = argparse.ArgumentParser(prog="cosim longwalk", description=__doc__.split("\n\n")[0])
     ap.add_argument("--stop", type=float, default=600.0, help="walk duration [s] (default 600)")
-    ap.add_argument("--jobs", type=int, default=2, help="parallel processes (default 2)")
+    ap.add_argument("--jobs", type=int, default=2, help="worker processes of the local Dask cluster (default 2)")
+    ap.add_argument("--scheduler", help="run on an existing Dask cluster (tcp://HOST:8786) instead; "
+                    "its workers need the project installed (docs/studies.md)")
     ap.add_argument("--out", default=str(ROOT / "results" / "longwalk"), help="output folder")
     ap.add_argument("--laws", help="comma-separated subset of: " + ", ".join(LAWS))
     a = ap.parse_args(argv)
@@ -155,21 +195,34 @@ def main(argv: Optional[List[str]] = None) -> int:
     from . import longwalk
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
-    jobs = [(law, plant, scheme, a.stop) for plant in PLANTS for scheme in SCHEMES for law in laws]
-    results = {}
+    from .sweep import FunctionRunner, SweepError, run_sweep
+    todo = cases(laws, a.stop)
     t0 = time.perf_counter()
-    with ProcessPoolExecutor(max_workers=a.jobs) as ex:
-        for args, (row, cyc) in ex.map(_job, jobs):
-            results[args[:3]] = (row, cyc)
-            b = row["burst"]
-            print(f"{row['law']:32s} {row['plant']:9s} {row['algorithm']:12s} {row['status']:>4s}  burst "
-                  f"{'YES at %.1f s' % row['burst_time_s'] if b == 1.0 else 'no'}  "
-                  f"peak tau ratio {row['cycle_peak_tau_sea_max_ratio']:.3f}  "
-                  f"max|x1-xm1| {row['max_abs_e1_after']:.4f}  ({row['wall_s']:.0f} s)", flush=True)
-    rows = [results[j[:3]][0] for j in jobs]
+    try:
+        res = run_sweep(todo, FunctionRunner(walk, "longwalk"), metrics=(), transient=2.0, out=out / "runs",
+                        workers=a.jobs, scheduler=a.scheduler, progress=False)
+    except SweepError as exc:
+        print(f"cosim longwalk: error: {exc}", file=sys.stderr)
+        return 2
+    by_key = {r["key"]: r for r in res.table.to_dict("records")}
+    rows, results = [], {}
+    for c in todo:
+        r = by_key[c.key]
+        row = {**c.params, "status": r["status"], "wall_s": r["wall_time"]}
+        for col in COLUMNS[5:]:
+            row[col] = r.get(col, math.nan)
+        rows.append(row)
+        results[(row["law"], row["plant"], row["algorithm"])] = (row, res.extras.get(c.key, {}).get("cycles", {}))
+        b = row["burst"]
+        print(f"{row['law']:32s} {row['plant']:9s} {row['algorithm']:12s} {row['status']:>4s}  burst "
+              f"{'YES at %.1f s' % row['burst_time_s'] if b == 1.0 else 'no'}  "
+              f"peak tau ratio {row['cycle_peak_tau_sea_max_ratio']:.3f}  "
+              f"max|x1-xm1| {row['max_abs_e1_after']:.4f}  ({row['wall_s']:.0f} s)", flush=True)
     pd.DataFrame(rows, columns=list(COLUMNS)).to_csv(out / "longwalk.csv", index=False)
-    md = (f"Long walks of {a.stop:g} s, 1 ms step, in-process loop (legsea_tools.longwalk_study); "
-          f"{len(rows)} runs in {time.perf_counter() - t0:.0f} s wall with {a.jobs} processes.\n\n" + table(rows) + "\n")
+    where = f"on {a.scheduler}" if a.scheduler else f"with {a.jobs} worker processes"
+    md = (f"Long walks of {a.stop:g} s, 1 ms step, in-process loop on the sweep engine "
+          f"(legsea_tools.longwalk_study); {len(rows)} runs ({res.ran} run now, {res.skipped} resumed) in "
+          f"{time.perf_counter() - t0:.0f} s wall {where}.\n\n" + table(rows) + "\n")
     (out / "longwalk.md").write_text(md)
     print(f"wrote {out / 'longwalk.csv'} and {out / 'longwalk.md'}")
     for plant in PLANTS:

@@ -71,8 +71,10 @@ def add_commands(sub) -> None:
     lw = sub.add_parser("longwalk", help="long walks: the paper's laws vs the robust ones vs the PID "
                         "(docs/robust.md)")
     lw.add_argument("--stop", type=float, default=600.0, help="walk duration [s] (default 600)")
-    lw.add_argument("--jobs", type=int, default=2, help="parallel processes (default 2)")
-    lw.add_argument("--out", help="output folder (default results/longwalk)")
+    lw.add_argument("--jobs", type=int, default=2, help="worker processes of the local Dask cluster (default 2)")
+    lw.add_argument("--scheduler", metavar="tcp://HOST:8786",
+                    help="run on an existing Dask cluster instead of a local one")
+    lw.add_argument("--out", help="output folder (default results/longwalk); the same again resumes")
     lw.add_argument("--laws", help="comma-separated subset of the laws (default all)")
     lw.set_defaults(handler=_longwalk)
 
@@ -106,6 +108,7 @@ def _longwalk(a) -> int:
     argv = ["--stop", repr(a.stop), "--jobs", str(a.jobs)]
     argv += ["--out", a.out] if a.out else []
     argv += ["--laws", a.laws] if a.laws else []
+    argv += ["--scheduler", a.scheduler] if a.scheduler else []
     return main(argv)
 
 

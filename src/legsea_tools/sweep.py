@@ -382,6 +382,11 @@ class RunOutput:
     df: Any                          # pandas DataFrame (rows so far) or None
     steps: int
     wall_time: float
+    # metrics the runner computed itself (merged into the row with the requested ones)
+    metrics: Optional[Dict[str, float]] = None
+    # small JSON-able results that are not table columns (e.g. per-cycle arrays): kept in
+    # DIR/done.jsonl with the row (so a resumed sweep has them) and in SweepResult.extras
+    extra: Optional[Dict[str, Any]] = None
 
 
 class FmuRunner:
@@ -494,6 +499,10 @@ def run_case(runner, case: Case, metrics: Sequence[str], transient: float, serie
                 buf = io.BytesIO()
                 ro.df.to_parquet(buf, index=False)
                 out["series"] = buf.getvalue()
+        if ro.metrics:
+            mvals.update({k: float(v) for k, v in ro.metrics.items()})
+        if ro.extra is not None:
+            row["extra"] = ro.extra
         row["metrics"] = mvals
         try:
             from distributed import get_worker
@@ -572,6 +581,7 @@ class SweepResult:
     skipped: int                     # cases found done in DIR
     wall_time: float                 # seconds the cluster was busy with this call
     info: Dict[str, Any] = field(default_factory=dict)
+    extras: Dict[str, Any] = field(default_factory=dict)   # case key -> RunOutput.extra
 
     @property
     def failed(self) -> int:
@@ -720,7 +730,8 @@ def run_sweep(cases: Sequence[Case], runner, *, metrics: Sequence[str] = ("walki
             if own is not None:
                 own.close()
     table = table_of(cases, rows, seed, metric_order(metrics))
-    res = SweepResult(table, outp, len(todo), skipped, t_busy, meta)
+    res = SweepResult(table, outp, len(todo), skipped, t_busy, meta,
+                      {k: r["extra"] for k, r in rows.items() if r.get("extra") is not None})
     if outp is not None:
         write_table(table, outp)
         meta.update(runs=len(cases), ran=len(todo), skipped=skipped, failed=res.failed,
