@@ -200,6 +200,9 @@ MUTANTS = [
     # ------------------------------------------------------------------ real time, HIL, the shim (docs/hil.md)
     _m("hil.pacing_early", MASTER, "deadline = w0[0] + k * period", "deadline = w0[0] + (k - 1) * period", "hil"),
     _m("hil.overruns_not_counted", MASTER, "self.overruns += 1", "self.overruns += 0", "hil"),
+    _m("hil.pacing_slow", MASTER, "deadline = w0[0] + k * period", "deadline = w0[0] + k * period * 1.05", "hil"),
+    _m("hil.tolerance_doubled", MASTER, "            if lateness > tol:", "            if lateness > 2 * tol:", "hil"),
+    _m("hil.no_spin", MASTER, "sleep(deadline - spin - now)", "sleep(deadline - now)", "hil"),
     _m("hil.lost_not_counted", LINK, "self.lost += 1", "self.lost += 0", "hil"),
     _m("hil.late_not_counted", LINK, "self.late += 1", "self.late += 0", "hil"),
     _m("hil.shim_no_pythonhome", SHIM, 'setenv("PYTHONHOME", home, 0)', "(void)0", "hil"),
