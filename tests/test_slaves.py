@@ -93,6 +93,10 @@ def test_a_bad_parameter_is_logged_and_refuses_to_step():
     assert s.do_step(0.0, 1e-3) is False
     msgs = [m.msg for m in s.log_queue]
     assert any("`m` must be positive, got -2.0" in m for m in msgs)
+    # as an error (the host's logger filters by status and category)
+    from pythonfmu.enums import Fmi2Status
+    bad = [m for m in s.log_queue if "`m` must be positive" in m.msg]
+    assert bad and all(m.status == Fmi2Status.error and m.category == "logStatusError" for m in bad)
 
 
 def test_singularity_stops_the_plant_with_a_message():

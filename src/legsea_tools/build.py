@@ -37,7 +37,7 @@ SLAVES: Dict[str, str] = {
 }
 # modules bundled in resources/ beside the slave module, per FMU
 EXTRAS: Dict[str, Tuple[str, ...]] = {"NetworkBridge": ("src/bridge_fmu/legsea_bridge_link.py",)}
-BUNDLED = ("src/legsea_core", "src/legsea_fmi")
+BUNDLED = ("src/legsea_core", "src/legsea_fmi_common", "src/legsea_fmi")
 DOCS = "docs/fmu"
 # FMI 3.0 builds of the same declarations (pythonfmu3, legsea_fmi3): fmus/fmi3/<Name>.fmu, so the
 # model identifiers stay the FMI 2 names; built by the name "fmi3/<Name>"
@@ -49,7 +49,7 @@ SLAVES3: Dict[str, str] = {
     "PidController": "src/controller_fmu3/legsea_pid_slave3.py",
     "SignalSource": "src/signal_fmu3/legsea_signal_slave3.py",
 }
-BUNDLED3 = ("src/legsea_core", "src/legsea_fmi3")
+BUNDLED3 = ("src/legsea_core", "src/legsea_fmi_common", "src/legsea_fmi3")
 
 
 class BuildError(RuntimeError):

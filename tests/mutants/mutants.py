@@ -27,6 +27,7 @@ REF = "src/legsea_core/reference.py"
 PAR = "src/legsea_core/params.py"
 FMI = "src/legsea_fmi/__init__.py"
 FMI3 = "src/legsea_fmi3/__init__.py"
+COMMON = "src/legsea_fmi_common/__init__.py"
 LYA = "src/legsea_core/lyapunov.py"
 COMPS = "src/legsea_core/components.py"
 ADA = "src/legsea_core/adaptation.py"
@@ -140,22 +141,25 @@ MUTANTS = [
     _m("ada.clip.bounds", ADA, "min(rb.hi[i], max(rb.lo[i], theta[i]))", "max(rb.lo[i], theta[i])", "robust"),
     _m("pre.command.a1", PRE, "(r_dd + a1 * r_d + a0 * r) / b", "(r_dd + a0 * r_d + a1 * r) / b", "robust"),
     _m("pre.command.rate", PRE, "(r_ddd + a1 * r_dd + a0 * r_d) / b", "(r_ddd + a1 * r_dd) / b", "robust"),
-    # the slaves are ComponentSlave (src/legsea_fmi) over the declarations (src/legsea_core/components.py)
-    _m("slave.output_index_shift", FMI, "        return float(self._ev[0][i])", "        return float(self._ev[0][i - 1])", "slaves"),
-    _m("slave.state.internal_not_saved", FMI, '"state": copy.deepcopy(self.state)', '"state": None', "slaves"),
-    _m("slave.inputs_not_stale", FMI, "            self._ev_inputs_stale = True", "            pass", "slaves"),
-    _m("slave.feedthrough_ignored", FMI, "(self._ev_inputs_stale and self._direct[i])", "(self._ev_inputs_stale and False)", "slaves"),
-    _m("slave.new_sample_hook", FMI, "                self.state = latch(self.state, list(self._u))", "                pass", "slaves"),
-    _m("slave.error_still_steps", FMI, "                     Fmi2Status.error)\n            return False", "                     Fmi2Status.error)\n            return True", "slaves"),
-    _m("slave.step_rejected_ok", FMI, "            self._fail(str(exc))\n            return False", "            self._fail(str(exc))\n            return True", "slaves"),
-    _m("slave.non_finite_passes", FMI, "            if not math.isfinite(v):", "            if math.isnan(v) and False:", "slaves"),
-    _m("slave.experiment_not_checked", FMI, "        if check is not None and self.error is None", "        if False and check is not None", "slaves"),
-    # the FMI 3 twin (src/legsea_fmi3), through its built FMUs
-    _m("fmi3.new_sample_hook", FMI3, "                self.state = latch(self.state, list(self._u))", "                pass", "fmi3"),
-    _m("fmi3.state.internal_not_saved", FMI3, '"state": copy.deepcopy(self.state)', '"state": None', "fmi3"),
-    _m("fmi3.dependencies_dropped", FMI3, "tuple(d for d in ins if d in deps)", "tuple(d for d in ins if d in deps)[:1]", "fmi3"),
-    _m("fmi3.output_index_shift", FMI3, "        return float(self._ev[0][i])", "        return float(self._ev[0][i - 1])", "fmi3"),
-    _m("fmi3.error_still_steps", FMI3, "                     Fmi3Status.error)\n            return False", "                     Fmi3Status.error)\n            return True", "fmi3"),
+    # the slaves are ComponentSlave (src/legsea_fmi) over the declarations (src/legsea_core/components.py);
+    # the behaviour both FMI versions share is src/legsea_fmi_common, mutated here through the FMI 2 FMUs
+    _m("slave.output_index_shift", COMMON, "        return float(self._ev[0][i])", "        return float(self._ev[0][i - 1])", "slaves"),
+    _m("slave.state.internal_not_saved", COMMON, '"state": copy.deepcopy(self.state)', '"state": None', "slaves"),
+    _m("slave.inputs_not_stale", COMMON, "            self._ev_inputs_stale = True", "            pass", "slaves"),
+    _m("slave.feedthrough_ignored", COMMON, "(self._ev_inputs_stale and self._direct[i])", "(self._ev_inputs_stale and False)", "slaves"),
+    _m("slave.new_sample_hook", COMMON, "                self.state = latch(self.state, list(self._u))", "                pass", "slaves"),
+    _m("slave.error_still_steps", COMMON, "{self.error}\")\n            return False", "{self.error}\")\n            return True", "slaves"),
+    _m("slave.step_rejected_ok", COMMON, "            self._fail(str(exc))\n            return False", "            self._fail(str(exc))\n            return True", "slaves"),
+    _m("slave.non_finite_passes", COMMON, "            if not math.isfinite(v):", "            if math.isnan(v) and False:", "slaves"),
+    _m("slave.experiment_not_checked", COMMON, "        if check is not None and self.error is None", "        if False and check is not None", "slaves"),
+    _m("slave.fmi2.stop_time_dropped", FMI, 'self._exit_initialization(getattr(self, "_stop", None))', "self._exit_initialization(None)", "slaves"),
+    _m("slave.fmi2.error_not_logged", FMI, "self.log(message, Fmi2Status.error)", "self.log(message, Fmi2Status.warning)", "slaves"),
+    # the FMI 3 adapter (src/legsea_fmi3), through its built FMUs (its tests compare them with the
+    # FMI 2 builds, so a mutant of the shared behaviour changes both alike: those are the slaves group's)
+    _m("fmi3.modelstructure_dependencies", FMI3, "d = sorted(vr[i] for i in self._dependencies.get(n, ()))", "d = []", "fmi3"),
+    _m("fmi3.start_time_not_checked", FMI3, "        if current_time != self.time:", "        if False:", "fmi3"),
+    _m("fmi3.float64_not_served", FMI3, "        return self._get_values(vrs)", "        return [0.0 for _ in vrs]", "fmi3"),
+    _m("fmi3.inputs_not_set", FMI3, "        self._set_values(vrs, values)", "        pass", "fmi3"),
     _m("slave.plant.singularity_check", "src/legsea_core/components.py", "lever <= 1e-3", "lever <= -1e-3", "slaves"),
     # ------------------------------------------------------------------ comparison (cosim/compare.py, cli)
     _m("cmp.dt.min", CMP, "dt = max(tol.atol_t, tol.rtol_t", "dt = min(tol.atol_t, tol.rtol_t", "compare"),

@@ -1,0 +1,253 @@
+"""legsea_fmi_common: what an FMU instance of a component does, for any FMI version (layer 2).
+
+:class:`ComponentInstance` is the behaviour shared by the FMI 2.0 base class
+(:class:`legsea_fmi.ComponentSlave`, pythonfmu) and the FMI 3.0 one
+(:class:`legsea_fmi3.ComponentSlave3`, pythonfmu3); each of those only registers the
+variables in its library's types, writes its modelDescription and maps its FMI calls
+onto the methods below. This module imports no FMI library (an FMI 3 FMU bundles it
+without pythonfmu, an FMI 2 one without pythonfmu3) and no physics: the component's
+declaration (:class:`legsea_core.component.Component`) brings the functions.
+
+The contract (the full text is :mod:`legsea_fmi`'s docstring):
+
+- parameters are held flattened by path (``self._p``), applied lazily
+  (:meth:`_apply_parameters`: ``constants``, and before initialization the initial state);
+- the component's ``evaluate`` runs at most once per (state, inputs, sample interval):
+  outputs are served from the last evaluation; setting an input to a *different* value
+  makes only the outputs with direct feedthrough stale (:meth:`_output`, :meth:`_set_input`);
+  ``step`` reuses that evaluation when the component's step needs it;
+- the first input set of a new sample calls the component's ``latch``
+  (:meth:`_open_sample`);
+- an error (bad parameter, rejected or failed step, non-finite output) is logged once
+  through :meth:`_log_error` (the adapter's FMI status) and stops the instance: outputs
+  then read NaN and every step returns False (fmi2Discard / fmi3Discard); no Python
+  exception reaches the C layer;
+- the FMU state (:meth:`_get_fmu_state`, :meth:`_set_fmu_state`) holds the parameters,
+  inputs, the component's state, time and flags.
+
+Adapters implement ``_log_error(message)`` and ``_set_other(vr, value)`` (a Real/Float64
+that is neither an input nor an output: a parameter, set through the library's own
+setter), may override ``_first_step_problem(current_time)`` (FMI 3: the start time
+pythonfmu3 drops), and call ``_init_instance()`` at the end of their ``__init__``, after
+registering the inputs (``self._u``, ``self._vr_in``) and outputs (``self._vr_out``,
+``self._direct``).
+"""
+from __future__ import annotations
+
+import copy
+import math
+from typing import Any, Dict, List, Optional, Sequence
+
+from legsea_core.component import Component, StepRejected
+
+__all__ = ["ComponentInstance", "check_declaration"]
+
+
+def check_declaration(cls) -> Component:
+    """The class statement's checks (both FMI versions): a Component, and the class named after it."""
+    decl = cls.component
+    if not isinstance(decl, Component):
+        raise TypeError(f"{cls.__name__}.component must be a legsea_core Component, got {decl!r}")
+    if cls.__name__ != decl.name:
+        raise TypeError(f"slave class {cls.__name__!r} must be named after its component {decl.name!r}")
+    return decl
+
+
+class ComponentInstance:
+    """The FMI-version-independent behaviour of a slave of ``component`` (module docstring)."""
+
+    component: Optional[Component] = None
+
+    # ------------------------------------------------------------------ set-up (called by the adapter)
+
+    def _init_parameters(self) -> None:
+        """The flattened parameter values keyed by (group index,) + path, from the dataclass defaults."""
+        self._pvars = self.component.variables()
+        self._p: Dict[tuple, Any] = {v.path: v.start for v in self._pvars}
+
+    def _init_instance(self) -> None:
+        decl = self.component
+        ins = decl.input_names()
+        self._dependencies = {o: tuple(d for d in ins if d in deps) for o, deps in decl.feedthrough.items()}
+        self.state: Any = None
+        self.time = getattr(self, "time", 0.0)
+        self.constants_: Any = None
+        self.error: Optional[str] = None
+        self._initialized = False
+        self._stepped = False
+        self._params_changed = True
+        self._sample_open = True        # inputs may be set without starting a new sample
+        self._ev = None                 # (y, aux) of the last evaluation, for self.state
+        self._ev_h: Optional[float] = None
+        self._ev_inputs_stale = False   # an input changed since that evaluation
+
+    def _set_parameter(self, path: tuple, value) -> None:
+        self._p[path] = value
+        self._params_changed = True
+
+    # ------------------------------------------------------------------ hooks of the adapter
+
+    def _log_error(self, message: str) -> None:          # pragma: no cover - adapters override
+        raise NotImplementedError
+
+    def _set_other(self, vr: int, value) -> None:        # pragma: no cover - adapters override
+        raise NotImplementedError
+
+    def _first_step_problem(self, current_time: float) -> Optional[str]:
+        return None
+
+    # ------------------------------------------------------------------ errors
+
+    def _fail(self, message: str) -> None:
+        if self.error is None:
+            self.error = message
+            self._log_error(f"{self.instance_name}: {message}")
+
+    # ------------------------------------------------------------------ parameters and evaluation
+
+    def _apply_parameters(self) -> None:
+        self._params_changed = False
+        decl = self.component
+        try:
+            groups = decl.groups_from(self._p)
+            self.constants_ = decl.constants(*groups)
+            self.error = None
+            if not self._initialized:
+                self.state = decl.initial_state(self.constants_, self.time)
+        except Exception as exc:   # never let an exception reach the C layer
+            self.constants_ = None
+            self.error = None
+            self._fail(str(exc))
+        self._ev = None
+
+    def _evaluate(self, h: float):
+        self._ev = self.component.evaluate(self.constants_, self.state, self._u, h)
+        self._ev_h = h
+        self._ev_inputs_stale = False
+        return self._ev
+
+    def _output(self, i: int) -> float:
+        if self._params_changed:
+            self._apply_parameters()
+        if self.error is not None:
+            return math.nan
+        if self._ev is None or (self._ev_inputs_stale and self._direct[i]):
+            try:
+                self._evaluate(self.component.sample_interval(self.state))
+            except Exception as exc:
+                self._fail(f"computing outputs failed: {exc}")
+                return math.nan
+        return float(self._ev[0][i])
+
+    def _set_input(self, i: int, value) -> None:
+        value = float(value)
+        if value != self._u[i] or value != value:
+            self._u[i] = value
+            self._ev_inputs_stale = True
+
+    def _open_sample(self) -> None:
+        """The first input set after a step (or initialization) starts a new sample: latch."""
+        if not self._sample_open:
+            self._sample_open = True
+            latch = self.component.latch
+            if latch is not None and self.state is not None and self.error is None:
+                self.state = latch(self.state, list(self._u))
+                self._ev = None
+
+    # ------------------------------------------------------------------ the FMI calls, version-free
+
+    def _enter_initialization(self) -> None:
+        if not self._initialized:
+            self._params_changed = True   # the initial state is taken at the start time
+
+    def _exit_initialization(self, stop: Optional[float]) -> None:
+        if self._params_changed:
+            self._apply_parameters()
+        check = self.component.check_experiment
+        if check is not None and self.error is None and self.constants_ is not None:
+            try:
+                check(self.constants_, self.time, stop)
+            except Exception as exc:   # refused: logged as an FMI error, never raised into the C layer
+                self._fail(str(exc))
+        self._initialized = True
+        self._sample_open = False
+
+    def _get_values(self, vrs: Sequence[int]) -> List[float]:
+        out, ins, g = self._vr_out, self._vr_in, self.vars
+        vals = []
+        for vr in vrs:
+            i = out.get(vr)
+            if i is not None:
+                vals.append(self._output(i))
+            else:
+                j = ins.get(vr)
+                vals.append(self._u[j] if j is not None else float(g[vr].getter()))
+        return vals
+
+    def _set_values(self, vrs: Sequence[int], values: Sequence[float]) -> None:
+        self._open_sample()
+        ins = self._vr_in
+        for vr, v in zip(vrs, values):
+            i = ins.get(vr)
+            if i is not None:
+                self._set_input(i, v)
+            else:
+                self._set_other(vr, v)
+
+    def _do_step(self, current_time: float, step_size: float) -> bool:
+        if self._params_changed:
+            self._apply_parameters()
+        if self.error is None and not self._stepped:
+            problem = self._first_step_problem(current_time)
+            if problem:
+                self._fail(problem)
+        if self.error is not None:
+            self._log_error(f"{self.instance_name}: cannot step at t={round(current_time, 12)!r}: {self.error}")
+            return False
+        self._sample_open = False
+        decl = self.component
+        try:
+            aux = None
+            if decl.step_uses_evaluation:
+                if self._ev is None or self._ev_inputs_stale or self._ev_h != step_size:
+                    self._evaluate(step_size)
+                aux = self._ev[1]
+            self.state = decl.step(self.constants_, self.state, self._u, current_time, step_size, aux)
+            self.time = current_time + step_size
+            self._stepped = True
+            self._evaluate(decl.sample_interval(self.state))
+        except StepRejected as exc:
+            self._ev = None
+            self._fail(str(exc))
+            return False
+        except Exception as exc:
+            self._ev = None
+            self._fail(f"step at t={round(current_time, 12)!r} failed: {exc}")
+            return False
+        for name, v in zip(decl.output_names(), self._ev[0]):
+            if not math.isfinite(v):
+                self._fail(f"non-finite output {name}={v!r} after the step at t={round(current_time, 12)!r} "
+                           f"(h={step_size!r})")
+                return False
+        return True
+
+    # ------------------------------------------------------------------ FMU state
+
+    def _get_fmu_state(self):
+        return {"parameters": [[list(p), v] for p, v in self._p.items()],
+                "inputs": list(self._u), "state": copy.deepcopy(self.state), "time": self.time,
+                "initialized": self._initialized, "stepped": self._stepped,
+                "sample_open": self._sample_open, "error": self.error}
+
+    def _set_fmu_state(self, st) -> None:
+        self._p = {tuple(p): v for p, v in st["parameters"]}
+        self._u = list(st["inputs"])
+        self._initialized = st["initialized"]
+        self._stepped = st.get("stepped", self._initialized)
+        self._sample_open = st["sample_open"]
+        self.time = st["time"]
+        # constants are rebuilt from the restored parameters, then the state is restored
+        self._apply_parameters()
+        self.state = copy.deepcopy(st["state"])
+        self.error = st["error"] if self.error is None else self.error
+        self._ev = None
