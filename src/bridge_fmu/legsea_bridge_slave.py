@@ -1,8 +1,11 @@
 """NetworkBridge FMU: the plant on a remote endpoint over UDP (docs/hil.md).
 
 Variables from the declaration (legsea_core.bridge.BRIDGE); the I/O is in the bundled
-legsea_bridge_link. Initialization ends with the handshake (the rig's outputs at the
-start time); each do_step sends the inputs and takes the reply as the outputs. A reply
+legsea_bridge_link. The handshake (the rig's outputs at the start time) is made at the first
+read of an output in initialization mode, so those outputs are the rig's start state already
+there (a controller initialized from them computes its first command from it, not from
+zeros), or else when initialization ends; each do_step sends the inputs and takes the reply
+as the outputs. A reply
 that does not arrive within ``timeout``: ``policy=hold`` keeps the last sample and
 counts it in ``lost_packets``; ``policy=fail`` fails the step (fmi2Discard, logged).
 """
@@ -20,21 +23,40 @@ class NetworkBridge(ComponentSlave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self._net = None
+        self._net_params = None
         self._seq = 0
+
+    def _connect(self):
+        """The handshake with the parameters in force; the welcome's values become the outputs."""
+        p = self.constants_
+        if self._net is not None:          # parameters changed after an earlier handshake
+            self._net.close()
+            self._net = None
+        try:
+            net = _link.Link(p.host, int(p.port), p.timeout, p.connect_timeout)
+            y0 = net.hello(_bridge.split(p.inputs), _bridge.split(p.outputs), self.time)
+        except _link.LinkError as exc:
+            self._fail(str(exc))
+            return
+        self._net, self._net_params = net, p
+        self.state = _bridge.with_sample(p, self.state, y0)
+        self._ev = None
+
+    def _output(self, i):
+        # in initialization mode the outputs are the rig's at the start time: handshake at the first read
+        if not self._initialized and self._net is None and self.error is None:
+            if self._params_changed:
+                self._apply_parameters()
+            if self.error is None:
+                self._connect()
+        return super()._output(i)
 
     def exit_initialization_mode(self):
         super().exit_initialization_mode()
         if self.error is not None:
             return
-        p = self.constants_
-        try:
-            self._net = _link.Link(p.host, int(p.port), p.timeout, p.connect_timeout)
-            y0 = self._net.hello(_bridge.split(p.inputs), _bridge.split(p.outputs), self.time)
-        except _link.LinkError as exc:
-            self._fail(str(exc))
-            return
-        self.state = _bridge.with_sample(p, self.state, y0)
-        self._ev = None
+        if self._net is None or self._net_params is not self.constants_:
+            self._connect()
 
     def do_step(self, current_time, step_size):
         if self._params_changed:

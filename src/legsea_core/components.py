@@ -1,7 +1,9 @@
-"""The five components, each declared once, and the walking loop's wiring.
+"""The six components, each declared once, and the walking loop's wiring.
 
 ``PLANT`` (LegSeaPlant), ``MRAC`` (MracBacksteppingController), ``PID``
-(PidController), ``GAIT`` (GaitReference), ``SIGNAL`` (SignalSource): see
+(PidController), ``GAIT`` (GaitReference), ``SIGNAL`` (SignalSource), ``DELAY``
+(SampleDelay: the plant's outputs one communication step late, the rig's measurement
+delay of docs/hil.md): see
 :class:`legsea_core.component.Component` for what a declaration holds and
 legsea_fmi.ComponentSlave for the FMU built from it. ``WIRES`` is the walking
 loop (reference -> controller <-> plant), used by the in-process loop
@@ -171,7 +173,58 @@ SIGNAL = Component(
     constants=lambda p: p, initial_state=lambda p, t0: [t0],
     evaluate=lambda p, s, u, h: ((_signal.value(p, s[0]),), None), step=lambda p, s, u, t, h, aux: [t + h])
 
-COMPONENTS: Dict[str, Component] = {c.name: c for c in (PLANT, MRAC, PID, GAIT, SIGNAL)}
+# ------------------------------------------------------------------------------ the rig's delay
+
+# SampleDelay: the plant's outputs one communication step late -- what `cosim rig` behind the
+# NetworkBridge gives the controller (docs/hil.md, "The exact simulated counterpart").
+# Inputs <name>_in (the plant's outputs), outputs <name> (the same signals, delayed), so the
+# controller reads it by the plant's names. State: [primed, outputs..., held inputs...].
+# - initialization: outputs = inputs (y_0); the first ``latch`` (the first input set after
+#   initialization, with the inputs of initialization) primes the state with them;
+# - doStep(t_k, h): outputs := the inputs held from the step before; held := the inputs now.
+# No direct feedthrough after initialization: the outputs are state (ModelStructure: Outputs
+# without dependencies; InitialUnknowns depend on the inputs, the FMI 2 default).
+DELAY_INPUTS = tuple(Signal(f"{s.name}_in", s.unit, f"{s.description}: the plant's value now")
+                     for s in PLANT_OUTPUTS)
+DELAY_OUTPUTS = tuple(Signal(s.name, s.unit, f"{s.description}: the value held one communication step")
+                      for s in PLANT_OUTPUTS)
+_N_DELAY = len(PLANT_OUTPUTS)
+
+
+def _delay_initial(k, t0):
+    return [0.0] * (1 + 2 * _N_DELAY)        # not primed: the outputs are the inputs
+
+
+def _delay_primed(u):
+    return [1.0] + [float(v) for v in u] + [float(v) for v in u]
+
+
+def _delay_evaluate(k, s, u, h):
+    return (tuple(s[1:1 + _N_DELAY]) if s[0] else tuple(u)), None
+
+
+def _delay_latch(s, u_previous):
+    return s if s[0] else _delay_primed(u_previous)
+
+
+def _delay_step(k, s, u, t, h, aux):
+    if not s[0]:          # no input set since initialization: they are still the initial ones
+        s = _delay_primed(u)
+    return [1.0] + list(s[1 + _N_DELAY:]) + [float(v) for v in u]
+
+
+DELAY = Component(
+    name="SampleDelay",
+    description=("The plant's measured outputs one communication step late: after doStep(t_k, h) the "
+                 "outputs are the inputs of the step before (the rig's measurement delay, docs/hil.md); "
+                 "at initialization the outputs are the inputs."),
+    parameters=(),
+    inputs=DELAY_INPUTS, outputs=DELAY_OUTPUTS,
+    feedthrough={},   # outputs are state (after initialization)
+    constants=lambda: (), initial_state=_delay_initial, evaluate=_delay_evaluate, step=_delay_step,
+    latch=_delay_latch)
+
+COMPONENTS: Dict[str, Component] = {c.name: c for c in (PLANT, MRAC, PID, GAIT, SIGNAL, DELAY)}
 
 # ------------------------------------------------------------------------------ the walking loop
 

@@ -24,7 +24,8 @@ What :class:`ComponentSlave` derives from the component's declaration
   feedthrough, InitialUnknowns) and UnitDefinitions, so ``fmpy validate`` passes;
 - evaluation once per sample: the component's ``evaluate`` runs at most once per
   (state, inputs, sample interval); ``get_real`` serves its outputs; setting an input
-  makes only the outputs with direct feedthrough stale, and only when the value changed;
+  makes only the outputs with direct feedthrough stale (in initialization mode: every output),
+  and only when the value changed;
   ``do_step`` reuses the evaluation the outputs were served from when the step needs it;
 - ``latch`` on the first input set of a new sample;
 - FMU state get/set/serialize of the parameters, inputs, the component's state, time
@@ -253,7 +254,10 @@ class ComponentSlave(Fmi2Slave):
             self._apply_parameters()
         if self.error is not None:
             return math.nan
-        if self._ev is None or (self._ev_inputs_stale and self._direct[i]):
+        # in initialization mode every output may depend on the inputs (InitialUnknowns without
+        # dependencies: on all knowns), e.g. SampleDelay's outputs are its inputs until it is primed
+        if self._ev is None or (self._ev_inputs_stale and self._direct[i]) or \
+                (self._ev_inputs_stale and not self._initialized):
             try:
                 self._evaluate(self.component.sample_interval(self.state))
             except Exception as exc:

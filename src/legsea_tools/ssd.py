@@ -10,7 +10,9 @@ walking_robust.ssd (the recommended robust adaptation, 600 s) and
 walking_tracking.ssd (the same with the tracking mode on), walking_fmi3.ssd (walking.ssd
 with the FMI 3.0 builds of the same FMUs, fmus/fmi3/), and walking_bindings.ssd
 (parameter bindings that differ from the FMUs' defaults: damping, start angle, gait
-period; the cross-tool test of bindings). The comparison study writes variants of them
+period; the cross-tool test of bindings), walking_hil.ssd (the plant on a rig behind the
+NetworkBridge FMU) and walking_delayed.ssd (its simulated counterpart: walking.ssd with the
+plant's outputs through a SampleDelay, docs/hil.md). The comparison study writes variants of them
 (plant parameters off, a disturbance) into its output folder. The test suite checks
 that the shipped files are what this module writes.
 
@@ -34,7 +36,7 @@ from xml.sax.saxutils import quoteattr
 from . import ROOT
 
 from legsea_core.bridge import COUNTERS
-from legsea_core.components import GAIT, MRAC, PID, PLANT, SIGNAL, wires_for
+from legsea_core.components import DELAY, GAIT, MRAC, PID, PLANT, SIGNAL, wires_for
 
 # everything below comes from the component declarations (legsea_core.components)
 # the C FMUs (legsea_tools.native) mirror their declaration's variables
@@ -60,6 +62,10 @@ OMS_MASTER = "oms-ma"
 OMS_TOLERANCE = 1e-4      # OMSimulator's default; a fixed-step master does not use it
 # walking_hil.ssd: the bridge's parameters, pointed at `cosim rig`'s default address (docs/hil.md)
 BRIDGE_PARAMETERS = {"host": "127.0.0.1", "port": 50510.0, "timeout": 0.0008, "policy": "hold"}
+# walking_delayed.ssd: the SampleDelay between the plant and what reads it, stepped right after the
+# plant, so that after doStep k it holds the plant's outputs at t_k -- the NetworkBridge's behind
+# `cosim rig` (docs/hil.md, "The exact simulated counterpart"); the order is written in the file
+DELAY_ORDER = ("reference", "disturbance", "plant", "delay", "controller")
 
 
 def _connectors(role, component, wires):
@@ -82,6 +88,8 @@ SHIPPED = {"walking.ssd": dict(controller="mrac", plant="python"),
            "walking_native.ssd": dict(controller="mrac_native", plant="native", reference="native"),
            "walking_native_plant.ssd": dict(controller="mrac", plant="native"),
            "walking_hil.ssd": dict(controller="mrac", plant="bridge"),
+           # the simulated counterpart of walking_hil.ssd against `cosim rig` (docs/hil.md)
+           "walking_delayed.ssd": dict(controller="mrac", plant="python", delay=True),
            "walking_long.ssd": dict(controller="mrac", plant="python", stop=600.0),
            "walking_robust.ssd": dict(controller="mrac", plant="python", stop=600.0,
                                       parameters={"controller": dict(ROBUST)}),
@@ -97,11 +105,14 @@ SHIPPED = {"walking.ssd": dict(controller="mrac", plant="python"),
 def walking_ssd(controller: str = "mrac", plant: str = "python", fmu_dir: str = "../fmus",
                 parameters: Optional[Mapping[str, Mapping[str, float]]] = None,
                 disturbance: Optional[Mapping[str, float]] = None, stop: float = 10.0,
-                step: float = 1e-3, name: str = "walking", reference: str = "python", fmi: int = 2) -> str:
+                step: float = 1e-3, name: str = "walking", reference: str = "python", fmi: int = 2,
+                delay: bool = False) -> str:
     """The .ssd text. ``disturbance``: parameters of the SignalSource wired to plant.tau_D
     (None: its defaults, y = 0). ``reference``/``plant`` 'native' and controller 'mrac_native'
     take the C FMUs; with all three native the disturbance source is the C one too.
-    ``fmi=3``: the FMI 3.0 builds of the Python FMUs, in ``fmu_dir``/fmi3."""
+    ``fmi=3``: the FMI 3.0 builds of the Python FMUs, in ``fmu_dir``/fmi3. ``delay``: every
+    plant output passes through a SampleDelay (instance ``delay``, stepped right after the
+    plant: ``DELAY_ORDER``) before whatever reads it -- walking_delayed.ssd."""
     if fmi not in (2, 3) or (fmi == 3 and "native" in (plant, reference, controller)):
         raise ValueError(f"fmi must be 2, or 3 with the Python FMUs only; got fmi={fmi!r}")
     if fmi == 3:
@@ -115,15 +126,25 @@ def walking_ssd(controller: str = "mrac", plant: str = "python", fmu_dir: str = 
         params.setdefault(comp, {}).update(values)
     wires = list(wires_for({"reference": GAIT, "controller": _DECL[controller], "plant": PLANT}))
     wires.append(DISTURBANCE_WIRE)
+    if delay:
+        if plant != "python" or fmi != 2:
+            raise ValueError(f"delay=True takes the Python FMI 2 plant; got plant={plant!r}, fmi={fmi!r}")
+        # the delay's outputs have the plant's names: every wire from the plant now starts at the delay
+        wires = [("delay", o, b, i) if a == "plant" else (a, o, b, i) for a, o, b, i in wires]
+        wires += [("plant", s.name, "delay", f"{s.name}_in") for s in PLANT.outputs]
     native = reference == "native" and plant == "native" and controller.endswith("_native")
     comps = [("reference", REFERENCES[reference], _connectors("reference", GAIT, wires)),
              ("controller", CONTROLLERS[controller], _connectors("controller", _DECL[controller], wires)),
              ("plant", PLANTS[plant], _connectors("plant", PLANT, wires)
               + ([(s.name, "output") for s in COUNTERS] if plant == "bridge" else [])),
              ("disturbance", SIGNALS["native" if native else "python"], _connectors("disturbance", SIGNAL, wires))]
+    if delay:
+        comps.insert(3, ("delay", DELAY.name, _connectors("delay", DELAY, wires)))
     what = {"mrac": "MRAC back-stepping controller", "pid": "cascade PID controller",
             "mrac_native": "MRAC back-stepping controller"}[controller]
     lang = {"native": "C", "bridge": "on a rig, through NetworkBridge: run `cosim rig` first"}.get(plant, "Python")
+    if delay:
+        lang = "Python; its outputs one step late through SampleDelay, like walking_hil.ssd's rig"
     if fmi == 3:
         lang = "Python, FMI 3.0"
     if reference == "native" or controller.endswith("_native"):
@@ -169,7 +190,8 @@ def walking_ssd(controller: str = "mrac", plant: str = "python", fmu_dir: str = 
             f'  <ssd:DefaultExperiment startTime="0.0" stopTime="{float(stop)!r}">',
             "    <ssd:Annotations>",
             '      <ssc:Annotation type="org.cosim.master">',
-            f'        <cosim:Settings stepSize="{float(step)!r}" algorithm="gauss-seidel"/>',
+            f'        <cosim:Settings stepSize="{float(step)!r}" algorithm="gauss-seidel"'
+            + (f' order="{",".join(DELAY_ORDER)}"' if delay else "") + "/>",
             "      </ssc:Annotation>",
             "      <!-- the same step for libcosim (Open Simulation Platform), which steps FMUs as a Jacobi master.",
             "           libcosim's reader needs the osp namespace declared on the root element. -->",
