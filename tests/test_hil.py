@@ -131,22 +131,44 @@ def test_bridge_is_the_plant_one_step_late_exactly(built_fmus, rig, tmp_path):
     assert np.ptp(sim["plant.phi"]) > 1e-3                         # the plant did move
 
 
-def test_walking_hil_in_real_time_against_the_rig(built_fmus, rig, tmp_path, capsys):
-    """walking_hil.ssd against the paced rig, the master paced (--realtime), 1 s. The loop has
-    one step more delay than walking.ssd (the bridge's outputs at t_k+1 are the plant's at t_k),
-    so it is a different discrete loop: it is compared with walking.ssd run with Jacobi (whose
-    plant also steps with the controller's output of a step before), the plant's signals taken
-    one step earlier. Measured here: max |d phi| 7.2e-4 rad in the start transient, without
-    lost packets; the default tube is NOT met there (docs/hil.md). The reply timeout is 1 s so that
-    a loaded machine delays the loop without losing replies. Asserted: the counters in the
-    CSV and the sidecar, the pacing record, and |d phi| below 2e-3 rad."""
+def _as_delayed(hil):
+    """The HIL result with the bridge's plant signals named as walking_delayed.ssd's delay
+    outputs (the measured plant), its counters left out: the columns walking_delayed has."""
+    cols = {f"plant.{s.name}": f"delay.{s.name}" for s in PLANT.outputs}
+    return hil.drop(columns=["plant.lost_packets", "plant.late_packets"]).rename(columns=cols)
+
+
+def test_walking_hil_against_the_unpaced_rig_is_walking_delayed_bit_for_bit(built_fmus, rig, tmp_path,
+                                                                             scenario_ssd):
+    """No losses (rig unpaced, a long timeout): walking_hil.ssd is walking_delayed.ssd, every
+    signal, bit for bit (the controller's, the reference's, the measured plant's)."""
+    r = rig("--no-pacing")
+    res = simulate(load_system(str(_hil_ssd(tmp_path, built_fmus, r.port))), stop=1.5,
+                   overrides={"plant.timeout": 0.5})
+    assert res.ok, res.message
+    hil = res.df
+    assert hil["plant.lost_packets"].iloc[-1] == 0 and hil["plant.late_packets"].iloc[-1] == 0
+    sim = simulate(load_system(str(scenario_ssd("walking_delayed"))), stop=1.5).df
+    hil = _as_delayed(hil)
+    cols = [c for c in hil.columns if c != "time"]
+    assert len(cols) == 24 and set(cols) <= set(sim.columns)
+    assert len(hil) == len(sim) == 1501
+    for c in ["time"] + cols:
+        np.testing.assert_array_equal(hil[c].to_numpy(), sim[c].to_numpy(), err_msg=c)
+    assert np.ptp(sim["delay.phi"]) > 0.1                       # the leg did walk
+
+
+def test_walking_hil_in_real_time_against_the_rig(built_fmus, rig, tmp_path, capsys, scenario_ssd):
+    """walking_hil.ssd against the paced rig, the master paced (--realtime), 1 s, compared with
+    its simulated counterpart walking_delayed.ssd (the plant's outputs one step late, docs/hil.md)
+    inside the default tube of `cosim compare`, every signal. The reply timeout is 1 s (not
+    walking_hil's 0.8 ms) so that a loaded machine delays the loop without losing replies;
+    measured here: 0 lost, max |d phi| = 0 (the lossless loop is walking_delayed exactly).
+    Asserted: the counters in the CSV and the sidecar, the pacing record, the tube."""
     r = rig()
     out = tmp_path / "hil.csv"
     p = subprocess.run([sys.executable, "-m", "cosim", "run", str(_hil_ssd(tmp_path, built_fmus, r.port)),
                         "--stop", "1", "--realtime", "--out", str(out), "--no-plots", "--transient", "0",
-                        # a reply is waited for up to 1 s (not walking_hil's 0.8 ms): a loaded
-                        # machine delays the loop but loses no reply, so the result is that of
-                        # the lossless loop; the pacing record shows what the delays cost
                         "--set", "plant.timeout=1.0"],
                        capture_output=True, text=True)
     assert p.returncode == 0, p.stderr
@@ -156,20 +178,17 @@ def test_walking_hil_in_real_time_against_the_rig(built_fmus, rig, tmp_path, cap
     assert side["metrics"]["plant.lost_packets"] == lost and side["metrics"]["plant.late_packets"] == late
     assert f"plant.lost_packets: {lost}" in p.stderr
     assert side["realtime"]["paced_steps"] == 1000
-    ssd = (ROOT / "scenarios" / "walking.ssd").read_text().replace('source="../fmus/', f'source="{built_fmus}/')
-    (tmp_path / "walking.ssd").write_text(ssd)
-    ref = simulate(load_system(str(tmp_path / "walking.ssd")), stop=1.0, algorithm="jacobi").df
-    cols = [f"plant.{s.name}" for s in PLANT.outputs]
-    shifted = hil[cols].shift(-1).iloc[:-1]
-    d_phi = float(np.max(np.abs(shifted["plant.phi"].to_numpy() - ref["plant.phi"].to_numpy()[:-1])))
-    c = compare_frames(pd.concat([hil[["time"]].iloc[:-1], shifted], axis=1), ref[["time"] + cols].iloc[:-1],
-                       tolerance=Tolerance(atol_t=0.02))
+    ref = simulate(load_system(str(scenario_ssd("walking_delayed"))), stop=1.0).df
+    test = _as_delayed(hil)
+    d_phi = float(np.max(np.abs(test["delay.phi"].to_numpy() - ref["delay.phi"].to_numpy())))
+    c = compare_frames(test, ref[[c for c in ref.columns if c in test.columns]], tolerance=Tolerance())
     rt = side["realtime"]
     with capsys.disabled():
-        print(f"\n  walking_hil 1 s vs rig: {lost} lost, {late} late replies; lateness p99 "
-              f"{rt['p99_lateness_s'] * 1e3:.3f} ms; max |d phi| vs Jacobi {d_phi:.3g} rad; "
-              f"{len(c.failed)} of {len(c.signals)} plant signals outside the tube (atol_t 20 ms)")
-    assert d_phi < 2e-3
+        print(f"\n  walking_hil 1 s in real time vs walking_delayed: {lost} lost, {late} late replies; "
+              f"lateness p99 {rt['p99_lateness_s'] * 1e3:.3f} ms; max |d phi| {d_phi:.3g} rad; "
+              f"{len(c.signals) - len(c.failed)} of {len(c.signals)} signals inside the default tube")
+    assert len(c.signals) == 24
+    assert c.passed, [(s.name, s.reason) for s in c.failed]
 
 
 def test_dropped_replies_are_held_and_counted(built_fmus, rig, tmp_path):

@@ -17,6 +17,7 @@ GROUPS = {
     "master": ["tests/test_master_loop.py", "tests/test_master.py"],
     "hil": ["tests/test_realtime.py", "tests/test_hil.py", "tests/test_interop.py"],
     "fmi3": ["tests/test_fmi3_builds.py"],
+    "delay": ["tests/test_delay.py"],
 }
 
 GEO = "src/legsea_core/geometry.py"
@@ -36,6 +37,7 @@ CLI = "cosim/cli.py"
 MASTER = "cosim/master.py"
 LINK = "src/bridge_fmu/legsea_bridge_link.py"
 SHIM = "src/pyshim/legsea_pyshim.c"
+BRIDGE = "src/bridge_fmu/legsea_bridge_slave.py"
 
 
 def _m(name, file, old, new, group):
@@ -203,4 +205,16 @@ MUTANTS = [
     _m("hil.lost_not_counted", LINK, "self.lost += 1", "self.lost += 0", "hil"),
     _m("hil.late_not_counted", LINK, "self.late += 1", "self.late += 0", "hil"),
     _m("hil.shim_no_pythonhome", SHIM, 'setenv("PYTHONHOME", home, 0)', "(void)0", "hil"),
+    _m("hil.welcome_only_at_exit", BRIDGE, "if not self._initialized and self._net is None and self.error is None:",
+       "if False:", "hil"),
+    # ------------------------------------------------------------------ SampleDelay (docs/hil.md)
+    _m("delay.no_shift", COMPS, "return [1.0] + list(s[1 + _N_DELAY:]) + [float(v) for v in u]",
+       "return [1.0] + [float(v) for v in u] + [float(v) for v in u]", "delay"),
+    _m("delay.outputs_not_shifted", COMPS, "return [1.0] + list(s[1 + _N_DELAY:]) + [float(v) for v in u]",
+       "return [1.0] + list(s[1:1 + _N_DELAY]) + [float(v) for v in u]", "delay"),
+    _m("delay.not_primed", COMPS, "return s if s[0] else _delay_primed(u_previous)", "return s", "delay"),
+    _m("delay.no_initial_feedthrough", COMPS, "if s[0] else tuple(u)), None", "if s[0] else tuple(s[1:8])), None",
+       "delay"),
+    _m("delay.init_inputs_stale_ignored", FMI, "(self._ev_inputs_stale and not self._initialized)", "(False)",
+       "delay"),
 ]
