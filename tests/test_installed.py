@@ -23,7 +23,7 @@ pytestmark = pytest.mark.fmu
 ROOT = Path(__file__).resolve().parents[1]
 SKIP = {".git", ".venv", "fmus", "results", "build", ".pytest_cache", ".hypothesis", "__pycache__"}
 FMUS = ("LegSeaPlant", "MracBacksteppingController", "GaitReference", "PidController",
-        "SignalSource", "NetworkBridge", "LegSeaPlantNative", "MracBacksteppingControllerNative",
+        "SignalSource", "NetworkBridge", "SampleDelay", "LegSeaPlantNative", "MracBacksteppingControllerNative",
         "GaitReferenceNative", "SignalSourceNative", "fmi3/LegSeaPlantNative")
 
 
@@ -62,7 +62,8 @@ def test_the_wheel_carries_the_build_sources(installed):
     names = set(zipfile.ZipFile(installed["wheel"]).namelist())
     for rel in ("src/plant_fmu/legsea_plant_slave.py", "src/controller_fmu/legsea_mrac_slave.py",
                 "src/controller_fmu/legsea_pid_slave.py", "src/reference_fmu/legsea_gait_slave.py",
-                "src/signal_fmu/legsea_signal_slave.py",
+                "src/signal_fmu/legsea_signal_slave.py", "src/delay_fmu/legsea_delay_slave.py",
+                "scenarios/walking_delayed.ssd",
                 "src/plant_fmu3/legsea_plant_slave3.py", "src/controller_fmu3/legsea_mrac_slave3.py",
                 "src/controller_fmu3/legsea_pid_slave3.py", "src/reference_fmu3/legsea_gait_slave3.py",
                 "src/signal_fmu3/legsea_signal_slave3.py", "scenarios/walking_fmi3.ssd", "src/plant_native/legsea_plant_native.c",

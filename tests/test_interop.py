@@ -15,7 +15,8 @@ from cosim.compare import compare_frames, read_result
 
 pytestmark = pytest.mark.fmu
 NAMES = ("LegSeaPlant", "MracBacksteppingController", "GaitReference")
-PYTHON_FMUS = NAMES + ("PidController", "SignalSource")   # every pythonfmu FMU cosim build makes
+# every pythonfmu FMU cosim build makes (but NetworkBridge, which needs a rig)
+PYTHON_FMUS = NAMES + ("PidController", "SignalSource", "SampleDelay")
 
 
 # ------------------------------------------------------------------------------------ libcosim
@@ -80,6 +81,10 @@ def _inputs(name, tmp_path):
         df = pd.DataFrame({"time": t, "r": d["reference.r"], "r_dot": d["reference.r_dot"],
                            "r_ddot": d["reference.r_ddot"], "x1": d["plant.phi"], "x2": d["plant.phi_dot"],
                            "z1": d["plant.tau_sea"], "z2": d["plant.tau_sea_dot"]})
+    elif name == "SampleDelay":
+        df = pd.DataFrame({"time": t, **{f"{n}_in": np.sin((j + 1) * 5 * t + j) for j, n in
+                                         enumerate(("phi", "phi_dot", "tau_sea", "tau_sea_dot", "delta",
+                                                    "L_sea", "F_sea"))}})
     else:
         df = pd.DataFrame({"time": t})
     path = tmp_path / f"{name}_in.csv"
