@@ -24,7 +24,8 @@ What :class:`ComponentSlave` derives from the component's declaration
   feedthrough, InitialUnknowns) and UnitDefinitions, so ``fmpy validate`` passes;
 - evaluation once per sample: the component's ``evaluate`` runs at most once per
   (state, inputs, sample interval); ``get_real`` serves its outputs; setting an input
-  makes only the outputs with direct feedthrough stale, and only when the value changed;
+  makes only the outputs with direct feedthrough stale (in initialization mode: every output),
+  and only when the value changed;
   ``do_step`` reuses the evaluation the outputs were served from when the step needs it;
 - ``latch`` on the first input set of a new sample;
 - FMU state get/set/serialize of the parameters, inputs, the component's state, time

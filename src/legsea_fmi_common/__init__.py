@@ -14,7 +14,8 @@ The contract (the full text is :mod:`legsea_fmi`'s docstring):
   (:meth:`_apply_parameters`: ``constants``, and before initialization the initial state);
 - the component's ``evaluate`` runs at most once per (state, inputs, sample interval):
   outputs are served from the last evaluation; setting an input to a *different* value
-  makes only the outputs with direct feedthrough stale (:meth:`_output`, :meth:`_set_input`);
+  makes only the outputs with direct feedthrough stale (in initialization mode: every
+  output) (:meth:`_output`, :meth:`_set_input`);
   ``step`` reuses that evaluation when the component's step needs it;
 - the first input set of a new sample calls the component's ``latch``
   (:meth:`_open_sample`);
@@ -131,7 +132,10 @@ class ComponentInstance:
             self._apply_parameters()
         if self.error is not None:
             return math.nan
-        if self._ev is None or (self._ev_inputs_stale and self._direct[i]):
+        # in initialization mode every output may depend on the inputs (InitialUnknowns without
+        # dependencies: on all knowns), e.g. SampleDelay's outputs are its inputs until it is primed
+        if self._ev is None or (self._ev_inputs_stale and self._direct[i]) or \
+                (self._ev_inputs_stale and not self._initialized):
             try:
                 self._evaluate(self.component.sample_interval(self.state))
             except Exception as exc:
