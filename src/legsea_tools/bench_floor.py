@@ -130,7 +130,7 @@ def _md(name: str, guid: str, variables: List[dict]) -> str:
 
 
 def build_c_floor(folder: Path) -> Dict[str, Path]:
-    """The three do-nothing C FMUs in ``folder``, on the C FMUs' FMI layer."""
+    """The four do-nothing C FMUs in ``folder``, on the C FMUs' FMI layer."""
     import fmpy
     from fmpy import platform as plat
     from . import native, resources
