@@ -108,7 +108,8 @@ def digest(name: str) -> str:
     for rel, f in _files(name):
         h.update(rel.encode() + b"\0" + f.read_bytes() + b"\0")
     from . import shim
-    h.update(shim.SOURCE_REL.encode() + b"\0" + shim.source().read_bytes() + b"\0")
+    for rel in shim.SOURCES_REL:      # the self-loading shim (both FMI versions share its core)
+        h.update(rel.encode() + b"\0" + resources.source(rel).read_bytes() + b"\0")
     return h.hexdigest()
 
 
@@ -252,6 +253,8 @@ def _build_one3(name: str, dest: Path) -> Path:
     built = Path(path)
     if built.name != f"{base}.fmu":
         raise BuildError(f"{script} produced {built.name}, expected {base}.fmu")
+    from . import shim
+    shim.apply(built)     # self-loading, as the FMI 2 builds: binaries/x86_64-linux/<id>.so is the shim
     _stamp(dest, name).write_text(json.dumps({"digest": digest(name)}) + "\n")
     return built
 

@@ -1,18 +1,23 @@
-"""Make a pythonfmu FMU self-loading: the C shim of src/pyshim becomes its linux64 binary.
+"""Make a pythonfmu or pythonfmu3 FMU self-loading: the C shim of src/pyshim becomes its
+Linux binary.
 
-pythonfmu's binary needs the Python C API from the host process (docs/interop.md).
-:func:`apply` rewrites a built FMU in place:
+pythonfmu's and pythonfmu3's binaries need the Python C API from the host process
+(docs/interop.md). :func:`apply` rewrites a built FMU in place; ``<plat>`` is ``linux64``
+for FMI 2.0, ``x86_64-linux`` for FMI 3.0 (read from its modelDescription.xml):
 
-- ``binaries/linux64/<id>.so`` (pythonfmu's) becomes ``binaries/linux64/<id>_pythonfmu.so``;
+- ``binaries/<plat>/<id>.so`` (pythonfmu's) becomes ``binaries/<plat>/<id>_pythonfmu.so``;
 - the shim, compiled here with the machine's C compiler (``-Wall -Werror``), becomes
-  ``binaries/linux64/<id>.so``; it loads libpython with global symbols, then
-  pythonfmu's library, and forwards every FMI 2.0 function to it;
+  ``binaries/<plat>/<id>.so``; it loads libpython with global symbols, then
+  pythonfmu's library, and forwards every FMI function to it (``legsea_pyshim.c`` for
+  FMI 2.0, ``legsea_pyshim3.c`` for FMI 3.0; both include ``legsea_pyshim_core.h``,
+  which finds and loads libpython);
 - ``resources/legsea_pyshim.txt`` records the building interpreter: ``libpython=`` (its
   shared library), ``home=`` (``sys.base_prefix``, the PYTHONHOME the shim sets when
   the host has none), ``version=``;
-- ``sources/legsea_pyshim.c``, the shim's source, so a user can rebuild it.
+- ``sources/``: the shim's source (its front end and ``legsea_pyshim_core.h``), so a user
+  can rebuild it.
 
-Nothing else changes (modelDescription.xml, resources/, win64 binaries), so the FMU
+Nothing else changes (modelDescription.xml, resources/, Windows binaries), so the FMU
 runs exactly as before in a Python host, where the shim loads nothing.
 """
 from __future__ import annotations
@@ -29,7 +34,11 @@ from typing import Dict, Optional
 
 from . import resources
 
-SOURCE_REL = "src/pyshim/legsea_pyshim.c"
+SOURCE_REL = "src/pyshim/legsea_pyshim.c"        # FMI 2.0
+SOURCE3_REL = "src/pyshim/legsea_pyshim3.c"      # FMI 3.0
+CORE_REL = "src/pyshim/legsea_pyshim_core.h"     # shared: finding and loading libpython
+SOURCES_REL = (SOURCE_REL, SOURCE3_REL, CORE_REL)
+PLATFORM = {2: "linux64", 3: "x86_64-linux"}
 CONFIG = "resources/legsea_pyshim.txt"
 SUFFIX = "_pythonfmu.so"
 
@@ -38,8 +47,13 @@ class ShimError(RuntimeError):
     pass
 
 
-def source() -> Path:
-    return resources.source(SOURCE_REL)
+def source(fmi: int = 2) -> Path:
+    """The shim's front end for FMI ``fmi`` (2 or 3)."""
+    return resources.source(SOURCE3_REL if fmi == 3 else SOURCE_REL)
+
+
+def core() -> Path:
+    return resources.source(CORE_REL)
 
 
 def interpreter() -> Dict[str, str]:
@@ -54,16 +68,19 @@ def interpreter() -> Dict[str, str]:
             "version": f"{sys.version_info.major}.{sys.version_info.minor}"}
 
 
-def compile_shim(out: Path) -> Path:
+def compile_shim(out: Path, fmi: int = 2) -> Path:
+    """Compile the FMI ``fmi`` (2 or 3) shim into ``out``, against fmpy's FMI headers."""
     cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
     if not cc:
         raise ShimError("no C compiler found (set CC, or install gcc)")
     import fmpy
+    src = source(fmi)
     cmd = [cc, "-shared", "-fPIC", "-O2", "-std=c99", "-Wall", "-Werror", "-I",
-           str(Path(fmpy.__file__).parent / "c-code"), str(source()), "-o", str(out), "-ldl", "-lpthread"]
+           str(Path(fmpy.__file__).parent / "c-code"), "-I", str(core().parent), str(src), "-o", str(out),
+           "-ldl", "-lpthread"]
     p = subprocess.run(cmd, capture_output=True, text=True)
     if p.returncode != 0:
-        raise ShimError(f"compiling {source().name} failed: {p.stderr.strip()[-800:]}")
+        raise ShimError(f"compiling {src.name} failed: {p.stderr.strip()[-800:]}")
     return out
 
 
@@ -73,15 +90,17 @@ def is_shimmed(fmu: Path) -> bool:
 
 
 def apply(fmu: Path, shim: Optional[Path] = None) -> Path:
-    """Rewrite ``fmu`` (a pythonfmu .fmu) in place as a self-loading FMU; return it."""
+    """Rewrite ``fmu`` (a pythonfmu or pythonfmu3 .fmu) in place as a self-loading FMU; return it."""
     from fmpy import read_model_description
     fmu = Path(fmu)
-    ident = read_model_description(str(fmu)).coSimulation.modelIdentifier
-    binary = f"binaries/linux64/{ident}.so"
+    md = read_model_description(str(fmu))
+    fmi = 3 if str(md.fmiVersion).startswith("3.") else 2
+    ident = md.coSimulation.modelIdentifier
+    binary = f"binaries/{PLATFORM[fmi]}/{ident}.so"
     info = interpreter()
     with tempfile.TemporaryDirectory(prefix="legsea_shim_") as tmp:
         tmp = Path(tmp)
-        so = Path(shim) if shim is not None else compile_shim(tmp / "shim.so")
+        so = Path(shim) if shim is not None else compile_shim(tmp / "shim.so", fmi)
         out = tmp / fmu.name
         with zipfile.ZipFile(fmu) as zin, zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as zout:
             names = zin.namelist()
@@ -96,6 +115,7 @@ def apply(fmu: Path, shim: Optional[Path] = None) -> Path:
                 zout.writestr(item, data)
             zout.write(so, binary)
             zout.writestr(CONFIG, "".join(f"{k}={v}\n" for k, v in info.items()))
-            zout.write(source(), "sources/legsea_pyshim.c")
+            for f in (source(fmi), core()):
+                zout.write(f, f"sources/{f.name}")
         shutil.move(str(out), str(fmu))
     return fmu
