@@ -11,8 +11,9 @@ Checks, in order, and reports every problem found:
    self-contained); then (for an .fmu file) the FMU is instantiated and
    initialized once with its start values in a child process, so that a slave
    that raises or crashes is caught here and not in a run;
-4. which mode the FMU is in: self-loading (its binary is legsea's shim, which loads
-   libpython itself: resources/legsea_pyshim.txt; docs/interop.md) or plain pythonfmu,
+4. which mode the FMU is in (FMI 2.0 and 3.0 alike): self-loading (its binary is legsea's
+   shim, which loads libpython itself: resources/legsea_pyshim.txt; docs/interop.md) or plain
+   pythonfmu / pythonfmu3,
    where the host must provide libpython; for a plain one, what the host needs: pythonfmu's binary does not link libpython and finds
    the Python C API in the host process. A Python host (fmpy, libcosimpy)
    has it; any other host (a C program, Simulink, OMSimulator) needs
@@ -161,7 +162,7 @@ def diagnose(path: str) -> Tuple[Report, Optional[Dict[str, str]]]:
                     r.bad(p)
             else:
                 r.ok("instantiated and initialized once with its start values (in a child process)")
-        shim = shim_mode(folder, ident)
+        shim = shim_mode(folder, ident, plat, ext)
         if shim is not None:
             r.info(shim[0])
             return r, shim[1]
@@ -180,17 +181,20 @@ def diagnose(path: str) -> Tuple[Report, Optional[Dict[str, str]]]:
 SHIM_CONFIG = ("resources", "legsea_pyshim.txt")
 
 
-def shim_mode(folder: str, ident: str) -> Optional[Tuple[str, Dict[str, str]]]:
-    """For a self-loading FMU (its binary a shim that loads libpython itself): what it will
-    load and what a host needs (nothing, or LEGSEA_LIBPYTHON when the recorded library is
-    not on this machine); None for a plain pythonfmu FMU."""
+def shim_mode(folder: str, ident: str, plat: str = "linux64", ext: str = ".so") \
+        -> Optional[Tuple[str, Dict[str, str]]]:
+    """For a self-loading FMU (its binary a shim that loads libpython itself; FMI 2.0 or 3.0,
+    whose binaries are in ``binaries/<plat>/``): what it will load and what a host needs
+    (nothing, or LEGSEA_LIBPYTHON when the recorded library is not on this machine); None
+    for a plain pythonfmu / pythonfmu3 FMU. The FMU is self-loading when it has
+    resources/legsea_pyshim.txt, the record the shim reads (docs/interop.md)."""
     cfg = os.path.join(folder, *SHIM_CONFIG)
     if not os.path.isfile(cfg):
         return None
     rec = dict(l.split("=", 1) for l in open(cfg).read().splitlines() if "=" in l)
     lib, home = rec.get("libpython", ""), rec.get("home", "")
-    text = (f"mode: self-loading (binaries/linux64/{ident}.so is a shim that loads libpython itself, "
-            f"then {ident}_pythonfmu.so); recorded libpython {lib or '(none)'}, PYTHONHOME {home or '(none)'}")
+    text = (f"mode: self-loading (binaries/{plat}/{ident}{ext} is a shim that loads libpython itself, "
+            f"then {ident}_pythonfmu{ext}); recorded libpython {lib or '(none)'}, PYTHONHOME {home or '(none)'}")
     if lib and os.path.isfile(lib):
         return text + "; this machine has it: a non-Python host needs no environment " \
                       "(LEGSEA_LIBPYTHON overrides the library)", {}
@@ -258,7 +262,7 @@ def main(path: str, env_only: bool = False) -> int:
             print(f"  export {k}={v}")
         print("A Python host (fmpy, libcosimpy, our master) needs nothing more. "
               "Without these, loading fails with \"undefined symbol: _Py_NoneStruct\" (no libpython) "
-              "or fmi2Instantiate fails (no PYTHONHOME).")
+              "or the instantiation fails (no PYTHONHOME).")
     if report.errors:
         print(f"cosim doctor: {report.errors} problem(s) found", file=sys.stderr)
         return 1

@@ -1,7 +1,9 @@
-"""A minimal FMI 2.0 co-simulation host in C (``fmi2host.c``), compiled on demand.
+"""Minimal co-simulation hosts in C, compiled on demand: ``fmi2host.c`` (FMI 2.0) and
+``fmi3host.c`` (FMI 3.0), with the same command line and CSV conventions.
 
-``compile_host(dest)`` builds it with the machine's C compiler and the FMI
-headers that ship with fmpy; see the C file for its usage.
+``compile_host(dest)`` builds ``dest/fmi2host``, ``compile_host(dest, fmi=3)``
+``dest/fmi3host``, with the machine's C compiler and the FMI headers that ship with
+fmpy; see the C files for their usage.
 """
 from __future__ import annotations
 
@@ -13,6 +15,7 @@ from pathlib import Path
 from ..errors import CosimError
 
 SOURCE = Path(__file__).with_name("fmi2host.c")
+SOURCE3 = Path(__file__).with_name("fmi3host.c")
 
 
 def fmi_headers() -> Path:
@@ -20,14 +23,17 @@ def fmi_headers() -> Path:
     return Path(fmpy.__file__).parent / "c-code"
 
 
-def compile_host(dest: str) -> Path:
+def compile_host(dest: str, fmi: int = 2) -> Path:
+    if fmi not in (2, 3):
+        raise CosimError(f"no C host for FMI {fmi}: expected 2 or 3")
     cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
     if not cc:
         raise CosimError("no C compiler found (set CC, or install gcc)")
-    out = Path(dest) / "fmi2host"
-    cmd = [cc, "-O2", "-std=c99", "-D_DEFAULT_SOURCE", "-Wall", "-I", str(fmi_headers()), str(SOURCE),
+    source = SOURCE3 if fmi == 3 else SOURCE
+    out = Path(dest) / source.stem
+    cmd = [cc, "-O2", "-std=c99", "-D_DEFAULT_SOURCE", "-Wall", "-I", str(fmi_headers()), str(source),
            "-o", str(out), "-ldl"]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
-        raise CosimError(f"compiling {SOURCE.name} failed: {proc.stderr.strip()[-500:]}")
+        raise CosimError(f"compiling {source.name} failed: {proc.stderr.strip()[-500:]}")
     return out
