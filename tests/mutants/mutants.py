@@ -16,7 +16,7 @@ GROUPS = {
     "compare": ["tests/test_compare.py"],
     "master": ["tests/test_master_loop.py", "tests/test_master.py"],
     "hil": ["tests/test_realtime.py", "tests/test_hil.py", "tests/test_interop.py"],
-    "fmi3": ["tests/test_fmi3_builds.py"],
+    "fmi3": ["tests/test_fmi3_builds.py", "tests/test_fmi3_chost.py"],
 }
 
 GEO = "src/legsea_core/geometry.py"
@@ -35,7 +35,8 @@ CMP = "cosim/compare.py"
 CLI = "cosim/cli.py"
 MASTER = "cosim/master.py"
 LINK = "src/bridge_fmu/legsea_bridge_link.py"
-SHIM = "src/pyshim/legsea_pyshim.c"
+SHIM = "src/pyshim/legsea_pyshim_core.h"      # finding and loading libpython (FMI 2 and 3 shims)
+SHIM3 = "src/pyshim/legsea_pyshim3.c"         # the FMI 3 shim's front end
 
 
 def _m(name, file, old, new, group):
@@ -156,6 +157,10 @@ MUTANTS = [
     _m("fmi3.dependencies_dropped", FMI3, "tuple(d for d in ins if d in deps)", "tuple(d for d in ins if d in deps)[:1]", "fmi3"),
     _m("fmi3.output_index_shift", FMI3, "        return float(self._ev[0][i])", "        return float(self._ev[0][i - 1])", "fmi3"),
     _m("fmi3.error_still_steps", FMI3, "                     Fmi3Status.error)\n            return False", "                     Fmi3Status.error)\n            return True", "fmi3"),
+    # the FMI 3 shim (src/pyshim): libpython loaded without global symbols, so pythonfmu3's library
+    # cannot resolve the Python C API; the reason not logged at instantiation
+    _m("fmi3.shim_libpython_local", SHIM, "py = dlopen(lib, RTLD_NOW | RTLD_GLOBAL);", "py = dlopen(lib, RTLD_NOW | RTLD_LOCAL);", "fmi3"),
+    _m("fmi3.shim_problem_not_logged", SHIM3, 'if (!ok) log(env, fmi3Error, "logStatusError", text);', "if (!ok) (void)0;", "fmi3"),
     _m("slave.plant.singularity_check", "src/legsea_core/components.py", "lever <= 1e-3", "lever <= -1e-3", "slaves"),
     # ------------------------------------------------------------------ comparison (cosim/compare.py, cli)
     _m("cmp.dt.min", CMP, "dt = max(tol.atol_t, tol.rtol_t", "dt = min(tol.atol_t, tol.rtol_t", "compare"),
