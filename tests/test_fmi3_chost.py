@@ -217,3 +217,16 @@ def test_fmi3_shim_inside_a_python_host_loads_nothing(built_fmus, tmp_path):
     assert p.returncode == 0, p.stderr
     assert "legsea_pyshim: the host process already has the Python C API; nothing loaded" in p.stdout, p.stdout
     assert "rows 11" in p.stdout
+
+
+def test_in_fmpy_the_shimmed_fmi3_build_gives_pythonfmu3s_own_results(built_fmus, tmp_path):
+    """The shim changes nothing in a Python host: fmpy's run of the FMU equals, bit for bit, its
+    run of the same FMU with pythonfmu3's binary put back (what the FMI 3 build was before)."""
+    from fmpy import simulate_fmu
+    kw = dict(stop_time=0.5, output_interval=1e-3, fmi_type="CoSimulation", start_values={"phi0": 0.25})
+    shimmed = simulate_fmu(str(_fmu3(built_fmus, "LegSeaPlant")), **kw)
+    plain = simulate_fmu(str(_plain3(built_fmus, tmp_path)), **kw)
+    assert shimmed.dtype.names == plain.dtype.names and len(shimmed) == 501
+    for n in plain.dtype.names:
+        assert np.array_equal(shimmed[n], plain[n]), n
+    assert shimmed["phi"][0] == 0.25
