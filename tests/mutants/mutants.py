@@ -16,7 +16,7 @@ GROUPS = {
     "compare": ["tests/test_compare.py"],
     "master": ["tests/test_master_loop.py", "tests/test_master.py"],
     "hil": ["tests/test_realtime.py", "tests/test_hil.py", "tests/test_interop.py"],
-    "fmi3": ["tests/test_fmi3_builds.py"],
+    "fmi3": ["tests/test_fmi3_builds.py", "tests/test_fmi3_chost.py"],
     "delay": ["tests/test_delay.py"],
 }
 
@@ -37,7 +37,8 @@ CMP = "cosim/compare.py"
 CLI = "cosim/cli.py"
 MASTER = "cosim/master.py"
 LINK = "src/bridge_fmu/legsea_bridge_link.py"
-SHIM = "src/pyshim/legsea_pyshim.c"
+SHIM = "src/pyshim/legsea_pyshim_core.h"      # finding and loading libpython (FMI 2 and 3 shims)
+SHIM3 = "src/pyshim/legsea_pyshim3.c"         # the FMI 3 shim's front end
 BRIDGE = "src/bridge_fmu/legsea_bridge_slave.py"
 
 
@@ -162,6 +163,10 @@ MUTANTS = [
     _m("fmi3.start_time_not_checked", FMI3, "        if current_time != self.time:", "        if False:", "fmi3"),
     _m("fmi3.float64_not_served", FMI3, "        return self._get_values(vrs)", "        return [0.0 for _ in vrs]", "fmi3"),
     _m("fmi3.inputs_not_set", FMI3, "        self._set_values(vrs, values)", "        pass", "fmi3"),
+    # the FMI 3 shim (src/pyshim): libpython loaded without global symbols, so pythonfmu3's library
+    # cannot resolve the Python C API; the reason not logged at instantiation
+    _m("fmi3.shim_libpython_local", SHIM, "py = dlopen(lib, RTLD_NOW | RTLD_GLOBAL);", "py = dlopen(lib, RTLD_NOW | RTLD_LOCAL);", "fmi3"),
+    _m("fmi3.shim_problem_not_logged", SHIM3, 'if (!ok) log(env, fmi3Error, "logStatusError", text);', "if (!ok) (void)0;", "fmi3"),
     _m("slave.plant.singularity_check", "src/legsea_core/components.py", "lever <= 1e-3", "lever <= -1e-3", "slaves"),
     # ------------------------------------------------------------------ comparison (cosim/compare.py, cli)
     _m("cmp.dt.min", CMP, "dt = max(tol.atol_t, tol.rtol_t", "dt = min(tol.atol_t, tol.rtol_t", "compare"),
