@@ -27,6 +27,7 @@ import uuid
 from datetime import datetime, timezone
 from typing import Dict, List, Optional, Tuple
 
+from . import csvtext
 from .errors import OutputError
 from .master import Recorder, Result
 
@@ -123,16 +124,27 @@ class CsvRecorder(Recorder):
         rep = _formatter(columns)
         buf = self.buf
         flush = self.flush
+        if rep is float.__repr__:
+            # every column Real: the rows are kept (a tuple is not copied, a list is) and a whole
+            # chunk is formatted at once (cosim.csvtext: the same bytes, about 6x faster)
+            self._lines = csvtext.lines
 
-        def record(row):
-            buf.append(",".join(map(rep, row)))
-            if len(buf) >= CHUNK:
-                flush()
+            def record(row):
+                buf.append(tuple(row))
+                if len(buf) >= CHUNK:
+                    flush()
+        else:
+            self._lines = _joined
+
+            def record(row):
+                buf.append(",".join(map(rep, row)))
+                if len(buf) >= CHUNK:
+                    flush()
         self.record = record
 
     def flush(self) -> None:
         if self.buf:
-            data = ("\n".join(self.buf) + "\n").encode()
+            data = self._lines(self.buf)
             self.n += len(self.buf)
             del self.buf[:]
             self._write(data)
@@ -434,8 +446,14 @@ def _atomic_text(path: str, text: str) -> None:
         raise
 
 
+def _joined(lines: List[str]) -> bytes:
+    """Formatted rows (the typed-column path) as the chunk's bytes."""
+    return ("\n".join(lines) + "\n").encode()
+
+
 def _formatter(columns):
-    """float.__repr__ when every column is Real (the fast path), else the master's ``cell``
+    """float.__repr__ when every column is Real (the fast path: :func:`cosim.csvtext.lines`
+    formats a chunk of such rows at once, the same bytes), else the master's ``cell``
     (integers, booleans, strings, arrays as FMPy writes them)."""
     kinds = getattr(columns, "kinds", None)
     if kinds is None or all(k == "Real" for k in kinds):
@@ -451,11 +469,18 @@ def write_csv(result: Result, path: str) -> str:
     os.makedirs(os.path.dirname(real), exist_ok=True)
     tmp = os.path.join(os.path.dirname(real), f".{os.path.basename(real)}.{uuid.uuid4().hex[:12]}.tmp")
     try:
-        with open(tmp, "w", newline="") as f:
-            f.write(",".join(f'"{c}"' for c in result.columns) + "\n")
+        with open(tmp, "wb") as f:
+            f.write((",".join(f'"{c}"' for c in result.columns) + "\n").encode())
             rep = _formatter(result.columns)
+            fmt = csvtext.lines if rep is float.__repr__ else None
+            chunk: list = []
             for row in result.rows:
-                f.write(",".join(map(rep, row)) + "\n")
+                chunk.append(tuple(row) if fmt else ",".join(map(rep, row)))
+                if len(chunk) >= CHUNK:
+                    f.write(fmt(chunk) if fmt else _joined(chunk))
+                    chunk = []
+            if chunk:
+                f.write(fmt(chunk) if fmt else _joined(chunk))
         os.replace(tmp, real)
     except BaseException:
         _unlink(tmp)
