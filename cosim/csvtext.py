@@ -139,7 +139,7 @@ _COMMA, _NL, _MINUS, _DOT, _ZERO, _E = b",\n-.0e"
 _ENDS = frozenset(b",\n")
 _DOT000 = int.from_bytes(b".000", "little")
 _RUN = re.compile(rb"[0-9]*")
-SPARSE = 256        # fixes made one by one in a chunk; past that, vectorised
+SPARSE = 4096       # fixes made one by one in a chunk (about 0.4 us each); past that, vectorised (~2.5 ms)
 
 
 def _fix_exponents(body: bytes, a) -> bytes:

@@ -129,9 +129,9 @@ class CsvRecorder(Recorder):
             # chunk is formatted at once (cosim.csvtext: the same bytes, about 6x faster)
             self._lines = csvtext.lines
 
-            def record(row):
-                buf.append(tuple(row))
-                if len(buf) >= CHUNK:
+            def record(row, _append=buf.append, _tuple=tuple, _len=len, _chunk=CHUNK):
+                _append(_tuple(row))
+                if _len(buf) >= _chunk:
                     flush()
         else:
             self._lines = _joined

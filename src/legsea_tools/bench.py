@@ -137,17 +137,21 @@ def _breakdown(specs, repeats: int, stop: float, step: float, n: int) -> None:
 
 
 def _recording(repeats: int, rows: int = 100_000) -> None:
-    """CSV and Parquet writing per row, the walking system's width (24 columns), in the recorder alone."""
+    """CSV and Parquet writing per row, the walking system's width (24 columns), in the recorder alone;
+    the CSV also without its fast path (cosim.csvtext without orjson: the pure-Python repr per value)."""
     import random
+    from cosim import csvtext
     from cosim.results import CsvRecorder, ParquetRecorder
     rng = random.Random(1)
     cols = ["time"] + [f"c.v{i}" for i in range(23)]
     data = [tuple(rng.uniform(-1, 1) for _ in cols) for _ in range(rows)]
-    res: Dict[str, List[float]] = {"CSV": [], "Parquet": []}
+    fast = csvtext._orjson if csvtext.fast_available() else None
+    res: Dict[str, List[float]] = {"CSV": [], "CSV, pure Python": [], "Parquet": []}
     with tempfile.TemporaryDirectory(prefix="cosim_bench_rec_") as d:
         for _ in range(repeats):
-            for k, cls in (("CSV", CsvRecorder), ("Parquet", ParquetRecorder)):
-                rec = cls(os.path.join(d, f"x.{k.lower()}"))
+            for k, cls in (("CSV", CsvRecorder), ("CSV, pure Python", CsvRecorder), ("Parquet", ParquetRecorder)):
+                csvtext._orjson = None if k == "CSV, pure Python" else fast
+                rec = cls(os.path.join(d, f"x{cls.SUFFIX}"))
                 rec.open(cols)
                 record = rec.record
                 t0 = time.perf_counter()
@@ -156,9 +160,14 @@ def _recording(repeats: int, rows: int = 100_000) -> None:
                 rec.close()
                 res[k].append((time.perf_counter() - t0) / rows)
                 rec.abort()
-    print(f"recording {rows} rows x {len(cols)} columns in the recorder ({repeats} repeats; {_load()}):")
+    csvtext._orjson = fast
+    print(f"recording {rows} rows x {len(cols)} columns in the recorder ({repeats} interleaved repeats; {_load()}):")
+    if fast is None:
+        print("  (orjson is not installed: the CSV's fast path is off, both CSV lines are the pure-Python path)")
     for k, v in res.items():
-        print(f"  {k:<8} {_spread(v, 1e6, '.2f')} us/row")
+        print(f"  {k:<17} {_spread(v, 1e6, '.2f')} us/row")
+    speedup = [b / a for a, b in zip(res["CSV"], res["CSV, pure Python"])]
+    print(f"  CSV speed-up over the pure-Python path: {_spread(speedup, 1, '.1f')}x")
     ok = [x <= 3e-6 for x in res["CSV"]]
     print(f"  target CSV <= 3 us/row: {'met' if all(ok) else 'missed' if not any(ok) else 'median decides: ' + ('met' if statistics.median(res['CSV']) <= 3e-6 else 'missed')}")
 
