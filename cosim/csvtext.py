@@ -21,8 +21,10 @@ millions of values; the first chunk checks a set of boundary values (``_PROBE``)
 that formats any of them otherwise is not used.
 
 A value that is not exactly a ``float`` goes to :func:`repr_lines`, which writes a float
-subclass (numpy.float64) with repr, as before, and anything else (an int, a bool, None, text)
-as the master's ``cell`` does, where ``float.__repr__`` used to raise in the middle of a run.
+subclass (numpy.float64) with repr, as before, and anything else (an int, a bool, None, text;
+an Enum member as its value) as the master's ``cell`` does, where ``float.__repr__`` used to
+raise in the middle of a run. (One value is written otherwise by the two paths: an
+``orjson.Fragment``, which orjson copies as it is.)
 Without orjson (not installed, or ``COSIM_CSV_FAST=0``) every chunk goes there.
 docs/performance.md has the measurements.
 """
@@ -30,6 +32,7 @@ from __future__ import annotations
 
 import os
 import re
+from enum import Enum
 from itertools import chain
 from operator import countOf
 from typing import Optional, Sequence
@@ -46,9 +49,12 @@ _repr = float.__repr__
 
 def _real(value) -> str:
     """A value of a Real column that is not exactly a float: a float subclass (numpy.float64)
-    as repr, anything else as the master's ``cell`` (an int as digits, True/False, text)."""
+    as repr, an Enum member as its value (as orjson writes it), anything else as the master's
+    ``cell`` (an int as digits, True/False, text)."""
     if isinstance(value, float):
         return _repr(value)
+    if isinstance(value, Enum):
+        return _real(value.value)
     from .master import cell
     return cell(value)
 

@@ -1,5 +1,6 @@
 """The CSV writer's fast path (cosim/csvtext.py, issue 9 item 3): byte for byte what
 ``float.__repr__`` writes, on over a million doubles, through the recorder and write_csv."""
+import enum
 import hashlib
 import math
 import random
@@ -136,6 +137,11 @@ def test_values_that_are_not_floats_do_not_crash_and_keep_their_old_text():
     assert csvtext.lines([(0.0, [1.5, 2.5], 3)]) == b'0.0,"[1.5, 2.5]",3\n'
     assert csvtext.lines([(0.0, {"k": 1.5})]) == b"0.0,{'k': 1.5}\n"
     assert csvtext.lines([]) == b""
+    # an Enum member: its value, on both paths
+    E = enum.Enum("E", {"A": 1.5, "B": 2})
+    for rows in ([(0.0, E.A)], [(0.0, E.B)]):
+        assert csvtext.lines(rows) == csvtext.repr_lines(rows)
+    assert csvtext.lines([(0.0, E.A, E.B)]) == b"0.0,1.5,2\n"
 
 
 def test_without_orjson_the_pure_python_path_writes_the_same(monkeypatch):
@@ -221,3 +227,15 @@ def test_a_recorded_list_is_copied_and_typed_columns_keep_their_cells(tmp_path):
     assert data == b'"time","a.n","a.b","a.s"\n0.0,3,True,"x,y"\n1e-05,-2,False,z\n'
     results.write_csv(SimpleNamespace(columns=cols, rows=rows), str(tmp_path / "tw.csv"))
     assert (tmp_path / "tw.csv").read_bytes() == data
+
+
+def test_the_recording_bench_runs_both_paths_and_restores_the_fast_one(capsys, tmp_path, monkeypatch):
+    import tempfile
+    from legsea_tools.bench import _recording
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    before = csvtext._orjson
+    _recording(1, rows=3000)
+    out = capsys.readouterr().out
+    for text in ("CSV ", "CSV, pure Python", "Parquet", "speed-up over the pure-Python path", "target CSV <= 3 us/row:"):
+        assert text in out
+    assert csvtext._orjson is before and list(tmp_path.iterdir()) == []

@@ -81,7 +81,9 @@ def add_commands(sub) -> None:
     be.add_argument("--repeats", type=int, default=5)
     be.add_argument("--stop", type=float, default=10.0)
     be.add_argument("--step", type=float, default=1e-3)
-    be.add_argument("--only", choices=("walking", "compare"), help="run one benchmark (default both)")
+    be.add_argument("--only", choices=("walking", "compare", "recording"),
+                    help="run one benchmark (default walking and compare; recording: the CSV and Parquet "
+                         "writers alone, also part of walking)")
     be.add_argument("--sweep", action="store_true",
                     help="instead: 64 walks on 1 and on 2 local Dask workers (parallel efficiency)")
     be.set_defaults(handler=_bench)
@@ -187,6 +189,10 @@ def _bench(a) -> int:
         from .bench import sweep_main
         return sweep_main(stop=a.stop, step=a.step)
     rc = 0
+    if a.only == "recording":
+        from .bench import _recording
+        _recording(a.repeats)
+        return 0
     if a.only in (None, "walking"):
         from .bench import main
         rc = main(repeats=a.repeats, stop=a.stop, step=a.step)
