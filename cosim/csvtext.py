@@ -100,12 +100,18 @@ def fast_available() -> bool:
     return _orjson is not None
 
 
+PIECE = 512         # rows formatted by one orjson call: its text (~250 kB) stays in the cache
+
+
 def lines(rows: Sequence[Sequence]) -> bytes:
     """The rows as CSV lines (each ending in a line break): ``repr_lines(rows)``, faster."""
     if rows and (_orjson is not None if _checked else fast_available()):
-        out = _fast(rows)
-        if out is not None:
-            return out
+        if len(rows) <= PIECE:
+            out = _fast(rows)
+            if out is not None:
+                return out
+        else:
+            return b"".join([lines(rows[i:i + PIECE]) for i in range(0, len(rows), PIECE)])
     return repr_lines(rows)
 
 
@@ -145,7 +151,7 @@ _COMMA, _NL, _MINUS, _DOT, _ZERO, _E = b",\n-.0e"
 _ENDS = frozenset(b",\n")
 _DOT000 = int.from_bytes(b".000", "little")
 _RUN = re.compile(rb"[0-9]*")
-SPARSE = 4096       # fixes made one by one in a chunk (about 0.4 us each); past that, vectorised (~2.5 ms)
+SPARSE = 1024       # fixes made one by one in a piece (about 0.4 us each); past that, vectorised (~0.6 ms)
 
 
 def _fix_exponents(body: bytes, a) -> bytes:

@@ -137,6 +137,12 @@ def test_values_that_are_not_floats_do_not_crash_and_keep_their_old_text():
     assert csvtext.lines([(0.0, [1.5, 2.5], 3)]) == b'0.0,"[1.5, 2.5]",3\n'
     assert csvtext.lines([(0.0, {"k": 1.5})]) == b"0.0,{'k': 1.5}\n"
     assert csvtext.lines([]) == b""
+    # a chunk of several pieces: the one with a float subclass takes the pure-Python path
+    rng = random.Random(9)
+    rows = [tuple(rng.uniform(-1, 1) * 10.0 ** rng.randint(-7, 17) for _ in range(W)) for _ in range(1500)]
+    rows[700] = (np.float64(1e-5),) + rows[700][1:]
+    assert len(rows) > 2 * csvtext.PIECE and csvtext._fast(rows[512:1024]) is None
+    assert csvtext.lines(rows) == reference(rows)
     # an Enum member: its value, on both paths
     E = enum.Enum("E", {"A": 1.5, "B": 2})
     for rows in ([(0.0, E.A)], [(0.0, E.B)]):
