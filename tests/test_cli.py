@@ -78,3 +78,27 @@ def test_check_and_validate(walking_ssd, built_fmus):
     assert p.returncode == 0 and "order reference, disturbance, plant, controller" in p.stdout
     p = cosim("validate", built_fmus / "LegSeaPlant.fmu")
     assert p.returncode == 0 and "no problems found" in p.stdout
+
+
+def test_cosim_run_checks_only_the_fmus_its_system_uses(tmp_path):
+    """`cosim run`'s build check (legsea_tools.plugin.prepare) covers the project's FMUs the
+    system references, plus the pythonfmu twin a C FMU's build reads; nothing else."""
+    from pathlib import Path
+    from cosim import load_system
+    from legsea_tools import plugin
+    root = Path(__file__).resolve().parents[1] / "scenarios"
+
+    def names(ssd):
+        return plugin._project_fmus(load_system(str(root / ssd)))
+    assert names("walking.ssd") == ["LegSeaPlant", "MracBacksteppingController", "GaitReference", "SignalSource"]
+    native = names("walking_native.ssd")
+    assert {"LegSeaPlantNative", "MracBacksteppingControllerNative", "GaitReferenceNative",
+            "SignalSourceNative"} <= set(native)
+    assert {"LegSeaPlant", "MracBacksteppingController", "GaitReference", "SignalSource"} <= set(native)
+    assert native.index("LegSeaPlant") < native.index("LegSeaPlantNative")      # the twin first
+    hil = names("walking_hil.ssd")
+    assert "NetworkBridge" in hil and "LegSeaPlant" not in hil
+    # an .ssd outside the project referencing FMUs elsewhere: nothing to build
+    other = tmp_path / "x.ssd"
+    other.write_text((root / "walking.ssd").read_text().replace('source="../fmus/', f'source="{tmp_path}/'))
+    assert plugin._project_fmus(load_system(str(other))) == []

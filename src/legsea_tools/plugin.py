@@ -221,23 +221,34 @@ def default_system() -> Optional[str]:
     return str(WALKING_SSD)
 
 
-def _uses_project_fmus(spec) -> bool:
+def _project_fmus(spec) -> list:
+    """The names (as `cosim build` knows them) of the project's FMUs the system uses, with
+    the FMUs a C FMU's build reads (its pythonfmu twin), in build order."""
     from . import ROOT
+    from .build import NATIVE3, NATIVE_BASE, all_names
     folder = os.path.abspath(ROOT / "fmus")
+    used = set()
     for c in spec.components:
         try:
-            if os.path.commonpath([os.path.abspath(c.source), folder]) == folder:
-                return True
+            src = os.path.abspath(c.source)
+            if os.path.commonpath([src, folder]) == folder and src.endswith(".fmu"):
+                used.add(os.path.relpath(src, folder)[:-len(".fmu")].replace(os.sep, "/"))
         except ValueError:
             continue
-    return False
+    for n in list(used):
+        base = NATIVE_BASE.get(n) or NATIVE3.get(n)
+        if base:
+            used.add(base)
+    return [n for n in all_names() if n in used]
 
 
 def prepare(spec, log) -> None:
-    """Rebuild the project's FMUs whose sources changed, if the system uses them."""
-    if _uses_project_fmus(spec):
+    """Rebuild the project's FMUs that the system uses whose sources changed (only those:
+    checking all of them is a third of a short run's start-up)."""
+    names = _project_fmus(spec)
+    if names:
         from .scenario import ensure_fmus
-        ensure_fmus(log=log)
+        ensure_fmus(log=log, names=names)
 
 
 def check_run(args, spec) -> None:

@@ -22,10 +22,10 @@ def __getattr__(name):
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-def ensure_fmus(log=print) -> None:
-    """Rebuild every FMU whose sources changed since its last build."""
+def ensure_fmus(log=print, names=None) -> None:
+    """Rebuild every FMU (or those of ``names``) whose sources changed since its last build."""
     from .build import build
-    build(log=log)
+    build(log=log, names=names)
 
 
 def report(df, csv_path: str, plots: bool = True, transient: float = 2.0, log=print,
