@@ -65,7 +65,7 @@ def add_commands(sub) -> None:
         p.add_argument("--workers", type=int, help="local Dask worker processes (default: one per core)")
         p.add_argument("--scheduler", metavar="tcp://HOST:8786",
                        help="run on an existing Dask cluster instead of a local one")
-    from .sweep import add_parser as add_sweep
+    from .sweep_cli import add_parser as add_sweep
     add_sweep(sub)
 
     lw = sub.add_parser("longwalk", help="long walks: the paper's laws vs the robust ones vs the PID "
@@ -83,9 +83,9 @@ def add_commands(sub) -> None:
     be.add_argument("--repeats", type=int, default=5)
     be.add_argument("--stop", type=float, default=10.0)
     be.add_argument("--step", type=float, default=1e-3)
-    be.add_argument("--only", choices=("walking", "compare", "recording"),
+    be.add_argument("--only", choices=("walking", "compare", "recording", "startup"),
                     help="run one benchmark (default walking and compare; recording: the CSV and Parquet "
-                         "writers alone, also part of walking)")
+                         "writers alone; startup: cosim run --stop 0.001; both also part of walking)")
     be.add_argument("--sweep", action="store_true",
                     help="instead: 64 walks on 1 and on 2 local Dask workers (parallel efficiency)")
     be.set_defaults(handler=_bench)
@@ -195,6 +195,10 @@ def _bench(a) -> int:
     if a.only == "recording":
         from .bench import _recording
         _recording(a.repeats)
+        return 0
+    if a.only == "startup":
+        from .bench import _startup
+        _startup(a.repeats)
         return 0
     if a.only in (None, "walking"):
         from .bench import main
