@@ -639,8 +639,10 @@ def benchmark(rows: int = 100_000, signals: int = 20, repeats: int = 5, folder: 
     import statistics
     import tempfile
     import time as _time
+    if folder is None:                 # its own temporary folder, removed afterwards (80 MB of CSV)
+        with tempfile.TemporaryDirectory(prefix="cosim_bench_compare_") as tmp:
+            return benchmark(rows, signals, repeats, tmp)
     import pandas as pd
-    folder = folder or tempfile.mkdtemp(prefix="cosim_bench_compare_")
     t = np.linspace(0.0, 100.0, rows)
     rng = np.random.default_rng(1)
     ref = {"time": t}

@@ -445,3 +445,14 @@ def test_cli_window_and_map(tmp_path, capsys):
     assert rc == 2 and "--map names column" in err
     rc, out, err = run(test, ref, "--map", "y=x", "--window", "a:b")
     assert rc == 2 and "--window" in err and "Traceback" not in err
+
+
+def test_compare_benchmark_removes_its_files(tmp_path, monkeypatch, capsys):
+    """`cosim bench`'s comparison part writes two CSV files into a temporary folder of its own
+    and removes it (it once left 80 MB behind per bench run)."""
+    import tempfile
+    from cosim.compare import benchmark
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    assert benchmark(rows=2000, signals=2, repeats=1) == 0
+    assert "2 of 2 pass" in capsys.readouterr().out
+    assert list(tmp_path.iterdir()) == []
