@@ -152,3 +152,51 @@ def fmi3_plant_rollback(path: str, instance: str):
     finally:
         f.freeInstance()
     return first, moved, restored, deserialized, time
+
+
+def fmpy_like_the_c_host(fmu, inputs, step, stop, sets):
+    """fmpy driving an FMU with the same calls as cosim/chost/fmi2host.c or fmi3host.c (by the
+    FMU's FMI version): inputs held from the last row of ``inputs`` at or before each
+    communication point, ``sets`` applied in initialization mode, every Real/Float64 scalar
+    output recorded at each point."""
+    import numpy as np
+    import pandas as pd
+    from fmpy import extract, read_model_description
+    md = read_model_description(str(fmu))
+    fmi3 = md.fmiVersion.startswith("3")
+    var = {v.name: v for v in md.modelVariables}
+    outs = [v for v in md.modelVariables if v.causality == "output"
+            and (v.type == "Float64" and not v.dimensions if fmi3 else v.type == "Real")]
+    ins = [c for c in inputs.columns if c != "time"]
+    if fmi3:
+        from fmpy.fmi3 import FMU3Slave as Slave
+    else:
+        from fmpy.fmi2 import FMU2Slave as Slave
+    f = Slave(guid=md.guid, unzipDirectory=extract(str(fmu)),
+              modelIdentifier=md.coSimulation.modelIdentifier, instanceName="fmpy")
+    f.instantiate()
+    if fmi3:
+        f.enterInitializationMode(startTime=0.0, stopTime=stop)
+        get, set_ = f.getFloat64, f.setFloat64
+    else:
+        f.setupExperiment(startTime=0.0, stopTime=stop)
+        f.enterInitializationMode()
+        get, set_ = f.getReal, f.setReal
+    for k, v in sets.items():
+        set_([var[k].valueReference], [v])
+    rows, times = [], inputs["time"].to_numpy()
+    n = int(round(stop / step))
+    for k in range(n + 1):
+        t = k * step
+        i = int(np.searchsorted(times, t + 1e-9 * step, side="right")) - 1
+        if ins:
+            set_([var[c].valueReference for c in ins], list(inputs[ins].to_numpy()[max(i, 0)]))
+        if k == 0:
+            f.exitInitializationMode()
+        rows.append([t] + get([v.valueReference for v in outs]))
+        if k == n:
+            break
+        f.doStep(t, step)
+    f.terminate()
+    f.freeInstance()
+    return pd.DataFrame(rows, columns=["time"] + [v.name for v in outs])

@@ -16,6 +16,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from conftest import fmpy_like_the_c_host
+
 from cosim.compare import read_result
 from legsea_tools.build import SLAVES3
 from test_interop import _doctor_env, _inputs
@@ -38,36 +40,7 @@ def _fmu3(built_fmus, name):
     return built_fmus / "fmi3" / f"{name}.fmu"
 
 
-def _fmpy3_like_the_host(fmu, inputs, step, stop, sets):
-    """fmpy (FMU3Slave) driving the same FMU with the same calls as fmi3host.c."""
-    from fmpy import extract, read_model_description
-    from fmpy.fmi3 import FMU3Slave
-    md = read_model_description(str(fmu))
-    var = {v.name: v for v in md.modelVariables}
-    outs = [v for v in md.modelVariables if v.causality == "output" and v.type == "Float64" and not v.dimensions]
-    ins = [c for c in inputs.columns if c != "time"]
-    f = FMU3Slave(guid=md.guid, unzipDirectory=extract(str(fmu)),
-                  modelIdentifier=md.coSimulation.modelIdentifier, instanceName="fmpy")
-    f.instantiate()
-    f.enterInitializationMode(startTime=0.0, stopTime=stop)
-    for k, v in sets.items():
-        f.setFloat64([var[k].valueReference], [v])
-    rows, times = [], inputs["time"].to_numpy()
-    n = int(round(stop / step))
-    for k in range(n + 1):
-        t = k * step
-        i = int(np.searchsorted(times, t + 1e-9 * step, side="right")) - 1
-        if ins:
-            f.setFloat64([var[c].valueReference for c in ins], list(inputs[ins].to_numpy()[max(i, 0)]))
-        if k == 0:
-            f.exitInitializationMode()
-        rows.append([t] + f.getFloat64([v.valueReference for v in outs]))
-        if k == n:
-            break
-        f.doStep(t, step)
-    f.terminate()
-    f.freeInstance()
-    return pd.DataFrame(rows, columns=["time"] + [v.name for v in outs])
+_fmpy3_like_the_host = fmpy_like_the_c_host      # conftest: the same calls as the C host
 
 
 def _unzipped(fmu, folder):

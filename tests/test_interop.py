@@ -10,6 +10,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from conftest import fmpy_like_the_c_host
+
 from cosim import load_system, simulate
 from cosim.compare import compare_frames, read_result
 
@@ -92,37 +94,7 @@ def _inputs(name, tmp_path):
     return path, df
 
 
-def _fmpy_like_the_host(fmu, inputs, step, stop, sets):
-    """fmpy driving the same FMU with the same calls as fmi2host.c."""
-    from fmpy import extract, read_model_description
-    from fmpy.fmi2 import FMU2Slave
-    md = read_model_description(str(fmu))
-    var = {v.name: v for v in md.modelVariables}
-    outs = [v for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
-    ins = [c for c in inputs.columns if c != "time"]
-    f = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(fmu)),
-                  modelIdentifier=md.coSimulation.modelIdentifier, instanceName="fmpy")
-    f.instantiate()
-    f.setupExperiment(startTime=0.0, stopTime=stop)
-    f.enterInitializationMode()
-    for k, v in sets.items():
-        f.setReal([var[k].valueReference], [v])
-    rows, times = [], inputs["time"].to_numpy()
-    n = int(round(stop / step))
-    for k in range(n + 1):
-        t = k * step
-        i = int(np.searchsorted(times, t + 1e-9 * step, side="right")) - 1
-        if ins:
-            f.setReal([var[c].valueReference for c in ins], list(inputs[ins].to_numpy()[max(i, 0)]))
-        if k == 0:
-            f.exitInitializationMode()
-        rows.append([t] + f.getReal([v.valueReference for v in outs]))
-        if k == n:
-            break
-        f.doStep(t, step)
-    f.terminate()
-    f.freeInstance()
-    return pd.DataFrame(rows, columns=["time"] + [v.name for v in outs])
+_fmpy_like_the_host = fmpy_like_the_c_host      # conftest: the same calls as the C host
 
 
 def _run_in_c_host(name, built_fmus, chost, tmp_path, env):
