@@ -75,7 +75,7 @@ def test_the_wheel_carries_the_build_sources(installed):
                 "src/pyshim/legsea_pyshim.c", "src/pyshim/legsea_pyshim3.c", "src/pyshim/legsea_pyshim_core.h",
                 "data/hip_flexion_normative.csv", "docs/fmu/index.html"):
         assert f"legsea_tools/_project/{rel}" in names, rel
-    assert {"cosim/chost/fmi2host.c", "cosim/chost/fmi3host.c"} <= names
+    assert {"cosim/chost/fmi2host.c", "cosim/chost/fmi3host.c", "cosim/chost/chost_common.h"} <= names
     # byte-identical copies of the checkout's files
     with zipfile.ZipFile(installed["wheel"]) as zf:
         assert zf.read("legsea_tools/_project/scenarios/walking.ssd") == (ROOT / "scenarios" / "walking.ssd").read_bytes()

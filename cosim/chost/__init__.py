@@ -1,5 +1,6 @@
 """Minimal co-simulation hosts in C, compiled on demand: ``fmi2host.c`` (FMI 2.0) and
-``fmi3host.c`` (FMI 3.0), with the same command line and CSV conventions.
+``fmi3host.c`` (FMI 3.0), with the same command line and CSV conventions (shared in
+``chost_common.h``).
 
 ``compile_host(dest)`` builds ``dest/fmi2host``, ``compile_host(dest, fmi=3)``
 ``dest/fmi3host``, with the machine's C compiler and the FMI headers that ship with

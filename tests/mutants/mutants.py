@@ -39,6 +39,7 @@ MASTER = "cosim/master.py"
 LINK = "src/bridge_fmu/legsea_bridge_link.py"
 SHIM = "src/pyshim/legsea_pyshim_core.h"      # finding and loading libpython (FMI 2 and 3 shims)
 SHIM3 = "src/pyshim/legsea_pyshim3.c"         # the FMI 3 shim's front end
+CHOST = "cosim/chost/chost_common.h"           # what the two C hosts share
 BRIDGE = "src/bridge_fmu/legsea_bridge_slave.py"
 
 
@@ -216,6 +217,8 @@ MUTANTS = [
     _m("hil.no_spin", MASTER, "sleep(deadline - spin - now)", "sleep(deadline - now)", "hil"),
     _m("hil.lost_not_counted", LINK, "self.lost += 1", "self.lost += 0", "hil"),
     _m("hil.late_not_counted", LINK, "self.late += 1", "self.late += 0", "hil"),
+    _m("hil.chost_hold_skips_the_last_row", CHOST, "while (row + 1 < in->n_rows &&", "while (row + 2 < in->n_rows &&", "hil"),
+    _m("fmi3.chost_output_precision", CHOST, 'fprintf(fout, ",%.17g", vals[j]);', 'fprintf(fout, ",%.15g", vals[j]);', "fmi3"),
     _m("hil.shim_no_pythonhome", SHIM, 'setenv("PYTHONHOME", home, 0)', "(void)0", "hil"),
     _m("hil.welcome_only_at_exit", BRIDGE, "if not self._initialized and self._net is None and self.error is None:",
        "if False:", "hil"),
