@@ -287,8 +287,9 @@ def test_walking_sweep_reports_the_walking_metrics(walking_ssd, cluster, tmp_pat
     assert pngs and all(p.stat().st_size > 1000 for p in pngs)
 
 
-def test_cli_sweep_bad_input_is_one_line(probe_ssd, capsys):
+def test_cli_sweep_bad_input_is_one_line(probe_ssd, capsys, tmp_path, monkeypatch):
     from cosim.cli import main
+    monkeypatch.chdir(tmp_path)                   # the default output folder is under results/
     assert main(["sweep", str(probe_ssd), "--grid", "p.b=1,2"]) == 2
     err = capsys.readouterr().err
     assert "has no variable 'b'" in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
@@ -296,6 +297,7 @@ def test_cli_sweep_bad_input_is_one_line(probe_ssd, capsys):
     assert "not an output" in capsys.readouterr().err
     assert main(["sweep", str(probe_ssd), "--workers", "0"]) == 2
     assert "--workers must be at least 1" in capsys.readouterr().err
+    assert not (tmp_path / "results").exists()    # a refused sweep leaves no output folder
 
 
 # ----------------------------------------------------------------------------- external scheduler + worker

@@ -655,10 +655,11 @@ def run_sweep(cases: Sequence[Case], runner, *, metrics: Sequence[str] = ("walki
     from distributed import as_completed
     log = log or (lambda m: print(m, file=sys.stderr))
     outp = Path(out) if out is not None else None
+    if workers is not None and workers < 1 and cluster is None and not scheduler:
+        raise SweepError(f"--workers must be at least 1, got {workers}")
     done: Dict[str, Dict[str, Any]] = {}
     if outp is not None:
-        outp.mkdir(parents=True, exist_ok=True)
-        done = _read_done(outp / "done.jsonl")
+        done = _read_done(outp / "done.jsonl")     # the folder is made once the runs start
         if retry_failed:
             done = {k: v for k, v in done.items() if v.get("status") == "ok"}
     keys = [c.key for c in cases]
@@ -677,6 +678,8 @@ def run_sweep(cases: Sequence[Case], runner, *, metrics: Sequence[str] = ("walki
         cl = cluster or own
         client = cl.client
         meta["workers"] = cl.n_workers
+        if outp is not None:
+            outp.mkdir(parents=True, exist_ok=True)
         jsonl = open(outp / "done.jsonl", "a") if outp is not None else None
         bar = _Progress(len(todo), enabled=progress, log=log)
         try:
