@@ -168,12 +168,20 @@ def test_ssp_without_system_structure_is_reported(tmp_path):
 # ----------------------------------------------------------------------------- the master's parts
 
 
-class FakeInstance:
-    """Duck-types the _Instance fields the algorithms use; records every call."""
+from cosim.instance import CALLS, Instance  # noqa: E402
 
-    def __init__(self, name, log, n_out=1, inputs=(), statuses=None):
+
+class FakeInstance(Instance):
+    """A real Instance (its exchange, step and read methods, its failure messages) whose raw
+    FMI functions are fakes that record every call; FMI 2 or FMI 3 (``fmi``)."""
+
+    def __init__(self, name, log, n_out=1, inputs=(), statuses=None, fmi=2):
         self.name = name
+        self.fmi3 = fmi == 3
+        self.prefix = "fmi3" if self.fmi3 else "fmi2"
+        self.fn = CALLS[self.fmi3]
         self.log = log
+        self.logs = [(3, f"{name} says why")]
         self.c = object()
         self.inputs = list(inputs)
         self.n_in = len(self.inputs)
@@ -186,83 +194,114 @@ class FakeInstance:
         self.state = 0.0
         self.received = []
         self.statuses = statuses or {}
-        self.setters, self.getters, self.prefix = (), (), "fmi2"   # typed groups: none
+        self.setters, self.getters = [], []
 
     def terminated(self):
         return None
 
-    def last_error(self):
-        return f"{self.name} says why"
-
-    def set_real(self, c, vr, n, vals):
+    def _set_real(self, c, vr, n, vals):
         self.received.append(list(vals[:n]))
         self.log.append((self.name, "set"))
         return self.statuses.get("set", 0)
 
-    def do_step(self, c, t, h, flag):
+    def _do_step(self, c, t, h, flag):
         self.log.append((self.name, "step", t, h))
         self.state += 1.0 + (self.received[-1][0] if self.received else 0.0)
         return self.statuses.get("step", 0)
 
-    def get_real(self, c, vr, n, out):
+    def _get_real(self, c, vr, n, out):
         self.log.append((self.name, "get"))
         for i in range(n):
             out[i] = self.state + i
         return self.statuses.get("get", 0)
 
 
-def _pair(**statuses):
+def _pair(fmi=2, **statuses):
     log = []
-    a = FakeInstance("a", log, statuses=statuses.get("a"))
-    b = FakeInstance("b", log, inputs=[(0, 0, 2.0, 0.5)], statuses=statuses.get("b"))
+    a = FakeInstance("a", log, statuses=statuses.get("a"), fmi=fmi)
+    b = FakeInstance("b", log, inputs=[(0, 0, 2.0, 0.5)], statuses=statuses.get("b"), fmi=fmi)
     return log, [a, b]
 
 
-def test_gauss_seidel_passes_the_new_outputs_jacobi_the_old():
-    from cosim.master import ALGORITHM_STEPS
+def _algorithm(name, seq, h=0.1):
+    from types import SimpleNamespace
+    from cosim.algorithms import make
+    alg = make(name)
+    alg.setup(SimpleNamespace(seq=seq, start=0.0, stop=1.0, h=h, checked=None))
+    return alg
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_gauss_seidel_passes_the_new_outputs_jacobi_the_old(fmi):
     for name, seen in (("gauss-seidel", [[2.0 * 1 + 0.5], [2.0 * 2 + 0.5]]),
                        ("jacobi", [[2.0 * 0 + 0.5], [2.0 * 1 + 0.5]])):
-        log, (a, b) = _pair()
-        ALGORITHM_STEPS[name]([a, b], 0.0, 0.1)
-        ALGORITHM_STEPS[name]([a, b], 0.1, 0.1)
+        log, (a, b) = _pair(fmi)
+        alg = _algorithm(name, [a, b])
+        assert alg.step(0.0, 0.1) == 0.1
+        alg.step(0.1, 0.1)
         assert b.received == seen, name
         assert a.values == [2.0]
-    log, seq = _pair()
-    ALGORITHM_STEPS["jacobi"](seq, 0.0, 0.1)
+    log, seq = _pair(fmi)
+    _algorithm("jacobi", seq).step(0.0, 0.1)
     assert log == [("b", "set"), ("a", "step", 0.0, 0.1), ("b", "step", 0.0, 0.1), ("a", "get"), ("b", "get")]
-    log, seq = _pair()
-    ALGORITHM_STEPS["gauss-seidel"](seq, 0.0, 0.1)
+    log, seq = _pair(fmi)
+    _algorithm("gauss-seidel", seq).step(0.0, 0.1)
     assert log == [("a", "step", 0.0, 0.1), ("a", "get"), ("b", "set"), ("b", "step", 0.0, 0.1), ("b", "get")]
 
 
+@pytest.mark.parametrize("fmi", [2, 3])
 @pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
-@pytest.mark.parametrize("who, call, function", [("a", "step", "fmi2DoStep"), ("b", "set", "fmi2SetReal"),
-                                                 ("b", "get", "fmi2GetReal"), ("b", "step", "fmi2DoStep")])
-@pytest.mark.parametrize("status, label", [(2, "fmi2Discard"), (3, "fmi2Error"), (4, "fmi2Fatal")])
-def test_every_failed_status_stops_the_step(algorithm, who, call, function, status, label):
-    from cosim.master import ALGORITHM_STEPS, StepFailure
-    log, seq = _pair(**{who: {call: status}})
-    with pytest.raises(StepFailure) as ei:
-        ALGORITHM_STEPS[algorithm](seq, 0.25, 0.05)
-    assert str(ei.value) == f"component {who!r} failed in {function} at t=0.25 with {label}: {who} says why"
+@pytest.mark.parametrize("who, call, function", [("a", "step", "DoStep"), ("b", "set", "Set"),
+                                                 ("b", "get", "Get"), ("b", "step", "DoStep")])
+@pytest.mark.parametrize("status, label", [(2, "Discard"), (3, "Error"), (4, "Fatal")])
+def test_every_failed_status_stops_the_step(fmi, algorithm, who, call, function, status, label):
+    """The message names the function of the FMU's own FMI version (fmi3SetFloat64, not fmi2SetReal)."""
+    from cosim.errors import CosimError, FmiCallError
+    p = f"fmi{fmi}"
+    function = {"DoStep": "DoStep", "Set": "SetReal" if fmi == 2 else "SetFloat64",
+                "Get": "GetReal" if fmi == 2 else "GetFloat64"}[function]
+    log, seq = _pair(fmi, **{who: {call: status}})
+    with pytest.raises(FmiCallError) as ei:
+        _algorithm(algorithm, seq).step(0.25, 0.05)
+    assert str(ei.value) == f"component {who!r} failed in {p}{function} at t=0.25 with {p}{label}: {who} says why"
+    e = ei.value
+    assert isinstance(e, CosimError)
+    assert (e.component, e.function, e.status, e.time) == (who, p + function, status, 0.25)
+    assert e.discarded == (status == 2)
 
 
 @pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
 def test_a_warning_status_does_not_stop(algorithm):
-    from cosim.master import ALGORITHM_STEPS
     log, seq = _pair(a={"step": 1, "get": 1}, b={"set": 1, "step": 1})
-    ALGORITHM_STEPS[algorithm](seq, 0.0, 0.1)
+    _algorithm(algorithm, seq).step(0.0, 0.1)
     assert seq[1].values == [seq[1].state]
 
 
-def _bare_run(n_steps, every, flag=()):
-    from cosim.master import ALGORITHM_STEPS, CoSimulation
-    log, seq = _pair()
+def test_an_unknown_algorithm_or_option_is_one_clear_error():
+    from cosim.algorithms import make
+    with pytest.raises(ConfigError, match="`algorithm` must be one of gauss-seidel, jacobi.*got 'newton-raphson'"):
+        make("newton-raphson")
+    with pytest.raises(ConfigError, match="algorithm 'jacobi' has no option 'order'"):
+        make("jacobi", {"order": 1})
+
+
+def _bare_sim(seq, start, h, n_steps, every=1, algorithm="gauss-seidel"):
+    from cosim.algorithms import make
+    from cosim.master import CoSimulation
+    from types import SimpleNamespace
     sim = object.__new__(CoSimulation)
-    sim.start, sim.h, sim.stop, sim.seq, sim.col_inst = 1.0, 0.25, 1.0 + n_steps * 0.25, seq, seq
-    sim.advance = ALGORITHM_STEPS["gauss-seidel"]
+    sim.start, sim.h, sim.stop, sim.seq, sim.col_inst = start, h, start + n_steps * h, seq, seq
+    sim.output_interval, sim.t, sim.steps_done = every * h, start, 0
+    sim.algorithm = make(algorithm)
+    sim.algorithm.setup(SimpleNamespace(seq=seq, start=start, stop=sim.stop, h=h, checked=None))
+    return sim
+
+
+def _bare_run(n_steps, every, flag=()):
+    log, seq = _pair()
+    sim = _bare_sim(seq, 1.0, 0.25, n_steps, every)
     rows = []
-    done = sim.run(n_steps, every, rows.append, None, flag)
+    done = sim.run(rows.append, None, flag)
     return done, rows, log, sim
 
 
@@ -281,21 +320,48 @@ def test_the_loop_stops_between_steps_when_flagged():
     class Flag(list):
         pass
     flag = Flag()
-    from cosim.master import ALGORITHM_STEPS, CoSimulation
     log, seq = _pair()
-    sim = object.__new__(CoSimulation)
-    sim.start, sim.h, sim.stop, sim.seq, sim.col_inst = 0.0, 0.5, 5.0, seq, seq
-    inner = ALGORITHM_STEPS["gauss-seidel"]
+    sim = _bare_sim(seq, 0.0, 0.5, 10)
+    inner = sim.algorithm.step
 
-    def advance(seq, t, h):
-        inner(seq, t, h)
+    def advance(t, h):
+        inner(t, h)
         if t == 1.5:
             flag.append(2)
-    sim.advance = advance
+        return h
+    sim.algorithm.step = advance
     rows = []
     with pytest.raises(Interrupted):
-        sim.run(10, 1, rows.append, None, flag)
+        sim.run(rows.append, None, flag)
     assert sim.steps_done == 4 and [r[0] for r in rows] == [0.0, 0.5, 1.0, 1.5, 2.0]
+
+
+def test_a_variable_step_algorithm_lands_on_the_output_times_and_the_stop():
+    """The loop in time: an algorithm that takes at most 0.3 s is asked for at most what is
+    left to the next output time (every 0.5 s) and to the stop, and lands on them exactly."""
+    from cosim.algorithms import Algorithm
+    log, seq = _pair()
+    sim = _bare_sim(seq, 0.0, 0.5, 4)
+    asked = []
+
+    class Short(Algorithm):
+        name, fixed_step = "short", False
+
+        def step(self, t, h_max):
+            asked.append((round(t, 12), round(h_max, 12)))
+            h = min(0.3, h_max)
+            for inst in self.seq:
+                inst.set_inputs(self.seq, t)
+                inst.step(t, h)
+                inst.read_outputs(t)
+            return h
+    sim.algorithm = Short()
+    sim.algorithm.setup(sim)
+    rows = []
+    sim.run(rows.append, None, ())
+    assert [r[0] for r in rows] == [0.0, 0.5, 1.0, 1.5, 2.0]
+    assert asked == [(0.0, 0.5), (0.3, 0.2), (0.5, 0.5), (0.8, 0.2), (1.0, 0.5), (1.3, 0.2), (1.5, 0.5), (1.8, 0.2)]
+    assert sim.steps_done == 8
 
 
 def test_profile_is_the_same_run_with_timers(walking_ssd):
@@ -358,6 +424,7 @@ def test_the_call_funnel_checks_every_status(status, raises):
     import ctypes
     from types import SimpleNamespace
     from cosim.master import StepFailure, _Instance
+    from cosim.instance import CALLS
     calls = []
 
     def fn(c, *args):
@@ -365,6 +432,7 @@ def test_the_call_funnel_checks_every_status(status, raises):
         return status
     inst = object.__new__(_Instance)
     inst.name, inst.c, inst.logs = "p", "handle", [(3, "p: `D` must be positive,\n  got -1.0")]
+    inst.fn = CALLS[False]
     inst.fmu = SimpleNamespace(_functions={"fmi2ExitInitializationMode": fn, "fmi2SetReal": fn})
     var = SimpleNamespace(valueReference=7, type="Real")
     if raises:

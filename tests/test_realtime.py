@@ -72,15 +72,15 @@ def _paced(fake, costs, factor=1.0, h=1e-3, **kw):
     """Run the pacer over len(costs) steps, step k taking costs[k] of (fake) time; the start
     time of each step and the pacer."""
     pacer = RealTime(factor, clock=fake.clock, sleep=fake.sleep, **kw)
-    wait = pacer.begin(len(costs), 0.0, h)
-    wait(0)
+    wait = pacer.begin(0.0, h)            # wait(t): before the step that starts at simulated time t
+    wait(0.0)
     w0, starts = fake.now, []
     for k, c in enumerate(costs):
         if k:
-            wait(k)
+            wait(k * h)
         starts.append(fake.now)
         fake.work(c)
-    wait(len(costs))
+    wait(len(costs) * h)
     return pacer, w0, starts
 
 

@@ -1,0 +1,425 @@
+"""Checking a system before anything runs: each FMU's modelDescription (read as tools
+write them: problems that real tools tolerate are one warning per FMU), the connections,
+the parameter values, unconnected inputs, the feedthrough graph (its strongly connected
+components are the system's algebraic loops) and the Gauss-Seidel stepping order.
+
+Everything found is collected and raised as one :class:`ConfigError`."""
+from __future__ import annotations
+
+import math
+import os
+from collections import Counter
+from dataclasses import dataclass, field
+from typing import Dict, List, Mapping, Optional, Sequence, Tuple
+
+from .errors import ConfigError
+from .fmitypes import is_array, is_fmi3, kind
+from .ssp import ComponentSpec, ConnectionSpec, SystemSpec
+
+
+@dataclass(frozen=True)
+class Capabilities:
+    """What an FMU's co-simulation interface declares it can do (modelDescription
+    ``<CoSimulation>`` attributes, FMI 2 and FMI 3 names mapped onto one set)."""
+    can_get_and_set_state: bool = False            # canGetAndSetFMUstate
+    can_serialize_state: bool = False              # canSerializeFMUstate
+    can_interpolate_inputs: bool = False           # canInterpolateInputs
+    max_output_derivative_order: int = 0           # maxOutputDerivativeOrder
+    can_handle_variable_step: bool = False         # canHandleVariableCommunicationStepSize
+    provides_directional_derivatives: bool = False  # providesDirectionalDerivative(s)
+    has_event_mode: bool = False                   # FMI 3 hasEventMode
+
+    # the modelDescription attribute behind each field, for messages
+    ATTRIBUTES = {"can_get_and_set_state": "canGetAndSetFMUstate",
+                  "can_serialize_state": "canSerializeFMUstate",
+                  "can_interpolate_inputs": "canInterpolateInputs",
+                  "max_output_derivative_order": "maxOutputDerivativeOrder",
+                  "can_handle_variable_step": "canHandleVariableCommunicationStepSize",
+                  "provides_directional_derivatives": "providesDirectionalDerivative",
+                  "has_event_mode": "hasEventMode"}
+
+    @classmethod
+    def of(cls, md, raw_attributes: Optional[Mapping[str, str]] = None) -> "Capabilities":
+        cs = md.coSimulation
+        if cs is None:
+            return cls()
+        raw = raw_attributes or {}
+        dd = bool(getattr(cs, "providesDirectionalDerivative", False)) or \
+            raw.get("providesDirectionalDerivatives", "false") in ("true", "1")
+        return cls(bool(cs.canGetAndSetFMUstate), bool(cs.canSerializeFMUstate),
+                   bool(getattr(cs, "canInterpolateInputs", False)),
+                   int(getattr(cs, "maxOutputDerivativeOrder", 0) or 0),
+                   bool(getattr(cs, "canHandleVariableCommunicationStepSize", False)), dd,
+                   bool(getattr(cs, "hasEventMode", False)))
+
+
+@dataclass
+class Model:
+    """An FMU as the master knows it after reading it."""
+    spec: ComponentSpec
+    md: object                      # fmpy ModelDescription
+    vars: Dict[str, object]         # name -> ModelVariable
+    feedthrough: Dict[str, frozenset]  # output name -> names of inputs it depends on
+    capabilities: Capabilities = field(default_factory=Capabilities)
+    tolerated: List[str] = field(default_factory=list)   # modelDescription problems read past
+
+
+_Model = Model   # the name it had
+
+
+def _raw_cs_attributes(path: str) -> Dict[str, str]:
+    """The <CoSimulation> element's attributes as written (fmpy drops the FMI 3 name
+    ``providesDirectionalDerivatives``)."""
+    import zipfile
+    from lxml import etree
+    try:
+        if os.path.isdir(path):
+            with open(os.path.join(path, "modelDescription.xml"), "rb") as f:
+                data = f.read()
+        else:
+            with zipfile.ZipFile(path) as zf:
+                data = zf.read("modelDescription.xml")
+        el = etree.fromstring(data, etree.XMLParser(resolve_entities=False, no_network=True)).find("CoSimulation")
+        return dict(el.attrib) if el is not None else {}
+    except Exception:  # noqa: BLE001 - capabilities then come from fmpy alone
+        return {}
+
+
+def _problem_kind(problem: str) -> str:
+    """A short name for a modelDescription problem, to count them by kind."""
+    p = problem.lower()
+    if "unit" in p and ("not defined" in p or "undefined" in p):
+        return "undefined unit"
+    if "dependenc" in p:
+        return "dependencies"
+    if "initialunknown" in p.replace(" ", "") or "initial unknown" in p:
+        return "initial unknowns"
+    if "start" in p:
+        return "start values"
+    if "element" in p or "attribute" in p or "schema" in p:
+        return "schema"
+    return "other"
+
+
+def read_md(path: str):
+    """(ModelDescription, problems read past): fmpy's strict reading first; where it
+    refuses a file that tools run anyway (undefined units, odd dependencies, schema
+    details), the file is read without validation and the problems are returned."""
+    from fmpy import read_model_description
+    try:
+        return read_model_description(path), []
+    except Exception as exc:  # noqa: BLE001 - fmpy's ValidationError or a plain Exception
+        problems = list(getattr(exc, "problems", None) or [])
+        if not problems:
+            raise
+    md = read_model_description(path, validate=False)
+    return md, problems
+
+
+def zip_problems(path: str) -> List[str]:
+    """What makes an FMU file unusable before anything is extracted or loaded: not a zip,
+    entries that would land outside the folder (absolute, '..', drive letters, backslashes),
+    and for a pythonfmu FMU a slave module that resources/ does not contain (its binary
+    crashes the process that loads it). An unzipped FMU folder has no zip problems."""
+    import zipfile
+    if os.path.isdir(path):
+        return [] if os.path.isfile(os.path.join(path, "modelDescription.xml")) else \
+            [f"{path!r} is a folder without modelDescription.xml (not an unzipped FMU)"]
+    try:
+        with zipfile.ZipFile(path) as zf:
+            names = zf.namelist()
+            bad = [n for n in names if n.startswith("/") or "\\" in n or ":" in n
+                   or ".." in n.split("/")]
+            if bad:
+                return [f"{path!r} has zip entries outside the FMU folder ({', '.join(bad[:3])}); "
+                        "refusing to extract it"]
+            if "resources/slavemodule.txt" in names:
+                module = zf.read("resources/slavemodule.txt").decode("utf-8", "replace").strip()
+                module = module.splitlines()[0].strip() if module else ""
+                if not module:
+                    return [f"{path!r}: resources/slavemodule.txt is empty (a pythonfmu FMU "
+                            "must name its slave module)"]
+                if f"resources/{module}.py" not in names:
+                    return [f"{path!r}: resources/{module}.py, the slave module named by "
+                            "resources/slavemodule.txt, is missing from the FMU"]
+    except (zipfile.BadZipFile, OSError) as exc:
+        return [f"{path!r} is not a readable FMU (zip) file: {exc}"]
+    return []
+
+
+def _platforms(path: str) -> List[str]:
+    from fmpy import supported_platforms
+    if os.path.isdir(path):
+        b = os.path.join(path, "binaries")
+        return sorted(os.listdir(b)) if os.path.isdir(b) else []
+    try:
+        return supported_platforms(path)
+    except Exception:  # noqa: BLE001
+        return []
+
+
+def _feedthrough(md) -> Dict[str, frozenset]:
+    """Output -> the inputs it depends on directly. Unknown dependencies (none declared, or
+    an output missing from ModelStructure) are the worst case: every input."""
+    inputs = [v.name for v in md.modelVariables if v.causality == "input"]
+    deps: Dict[str, frozenset] = {}
+    for u in md.outputs:
+        if u.dependencies is None:
+            deps[u.variable.name] = frozenset(inputs)
+        else:
+            deps[u.variable.name] = frozenset(d.name for d in u.dependencies if d.causality == "input")
+    for v in md.modelVariables:
+        if v.causality == "output" and v.name not in deps:
+            deps[v.name] = frozenset(inputs)
+    return deps
+
+
+def read_model(comp: ComponentSpec, problems: List[str], warnings: Optional[List[str]] = None) -> Optional[Model]:
+    """Read one component's FMU; what makes it unusable goes to ``problems`` (with the
+    component's name), what only deserves a word to ``warnings``."""
+    from fmpy import platform as host_platform
+    where = f"component {comp.name!r}"
+    if not os.path.exists(comp.source):
+        problems.append(f"{where}: FMU {comp.source!r} does not exist"
+                        + (" (run `cosim build`?)" if comp.source.endswith(".fmu") else ""))
+        return None
+    zp = zip_problems(comp.source)
+    if zp:
+        problems.extend(f"{where}: {p}" for p in zp)
+        return None
+    try:
+        md, tolerated = read_md(comp.source)
+    except Exception as exc:  # noqa: BLE001 - fmpy raises plain exceptions for unreadable files
+        problems.append(f"{where}: cannot read the modelDescription of {comp.source!r}: {exc}")
+        return None
+    if md.fmiVersion != "2.0" and not is_fmi3(md):
+        problems.append(f"{where}: FMI version {md.fmiVersion!r}, expected '2.0' or '3.0'")
+        return None
+    if md.coSimulation is None:
+        problems.append(f"{where}: {comp.source!r} does not support co-simulation")
+        return None
+    plats = _platforms(comp.source)
+    if host_platform not in plats:
+        problems.append(f"{where}: {comp.source!r} has no binary for this platform "
+                        f"({host_platform}); it has {', '.join(plats) or 'none'}")
+    if tolerated and warnings is not None:
+        counts = Counter(_problem_kind(p) for p in tolerated)
+        what = ", ".join(f"{n} {k}{'s' if n > 1 and not k.endswith('s') else ''}" for k, n in counts.most_common())
+        warnings.append(f"{where}: the modelDescription of {os.path.basename(comp.source)} has "
+                        f"{len(tolerated)} problem{'s' if len(tolerated) > 1 else ''} that tools "
+                        f"tolerate ({what}); read anyway (`cosim validate` lists them)")
+    variables = {v.name: v for v in md.modelVariables}
+    caps = Capabilities.of(md, _raw_cs_attributes(comp.source) if is_fmi3(md) else None)
+    return Model(comp, md, variables, _feedthrough(md), caps, tolerated)
+
+
+_read_model = read_model
+
+
+def convert(var, value, where: str, problems: List[str]):
+    """``value`` as the Python value of ``var``'s type, or None with a problem."""
+    t = kind(var)
+    if is_array(var):
+        problems.append(f"{where}: {var.name} is an array variable; setting arrays is not supported")
+        return None
+    if t in ("Binary", "Clock"):
+        problems.append(f"{where}: {var.name} is a {t} variable; only Real, Integer, Enumeration, "
+                        "Boolean and String values can be set")
+        return None
+    try:
+        if t == "Real":
+            if isinstance(value, bool):
+                raise ValueError
+            v = float(value)
+            if not math.isfinite(v):
+                raise ValueError
+            return v
+        if t in ("Integer", "Enumeration"):
+            if isinstance(value, float) and not value.is_integer():
+                raise ValueError
+            return int(value)
+        if t == "Boolean":
+            if isinstance(value, str):
+                if value.lower() not in ("true", "false", "1", "0"):
+                    raise ValueError
+                return value.lower() in ("true", "1")
+            return bool(value)
+        return str(value)
+    except (TypeError, ValueError):
+        problems.append(f"{where}: {value!r} is not a valid {t} value")
+        return None
+
+
+_convert = convert
+
+
+@dataclass
+class CheckedSystem:
+    spec: SystemSpec
+    models: Dict[str, Model]
+    values: Dict[str, Dict[str, object]]   # component -> variable -> typed value
+    warnings: List[str] = field(default_factory=list)
+    loops: List[List[str]] = field(default_factory=list)   # algebraic loops (feedthrough SCCs)
+
+
+def parse_overrides(items: Sequence[str]) -> Dict[str, str]:
+    """``['plant.D=0.8', ...]`` -> {'plant.D': '0.8'}; malformed items are a ConfigError."""
+    out: Dict[str, str] = {}
+    bad = []
+    for it in items:
+        name, sep, value = it.partition("=")
+        if not sep or "." not in name or not value.strip():
+            bad.append(f"--set {it!r}: expected INSTANCE.VARIABLE=VALUE")
+            continue
+        out[name.strip()] = value.strip()
+    if bad:
+        raise ConfigError(bad)
+    return out
+
+
+def split_name(key: str, names: Sequence[str]) -> Tuple[str, str]:
+    """'SuT.motor.J' -> ('SuT.motor', 'J') when 'SuT.motor' is a component: the longest
+    component name that prefixes the key (component names of nested systems hold dots)."""
+    best = ""
+    for n in names:
+        if key.startswith(n + ".") and len(n) > len(best):
+            best = n
+    if best:
+        return best, key[len(best) + 1:]
+    inst, _, var = key.partition(".")
+    return inst, var
+
+
+def _check_end(con: ConnectionSpec, elem: str, conn: str, role: str, names, models, problems, where) -> bool:
+    if elem not in names:
+        problems.append(f"{where}: no component named {elem!r}")
+        return False
+    m = models.get(elem)
+    if m is None:
+        return False
+    v = m.vars.get(conn)
+    if v is None:
+        problems.append(f"{where}: {elem!r} has no variable {conn!r}")
+        return False
+    if v.causality != role:
+        problems.append(f"{where}: {elem}.{conn} has causality {v.causality!r}, "
+                        f"expected {role!r} (connections go output -> input)")
+        return False
+    if kind(v) in ("Binary", "Clock") or is_array(v):
+        what = "an array" if is_array(v) else f"a {v.type} variable"
+        problems.append(f"{where}: {elem}.{conn} is {what}; only scalar Real, Integer, "
+                        "Enumeration, Boolean and String signals can be connected")
+        return False
+    return True
+
+
+def _check_connections(spec: SystemSpec, models, problems) -> Dict[Tuple[str, str], ConnectionSpec]:
+    names = {c.name for c in spec.components}
+    driven: Dict[Tuple[str, str], ConnectionSpec] = {}
+    for con in spec.connections:
+        where = f"connection {con}" + (f" (line {con.line})" if con.line else "")
+        ok = _check_end(con, con.start_element, con.start_connector, "output", names, models, problems, where)
+        ok = _check_end(con, con.end_element, con.end_connector, "input", names, models, problems, where) and ok
+        if not ok:
+            continue
+        src = models[con.start_element].vars[con.start_connector]
+        dst = models[con.end_element].vars[con.end_connector]
+        if kind(src) != kind(dst):
+            problems.append(f"{where}: {con.start_element}.{con.start_connector} is {src.type} but "
+                            f"{con.end_element}.{con.end_connector} is {dst.type}; connected "
+                            "signals must be of the same type (Real, Integer, Enumeration, "
+                            "Boolean or String)")
+            continue
+        if kind(src) != "Real" and (con.factor != 1.0 or con.offset != 0.0):
+            problems.append(f"{where}: a linear transformation (factor {con.factor!r}, offset "
+                            f"{con.offset!r}) applies to Real signals only, not to {src.type}")
+            continue
+        key = (con.end_element, con.end_connector)
+        if key in driven:
+            problems.append(f"input {key[0]}.{key[1]} is driven twice: by {driven[key]} and by {con}")
+        else:
+            driven[key] = con
+    return driven
+
+
+def _check_values(spec: SystemSpec, overrides, models, driven, problems) -> Dict[str, Dict[str, object]]:
+    names = [c.name for c in spec.components]
+    values: Dict[str, Dict[str, object]] = {n: {} for n in names}
+    merged: List[Tuple[str, str, object, str]] = []
+    for comp in spec.components:
+        for var, value in comp.parameters.items():
+            merged.append((comp.name, var, value, f"parameter binding {comp.name}.{var}"))
+    for key, value in (overrides or {}).items():
+        inst, var = split_name(key, names)
+        merged.append((inst, var, value, f"--set {key}"))
+    for inst, var, value, where in merged:
+        if inst not in values:
+            problems.append(f"{where}: no component named {inst!r} (components: {', '.join(sorted(names))})")
+            continue
+        m = models.get(inst)
+        if m is None:
+            continue
+        v = m.vars.get(var)
+        if v is None:
+            close = [n for n in m.vars if n.lower() == var.lower()]
+            hint = f"; did you mean {close[0]!r}?" if close else ""
+            problems.append(f"{where}: {inst!r} has no variable {var!r}{hint}")
+            continue
+        if v.causality not in ("parameter", "input") or v.variability == "constant":
+            problems.append(f"{where}: {inst}.{var} has causality {v.causality!r} and variability "
+                            f"{v.variability!r}; only parameters and inputs can be set")
+            continue
+        if v.causality == "input" and (inst, var) in driven:
+            problems.append(f"{where}: {inst}.{var} is an input driven by {driven[(inst, var)]}; "
+                            "a value cannot also be set")
+            continue
+        cv = convert(v, value, where, problems)
+        if cv is not None:
+            values[inst][var] = cv
+    return values
+
+
+def _check_unconnected(spec, models, values, driven, allow, problems, warnings) -> None:
+    targeted = {(c.end_element, c.end_connector) for c in spec.connections}
+    for inst, m in models.items():
+        for v in m.md.modelVariables:
+            if v.causality != "input" or (inst, v.name) in driven or v.name in values[inst] \
+                    or (inst, v.name) in targeted:
+                continue
+            msg = f"input {inst}.{v.name} is not connected and has no value"
+            if allow:
+                warnings.append(msg + f"; it keeps its start value {v.start if v.start is not None else '(none)'}")
+            else:
+                problems.append(msg + " (connect it, bind it in the .ssd, --set it, "
+                                "or allow unconnected inputs)")
+
+
+def check_system(spec: SystemSpec, overrides: Optional[Mapping[str, object]] = None,
+                 allow_unconnected: bool = False, algorithm=None) -> CheckedSystem:
+    """Check everything that can be checked before running; raise one ConfigError with all
+    problems. ``algorithm`` (an :class:`cosim.algorithms.Algorithm`): its requirements of
+    the FMUs are checked too (one line per FMU and missing capability)."""
+    problems: List[str] = []
+    warnings: List[str] = list(getattr(spec, "warnings", None) or [])
+    models: Dict[str, Model] = {}
+    allow_unconnected = allow_unconnected or getattr(spec, "single_fmu", False)
+    for comp in spec.components:
+        m = read_model(comp, problems, warnings)
+        if m is not None:
+            models[comp.name] = m
+    driven = _check_connections(spec, models, problems)
+    values = _check_values(spec, overrides, models, driven, problems)
+    _check_unconnected(spec, models, values, driven, allow_unconnected, problems, warnings)
+    if algorithm is not None:
+        problems += algorithm.check(models)
+    if problems:
+        raise ConfigError(problems, spec.path)
+    checked = CheckedSystem(spec, models, values, warnings)
+    from .graph import _cycle, algebraic_loops
+    checked.loops = algebraic_loops(checked)
+    breaks = "iterated to convergence" if algorithm is not None and getattr(algorithm, "solves_loops", False) \
+        else "broken by the stepping order (values one step old)"
+    for loop in checked.loops:
+        warnings.append("algebraic loop through direct feedthrough: " + " -> ".join(_cycle(checked, loop))
+                        + f"; it is {breaks}")
+    return checked

@@ -1,0 +1,297 @@
+"""A checked system as running FMU instances, and the run loop.
+
+``with CoSimulation(checked, order, algorithm, start, stop, h) as sim: sim.initialize();
+sim.run(record)``. Leaving the block terminates the initialized instances, frees all of them
+and deletes the unzipped FMUs, on every way out. The loop works in simulated time: it asks
+the algorithm to step from t by at most h_max, records a row whenever t reaches the next
+output time, paces each step to the wall clock and reports progress, all by time; a
+fixed-step algorithm is driven on the exact grid t_k = start + k*h."""
+from __future__ import annotations
+
+import math
+import os
+import time as _time
+from typing import Callable, Dict, List, Optional, Sequence, Tuple
+
+from .algorithms import Algorithm, make
+from .errors import FmiCallError
+from .fmilog import LOG
+from .fmitypes import is_array, kind, recorded_outputs
+from .instance import Instance, Terminated
+from .recording import Columns
+from .signals import Interrupted
+
+
+class CoSimulation:
+    """See the module's docstring. ``algorithm``: a name or an :class:`Algorithm`."""
+
+    def __init__(self, checked, order: Sequence[str], algorithm, start: float, stop: float,
+                 step: float, profile: bool = False, trace: Optional[Callable[[str], None]] = None,
+                 output_interval: Optional[float] = None):
+        self.trace = trace or (lambda what: None)
+        self.cs = checked
+        self.order = list(order)
+        self.algorithm: Algorithm = make(algorithm) if isinstance(algorithm, str) else algorithm
+        self.start, self.stop, self.h = start, stop, step
+        self.output_interval = output_interval if output_interval is not None else step
+        self.profile = profile
+        self.instances: Dict[str, Instance] = {}
+        self.seq: List[Instance] = []
+        self.dirs: List[str] = []
+        self.keep_alive: list = []         # ctypes callbacks must outlive their instance
+        self.costs: Dict[str, float] = {}
+        self.steps_done = 0
+        self.t = start
+        spec = checked.spec
+        self.columns = Columns(["time"])
+        for c in spec.components:
+            outs = recorded_outputs(checked.models[c.name].md)
+            self.columns += [f"{c.name}.{v.name}" for v in outs]
+            self.columns.kinds += ["Array" if is_array(v) else kind(v) for v in outs]
+        self.terminated: Optional[Terminated] = None
+
+    # -- setup
+    def __enter__(self) -> "CoSimulation":
+        try:
+            self._instantiate()
+        except BaseException:
+            self.close()
+            raise
+        return self
+
+    def __exit__(self, *exc) -> bool:
+        self.close()
+        return False
+
+    def _extract(self, source: str, shared: bool = True) -> str:
+        """The FMU's folder: an unzipped FMU is used where it is; a .fmu is extracted once
+        per file (instances of one FMU share the folder), unless ``shared`` is false (an FMU
+        that can be instantiated only once per process gets a copy per instance, so that each
+        instance loads its own copy of the binary)."""
+        import tempfile
+        import zipfile
+        if os.path.isdir(source):
+            return source
+        cache = getattr(self, "_extracted", None)
+        if cache is None:
+            cache = self._extracted = {}
+        key = os.path.realpath(source)
+        if shared and key in cache:
+            return cache[key]
+        d = tempfile.mkdtemp(prefix="cosim_fmu_")
+        self.dirs.append(d)
+        with zipfile.ZipFile(source) as zf:
+            zf.extractall(d)          # names were checked by check_system (zip_problems)
+        cache[key] = d
+        return d
+
+    def _instantiate(self) -> None:
+        spec = self.cs.spec
+        for c in spec.components:
+            m = self.cs.models[c.name]
+            once = bool(getattr(m.md.coSimulation, "canBeInstantiatedOnlyOncePerProcess", False))
+            self.instances[c.name] = Instance(c.name, m, self._extract(c.source, shared=not once))
+        idx = {n: i for i, n in enumerate(self.order)}
+        self.seq = [self.instances[n] for n in self.order]
+        self.col_inst = [self.instances[c.name] for c in spec.components]
+        for inst in self.seq:
+            ins, srcs = [], []
+            for con in spec.connections:
+                if con.end_element == inst.name:
+                    src = self.instances[con.start_element]
+                    ins.append(con.end_connector)
+                    srcs.append((idx[src.name], src.out_index[con.start_connector], con.factor, con.offset))
+            inst.wire(ins, srcs)
+        for inst in self.seq:
+            cb = LOG.callbacks(inst)
+            self.keep_alive.append(cb)
+            self.trace(f"instantiate {inst.name}")
+            inst.instantiate(cb)
+            if self.profile:
+                inst.time_calls()
+        self.algorithm.setup(self)
+
+    def initialize(self) -> None:
+        """setupExperiment, enter initialization, set the values, propagate the inputs through
+        direct feedthrough (as many passes as instances), exit initialization."""
+        seq = self.seq
+        self.trace("initialize")
+        for inst in seq:
+            if inst.fmi3:
+                inst.call("fmi3EnterInitializationMode", False, 0.0, self.start, True, self.stop)
+            else:
+                inst.call("fmi2SetupExperiment", 0, 0.0, self.start, 1, self.stop)
+                inst.call("fmi2EnterInitializationMode")
+            for var, value in self.cs.values[inst.name].items():
+                inst.set_value(inst.model.vars[var], value)
+        for _ in range(len(seq)):
+            for inst in seq:
+                inst.set_inputs(seq)
+                inst.read_outputs()
+        for inst in seq:
+            inst.call(inst.fn["exit_initialization"])
+            inst.initialized = True
+            inst.read_outputs()
+        for inst in seq:
+            if any(s >= 3 for s, _ in inst.logs):
+                raise FmiCallError(inst.name, inst.fn["exit_initialization"], None, None,
+                                   inst.last_error(), inst.prefix,
+                                   message=f"component {inst.name!r} logged an error: {inst.last_error()}")
+        self.algorithm.initialize(self.start)
+
+    # -- stepping
+    def row(self, t: float) -> Tuple[float, ...]:
+        r = [t]
+        for inst in self.col_inst:
+            r.extend(inst.values)
+        return tuple(r)
+
+    def run(self, record: Callable, progress=None, stop_flag: Sequence = (), pacer=None) -> int:
+        """Step from start to stop, recording a row at start and whenever t reaches the next
+        output time (every ``output_interval``); return the steps done. Stops between steps
+        when ``stop_flag`` becomes true (raises Interrupted). ``pacer``: hold each step to
+        the wall clock (:class:`cosim.realtime.RealTime`)."""
+        alg = self.algorithm
+        if alg.fixed_step:
+            return self._run_grid(record, progress, stop_flag, pacer)
+        return self._run_variable(record, progress, stop_flag, pacer)
+
+    def _run_grid(self, record, progress, stop_flag, pacer) -> int:
+        """Fixed step: t_k = start + k*h exactly; a row every ``output_interval``."""
+        start, stop, h, advance = self.start, self.stop, self.h, self.algorithm.step
+        n_steps = int(round((stop - start) / h))
+        every = max(1, int(round(self.output_interval / h)))
+        pace = pacer.begin(start, h) if pacer is not None else None
+        row = self.row
+        perf = _time.perf_counter
+        t_next = perf() + 0.25 if progress is not None else None
+        record(row(start))
+        done = 0
+        try:
+            for k in range(n_steps):
+                if stop_flag:
+                    raise Interrupted
+                t = start + k * h
+                if pace is not None:
+                    pace(t)
+                try:
+                    advance(t, h)
+                except Terminated as term:
+                    self._terminate(term, t, h, record)
+                    done = k + 1
+                    return done
+                done = k + 1
+                self.t = start + done * h
+                if done % every == 0:
+                    record(row(self.t))
+                if t_next is not None and (done & 63 == 0 or done == n_steps):
+                    now = perf()
+                    if now >= t_next or done == n_steps:
+                        progress(self.t, stop)
+                        t_next = now + 0.25
+            if pace is not None:
+                pace(stop)
+        finally:
+            self.steps_done = done
+        return n_steps
+
+    def _run_variable(self, record, progress, stop_flag, pacer) -> int:
+        """Variable step: the algorithm chooses h <= h_max; h_max ends at the next output
+        time, time event or the stop time, which the step then lands on exactly."""
+        start, stop, alg = self.start, self.stop, self.algorithm
+        dt_out = self.output_interval
+        pace = pacer.begin(start, self.h) if pacer is not None else None
+        perf = _time.perf_counter
+        t_next = perf() + 0.25 if progress is not None else None
+        record(self.row(start))
+        j, t, done = 1, start, 0
+        t_out = min(start + dt_out, stop)
+        eps = 1e-12 * max(1.0, abs(stop))
+        try:
+            while t < stop - eps:
+                if stop_flag:
+                    raise Interrupted
+                if pace is not None:
+                    pace(t)
+                target = min(t_out, self.next_event(t), stop)
+                h_max = target - t
+                try:
+                    h = alg.step(t, h_max)
+                except Terminated as term:
+                    self._terminate(term, t, h_max, record)
+                    return done + 1
+                done += 1
+                t = target if abs(t + h - target) <= eps else t + h
+                self.t = t
+                if t >= t_out - eps:
+                    record(self.row(t))
+                    j += 1
+                    t_out = min(start + j * dt_out, stop)
+                if t_next is not None and perf() >= t_next:
+                    progress(t, stop)
+                    t_next = perf() + 0.25
+            if progress is not None:
+                progress(stop, stop)
+            if pace is not None:
+                pace(stop)
+        finally:
+            self.steps_done = done
+        return done
+
+    def next_event(self, t: float) -> float:
+        """The earliest time event after t that an instance announces (math.inf if none)."""
+        nxt = math.inf
+        for inst in self.seq:
+            te = getattr(inst, "next_event_time", None)
+            if te is not None:
+                v = te(t)
+                if v is not None and v > t and v < nxt:
+                    nxt = v
+        return nxt
+
+    def _terminate(self, term: Terminated, t: float, h: float, record) -> None:
+        """An FMU asked to end the simulation in the step [t, t + h]: read every output once
+        more and record a last row at the time it reached (its last successful time where
+        it gives one inside the step, else t + h), as FMPy does; then the run ends."""
+        t_end = term.t_end
+        if t_end is None or not math.isfinite(t_end) or not (t < t_end <= t + h * (1 + 1e-12)):
+            t_end = t + h
+        term.t_end = t_end
+        self.terminated = term
+        for inst in self.seq:
+            if inst.c is not None:
+                try:
+                    inst.read_outputs(t)
+                except (FmiCallError, Terminated):
+                    pass
+        record(self.row(t_end))
+
+    # -- teardown
+    def close(self) -> None:
+        import shutil
+        for inst in self.instances.values():
+            if inst.initialized:
+                try:
+                    inst.fmu._functions[inst.fn["terminate"]](inst.c)
+                except Exception:  # noqa: BLE001 - best effort on the way out
+                    pass
+                inst.initialized = False
+        for inst in self.instances.values():
+            if inst.c is not None:
+                try:
+                    inst.fmu.freeInstance()
+                except Exception:  # noqa: BLE001
+                    pass
+                inst.c = None
+            LOG.release(inst)
+        self.costs = {n: i.cost for n, i in self.instances.items()}
+        self.instances.clear()
+        for d in self.dirs:
+            shutil.rmtree(d, ignore_errors=True)
+        self.dirs = []
+
+    def remove_files(self) -> None:
+        """For a hard abort: delete the unzipped FMUs without calling into them."""
+        import shutil
+        for d in self.dirs:
+            shutil.rmtree(d, ignore_errors=True)

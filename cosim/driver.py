@@ -1,0 +1,316 @@
+"""The run driver: ``simulate`` checks the settings and the system, then runs it through
+:class:`cosim.cosimulation.CoSimulation` and returns a :class:`Result`."""
+from __future__ import annotations
+
+import math
+import os
+import time as _time
+from dataclasses import dataclass, field
+from typing import Callable, Dict, List, Mapping, Optional, Sequence, Tuple, Union
+
+from .algorithms import ALGORITHMS, Algorithm, make
+from .checking import check_system
+from .graph import stepping_order
+from .cosimulation import CoSimulation
+from .errors import ConfigError, FmiCallError, Phase, RunAborted, Status, _t
+from .realtime import RealTime
+from .recording import Columns, MemoryRecorder, Recorder
+from .signals import Interrupted, Signals
+from .ssp import ANNOTATION_TYPE, SystemSpec
+
+
+@dataclass
+class Result:
+    """Outcome of a run: the recorded rows, status and everything needed to reproduce it.
+
+    ``status`` is a :class:`cosim.errors.Status` ('ok', 'failed': an FMU failed, and
+    ``failed_in`` — a :class:`cosim.errors.Phase` — says in which phase: 'instantiation',
+    'initialization', 'step' or 'output'; or 'interrupted': a handled signal with
+    ``handle_signals``). Both compare equal to their strings. The rows recorded up to then
+    are kept.
+    """
+    columns: List[str]
+    rows: Sequence[Tuple[float, ...]]
+    status: Status
+    message: str
+    settings: Dict[str, object]
+    components: Dict[str, Dict[str, object]]
+    warnings: List[str]
+    wall_time: float
+    steps: int
+    step_cost: Dict[str, float] = field(default_factory=dict)  # seconds per step in each FMU's own calls (profile)
+    failed_in: Phase = Phase.NONE
+    loop_time: float = 0.0      # seconds spent stepping (the loop alone: no setup, initialization, teardown)
+    # an FMU asked to end the run (status stays 'ok'): {"component": name, "time": t}
+    terminated: Dict[str, object] = field(default_factory=dict)
+    realtime: Dict[str, object] = field(default_factory=dict)  # achieved timing of a paced run (RealTime.summary)
+    algorithm: Dict[str, object] = field(default_factory=dict)  # the algorithm's counters (Algorithm.stats)
+
+    @property
+    def df(self):
+        import pandas as pd
+        reader = getattr(self.rows, "dataframe", None)
+        if reader is not None:
+            return reader()
+        rows = self.rows if isinstance(self.rows, list) else list(self.rows)
+        return pd.DataFrame(rows, columns=self.columns)
+
+    @property
+    def ok(self) -> bool:
+        return self.status == Status.OK
+
+    def raise_for_status(self) -> "Result":
+        """Raise :class:`cosim.errors.SimulationError` (carrying this result) unless ok."""
+        from .errors import SimulationError
+        if not self.ok:
+            raise SimulationError(self.message, self)
+        return self
+
+
+def _sha256(path: str) -> str:
+    """The SHA-256 of a file, or of an unzipped FMU folder's files (names and contents)."""
+    import hashlib
+    h = hashlib.sha256()
+    if os.path.isdir(path):
+        for root, dirs, files in os.walk(path):
+            dirs.sort()
+            for name in sorted(files):
+                p = os.path.join(root, name)
+                h.update(os.path.relpath(p, path).encode("utf-8") + b"\0")
+                h.update(bytes.fromhex(_sha256(p)))
+        return h.hexdigest()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def _resolve_settings(spec: SystemSpec, start, stop, step, algorithm, output_interval):
+    """(start, stop, step, algorithm name, every, n_steps): the run's settings from the
+    arguments, else the system file; every problem found in one ConfigError."""
+    problems = []
+    start = start if start is not None else (spec.start_time if spec.start_time is not None else 0.0)
+    stop = stop if stop is not None else spec.stop_time
+    step = step if step is not None else spec.step_size
+    if isinstance(algorithm, Algorithm):
+        name = algorithm.name
+    else:
+        name = algorithm or spec.algorithm or "gauss-seidel"
+    if stop is None:
+        problems.append("no stop time: give one, or set DefaultExperiment stopTime in the .ssd")
+    if step is None:
+        problems.append("no communication step size: give one, or set the "
+                        f"{ANNOTATION_TYPE} annotation's stepSize in the .ssd")
+    for label, v in (("start", start), ("stop", stop), ("step", step), ("output_interval", output_interval)):
+        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v)):
+            problems.append(f"`{label}` must be a finite number, got {v!r}")
+    if problems:
+        raise ConfigError(problems)
+    if not step > 0:
+        problems.append(f"`step` must be positive, got {step!r}")
+    if not stop > start:
+        problems.append(f"`stop` must be greater than `start`, got stop={stop!r} <= start={start!r}")
+    if name not in ALGORITHMS:
+        problems.append(f"`algorithm` must be one of {', '.join(ALGORITHMS)}, got {name!r}")
+    every = 1
+    if output_interval is not None:
+        if not output_interval > 0:
+            problems.append(f"`output_interval` must be positive, got {output_interval!r}")
+        elif step and step > 0:
+            every = int(round(output_interval / step))
+            if every < 1 or abs(every * step - output_interval) > 1e-9 * max(1.0, output_interval):
+                problems.append(f"`output_interval` ({output_interval!r}) must be a whole multiple "
+                                f"of `step` ({step!r})")
+    if problems:
+        raise ConfigError(problems)
+    n_steps = int(round((stop - start) / step))
+    if n_steps < 1 or abs(n_steps * step - (stop - start)) > 1e-9 * max(1.0, abs(stop - start)):
+        raise ConfigError([f"(stop - start) = {stop - start!r} is not a whole number of steps of {step!r}"])
+    if every > n_steps:
+        raise ConfigError([f"`output_interval` ({output_interval!r}) is longer than the run "
+                           f"({stop - start!r} s): only the start would be recorded"])
+    return float(start), float(stop), float(step), name, every, n_steps
+
+
+def _record_filter(columns: List[str], patterns: Optional[Sequence[str]]):
+    """(recorded columns, row -> recorded row or None for all) for ``record`` globs."""
+    kinds = getattr(columns, "kinds", None) or ["Real"] * len(columns)
+    if patterns is None:
+        return Columns(columns, kinds), None
+    import fnmatch
+    import operator
+    pats = [p.strip() for p in patterns if p.strip()]
+    if not pats:
+        raise ConfigError(["`record` names no variable: give glob patterns such as 'plant.*'"])
+    unmatched = [p for p in pats if not any(fnmatch.fnmatchcase(c, p) for c in columns)]
+    if unmatched:
+        raise ConfigError([f"`record` pattern {p!r} matches no output (outputs: "
+                           f"{', '.join(columns[1:6])}{', ...' if len(columns) > 6 else ''})" for p in unmatched])
+    keep = [0] + [i for i, c in enumerate(columns) if i and any(fnmatch.fnmatchcase(c, p) for p in pats)]
+    if len(keep) == 1:
+        return Columns(["time"], kinds[:1]), lambda row: (row[0],)
+    return Columns([columns[i] for i in keep], [kinds[i] for i in keep]), operator.itemgetter(*keep)
+
+
+class _Outcome:
+    """What the run ended with (status, message, phase, steps), filled in as it goes."""
+
+    def __init__(self):
+        self.status, self.message, self.failed_in, self.steps = Status.OK, "", Phase.NONE, 0
+
+
+def _component_records(spec, cs) -> Dict[str, Dict[str, object]]:
+    return {c.name: dict(source=c.source, sha256=_sha256(c.source),
+                         modelIdentifier=cs.models[c.name].md.coSimulation.modelIdentifier,
+                         generationTool=cs.models[c.name].md.generationTool,
+                         values={k: v for k, v in cs.values[c.name].items()})
+            for c in spec.components}
+
+
+def _check_budget(recorder, max_values, n_rows: int, n_cols: int) -> None:
+    budget = recorder.budget if max_values == -1 else max_values
+    if budget is not None and budget > 0 and n_rows * n_cols > budget:
+        raise ConfigError([f"the run would record {n_rows} rows x {n_cols} values = "
+                           f"{n_rows * n_cols:.3g} values, more than the budget of {budget:.3g} "
+                           f"for {type(recorder).__name__}; record less often (output_interval) or "
+                           "raise the budget (max_values, --max-values; 0 = no limit)"])
+
+
+def _drive(sim, signals, own, recorder, rec, progress, pacer, out: _Outcome) -> float:
+    """Initialize and step ``sim``; fill ``out``; return the loop's time."""
+    phase = Phase.INSTANTIATION
+    loop_time = 0.0
+    try:
+        if own:
+            signals.__enter__()
+        with sim:
+            phase = Phase.INITIALIZATION
+            sim.initialize()
+            phase = Phase.STEP
+            t_loop0 = _time.perf_counter()
+            out.steps = sim.run(rec, progress, signals.flag if signals is not None else (), pacer=pacer)
+            loop_time = _time.perf_counter() - t_loop0
+    except (FmiCallError, RunAborted) as exc:
+        out.status, out.message, out.failed_in = Status.FAILED, str(exc), phase
+        if phase != Phase.STEP:
+            out.message = f"{phase.value} failed: {out.message}"
+        out.steps = sim.steps_done
+    except OSError as exc:    # the recorder could not write, even to a fallback file
+        out.status, out.failed_in = Status.FAILED, Phase.OUTPUT
+        out.message = f"cannot write the results: {exc}"
+        out.steps = sim.steps_done
+    except Interrupted:
+        out.status, out.failed_in = Status.INTERRUPTED, phase
+        out.steps = sim.steps_done
+        out.message = f"interrupted at t={_t(sim.t)} after {out.steps} steps"
+    except BaseException:
+        recorder.abort()
+        raise
+    finally:
+        if signals is not None:
+            for c in (sim.remove_files, recorder.abort):
+                if c in signals.cleanups:
+                    signals.cleanups.remove(c)
+        if own:
+            signals.__exit__(None, None, None)
+    return loop_time
+
+
+def simulate(spec: SystemSpec, *, start: Optional[float] = None, stop: Optional[float] = None,
+             step: Optional[float] = None, algorithm: Union[str, Algorithm, None] = None,
+             algorithm_options: Optional[Mapping[str, object]] = None,
+             output_interval: Optional[float] = None, overrides: Optional[Mapping[str, object]] = None,
+             allow_unconnected: bool = False, order: Optional[Sequence[str]] = None,
+             progress: Optional[Callable[[float, float], None]] = None,
+             profile: bool = False, recorder: Optional[Recorder] = None,
+             max_values: Optional[float] = -1, handle_signals: Union[bool, Signals] = False,
+             on_abort: Optional[Callable[[], None]] = None,
+             record: Optional[Sequence[str]] = None, realtime: Optional[float] = None,
+             overrun: str = "warn", overrun_tolerance: Optional[float] = None) -> Result:
+    """Check and run ``spec``.
+
+    Misuse raises ConfigError (nothing is run). An FMU failing mid-run returns a Result with
+    ``status='failed'``, a message naming the FMU and time, and the rows so far; one that
+    fails at instantiation or initialization returns ``status='failed'`` with
+    ``failed_in`` set and no rows.
+
+    ``algorithm``: a registered name (``cosim.algorithms.ALGORITHMS``) or an
+    :class:`cosim.algorithms.Algorithm`; ``algorithm_options``: its options (with a name).
+    ``recorder``: where rows go (default: in memory; ``cosim.results.CsvRecorder`` streams
+    to a CSV). ``max_values``: refuse runs that would record more values (rows x columns);
+    -1 = the recorder's budget, None = no limit. ``progress(t, stop)`` is called about every
+    0.25 s. ``profile``: ``Result.step_cost`` holds each FMU's own time per step (timers
+    around its FMI calls; the loop is the same). ``handle_signals``: SIGINT, SIGTERM, SIGHUP,
+    SIGQUIT and SIGUSR1/2 stop the run between steps and return ``status='interrupted'``
+    with the rows so far; a second signal deletes the unzipped FMUs and the recorder's
+    temporary file and calls ``on_abort`` (default: raise KeyboardInterrupt). A ``Signals``
+    object may be passed instead, which the caller has entered (and can keep entered while
+    it writes the results). ``record``: glob patterns (``plant.*``, ``controller.U_eq``):
+    only the output columns matching one are recorded (``time`` always); a pattern that
+    matches nothing is a ConfigError. ``realtime``: a factor (1 = real time, 0.5 = half
+    speed) to hold each step to the wall clock; ``overrun`` ('warn' or 'stop') and
+    ``overrun_tolerance`` [s]: see :class:`RealTime`; the achieved timing is in
+    ``Result.realtime``.
+    """
+    pacer = RealTime(realtime, overrun, overrun_tolerance) if realtime is not None else None
+    start, stop, step, name, every, n_steps = _resolve_settings(
+        spec, start, stop, step, algorithm, output_interval)
+    alg = algorithm if isinstance(algorithm, Algorithm) else make(name, algorithm_options)
+    cs = check_system(spec, overrides, allow_unconnected, algorithm=alg)
+    order_names = stepping_order(cs, order or spec.order)
+    names = [c.name for c in spec.components]
+    recorder = recorder if recorder is not None else MemoryRecorder()
+
+    settings = dict(system=os.path.abspath(spec.path), start=start, stop=stop, step=step,
+                    algorithm=name, output_interval=step * every, order=order_names,
+                    overrides={k: v for k, v in (overrides or {}).items()},
+                    allow_unconnected=allow_unconnected)
+    if alg.opts:
+        settings["algorithm_options"] = dict(alg.opts)
+    if pacer is not None:
+        settings.update(realtime=pacer.factor, overrun=pacer.policy, overrun_tolerance=overrun_tolerance)
+    components = _component_records(spec, cs)
+
+    sim = CoSimulation(cs, order_names, alg, start, stop, step, profile=profile,
+                       output_interval=step * every)
+    columns, pick = _record_filter(sim.columns, record)
+    if record is not None:
+        settings["record"] = list(record)
+    _check_budget(recorder, max_values, n_steps // every + 1, len(columns))
+
+    t_wall0 = _time.perf_counter()
+    out = _Outcome()
+    own = handle_signals is True
+    signals = Signals(on_abort) if own else (handle_signals or None)
+    if signals is not None:
+        signals.cleanups += [sim.remove_files, recorder.abort]
+    recorder.open(columns)
+    rec = recorder.record
+    if pick is not None:
+        def rec(row, _r=rec, _pick=pick):
+            _r(_pick(row))
+    loop_time = _drive(sim, signals, own, recorder, rec, progress, pacer, out)
+    try:
+        recorder.close()
+    except OSError as exc:   # a streaming recorder could not write (and had no fallback)
+        out.status, out.failed_in = Status.FAILED, Phase.OUTPUT
+        out.message = f"cannot write the results: {exc}"
+    wall = _time.perf_counter() - t_wall0
+    terminated = {}
+    if sim.terminated is not None and out.status == Status.OK:
+        terminated = {"component": sim.terminated.component, "time": sim.terminated.t_end}
+        out.message = str(sim.terminated)
+    result = Result(columns, recorder.rows, out.status, out.message, settings, components, cs.warnings,
+                    wall, out.steps, failed_in=out.failed_in, loop_time=loop_time, terminated=terminated,
+                    algorithm=alg.stats())
+    if pacer is not None:
+        result.realtime = pacer.summary()
+        if pacer.overruns and pacer.policy == "warn":
+            k, x = pacer.first_overrun
+            result.warnings.append(
+                f"real time: {pacer.overruns} of {len(pacer.late)} steps overran (started more than "
+                f"{pacer.tol * 1e3:.3g} ms late); the first at step {k} (t={_t(start + k * step)}), "
+                f"{x * 1e3:.3f} ms late; max lateness {max(pacer.late) * 1e3:.3f} ms")
+    if profile and out.steps:
+        result.step_cost = {n: sim.costs.get(n, 0.0) / out.steps for n in names}
+    return result

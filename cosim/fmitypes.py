@@ -1,0 +1,101 @@
+"""FMI variable types, for both FMI versions: a declared type -> its *kind* (what can be
+connected to what: Float32 and Float64 are both Real, the integer widths all Integer), the
+raw getter/setter with its ctypes element type, array sizes, and conversions between C and
+Python values. FMI 2 getters take (c, vr*, nvr, values*), FMI 3 getters
+(c, vr*, nvr, values*, nValues)."""
+from __future__ import annotations
+
+import ctypes
+from typing import Mapping
+
+KINDS = {"Real": "Real", "Float64": "Real", "Float32": "Real",
+         "Integer": "Integer", "Int8": "Integer", "UInt8": "Integer", "Int16": "Integer",
+         "UInt16": "Integer", "Int32": "Integer", "UInt32": "Integer", "Int64": "Integer",
+         "UInt64": "Integer", "Enumeration": "Enumeration", "Boolean": "Boolean",
+         "String": "String", "Binary": "Binary", "Clock": "Clock"}
+
+
+def kind_of_type(type_: str) -> str:
+    """'Real', 'Integer', 'Enumeration', 'Boolean', 'String', 'Binary' or 'Clock' for a
+    declared type name (an unknown name is its own kind)."""
+    return KINDS.get(type_, type_)
+
+
+def kind(var) -> str:
+    """The kind of a model variable (:func:`kind_of_type` of its type)."""
+    return KINDS.get(var.type, var.type)
+
+
+def is_fmi3(md) -> bool:
+    return str(md.fmiVersion).startswith("3")
+
+
+def accessor(fmi3: bool, type_: str):
+    """(getter name, setter name, ctypes element type) for a variable type."""
+    c = ctypes
+    if not fmi3:
+        if type_ == "Real":
+            return "fmi2GetReal", "fmi2SetReal", c.c_double
+        if type_ in ("Integer", "Enumeration"):
+            return "fmi2GetInteger", "fmi2SetInteger", c.c_int
+        if type_ == "Boolean":
+            return "fmi2GetBoolean", "fmi2SetBoolean", c.c_int
+        return "fmi2GetString", "fmi2SetString", c.c_char_p
+    ct = {"Float64": c.c_double, "Float32": c.c_float, "Int8": c.c_int8, "UInt8": c.c_uint8,
+          "Int16": c.c_int16, "UInt16": c.c_uint16, "Int32": c.c_int32, "UInt32": c.c_uint32,
+          "Int64": c.c_int64, "UInt64": c.c_uint64, "Boolean": c.c_bool, "String": c.c_char_p,
+          "Enumeration": c.c_int64, "Binary": c.POINTER(c.c_uint8)}[type_]
+    name = "Int64" if type_ == "Enumeration" else type_
+    return f"fmi3Get{name}", f"fmi3Set{name}", ct
+
+
+def size(var, variables: Mapping[str, object]) -> int:
+    """Number of values of ``var``: 1 for a scalar, the product of its dimensions for an
+    FMI 3 array (a dimension given by a structural parameter takes that parameter's start)."""
+    n = 1
+    by_vr = None
+    for d in getattr(var, "dimensions", None) or ():
+        if d.start not in (None, ""):
+            n *= int(d.start)
+            continue
+        ref = d.variable
+        if ref is None:
+            if by_vr is None:
+                by_vr = {v.valueReference: v for v in variables.values()}
+            ref = by_vr.get(d.valueReference)
+        n *= int(ref.start) if ref is not None and ref.start not in (None, "") else 0
+    return n
+
+
+def is_array(var) -> bool:
+    return bool(getattr(var, "dimensions", None))
+
+
+def to_python(type_: str, raw, binary_size: int = 0):
+    """A value read from C as Python: float, bool, str, bytes or int."""
+    if type_ in ("Real", "Float64", "Float32"):
+        return float(raw)
+    if type_ == "Boolean":
+        return bool(raw)
+    if type_ == "String":
+        return raw.decode("utf-8", "replace") if raw is not None else ""
+    if type_ == "Binary":
+        return bytes(ctypes.cast(raw, ctypes.POINTER(ctypes.c_uint8 * binary_size)).contents) if raw else b""
+    return int(raw)
+
+
+def to_c(type_: str, value):
+    """A Python value as the ctypes array element of ``type_`` takes it."""
+    if type_ == "String":
+        return str(value).encode("utf-8")
+    if type_ == "Boolean":
+        return bool(value)
+    if type_ in ("Real", "Float64", "Float32"):
+        return float(value)
+    return int(value)
+
+
+def recorded_outputs(md) -> list:
+    """The outputs that are recorded: every output of any type, in the model's order,
+    except clocks (FMI 3 clocks tick, they carry no value to sample)."""
+    return [v for v in md.modelVariables if v.causality == "output" and kind(v) != "Clock"]

@@ -1,0 +1,453 @@
+"""One FMU instance, FMI 2 or FMI 3 behind one API.
+
+The run's whole exchange goes through three methods, written once:
+
+- ``set_inputs(seq, t)``: each connected input from its source's current output
+  (``factor * value + offset`` for Real; other kinds copied), one Set call per type;
+- ``step(t, h)``: doStep;
+- ``read_outputs(t)``: the recorded outputs into ``values``.
+
+and the rest of what algorithms need: ``get_state``/``set_state``/``free_state`` (rollback),
+``set_input_derivatives``/``get_output_derivatives`` (input approximation), the FMU's
+``capabilities``, ``set_real_inputs`` (values an algorithm computed itself) and
+``input_values`` (what ``set_inputs`` would set). Every call that fails raises
+:class:`FmiCallError` naming the component, the function (with the FMU's FMI version:
+``fmi3SetFloat64``, not ``fmi2SetReal``), the status and the time; a doStep that ends because
+the FMU asks to terminate raises :class:`Terminated` instead.
+
+An instance whose outputs are all scalar Real (Float64) and whose connected inputs are all
+Real takes the fast path: one Get/SetReal per step into prepared ctypes arrays (``n_out`` /
+``n_in`` count them; ``plain_out`` says which path the outputs take). Any other instance reads
+and sets through typed groups (``getters`` / ``setters``).
+"""
+from __future__ import annotations
+
+import ctypes
+import math
+import os
+import time as _time
+from typing import List, Optional, Sequence, Tuple
+
+from .errors import FmiCallError, _t
+from .fmilog import CapturedStderr
+from .fmitypes import accessor, is_array, is_fmi3, kind_of_type, recorded_outputs, size, to_c, to_python
+
+# The FMI functions an instance calls, by version: one table instead of two code paths.
+CALLS = {
+    False: dict(step="fmi2DoStep", set_real="fmi2SetReal", get_real="fmi2GetReal",
+                get_state="fmi2GetFMUstate", set_state="fmi2SetFMUstate", free_state="fmi2FreeFMUstate",
+                set_input_derivatives="fmi2SetRealInputDerivatives",
+                get_output_derivatives="fmi2GetRealOutputDerivatives",
+                directional_derivative="fmi2GetDirectionalDerivative",
+                exit_initialization="fmi2ExitInitializationMode", terminate="fmi2Terminate",
+                instantiate="fmi2Instantiate"),
+    True: dict(step="fmi3DoStep", set_real="fmi3SetFloat64", get_real="fmi3GetFloat64",
+               get_state="fmi3GetFMUState", set_state="fmi3SetFMUState", free_state="fmi3FreeFMUState",
+               set_input_derivatives="fmi3SetInputDerivatives",
+               get_output_derivatives="fmi3GetOutputDerivatives",
+               directional_derivative="fmi3GetDirectionalDerivative",
+               exit_initialization="fmi3ExitInitializationMode", terminate="fmi3Terminate",
+               instantiate="fmi3InstantiateCoSimulation"),
+}
+
+# Set once a pythonfmu binary was instantiated in this process: its exit-time destructor
+# reads freed memory (docs/reliability.md, "pythonfmu at process exit"); the command line
+# then leaves with os._exit after writing and flushing everything.
+PYTHONFMU_LOADED = False
+
+
+class Terminated(Exception):
+    """An FMU asked to end the simulation (FMI 2: fmi2DoStep returned fmi2Discard and
+    fmi2GetBooleanStatus(fmi2Terminated) is true; FMI 3: fmi3DoStep set terminateSimulation).
+    Not a failure: the run ends orderly after recording the outputs at ``t_end``."""
+
+    def __init__(self, component: str, t: Optional[float], t_end: Optional[float]):
+        super().__init__(f"component {component!r} requested termination at t="
+                         f"{_t(t_end) if t_end is not None and math.isfinite(t_end) else _t(t)}")
+        self.component, self.t, self.t_end = component, t, t_end
+
+
+def failure(inst: "Instance", function: str, st: int, t: Optional[float] = None) -> Exception:
+    """The one builder of failures for an FMI call that returned ``st``; a doStep that
+    ended because the FMU asks to terminate gives ``Terminated`` instead."""
+    if function.endswith("DoStep") and st == 2:
+        t_end = inst.terminated()
+        if t_end is not None:
+            return Terminated(inst.name, t, t_end)
+    return FmiCallError(inst.name, function, st, t, inst.last_error(), inst.prefix)
+
+
+class Instance:
+    """One FMU instance (FMI 2 or FMI 3); see the module's docstring for its API."""
+
+    # defaults (also for instances made without __init__, as the tests' fakes are)
+    fmi3, prefix, n_errors, stop_requested = False, "fmi2", 0, None
+    getters: list = []
+    setters: list = []
+    no_set_prior = 1          # doStep's noSetFMUStatePriorToCurrentPoint: 0 once rollback may happen
+
+    def __init__(self, name: str, model, unzipdir: str):
+        self.name = name
+        self.model = model
+        md = model.md
+        self.fmi3 = is_fmi3(md)
+        self.prefix = "fmi3" if self.fmi3 else "fmi2"
+        self.fn = CALLS[self.fmi3]
+        self.capabilities = getattr(model, "capabilities", None)
+        if self.fmi3:
+            from fmpy.fmi3 import FMU3Slave as Slave
+        else:
+            from fmpy.fmi2 import FMU2Slave as Slave
+        self.fmu = Slave(guid=md.guid, unzipDirectory=unzipdir,
+                         modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+        self.c = None
+        self.logs: List[Tuple[int, str]] = []
+        self.outputs = recorded_outputs(md)
+        self.out_index = {v.name: i for i, v in enumerate(self.outputs)}
+        self.sizes = [size(v, model.vars) for v in self.outputs]
+        real = "Float64" if self.fmi3 else "Real"
+        self.plain_out = all(v.type == real and not is_array(v) for v in self.outputs)
+        n = len(self.outputs)
+        self.n_out = n if self.plain_out else 0
+        self.out_vr = (ctypes.c_uint * max(1, n))(*[v.valueReference for v in self.outputs])
+        self.out_vals = (ctypes.c_double * max(1, n))()
+        self.values: list = [0.0] * n
+        self.getters = []        # typed read groups (not plain_out)
+        self.inputs: List[Tuple[int, int, float, float]] = []   # (src position in seq, src output, factor, offset)
+        self.input_names: List[str] = []
+        self.setters = []        # typed write groups (an input that is not Real)
+        self.in_vr = None
+        self.in_vals = None
+        self.n_in = 0
+        self.initialized = False
+        self.cost = 0.0
+        self.stop_requested: Optional[float] = None   # FMI 3: terminateSimulation (its time)
+        self.n_errors = 0                              # messages logged with fmi2Error/Fatal
+        self.calls = 0                                 # doStep calls (counted by algorithms that report them)
+
+    # ------------------------------------------------------------------ logging
+    def logger(self, env, instance, status, category, message):
+        text = message.decode("utf-8", "replace") if message else ""
+        if status >= 3:
+            self.n_errors += 1
+        self.logs.append((int(status), text))
+        if len(self.logs) > 200:
+            del self.logs[:100]
+
+    def last_error(self) -> str:
+        """The FMU's last error message, on one line."""
+        for status, text in reversed(self.logs):
+            if status >= 2:
+                return " ".join(line.strip() for line in text.splitlines() if line.strip())
+        return ""
+
+    # ------------------------------------------------------------------ setup
+    def wire(self, in_names: List[str], sources: List[Tuple[int, int, float, float]]):
+        """Connect inputs ``in_names`` to ``sources`` (position of the source instance in the
+        stepping order, index of its output, factor, offset)."""
+        real = "Float64" if self.fmi3 else "Real"
+        vars_ = [self.model.vars[n] for n in in_names]
+        self.input_names = list(in_names)
+        if all(v.type == real for v in vars_):
+            self.n_in = len(in_names)
+            self.in_vr = (ctypes.c_uint * max(1, self.n_in))(*[v.valueReference for v in vars_])
+            self.in_vals = (ctypes.c_double * max(1, self.n_in))()
+            self.inputs = sources
+            return
+        groups = {}
+        for v, src in zip(vars_, sources):
+            groups.setdefault(v.type, []).append((v, src))
+        self.inputs = []
+        for type_, members in groups.items():
+            _, setter, ct = accessor(self.fmi3, type_)
+            n = len(members)
+            vr = (ctypes.c_uint * n)(*[v.valueReference for v, _ in members])
+            self.setters.append([setter, type_, vr, (ct * n)(), n, [s for _, s in members], setter])
+
+    def instantiate(self, callbacks) -> None:
+        global PYTHONFMU_LOADED
+        if (self.model.md.generationTool or "").lower().startswith("pythonfmu"):
+            PYTHONFMU_LOADED = True
+        with CapturedStderr() as printed:
+            try:
+                if self.fmi3:
+                    self._instantiate3(callbacks)
+                else:
+                    self.fmu.instantiate(callbacks=callbacks, loggingOn=True)
+                failed = False
+            except Exception:  # noqa: BLE001 - fmpy raises a plain Exception for a NULL component
+                failed = True
+        if failed:
+            detail = self.last_error()
+            extra = printed.last_line()
+            if extra and extra not in detail:
+                detail = f"{detail} ({extra})" if detail else extra
+            raise FmiCallError(self.name, self.fn["instantiate"], None, None,
+                               detail or "it returned no instance", self.prefix)
+        printed.replay()
+        self.c = self.fmu.component
+        self._bind(self.fmu._functions)
+
+    def _instantiate3(self, env) -> None:
+        """fmi3InstantiateCoSimulation with the router's instanceEnvironment token and logger
+        (fmpy's FMU3Slave.instantiate passes no environment); no event mode, no early return."""
+        from fmpy.fmi3 import fmi3IntermediateUpdateCallback
+        token, logger = env
+        self.fmu.logMessage = logger
+        self.fmu.intermediateUpdate = fmi3IntermediateUpdateCallback()
+        md = self.model.md
+        res = os.path.join(self.fmu.unzipDirectory, "resources") + os.path.sep
+        self.fmu.component = self.fmu.fmi3InstantiateCoSimulation(
+            self.name.encode("utf-8"), (md.guid or "").encode("utf-8"), res.encode("utf-8"),
+            False, True, False, False, (ctypes.c_uint * 0)(), 0, ctypes.c_void_p(token),
+            logger, self.fmu.intermediateUpdate)
+        if not self.fmu.component:
+            raise RuntimeError("NULL instance")
+
+    def _bind(self, f) -> None:
+        """The raw functions of the hot path with FMI 2's call shapes, and the typed groups."""
+        if self.fmi3:
+            self._bind3(f)
+        else:
+            self._do_step, self._get_real, self._set_real = f["fmi2DoStep"], f["fmi2GetReal"], f["fmi2SetReal"]
+        if not self.plain_out:
+            groups = {}
+            for pos, (v, n) in enumerate(zip(self.outputs, self.sizes)):
+                groups.setdefault(v.type, []).append((v, pos, n))
+            for type_, members in groups.items():
+                getter, _, ct = accessor(self.fmi3, type_)
+                nv = sum(n for _, _, n in members)
+                vr = (ctypes.c_uint * len(members))(*[v.valueReference for v, _, _ in members])
+                fn = self._getter(f, getter, type_, nv)
+                self.getters.append((fn, getter, type_, vr, (ct * max(1, nv))(),
+                                     [(p, n, is_array(v)) for v, p, n in members]))
+        for g in self.setters:
+            g[0] = self._setter(f, g[6])
+
+    def _bind3(self, f) -> None:
+        """FMI 3 functions with the FMI 2 call shapes. fmi3DoStep's terminateSimulation is
+        reported as a status above fmi3Warning (one check catches it) and turned into an
+        orderly end by ``failure``."""
+        raw_step, raw_get, raw_set = f["fmi3DoStep"], f["fmi3GetFloat64"], f["fmi3SetFloat64"]
+        ev, term, early = ctypes.c_bool(), ctypes.c_bool(), ctypes.c_bool()
+        last = ctypes.c_double()
+        refs = (ctypes.byref(ev), ctypes.byref(term), ctypes.byref(early), ctypes.byref(last))
+        me = self
+
+        def do_step(c, t, h, no_set_prior):
+            st = raw_step(c, t, h, bool(no_set_prior), *refs)
+            if term.value and st <= 1:
+                me.stop_requested = last.value if early.value else t + h
+                return 2
+            if early.value and st <= 1:
+                me.returned_early = last.value
+            return st
+        self._do_step = do_step
+        self._get_real = lambda c, vr, n, vals: raw_get(c, vr, n, vals, n)
+        self._set_real = lambda c, vr, n, vals: raw_set(c, vr, n, vals, n)
+
+    def _getter(self, f, name: str, type_: str, nv: int):
+        raw = f[name]
+        if not self.fmi3:
+            return raw
+        if type_ == "Binary":
+            sizes = (ctypes.c_size_t * max(1, nv))()
+            self.binary_sizes = sizes
+            return lambda c, vr, n, vals: raw(c, vr, n, sizes, vals, nv)
+        return lambda c, vr, n, vals: raw(c, vr, n, vals, nv)
+
+    def _setter(self, f, name: str):
+        raw = f[name]
+        if not self.fmi3:
+            return raw
+        return lambda c, vr, n, vals: raw(c, vr, n, vals, n)
+
+    # ------------------------------------------------------------------ calls outside the hot path
+    def call(self, function: str, *args, t: Optional[float] = None) -> int:
+        """The funnel: call the raw FMI ``function`` on this instance and check its status."""
+        st = self.fmu._functions[function](self.c, *args)
+        if st > 1:
+            raise failure(self, function, st, t)
+        return st
+
+    def set_value(self, var, value) -> None:
+        _, setter, ct = accessor(self.fmi3, var.type)
+        n = size(var, self.model.vars) if is_array(var) else 1
+        vals = value if isinstance(value, (list, tuple)) else [value] * max(1, n)
+        vr = (ctypes.c_uint * 1)(var.valueReference)
+        arr = (ct * len(vals))(*[to_c(var.type, x) for x in vals])
+        if self.fmi3:
+            self.call(setter, vr, 1, arr, len(vals))
+        else:
+            self.call(setter, vr, 1, arr)
+
+    def get_value(self, var):
+        """Any variable's current value (locals, states, parameters too), as Python."""
+        getter, _, ct = accessor(self.fmi3, var.type)
+        n = size(var, self.model.vars) if is_array(var) else 1
+        vr = (ctypes.c_uint * 1)(var.valueReference)
+        arr = (ct * max(1, n))()
+        if self.fmi3:
+            if var.type == "Binary":
+                sizes = (ctypes.c_size_t * max(1, n))()
+                self.call(getter, vr, 1, sizes, arr, n)
+                vals = [to_python("Binary", arr[i], sizes[i]) for i in range(n)]
+            else:
+                self.call(getter, vr, 1, arr, n)
+                vals = [to_python(var.type, arr[i]) for i in range(n)]
+        else:
+            self.call(getter, vr, 1, arr)
+            vals = [to_python(var.type, arr[0])]
+        return tuple(vals) if is_array(var) else vals[0]
+
+    def terminated(self) -> Optional[float]:
+        """The time at which this instance asked to end the simulation, or None.
+
+        FMI 2: fmi2Terminated after an fmi2Discard, unless the FMU logged an error (status
+        fmi2Error or worse: a failure carrying that message) or was generated by pythonfmu:
+        its 0.7.0 binary reports fmi2Terminated true after *every* refused step (a slave's
+        do_step returning False), and a pythonfmu slave has no other way to refuse a step
+        nor any way to ask to terminate, so its Discard is a failure."""
+        if self.fmi3:
+            return self.stop_requested
+        if self.n_errors or (self.model.md.generationTool or "").lower().startswith("pythonfmu"):
+            return None
+        from fmpy.fmi2 import fmi2LastSuccessfulTime, fmi2Terminated
+        flag, t_last = ctypes.c_int(0), ctypes.c_double(float("nan"))
+        f = self.fmu._functions
+        try:
+            if f["fmi2GetBooleanStatus"](self.c, fmi2Terminated, ctypes.byref(flag)) > 1 or not flag.value:
+                return None
+            if f["fmi2GetRealStatus"](self.c, fmi2LastSuccessfulTime, ctypes.byref(t_last)) > 1:
+                t_last.value = float("nan")
+        except Exception:  # noqa: BLE001 - an FMU without the status functions
+            return None
+        return t_last.value
+
+    # ------------------------------------------------------------------ the exchange (hot path)
+    def set_inputs(self, seq: Sequence["Instance"], t: Optional[float] = None) -> None:
+        """Every connected input from the current outputs of ``seq`` (the instances in
+        stepping order): ``factor * value + offset`` for Real, other kinds copied."""
+        if self.n_in:
+            vals = self.in_vals
+            j = 0
+            for si, so, f, o in self.inputs:
+                vals[j] = f * seq[si].values[so] + o
+                j += 1
+            st = self._set_real(self.c, self.in_vr, self.n_in, vals)
+            if st > 1:
+                raise failure(self, self.fn["set_real"], st, t)
+            return
+        for fn, type_, vr, vals, n, srcs, name in self.setters:
+            real = kind_of_type(type_) == "Real"
+            for j, (si, so, f, o) in enumerate(srcs):
+                v = seq[si].values[so]
+                vals[j] = to_c(type_, f * v + o if real else v)
+            st = fn(self.c, vr, n, vals)
+            if st > 1:
+                raise failure(self, name, st, t)
+
+    def step(self, t: float, h: float) -> None:
+        """doStep from t to t + h."""
+        st = self._do_step(self.c, t, h, self.no_set_prior)
+        if st > 1:
+            raise failure(self, self.fn["step"], st, t)
+
+    def read_outputs(self, t: Optional[float] = None) -> None:
+        """The recorded outputs into ``values``."""
+        if self.n_out:
+            st = self._get_real(self.c, self.out_vr, self.n_out, self.out_vals)
+            if st > 1:
+                raise failure(self, self.fn["get_real"], st, t)
+            self.values = self.out_vals[:self.n_out]
+            return
+        values = self.values
+        for fn, name, type_, vr, vals, slots in self.getters:
+            st = fn(self.c, vr, len(slots), vals)
+            if st > 1:
+                raise failure(self, name, st, t)
+            k = 0
+            for pos, n, arr in slots:
+                if type_ == "Binary":
+                    values[pos] = to_python(type_, vals[k], self.binary_sizes[k])
+                elif arr:
+                    values[pos] = tuple(to_python(type_, vals[k + i]) for i in range(n))
+                else:
+                    values[pos] = to_python(type_, vals[k])
+                k += n
+
+    # ------------------------------------------------------------------ what algorithms add
+    def input_values(self, seq: Sequence["Instance"]) -> List[float]:
+        """The Real inputs ``set_inputs`` would set now (fast path only; [] otherwise)."""
+        return [f * seq[si].values[so] + o for si, so, f, o in self.inputs] if self.n_in else []
+
+    def set_real_inputs(self, values: Sequence[float], t: Optional[float] = None) -> None:
+        """Set the connected Real inputs (in ``input_names`` order) to ``values``."""
+        vals = self.in_vals
+        for j, v in enumerate(values):
+            vals[j] = v
+        st = self._set_real(self.c, self.in_vr, self.n_in, vals)
+        if st > 1:
+            raise failure(self, self.fn["set_real"], st, t)
+
+    def _state_ref(self):
+        return ctypes.c_void_p()
+
+    def get_state(self, t: Optional[float] = None):
+        """Save the FMU's state (fmi2GetFMUstate / fmi3GetFMUState): a handle for set_state."""
+        state = self._state_ref()
+        self.call(self.fn["get_state"], ctypes.byref(state), t=t)
+        return state
+
+    def set_state(self, state, t: Optional[float] = None) -> None:
+        """Restore a saved state (the outputs in ``values`` are not re-read: call read_outputs)."""
+        self.call(self.fn["set_state"], state, t=t)
+
+    def free_state(self, state) -> None:
+        if state is not None and state.value:
+            self.call(self.fn["free_state"], ctypes.byref(state))
+
+    def set_input_derivatives(self, order: int, values: Sequence[float], t: Optional[float] = None) -> None:
+        """The ``order``-th time derivatives of the connected Real inputs at the step's start
+        (fmi2SetRealInputDerivatives / fmi3SetInputDerivatives)."""
+        n = self.n_in
+        orders = (ctypes.c_int * max(1, n))(*([order] * n))
+        vals = (ctypes.c_double * max(1, n))(*values)
+        if self.fmi3:
+            self.call(self.fn["set_input_derivatives"], self.in_vr, n, orders, vals, n, t=t)
+        else:
+            self.call(self.fn["set_input_derivatives"], self.in_vr, n, orders, vals, t=t)
+
+    def get_output_derivatives(self, order: int, t: Optional[float] = None) -> List[float]:
+        """The ``order``-th time derivatives of the Real outputs (fast path) at the end of the
+        last step (fmi2GetRealOutputDerivatives / fmi3GetOutputDerivatives)."""
+        n = self.n_out
+        orders = (ctypes.c_int * max(1, n))(*([order] * n))
+        vals = (ctypes.c_double * max(1, n))()
+        if self.fmi3:
+            self.call(self.fn["get_output_derivatives"], self.out_vr, n, orders, vals, n, t=t)
+        else:
+            self.call(self.fn["get_output_derivatives"], self.out_vr, n, orders, vals, t=t)
+        return vals[:n]
+
+    def time_calls(self) -> None:
+        """Profile: wrap this instance's own FMI calls with timers (the loop stays the same)."""
+        perf = _time.perf_counter
+        me = self
+
+        def timed(fn):
+            def call(*args):
+                t0 = perf()
+                st = fn(*args)
+                me.cost += perf() - t0
+                return st
+            return call
+        self._do_step = timed(self._do_step)
+        self._set_real = timed(self._set_real)
+        self._get_real = timed(self._get_real)
+        self.getters = [(timed(g[0]),) + tuple(g[1:]) for g in self.getters]
+        for g in self.setters:
+            g[0] = timed(g[0])
+
+
+_Instance = Instance   # the name it had
