@@ -98,16 +98,92 @@ def make(name: str, options: Mapping[str, object] = None) -> Algorithm:
     return cls(**dict(options or {}))
 
 
+def _check_order(alg) -> None:
+    o = alg.opts.get("order")
+    if isinstance(o, bool) or not isinstance(o, int) or o not in (0, 1, 2):
+        raise ConfigError([f"algorithm {alg.name!r}: option `order` (input approximation) must be 0, 1 "
+                           f"or 2, got {o!r}"])
+
+
+class _Approximating(Algorithm):
+    """A fixed-step scheme whose inputs may be polynomials of degree ``order`` through the
+    history (cosim.approximation); order 0 holds them constant (the plain scheme)."""
+    options = {"order": 0}
+
+    def validate(self) -> None:
+        _check_order(self)
+
+    def setup(self, system) -> None:
+        super().setup(system)
+        self.order = int(self.opts["order"])
+        if self.order:
+            from .approximation import History
+            self.hist = History(self.seq, self.order + 1)
+
+    def initialize(self, t0: float) -> None:
+        if self.order:
+            self.hist.push(t0, self.seq)
+            self.first_step = "explicit"
+
+    def stats(self):
+        return {"order": self.order, "first_step": self.first_step} if self.order else {}
+
+    def _implicit_first_step(self, t: float, h: float) -> bool:
+        """Order 2 needs the first step's inputs to be at least linear over the step, which
+        no history gives: iterate it (rollback with FMU state) with the inputs interpolated
+        between their values at t and the iterate at t + h, until the iterate reproduces
+        itself (a contraction of factor O(h)). Returns False (the step not taken) when an FMU
+        cannot save its state: the first step is then explicit and the global order 2."""
+        from .approximation import set_approximated_inputs
+        seq = self.seq
+        if not all(i.capabilities is not None and i.capabilities.can_get_and_set_state for i in seq):
+            return False
+        interp = [i.n_in > 0 and i.capabilities.can_interpolate_inputs for i in seq]
+        if not any(interp):       # nobody would see the interpolation
+            return False
+        saved = {i.name: i.get_state(t) for i in seq}
+        try:
+            u = [i.input_values(seq) for i in seq]
+            for it in range(30):
+                for inst, ui, ip in zip(seq, u, interp):
+                    if it:
+                        inst.set_state(saved[inst.name], t)
+                    if ip:
+                        set_approximated_inputs(inst, seq, self.hist, t, 1, 0, end=ui, h=h)
+                    else:                 # the value at the step's start, from the history
+                        inst.set_real_inputs(self.hist.inputs(inst, [0])[1][0], t) if inst.n_in else None
+                for inst in seq:
+                    inst.step(t, h)
+                for inst in seq:
+                    inst.read_outputs(t)
+                g = [i.input_values(seq) for i in seq]
+                d = max((abs(a - b) for gi, ui in zip(g, u) for a, b in zip(gi, ui)), default=0.0)
+                scale = max((abs(a) for gi in g for a in gi), default=0.0)
+                u = g
+                if d <= 1e-13 * (1.0 + scale):
+                    break
+        finally:
+            for inst in seq:
+                inst.free_state(saved[inst.name])
+        self.first_step = f"implicit ({it + 1} iterations)"
+        self.hist.push(t + h, seq)
+        return True
+
+
 @register
-class GaussSeidel(Algorithm):
+class GaussSeidel(_Approximating):
     """Each FMU in turn, in the stepping order: inputs from the latest outputs (upstream FMUs
-    are already at t + h), step, read its outputs. Inputs held constant over the step;
-    first order. A loop of direct feedthroughs is broken by the order (values one step old)."""
+    are already at t + h), step, read its outputs. Inputs held constant over the step
+    (``order`` 0, the default; first order), or interpolated through the history and the
+    upstream FMUs' new outputs (``order`` 1, 2) for FMUs that interpolate inputs. A loop of
+    direct feedthroughs is broken by the order (values one step old)."""
     name = "gauss-seidel"
 
     def setup(self, system) -> None:
         super().setup(system)
         self.calls = [(i.set_inputs, i.step, i.read_outputs) for i in self.seq]
+        if self.order:
+            self.step = self._step_approximated
 
     def step(self, t: float, h: float) -> float:
         seq = self.seq
@@ -117,25 +193,42 @@ class GaussSeidel(Algorithm):
             read_outputs(t)
         return h
 
-    def stats(self):
-        return {}
+    def _step_approximated(self, t: float, h: float) -> float:
+        from .approximation import set_approximated_inputs
+        seq = self.seq
+        if self.order == 2 and len(self.hist.times) == 1 and self._implicit_first_step(t, h):
+            return h
+        for pos, inst in enumerate(seq):
+            set_approximated_inputs(inst, seq, self.hist, t, self.order, pos, h=h)
+            inst.step(t, h)
+            inst.read_outputs(t)
+        self.hist.push(t + h, seq)
+        return h
 
 
 @register
-class Jacobi(Algorithm):
+class Jacobi(_Approximating):
     """Every FMU gets the outputs at t, then all step, then all outputs are read. Inputs held
-    constant over the step; first order. A direct feedthrough in a loop lags one step."""
+    constant over the step (``order`` 0, the default; first order) or extrapolated from the
+    history (``order`` 1, 2: global order 2, 3) for FMUs that interpolate inputs. A direct
+    feedthrough in a loop lags one step."""
     name = "jacobi"
 
     def step(self, t: float, h: float) -> float:
         seq = self.seq
-        for inst in seq:
-            inst.set_inputs(seq, t)
+        if self.order == 2 and len(self.hist.times) == 1 and self._implicit_first_step(t, h):
+            return h
+        if self.order:
+            from .approximation import set_approximated_inputs
+            for inst in seq:
+                set_approximated_inputs(inst, seq, self.hist, t, self.order, 0, h=h)
+        else:
+            for inst in seq:
+                inst.set_inputs(seq, t)
         for inst in seq:
             inst.step(t, h)
         for inst in seq:
             inst.read_outputs(t)
+        if self.order:
+            self.hist.push(t + h, seq)
         return h
-
-    def stats(self):
-        return {}

@@ -8,6 +8,7 @@ import time as _time
 from dataclasses import dataclass, field
 from typing import Callable, Dict, List, Mapping, Optional, Sequence, Tuple, Union
 
+from . import adaptive as _adaptive, coupling as _coupling  # noqa: F401 - register their schemes
 from .algorithms import ALGORITHMS, Algorithm, make
 from .checking import check_system
 from .graph import stepping_order

@@ -19,6 +19,7 @@ concept each; docs/cosim.md):
 from __future__ import annotations
 
 from .algorithms import ALGORITHMS, Algorithm, GaussSeidel, Jacobi, make as make_algorithm, register
+from . import adaptive as _adaptive, coupling as _coupling  # noqa: F401 - register their schemes
 from .checking import (Capabilities, CheckedSystem, Model, _convert, _Model, _read_model, check_system,
                        convert, parse_overrides, read_model, split_name, zip_problems)
 from .cosimulation import CoSimulation

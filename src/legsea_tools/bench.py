@@ -14,7 +14,10 @@ What runs (docs/performance.md says how to reproduce each figure):
 - per-FMU cost from timers around each FMU's own FMI calls (profiled runs, repeated), and the
   master's loop (the loop time, from a full run minus a one-step run, less the FMUs' own time);
 - CSV and Parquet writing per row, start-up of ``cosim run --stop 0.001``, peak memory of a long run;
-- our master against libcosim on the same FMUs, with and without file output.
+- our master against libcosim on the same FMUs, with and without file output;
+- our master against an earlier revision of itself (``cosim bench --only master``): the
+  default system run by each in child processes, interleaved, and the ratio of their loop
+  times (the algorithm interface must cost nothing: target <= 1.05).
 """
 from __future__ import annotations
 
@@ -115,6 +118,71 @@ def main(repeats: int = 5, stop: float = 10.0, step: float = 1e-3) -> int:
     _startup(repeats)
     _memory()
     _libcosim(load_system(str(WALKING_SSD)), repeats, stop, step)
+    master_against(repeats=repeats, stop=stop, step=step)
+    return 0
+
+
+# the last revision whose master was one module (cosim/master.py), before the algorithm interface
+MONOLITHIC_MASTER = "44fcf81"
+
+_CHILD = """
+import json, sys
+sys.path.insert(0, sys.argv[1])
+import cosim
+assert cosim.__file__.startswith(sys.argv[1]), cosim.__file__
+from cosim import load_system, simulate
+r = simulate(load_system(sys.argv[2]), stop=float(sys.argv[3]), step=float(sys.argv[4]))
+assert r.ok, r.message
+print(json.dumps({"wall": r.wall_time, "loop": r.loop_time, "rows": len(r.rows), "last": list(r.rows[-1])}))
+"""
+
+
+def master_against(revision: str = MONOLITHIC_MASTER, repeats: int = 5, stop: float = 10.0,
+                   step: float = 1e-3) -> int:
+    """The default system under this checkout's master and under ``revision``'s (its
+    ``cosim/`` taken from git into a temporary folder), each run in a child process,
+    interleaved; prints the loop times, the ratio and whether the two agree bit for bit."""
+    import json
+    from . import ROOT
+    from .scenario import WALKING_SSD, ensure_fmus
+    ensure_fmus()
+    with tempfile.TemporaryDirectory(prefix="cosim_bench_master_") as tmp:
+        old = Path(tmp) / "old"
+        old.mkdir()
+        try:
+            arch = subprocess.run(["git", "-C", str(ROOT), "archive", revision, "cosim"],
+                                  capture_output=True, check=True).stdout
+            subprocess.run(["tar", "-x", "-C", str(old)], input=arch, check=True, capture_output=True)
+        except (OSError, subprocess.CalledProcessError) as exc:
+            err = getattr(exc, "stderr", b"") or b""
+            print(f"cosim bench --only master: cannot take cosim/ at {revision!r} from git "
+                  f"({err.decode(errors='replace').strip() or exc}); comparison skipped")
+            return 0
+        new = Path(tmp) / "new"
+        new.mkdir()
+        import shutil
+        shutil.copytree(ROOT / "cosim", new / "cosim")
+        print(f"cosim bench --only master: the default system ({stop:g} s at {step * 1e3:g} ms), this master "
+              f"against {revision}'s, {repeats} interleaved repeats in child processes; {os.cpu_count()} cores, {_load()}")
+        out = {"this": [], revision: []}
+        lasts = {}
+        for k in range(repeats):
+            pair = [("this", new), (revision, old)]
+            for name, path in (pair if k % 2 == 0 else pair[::-1]):
+                p = subprocess.run([sys.executable, "-c", _CHILD, str(path), str(WALKING_SSD), str(stop), str(step)],
+                                   capture_output=True, text=True)
+                if p.returncode != 0:
+                    print(f"  {name}: the run failed: {(p.stderr.strip().splitlines() or ['?'])[-1]}")
+                    return 1
+                d = json.loads(p.stdout.strip().splitlines()[-1])
+                out[name].append(d["loop"])
+                lasts[name] = (d["rows"], d["last"])
+        for name, v in out.items():
+            print(f"  {name:<10} loop {_spread(v)} s, {statistics.median(v) / (stop / step) * 1e6:.1f} us/step")
+        ratios = [a / b for a, b in zip(out["this"], out[revision])]
+        print(f"  this / {revision}: {verdict(ratios, 1.05, True)}")
+        same = lasts["this"] == lasts[revision]
+        print(f"  same rows and last row, bit for bit: {'yes' if same else 'NO'}")
     return 0
 
 

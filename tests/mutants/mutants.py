@@ -35,7 +35,11 @@ ADA = "src/legsea_core/adaptation.py"
 PRE = "src/legsea_core/prefilter.py"
 CMP = "cosim/compare.py"
 CLI = "cosim/cli.py"
-MASTER = "cosim/master.py"
+INST = "cosim/instance.py"            # the instance: the one exchange path, step, read
+ALG = "cosim/algorithms.py"           # the algorithms
+LOOP = "cosim/cosimulation.py"        # instantiate, initialize, the run loop
+DRIVER = "cosim/driver.py"            # simulate
+RT = "cosim/realtime.py"              # real-time pacing
 LINK = "src/bridge_fmu/legsea_bridge_link.py"
 SHIM = "src/pyshim/legsea_pyshim_core.h"      # finding and loading libpython (FMI 2 and 3 shims)
 SHIM3 = "src/pyshim/legsea_pyshim3.c"         # the FMI 3 shim's front end
@@ -197,24 +201,28 @@ MUTANTS = [
     _m("cmp.cli.exit_fail", CLI, "return 0 if c.passed else 1", "return 0", "compare"),
     _m("cmp.cli.window_upper", CLI, "float(hi) if hi.strip() else None)", "None)", "compare"),
     # ------------------------------------------------------------------ master (cosim/master.py)
-    _m("master.time_grid", MASTER, "advance(seq, start + k * h, h)", "advance(seq, start + (k + 1) * h, h)", "master"),
-    _m("master.offset_dropped", MASTER, "f * seq[si].values[so] + o", "f * seq[si].values[so]", "master"),
-    _m("master.factor_dropped", MASTER, "f * seq[si].values[so] + o", "seq[si].values[so] + o", "master"),
-    _m("master.status_error_ignored", MASTER, "if st > 1:", "if st > 3:", "master"),
-    _m("master.jacobi_is_gauss_seidel", MASTER, "ALGORITHM_STEPS[algorithm]", "ALGORITHM_STEPS['gauss-seidel']", "master"),
-    _m("master.gauss_seidel_is_jacobi", MASTER, "ALGORITHM_STEPS[algorithm]", "ALGORITHM_STEPS['jacobi']", "master"),
-    _m("master.record_every", MASTER, "if done % every == 0:", "if done % every == 1:", "master"),
-    _m("master.record_time", MASTER, "record(row(start + done * h))", "record(row(start + k * h))", "master"),
-    _m("master.step_counter", MASTER, "                done = k + 1\n", "                done = k\n", "master"),
-    _m("master.init_propagation", MASTER, "for _ in range(len(seq)):", "for _ in range(0):", "master"),
-    _m("master.init_log_check", MASTER, "if any(s >= 3 for s, _ in inst.logs):", "if False:", "master"),
-    _m("master.wiring_output_index", MASTER, "src.out_index[con.start_connector]", "src.out_index[con.start_connector] - 1", "master"),
-    # ------------------------------------------------------------------ real time, HIL, the shim (docs/hil.md)
-    _m("hil.pacing_early", MASTER, "deadline = w0[0] + k * period", "deadline = w0[0] + (k - 1) * period", "hil"),
-    _m("hil.overruns_not_counted", MASTER, "self.overruns += 1", "self.overruns += 0", "hil"),
-    _m("hil.pacing_slow", MASTER, "deadline = w0[0] + k * period", "deadline = w0[0] + k * period * 1.05", "hil"),
-    _m("hil.tolerance_doubled", MASTER, "            if lateness > tol:", "            if lateness > 2 * tol:", "hil"),
-    _m("hil.no_spin", MASTER, "sleep(deadline - spin - now)", "sleep(deadline - now)", "hil"),
+    _m("master.time_grid", LOOP, "t = start + k * h\n", "t = start + (k + 1) * h\n", "master"),
+    _m("master.offset_dropped", INST, "f * seq[si].values[so] + o", "f * seq[si].values[so]", "master"),
+    _m("master.factor_dropped", INST, "f * seq[si].values[so] + o", "seq[si].values[so] + o", "master"),
+    _m("master.status_error_ignored", INST, "if st > 1:", "if st > 3:", "master"),
+    _m("master.jacobi_is_gauss_seidel", DRIVER, "make(name, algorithm_options)", "make('gauss-seidel', algorithm_options)", "master"),
+    _m("master.gauss_seidel_is_jacobi", DRIVER, "make(name, algorithm_options)", "make('jacobi', algorithm_options)", "master"),
+    _m("master.jacobi_steps_before_exchange", ALG, "        for inst in seq:\n            inst.set_inputs(seq, t)\n        for inst in seq:\n            inst.step(t, h)",
+       "        for inst in seq:\n            inst.step(t, h)\n        for inst in seq:\n            inst.set_inputs(seq, t)", "master"),
+    _m("master.record_every", LOOP, "if done % every == 0:", "if done % every == 1:", "master"),
+    _m("master.record_time", LOOP, "self.t = start + done * h", "self.t = start + k * h", "master"),
+    _m("master.step_counter", LOOP, "                done = k + 1\n", "                done = k\n", "master"),
+    _m("master.variable_step_overshoots", LOOP, "h_max = target - t", "h_max = target - t + 0.1", "master"),
+    _m("master.init_propagation", LOOP, "for _ in range(len(seq)):", "for _ in range(0):", "master"),
+    _m("master.init_log_check", LOOP, "if any(s >= 3 for s, _ in inst.logs):", "if False:", "master"),
+    _m("master.wiring_output_index", LOOP, "src.out_index[con.start_connector]", "src.out_index[con.start_connector] - 1", "master"),
+    _m("master.fmi3_labels_as_fmi2", INST, "self.fn = CALLS[self.fmi3]", "self.fn = CALLS[False]", "master"),
+
+    _m("hil.pacing_early", RT, "deadline = w0[0] + (t - start) / factor", "deadline = w0[0] + (t - start) / factor - period", "hil"),
+    _m("hil.overruns_not_counted", RT, "self.overruns += 1", "self.overruns += 0", "hil"),
+    _m("hil.pacing_slow", RT, "deadline = w0[0] + (t - start) / factor", "deadline = w0[0] + (t - start) / factor * 1.05", "hil"),
+    _m("hil.tolerance_doubled", RT, "            if lateness > tol:", "            if lateness > 2 * tol:", "hil"),
+    _m("hil.no_spin", RT, "sleep(deadline - spin - now)", "sleep(deadline - now)", "hil"),
     _m("hil.lost_not_counted", LINK, "self.lost += 1", "self.lost += 0", "hil"),
     _m("hil.late_not_counted", LINK, "self.late += 1", "self.late += 0", "hil"),
     _m("hil.chost_hold_skips_the_last_row", CHOST, "while (row + 1 < in->n_rows &&", "while (row + 2 < in->n_rows &&", "hil"),

@@ -1,0 +1,258 @@
+"""Implicit coupling: within each communication step, the coupling inputs are iterated to
+a fixed point with rollback (FMU state), so that every FMU's inputs over [t, t + h] agree with
+the outputs its sources produce. Algebraic loops between direct-feedthrough outputs are
+solved by the same iteration, at every communication point and at initialization.
+
+With u the vector of every connected Real input at t + h and g(u) what the outputs
+produce after all FMUs stepped from their saved states at t with inputs u (interpolated
+through the history for FMUs that interpolate inputs, else held at u over the step), the
+step solves r(u) = g(u) − u = 0 by
+
+- ``fixed-point``: u ← g(u) (Gauss–Jacobi waveform iteration; converges where the loop's
+  gain is below 1);
+- ``aitken``: u ← u + ω r with Aitken's dynamic relaxation ω (Küttler & Wall 2008);
+- ``iqn-ils``: interface quasi-Newton with an inverse Jacobian from least squares over the
+  iteration's differences (Degroote, Bathe & Vierendeels 2009);
+- ``newton``: u ← u − J⁻¹ r with J = ∂g/∂u − I by forward differences (one rollback and step
+  per input), reused across steps while the iteration contracts fast enough.
+
+Converged when ‖r‖∞ ≤ tol · (1 + ‖u‖∞). Divergence (a non-finite or growing residual) or
+no convergence within ``max_iter`` ends the run with one line naming the loop's signals, the
+time and the residual (status 'failed', exit 1); the rows so far are kept.
+"""
+from __future__ import annotations
+
+import math
+from typing import Dict, List, Optional
+
+from .algorithms import Algorithm, _check_order, register
+from .approximation import History, taylor_at
+from .errors import ConfigError, RunAborted, _t
+
+METHODS = ("fixed-point", "aitken", "iqn-ils", "newton")
+
+
+def _norm(v) -> float:
+    return max((abs(x) for x in v), default=0.0)
+
+
+@register
+class Implicit(Algorithm):
+    """Implicit (iterative) coupling with rollback; see the module's docstring."""
+    name = "implicit"
+    options = {"method": "newton", "tol": 1e-10, "max_iter": 30, "order": 0, "jacobian_reuse": True,
+               "relaxation": 0.5}
+    requires = ("can_get_and_set_state",)
+    solves_loops = True
+
+    def validate(self) -> None:
+        o = self.opts
+        problems = []
+        if o["method"] not in METHODS:
+            problems.append(f"algorithm 'implicit': option `method` must be one of {', '.join(METHODS)}, "
+                            f"got {o['method']!r}")
+        if isinstance(o["tol"], bool) or not isinstance(o["tol"], (int, float)) or not o["tol"] > 0:
+            problems.append(f"algorithm 'implicit': option `tol` must be a positive number, got {o['tol']!r}")
+        if isinstance(o["max_iter"], bool) or not isinstance(o["max_iter"], int) or o["max_iter"] < 1:
+            problems.append(f"algorithm 'implicit': option `max_iter` must be an integer >= 1, got {o['max_iter']!r}")
+        r = o["relaxation"]
+        if isinstance(r, bool) or not isinstance(r, (int, float)) or not 0 < r <= 1:
+            problems.append(f"algorithm 'implicit': option `relaxation` must be in (0, 1], got {r!r}")
+        if problems:
+            raise ConfigError(problems)
+        _check_order(self)
+
+    def setup(self, system) -> None:
+        super().setup(system)
+        seq = self.seq
+        self.order = int(self.opts["order"])
+        self.hist = History(seq, self.order + 1)
+        for inst in seq:
+            inst.no_set_prior = 0
+        for inst in seq:
+            if inst.setters:
+                raise ConfigError([f"algorithm 'implicit': component {inst.name!r} has inputs that are not "
+                                   "Real (Float64); only Real couplings can be iterated"])
+        self.slices = []
+        k = 0
+        for inst in seq:
+            self.slices.append((k, k + inst.n_in))
+            k += inst.n_in
+        self.n = k
+        self.labels = [f"{i.name}.{n}" for i in seq for n in i.input_names]
+        self.J = None
+        self.counters = dict(steps=0, iterations=0, max_iterations=0, evaluations=0, do_steps=0,
+                             jacobians=0)
+
+    # -- the map g
+    def _g(self) -> List[float]:
+        out: List[float] = []
+        for inst in self.seq:
+            out.extend(inst.input_values(self.seq))
+        return out
+
+    def _set(self, inst, u_i, t, h, stepping: bool) -> None:
+        if not inst.n_in:
+            return
+        caps = inst.capabilities
+        if stepping and self.order and caps is not None and caps.can_interpolate_inputs and self.hist.times:
+            k = len(self.hist.times)
+            q = min(self.order, k)
+            ts, ys = self.hist.inputs(inst, list(range(k - q, k)))
+            d = taylor_at(ts + [t + h], ys + [list(u_i)], t, q)
+            inst.set_real_inputs(d[0], t)
+            for i in range(1, q + 1):
+                inst.set_input_derivatives(i, d[i], t)
+        else:
+            inst.set_real_inputs(u_i, t)
+
+    def _evaluate(self, u, t, h, saved) -> List[float]:
+        """g(u): restore (when ``saved``), set the inputs, step (when h), read; the new inputs."""
+        seq = self.seq
+        c = self.counters
+        c["evaluations"] += 1
+        for inst, (a, b) in zip(seq, self.slices):
+            if saved is not None:
+                inst.set_state(saved[inst.name], t)
+            self._set(inst, u[a:b], t, h, h > 0)
+        if h > 0:
+            for inst in seq:
+                inst.step(t, h)
+            c["do_steps"] += len(seq)
+        for inst in seq:
+            inst.read_outputs(t)
+        return self._g()
+
+    # -- the solve
+    def _jacobian(self, u, g0, t, h, saved):
+        import numpy as np
+        n = self.n
+        J = np.empty((n, n))
+        for j in range(n):
+            e = 1e-7 * max(1.0, abs(u[j]))
+            up = list(u)
+            up[j] += e
+            gj = self._evaluate(up, t, h, saved)
+            J[:, j] = (np.asarray(gj) - np.asarray(g0)) / e
+        self.counters["jacobians"] += 1
+        return J - np.eye(n)
+
+    def _solve(self, u, t: float, h: float, saved) -> List[float]:
+        import numpy as np
+        o = self.opts
+        tol, method = float(o["tol"]), o["method"]
+        g = self._evaluate(u, t, h, saved if h > 0 else None)
+        r = [a - b for a, b in zip(g, u)]
+        r0 = _norm(r)
+        omega = float(o["relaxation"])
+        V: List = []
+        W: List = []
+        prev = None
+        fresh_j = False
+        norms: List[float] = []
+        for it in range(1, int(o["max_iter"]) + 1):
+            nr = _norm(r)
+            norms.append(nr)
+            # diverging: not finite, far above the start, or growing over the last six iterations
+            # (compared two apart: a loop's residual may alternate between its signals)
+            growing = len(norms) > 6 and norms[-1] > norms[-3] > norms[-5] > norms[-7]
+            if not math.isfinite(nr) or (it > 3 and nr > 1e3 * max(r0, tol)) or growing:
+                self._diverged(t, r, it, "diverges")
+            if nr <= tol * (1.0 + _norm(u)):
+                self._count(it)
+                return u
+            if method == "fixed-point":
+                u = list(g)
+            elif method == "aitken":
+                if prev is not None:
+                    dr = [a - b for a, b in zip(r, prev)]
+                    den = sum(x * x for x in dr)
+                    if den > 0:
+                        omega = -omega * sum(a * b for a, b in zip(prev, dr)) / den
+                u = [a + omega * b for a, b in zip(u, r)]
+            elif method == "iqn-ils":
+                if prev is not None:
+                    V.insert(0, [a - b for a, b in zip(r, prev[0])])
+                    W.insert(0, [a - b for a, b in zip(g, prev[1])])
+                if V:
+                    Vm = np.array(V).T
+                    alpha = np.linalg.lstsq(Vm, -np.asarray(r), rcond=None)[0]
+                    u = list(np.asarray(g) + np.array(W).T @ alpha)
+                else:
+                    u = [a + omega * b for a, b in zip(u, r)]
+            else:  # newton
+                if self.J is None or not o["jacobian_reuse"] or (prev is not None and nr > 0.5 * _norm(prev)
+                                                                    and not fresh_j):
+                    self.J = self._jacobian(u, g, t, h, saved)
+                    fresh_j = True
+                du = np.linalg.solve(self.J, -np.asarray(r))
+                u = list(np.asarray(u) + du)
+            prev = r if method != "iqn-ils" else (r, g)
+            g = self._evaluate(u, t, h, saved if h > 0 else None)
+            r = [a - b for a, b in zip(g, u)]
+        if _norm(r) <= tol * (1.0 + _norm(u)):
+            self._count(int(o["max_iter"]))
+            return u
+        self._diverged(t, r, int(o["max_iter"]), f"did not converge in {o['max_iter']} iterations")
+
+    def _count(self, it: int) -> None:
+        c = self.counters
+        c["iterations"] += it
+        c["max_iterations"] = max(c["max_iterations"], it)
+
+    def _diverged(self, t, r, it, how) -> None:
+        worst = sorted(range(len(r)), key=lambda i: -abs(r[i]) if math.isfinite(r[i]) else -math.inf)[:3]
+        loops = getattr(getattr(self.system, "checked", None), "loops", None) or []
+        where = ("; loop " + " -> ".join(loops[0])) if loops else ""
+        raise RunAborted(f"algorithm 'implicit' ({self.opts['method']}): the coupling iteration {how} at "
+                         f"t={_t(t)} (iteration {it}; largest residuals "
+                         + ", ".join(f"{self.labels[i]} {r[i]:.3g}" for i in worst) + where + ")")
+
+    # -- the contract
+    def initialize(self, t0: float) -> None:
+        if self.n:
+            u = self._g()
+            u = self._solve(u, t0, 0.0, None)
+            self._evaluate(u, t0, 0.0, None)
+        self.hist.push(t0, self.seq)
+
+    def step(self, t: float, h: float) -> float:
+        seq = self.seq
+        saved = {inst.name: inst.get_state(t) for inst in seq}
+        try:
+            k = len(self.hist.times)
+            if self.n and self.order and k >= 2:      # predictor: extrapolate the inputs to t + h
+                q = min(self.order, k - 1)
+                u = []
+                for inst in seq:
+                    if inst.n_in:
+                        ts, ys = self.hist.inputs(inst, list(range(k - q - 1, k)))
+                        d = taylor_at(ts, ys, t + h, 0)
+                        u.extend(d[0])
+            else:
+                u = self._g()
+            if self.n:
+                u = self._solve(u, t, h, saved)
+                # the FMUs are at t + h, stepped with u; their inputs at t + h from the outputs
+                for inst, (a, b) in zip(seq, self.slices):
+                    if inst.n_in:
+                        inst.set_real_inputs(self._g()[a:b], t + h)
+                for inst in seq:
+                    inst.read_outputs(t + h)
+            else:
+                for inst in seq:
+                    inst.step(t, h)
+                    inst.read_outputs(t)
+                self.counters["do_steps"] += len(seq)
+        finally:
+            for inst in seq:
+                try:
+                    inst.free_state(saved[inst.name])
+                except Exception:  # noqa: BLE001 - freeing on the way out
+                    pass
+        self.hist.push(t + h, seq)
+        self.counters["steps"] += 1
+        return h
+
+    def stats(self) -> Dict[str, object]:
+        return dict(self.counters, method=self.opts["method"], order=self.order)
