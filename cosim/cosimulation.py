@@ -27,7 +27,8 @@ class CoSimulation:
 
     def __init__(self, checked, order: Sequence[str], algorithm, start: float, stop: float,
                  step: float, profile: bool = False, trace: Optional[Callable[[str], None]] = None,
-                 output_interval: Optional[float] = None):
+                 output_interval: Optional[float] = None, isolate: bool = False,
+                 step_timeout: Optional[float] = None, stop_flag: Sequence = ()):
         self.trace = trace or (lambda what: None)
         self.cs = checked
         self.order = list(order)
@@ -35,6 +36,9 @@ class CoSimulation:
         self.start, self.stop, self.h = start, stop, step
         self.output_interval = output_interval if output_interval is not None else step
         self.profile = profile
+        # the watchdog needs the FMUs in worker processes: a step timeout implies isolation
+        self.isolate = bool(isolate or step_timeout)
+        self.step_timeout, self.stop_flag = step_timeout, stop_flag
         self.instances: Dict[str, Instance] = {}
         self.seq: List[Instance] = []
         self.dirs: List[str] = []
@@ -90,7 +94,12 @@ class CoSimulation:
         for c in spec.components:
             m = self.cs.models[c.name]
             once = bool(getattr(m.md.coSimulation, "canBeInstantiatedOnlyOncePerProcess", False))
-            self.instances[c.name] = Instance(c.name, m, self._extract(c.source, shared=not once))
+            where = self._extract(c.source, shared=not once or self.isolate)
+            if self.isolate:
+                from .isolation import ProxyInstance
+                self.instances[c.name] = ProxyInstance(c.name, m, where, self.step_timeout, self.stop_flag)
+            else:
+                self.instances[c.name] = Instance(c.name, m, where)
         idx = {n: i for i, n in enumerate(self.order)}
         self.seq = [self.instances[n] for n in self.order]
         self.col_inst = [self.instances[c.name] for c in spec.components]
@@ -117,11 +126,7 @@ class CoSimulation:
         seq = self.seq
         self.trace("initialize")
         for inst in seq:
-            if inst.fmi3:
-                inst.call("fmi3EnterInitializationMode", False, 0.0, self.start, True, self.stop)
-            else:
-                inst.call("fmi2SetupExperiment", 0, 0.0, self.start, 1, self.stop)
-                inst.call("fmi2EnterInitializationMode")
+            inst.enter_initialization(self.start, self.stop)
             for var, value in self.cs.values[inst.name].items():
                 inst.set_value(inst.model.vars[var], value)
         for _ in range(len(seq)):
@@ -129,7 +134,7 @@ class CoSimulation:
                 inst.set_inputs(seq)
                 inst.read_outputs()
         for inst in seq:
-            inst.call(inst.fn["exit_initialization"])
+            inst.exit_initialization()
             inst.initialized = True
             inst.read_outputs()
         for inst in seq:
@@ -272,14 +277,14 @@ class CoSimulation:
         for inst in self.instances.values():
             if inst.initialized:
                 try:
-                    inst.fmu._functions[inst.fn["terminate"]](inst.c)
+                    inst.terminate()
                 except Exception:  # noqa: BLE001 - best effort on the way out
                     pass
                 inst.initialized = False
         for inst in self.instances.values():
             if inst.c is not None:
                 try:
-                    inst.fmu.freeInstance()
+                    inst.free()
                 except Exception:  # noqa: BLE001
                     pass
                 inst.c = None

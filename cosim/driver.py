@@ -227,7 +227,8 @@ def simulate(spec: SystemSpec, *, start: Optional[float] = None, stop: Optional[
              max_values: Optional[float] = -1, handle_signals: Union[bool, Signals] = False,
              on_abort: Optional[Callable[[], None]] = None,
              record: Optional[Sequence[str]] = None, realtime: Optional[float] = None,
-             overrun: str = "warn", overrun_tolerance: Optional[float] = None) -> Result:
+             overrun: str = "warn", overrun_tolerance: Optional[float] = None,
+             isolate: bool = False, step_timeout: Optional[float] = None) -> Result:
     """Check and run ``spec``.
 
     Misuse raises ConfigError (nothing is run). An FMU failing mid-run returns a Result with
@@ -251,8 +252,14 @@ def simulate(spec: SystemSpec, *, start: Optional[float] = None, stop: Optional[
     matches nothing is a ConfigError. ``realtime``: a factor (1 = real time, 0.5 = half
     speed) to hold each step to the wall clock; ``overrun`` ('warn' or 'stop') and
     ``overrun_tolerance`` [s]: see :class:`RealTime`; the achieved timing is in
-    ``Result.realtime``.
+    ``Result.realtime``. ``isolate``: every FMU in a worker process of its own
+    (:mod:`cosim.isolation`): a crashing FMU fails the run with the rows so far instead of
+    killing the process. ``step_timeout`` [s]: a call into an FMU that takes longer fails the
+    run (implies ``isolate``).
     """
+    if step_timeout is not None and (isinstance(step_timeout, bool) or not isinstance(step_timeout, (int, float))
+                                     or not math.isfinite(step_timeout) or not step_timeout > 0):
+        raise ConfigError([f"`step_timeout` must be a positive number of seconds, got {step_timeout!r}"])
     pacer = RealTime(realtime, overrun, overrun_tolerance) if realtime is not None else None
     start, stop, step, name, every, n_steps = _resolve_settings(
         spec, start, stop, step, algorithm, output_interval)
@@ -268,12 +275,17 @@ def simulate(spec: SystemSpec, *, start: Optional[float] = None, stop: Optional[
                     allow_unconnected=allow_unconnected)
     if alg.opts:
         settings["algorithm_options"] = dict(alg.opts)
+    if isolate or step_timeout:
+        settings.update(isolate=True, step_timeout=step_timeout)
     if pacer is not None:
         settings.update(realtime=pacer.factor, overrun=pacer.policy, overrun_tolerance=overrun_tolerance)
     components = _component_records(spec, cs)
 
+    own = handle_signals is True
+    signals = Signals(on_abort) if own else (handle_signals or None)
     sim = CoSimulation(cs, order_names, alg, start, stop, step, profile=profile,
-                       output_interval=step * every)
+                       output_interval=step * every, isolate=isolate, step_timeout=step_timeout,
+                       stop_flag=signals.flag if signals is not None else ())
     columns, pick = _record_filter(sim.columns, record)
     if record is not None:
         settings["record"] = list(record)
@@ -281,8 +293,6 @@ def simulate(spec: SystemSpec, *, start: Optional[float] = None, stop: Optional[
 
     t_wall0 = _time.perf_counter()
     out = _Outcome()
-    own = handle_signals is True
-    signals = Signals(on_abort) if own else (handle_signals or None)
     if signals is not None:
         signals.cleanups += [sim.remove_files, recorder.abort]
     recorder.open(columns)

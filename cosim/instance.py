@@ -94,12 +94,8 @@ class Instance:
         self.prefix = "fmi3" if self.fmi3 else "fmi2"
         self.fn = CALLS[self.fmi3]
         self.capabilities = getattr(model, "capabilities", None)
-        if self.fmi3:
-            from fmpy.fmi3 import FMU3Slave as Slave
-        else:
-            from fmpy.fmi2 import FMU2Slave as Slave
-        self.fmu = Slave(guid=md.guid, unzipDirectory=unzipdir,
-                         modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+        self.unzipdir = unzipdir
+        self.fmu = None              # the fmpy slave, made (its binary loaded) by instantiate
         self.c = None
         self.logs: List[Tuple[int, str]] = []
         self.outputs = recorded_outputs(md)
@@ -148,6 +144,8 @@ class Instance:
         real = "Float64" if self.fmi3 else "Real"
         vars_ = [self.model.vars[n] for n in in_names]
         self.input_names = list(in_names)
+        self.sources = list(sources)
+        self.input_real = [kind_of_type(v.type) == "Real" for v in vars_]
         if all(v.type == real for v in vars_):
             self.n_in = len(in_names)
             self.in_vr = (ctypes.c_uint * max(1, self.n_in))(*[v.valueReference for v in vars_])
@@ -155,14 +153,25 @@ class Instance:
             self.inputs = sources
             return
         groups = {}
-        for v, src in zip(vars_, sources):
-            groups.setdefault(v.type, []).append((v, src))
+        for j, (v, src) in enumerate(zip(vars_, sources)):
+            groups.setdefault(v.type, []).append((v, src, j))
         self.inputs = []
         for type_, members in groups.items():
             _, setter, ct = accessor(self.fmi3, type_)
             n = len(members)
-            vr = (ctypes.c_uint * n)(*[v.valueReference for v, _ in members])
-            self.setters.append([setter, type_, vr, (ct * n)(), n, [s for _, s in members], setter])
+            vr = (ctypes.c_uint * n)(*[v.valueReference for v, _, _ in members])
+            self.setters.append([setter, type_, vr, (ct * n)(), n, [s for _, s, _ in members], setter,
+                                 [j for _, _, j in members]])
+
+    def _load(self) -> None:
+        """Load the binary (fmpy's FMU2Slave / FMU3Slave)."""
+        md = self.model.md
+        if self.fmi3:
+            from fmpy.fmi3 import FMU3Slave as Slave
+        else:
+            from fmpy.fmi2 import FMU2Slave as Slave
+        self.fmu = Slave(guid=md.guid, unzipDirectory=self.unzipdir,
+                         modelIdentifier=md.coSimulation.modelIdentifier, instanceName=self.name)
 
     def instantiate(self, callbacks) -> None:
         global PYTHONFMU_LOADED
@@ -170,6 +179,8 @@ class Instance:
             PYTHONFMU_LOADED = True
         with CapturedStderr() as printed:
             try:
+                if self.fmu is None:
+                    self._load()
                 if self.fmi3:
                     self._instantiate3(callbacks)
                 else:
@@ -281,6 +292,24 @@ class Instance:
         else:
             self.call(setter, vr, 1, arr)
 
+    def enter_initialization(self, start: float, stop: float) -> None:
+        """setupExperiment (FMI 2) and enter initialization mode, stop time defined."""
+        if self.fmi3:
+            self.call("fmi3EnterInitializationMode", False, 0.0, start, True, stop)
+        else:
+            self.call("fmi2SetupExperiment", 0, 0.0, start, 1, stop)
+            self.call("fmi2EnterInitializationMode")
+
+    def exit_initialization(self) -> None:
+        self.call(self.fn["exit_initialization"])
+
+    def terminate(self) -> None:
+        """fmi2Terminate / fmi3Terminate, status not checked (on the way out)."""
+        self.fmu._functions[self.fn["terminate"]](self.c)
+
+    def free(self) -> None:
+        self.fmu.freeInstance()
+
     def get_value(self, var):
         """Any variable's current value (locals, states, parameters too), as Python."""
         getter, _, ct = accessor(self.fmi3, var.type)
@@ -338,7 +367,7 @@ class Instance:
             if st > 1:
                 raise failure(self, self.fn["set_real"], st, t)
             return
-        for fn, type_, vr, vals, n, srcs, name in self.setters:
+        for fn, type_, vr, vals, n, srcs, name, _ in self.setters:
             real = kind_of_type(type_) == "Real"
             for j, (si, so, f, o) in enumerate(srcs):
                 v = seq[si].values[so]
@@ -389,6 +418,23 @@ class Instance:
         st = self._set_real(self.c, self.in_vr, self.n_in, vals)
         if st > 1:
             raise failure(self, self.fn["set_real"], st, t)
+
+    def source_values(self, seq: Sequence["Instance"]) -> list:
+        """Every connected input's value now, of any kind, in ``input_names`` order."""
+        return [f * seq[si].values[so] + o if real else seq[si].values[so]
+                for (si, so, f, o), real in zip(self.sources, self.input_real)]
+
+    def set_input_values(self, values: Sequence[object], t: Optional[float] = None) -> None:
+        """Set every connected input (``input_names`` order) to ``values`` (any kind)."""
+        if self.n_in:
+            self.set_real_inputs(values, t)
+            return
+        for fn, type_, vr, vals, n, srcs, name, idx in self.setters:
+            for j, i in enumerate(idx):
+                vals[j] = to_c(type_, values[i])
+            st = fn(self.c, vr, n, vals)
+            if st > 1:
+                raise failure(self, name, st, t)
 
     def _state_ref(self):
         return ctypes.c_void_p()

@@ -14,7 +14,8 @@ GROUPS = {
     "robust": ["tests/test_longwalk.py"],
     "slaves": ["tests/test_slave_samples.py", "tests/test_slaves.py"],
     "compare": ["tests/test_compare.py"],
-    "master": ["tests/test_master_loop.py", "tests/test_master.py"],
+    "master": ["tests/test_master_loop.py", "tests/test_master.py", "tests/test_algorithms.py",
+               "tests/test_fmi3_values.py"],
     "hil": ["tests/test_realtime.py", "tests/test_hil.py", "tests/test_interop.py"],
     "fmi3": ["tests/test_fmi3_builds.py", "tests/test_fmi3_chost.py"],
     "delay": ["tests/test_delay.py"],
@@ -40,6 +41,10 @@ ALG = "cosim/algorithms.py"           # the algorithms
 LOOP = "cosim/cosimulation.py"        # instantiate, initialize, the run loop
 DRIVER = "cosim/driver.py"            # simulate
 RT = "cosim/realtime.py"              # real-time pacing
+TYPES = "cosim/fmitypes.py"
+APPROX = "cosim/approximation.py"     # input approximation
+COUPLING = "cosim/coupling.py"        # implicit coupling
+ADAPT = "cosim/adaptive.py"           # error-controlled steps
 LINK = "src/bridge_fmu/legsea_bridge_link.py"
 SHIM = "src/pyshim/legsea_pyshim_core.h"      # finding and loading libpython (FMI 2 and 3 shims)
 SHIM3 = "src/pyshim/legsea_pyshim3.c"         # the FMI 3 shim's front end
@@ -216,6 +221,16 @@ MUTANTS = [
     _m("master.init_propagation", LOOP, "for _ in range(len(seq)):", "for _ in range(0):", "master"),
     _m("master.init_log_check", LOOP, "if any(s >= 3 for s, _ in inst.logs):", "if False:", "master"),
     _m("master.wiring_output_index", LOOP, "src.out_index[con.start_connector]", "src.out_index[con.start_connector] - 1", "master"),
+    _m("master.float32_read_as_integer", TYPES, '"Float32": c.c_float,', '"Float32": c.c_int32,', "master"),
+    _m("master.lagrange_slope", APPROX, "l0, l1, l2 = a[0] * a[1] / den, (a[0] + a[1]) / den, 2.0 / den",
+       "l0, l1, l2 = a[0] * a[1] / den, (a[0] - a[1]) / den, 2.0 / den", "master"),
+    _m("master.no_implicit_first_step", "cosim/algorithms.py", "if self.order == 2 and len(self.hist.times) == 1 and self._implicit_first_step(t, h):",
+       "if False:", "master"),
+    _m("master.newton_sign", COUPLING, "du = np.linalg.solve(self.J, -np.asarray(r))", "du = np.linalg.solve(self.J, np.asarray(r))", "master"),
+    _m("master.divergence_unseen", COUPLING, "self._diverged(t, r, it, \"diverges\")", "pass", "master"),
+    _m("master.discard_not_retried", ADAPT, "if not exc.discarded:", "if True:", "master"),
+    _m("master.doubling_estimate_ignored", ADAPT, "return self._norm([a - b for a, b in zip(small, big)], small) / (2.0 ** self.p - 1.0)",
+       "return 0.0", "master"),
     _m("master.fmi3_labels_as_fmi2", INST, "self.fn = CALLS[self.fmi3]", "self.fn = CALLS[False]", "master"),
 
     _m("hil.pacing_early", RT, "deadline = w0[0] + (t - start) / factor", "deadline = w0[0] + (t - start) / factor - period", "hil"),

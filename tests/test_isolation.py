@@ -1,0 +1,76 @@
+"""Isolation mode: FMUs in worker processes. A crashing or hanging FMU (a C FMU written to
+misbehave, tests/data/fault_fmu) fails the run with one line naming the FMU, the function,
+the time and how its worker ended, and the rows so far are kept; isolated runs equal
+in-process runs bit for bit."""
+import subprocess
+import zipfile
+from pathlib import Path
+
+import pytest
+
+from cosim.master import simulate
+from cosim.ssp import load_system
+
+pytestmark = pytest.mark.fmu
+HERE = Path(__file__).resolve().parent / "data" / "fault_fmu"
+
+
+@pytest.fixture(scope="module")
+def fault_fmu(tmp_path_factory):
+    import shutil
+    from fmpy import platform
+    from cosim.chost import fmi_headers
+    cc = shutil.which("cc") or shutil.which("gcc")
+    d = tmp_path_factory.mktemp("fault")
+    so = d / "fault.so"
+    subprocess.run([cc, "-shared", "-fPIC", "-O1", "-I", str(fmi_headers()), str(HERE / "fault.c"), "-o", str(so)],
+                   check=True, capture_output=True)
+    fmu = d / "Fault.fmu"
+    with zipfile.ZipFile(fmu, "w") as zf:
+        zf.write(HERE / "modelDescription.xml", "modelDescription.xml")
+        zf.write(so, f"binaries/{platform}/fault.so")
+    return fmu
+
+
+def _run(fmu, fault, **kw):
+    spec = load_system(str(fmu))
+    return simulate(spec, stop=1.0, step=0.01, overrides={"Fault.fault": fault, "Fault.fault_time": 0.5}, **kw)
+
+
+@pytest.mark.parametrize("fault, how", [(1, "was killed by signal 11 (SIGSEGV)"),
+                                        (2, "was killed by signal 6 (SIGABRT)"),
+                                        (3, "exited with code 7"), (4, "was killed by signal 9 (SIGKILL)")],
+                         ids=["segfault", "abort", "_exit", "SIGKILL"])
+def test_a_crashing_fmu_fails_the_run_and_keeps_the_rows(fault_fmu, fault, how):
+    r = _run(fault_fmu, fault, isolate=True)
+    assert r.status == "failed" and r.failed_in == "step"
+    assert r.message == f"component 'Fault' crashed in fmi2DoStep at t=0.5: its worker process {how}"
+    assert len(r.rows) == 51 and r.rows[-1][0] == 0.5 and r.rows[-1][1] == 0.5   # 0 .. 0.5 s
+
+
+def test_a_hung_fmu_is_stopped_by_the_step_timeout(fault_fmu):
+    r = _run(fault_fmu, 5, step_timeout=1.0)              # a timeout implies isolation
+    assert r.status == "failed"
+    assert r.message == ("component 'Fault' did not return from fmi2DoStep at t=0.5 within 1 s (step timeout); "
+                         "its worker process was stopped")
+    assert len(r.rows) == 51 and r.settings["isolate"] is True
+
+
+def test_an_fmu_error_in_a_worker_is_the_same_failure_as_in_process(fault_fmu):
+    a, b = _run(fault_fmu, 6), _run(fault_fmu, 6, isolate=True)
+    assert a.status == b.status == "failed"
+    assert a.message == b.message == "component 'Fault' failed in fmi2DoStep at t=0.5 with fmi2Error: fault 6: refusing the step"
+    assert a.rows == b.rows
+
+
+def test_isolated_runs_equal_in_process_runs_bit_for_bit(walking_ssd):
+    spec = load_system(str(walking_ssd))
+    a = simulate(spec, stop=0.2)
+    b = simulate(spec, stop=0.2, isolate=True)
+    assert a.ok and b.ok and a.rows == b.rows
+
+
+def test_step_timeout_must_be_positive(fault_fmu):
+    from cosim import ConfigError
+    with pytest.raises(ConfigError, match="`step_timeout` must be a positive number of seconds, got 0"):
+        _run(fault_fmu, 0, step_timeout=0)
