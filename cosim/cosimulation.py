@@ -22,6 +22,40 @@ from .recording import Columns
 from .signals import Interrupted
 
 
+FOLDER_PREFIX = "cosim_fmu_"
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def clean_stale_folders(tmp: Optional[str] = None) -> List[str]:
+    """Delete the unzipped-FMU folders that runs which crashed left in the temp folder (their
+    name holds the pid of the process that made them, no longer alive); return their paths."""
+    import re
+    import shutil
+    import tempfile
+    tmp = tmp or tempfile.gettempdir()
+    gone = []
+    try:
+        names = os.listdir(tmp)
+    except OSError:
+        return gone
+    for n in names:
+        m = re.match(re.escape(FOLDER_PREFIX) + r"(\d+)_", n)
+        if m and int(m.group(1)) != os.getpid() and not _alive(int(m.group(1))):
+            p = os.path.join(tmp, n)
+            shutil.rmtree(p, ignore_errors=True)
+            gone.append(p)
+    return gone
+
+
 class CoSimulation:
     """See the module's docstring. ``algorithm``: a name or an :class:`Algorithm`."""
 
@@ -82,7 +116,7 @@ class CoSimulation:
         key = os.path.realpath(source)
         if shared and key in cache:
             return cache[key]
-        d = tempfile.mkdtemp(prefix="cosim_fmu_")
+        d = tempfile.mkdtemp(prefix=f"{FOLDER_PREFIX}{os.getpid()}_")
         self.dirs.append(d)
         with zipfile.ZipFile(source) as zf:
             zf.extractall(d)          # names were checked by check_system (zip_problems)

@@ -291,6 +291,12 @@ def simulate(spec: SystemSpec, *, start: Optional[float] = None, stop: Optional[
         settings["record"] = list(record)
     _check_budget(recorder, max_values, n_steps // every + 1, len(columns))
 
+    from .cosimulation import clean_stale_folders
+    stale = clean_stale_folders()
+    if stale:
+        cs.warnings.append(f"removed {len(stale)} unzipped-FMU folder{'s' if len(stale) > 1 else ''} that "
+                           f"crashed runs left in the temp folder ({', '.join(os.path.basename(p) for p in stale[:3])}"
+                           f"{', ...' if len(stale) > 3 else ''})")
     t_wall0 = _time.perf_counter()
     out = _Outcome()
     if signals is not None:

@@ -74,3 +74,23 @@ def test_step_timeout_must_be_positive(fault_fmu):
     from cosim import ConfigError
     with pytest.raises(ConfigError, match="`step_timeout` must be a positive number of seconds, got 0"):
         _run(fault_fmu, 0, step_timeout=0)
+
+
+def test_the_next_run_cleans_what_a_crashed_run_left(fault_fmu, tmp_path, monkeypatch):
+    """An in-process crash (here: the FMU SIGKILLs the process) leaves its unzipped FMU in the
+    temp folder; the next run removes it and says so."""
+    import os
+    import sys
+    import tempfile
+    monkeypatch.setenv("TMPDIR", str(tmp_path))
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    code = ("from cosim.master import simulate; from cosim.ssp import load_system; "
+            f"simulate(load_system({str(fault_fmu)!r}), stop=1.0, step=0.01, "
+            "overrides={'Fault.fault': 4, 'Fault.fault_time': 0.5})")
+    p = subprocess.Popen([sys.executable, "-c", code], env=dict(os.environ, TMPDIR=str(tmp_path)))
+    assert p.wait(timeout=120) == -9
+    left = [n for n in os.listdir(tmp_path) if n.startswith("cosim_fmu_")]
+    assert len(left) == 1 and left[0].startswith(f"cosim_fmu_{p.pid}_")
+    r = _run(fault_fmu, 0)
+    assert r.ok and not [n for n in os.listdir(tmp_path) if n.startswith(f"cosim_fmu_{p.pid}_")]
+    assert f"removed 1 unzipped-FMU folder that crashed runs left in the temp folder ({left[0]})" in r.warnings
