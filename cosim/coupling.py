@@ -64,32 +64,60 @@ class Implicit(Algorithm):
 
     def setup(self, system) -> None:
         super().setup(system)
+        from .graph import strongly_connected
         seq = self.seq
         self.order = int(self.opts["order"])
         self.hist = History(seq, self.order + 1)
         for inst in seq:
             inst.no_set_prior = 0
-        for inst in seq:
             if inst.setters:
                 raise ConfigError([f"algorithm 'implicit': component {inst.name!r} has inputs that are not "
                                    "Real (Float64); only Real couplings can be iterated"])
-        self.slices = []
-        k = 0
+        # the FMUs' connection graph, condensed: groups in upstream-first order; a group on a
+        # cycle (or an FMU feeding itself) is iterated, any other is stepped once
+        pos = {inst.name: k for k, inst in enumerate(seq)}
+        edges = {inst.name: [] for inst in seq}
         for inst in seq:
-            self.slices.append((k, k + inst.n_in))
-            k += inst.n_in
-        self.n = k
-        self.labels = [f"{i.name}.{n}" for i in seq for n in i.input_names]
-        self.J = None
+            for si, so, f, o in inst.inputs:
+                edges[seq[si].name].append(inst.name)
+        self.groups = []
+        for comp in reversed(strongly_connected(edges)):
+            members = sorted((seq[pos[n]] for n in comp), key=lambda i: pos[i.name])
+            names = set(comp)
+            cyclic = len(comp) > 1 or comp[0] in edges[comp[0]]
+            internal = []             # per member: (input index, u index) of inputs fed inside the group
+            labels = []
+            k = 0
+            for inst in members:
+                own = []
+                for j, (si, so, f, o) in enumerate(inst.inputs):
+                    if cyclic and seq[si].name in names:
+                        own.append((j, k))
+                        labels.append(f"{inst.name}.{inst.input_names[j]}")
+                        k += 1
+                internal.append(own)
+            self.groups.append(dict(members=members, cyclic=cyclic, internal=internal, n=k, labels=labels,
+                                    J=None))
+        self.n = sum(g["n"] for g in self.groups)
+        self.system_instances = {inst.name: inst for inst in seq}
         self.counters = dict(steps=0, iterations=0, max_iterations=0, evaluations=0, do_steps=0,
-                             jacobians=0)
+                             jacobians=0, loops=[[i.name for i in g["members"]] for g in self.groups if g["cyclic"]])
 
-    # -- the map g
-    def _g(self) -> List[float]:
-        out: List[float] = []
-        for inst in self.seq:
-            out.extend(inst.input_values(self.seq))
+    # -- the map g on one group
+    def _g(self, grp) -> List[float]:
+        out: List[float] = [0.0] * grp["n"]
+        for inst, own in zip(grp["members"], grp["internal"]):
+            if own:
+                vals = inst.input_values(self.seq)
+                for j, k in own:
+                    out[k] = vals[j]
         return out
+
+    def _inputs(self, inst, own, u) -> List[float]:
+        vals = inst.input_values(self.seq)
+        for j, k in own:
+            vals[j] = u[k]
+        return vals
 
     def _set(self, inst, u_i, t, h, stepping: bool) -> None:
         if not inst.n_in:
@@ -106,42 +134,42 @@ class Implicit(Algorithm):
         else:
             inst.set_real_inputs(u_i, t)
 
-    def _evaluate(self, u, t, h, saved) -> List[float]:
-        """g(u): restore (when ``saved``), set the inputs, step (when h), read; the new inputs."""
-        seq = self.seq
+    def _evaluate(self, grp, u, t, h, saved) -> List[float]:
+        """g(u) on a group: restore (when ``saved``), set the inputs, step (when h), read."""
         c = self.counters
         c["evaluations"] += 1
-        for inst, (a, b) in zip(seq, self.slices):
+        members = grp["members"]
+        for inst, own in zip(members, grp["internal"]):
             if saved is not None:
                 inst.set_state(saved[inst.name], t)
-            self._set(inst, u[a:b], t, h, h > 0)
+            self._set(inst, self._inputs(inst, own, u), t, h, h > 0)
         if h > 0:
-            for inst in seq:
+            for inst in members:
                 inst.step(t, h)
-            c["do_steps"] += len(seq)
-        for inst in seq:
+            c["do_steps"] += len(members)
+        for inst in members:
             inst.read_outputs(t)
-        return self._g()
+        return self._g(grp)
 
     # -- the solve
-    def _jacobian(self, u, g0, t, h, saved):
+    def _jacobian(self, grp, u, g0, t, h, saved):
         import numpy as np
-        n = self.n
+        n = grp["n"]
         J = np.empty((n, n))
         for j in range(n):
             e = 1e-7 * max(1.0, abs(u[j]))
             up = list(u)
             up[j] += e
-            gj = self._evaluate(up, t, h, saved)
+            gj = self._evaluate(grp, up, t, h, saved)
             J[:, j] = (np.asarray(gj) - np.asarray(g0)) / e
         self.counters["jacobians"] += 1
         return J - np.eye(n)
 
-    def _solve(self, u, t: float, h: float, saved) -> List[float]:
+    def _solve(self, grp, u, t: float, h: float, saved) -> List[float]:
         import numpy as np
         o = self.opts
         tol, method = float(o["tol"]), o["method"]
-        g = self._evaluate(u, t, h, saved if h > 0 else None)
+        g = self._evaluate(grp, u, t, h, saved if h > 0 else None)
         r = [a - b for a, b in zip(g, u)]
         r0 = _norm(r)
         omega = float(o["relaxation"])
@@ -157,7 +185,7 @@ class Implicit(Algorithm):
             # (compared two apart: a loop's residual may alternate between its signals)
             growing = len(norms) > 6 and norms[-1] > norms[-3] > norms[-5] > norms[-7]
             if not math.isfinite(nr) or (it > 3 and nr > 1e3 * max(r0, tol)) or growing:
-                self._diverged(t, r, it, "diverges")
+                self._diverged(grp, t, r, it, "diverges")
             if nr <= tol * (1.0 + _norm(u)):
                 self._count(it)
                 return u
@@ -181,73 +209,79 @@ class Implicit(Algorithm):
                 else:
                     u = [a + omega * b for a, b in zip(u, r)]
             else:  # newton
-                if self.J is None or not o["jacobian_reuse"] or (prev is not None and nr > 0.5 * _norm(prev)
-                                                                    and not fresh_j):
-                    self.J = self._jacobian(u, g, t, h, saved)
+                if grp["J"] is None or not o["jacobian_reuse"] or (prev is not None and nr > 0.5 * _norm(prev)
+                                                                      and not fresh_j):
+                    grp["J"] = self._jacobian(grp, u, g, t, h, saved)
                     fresh_j = True
-                du = np.linalg.solve(self.J, -np.asarray(r))
+                du = np.linalg.solve(grp["J"], -np.asarray(r))
                 u = list(np.asarray(u) + du)
             prev = r if method != "iqn-ils" else (r, g)
-            g = self._evaluate(u, t, h, saved if h > 0 else None)
+            g = self._evaluate(grp, u, t, h, saved if h > 0 else None)
             r = [a - b for a, b in zip(g, u)]
         if _norm(r) <= tol * (1.0 + _norm(u)):
             self._count(int(o["max_iter"]))
             return u
-        self._diverged(t, r, int(o["max_iter"]), f"did not converge in {o['max_iter']} iterations")
+        self._diverged(grp, t, r, int(o["max_iter"]), f"did not converge in {o['max_iter']} iterations")
 
     def _count(self, it: int) -> None:
         c = self.counters
         c["iterations"] += it
         c["max_iterations"] = max(c["max_iterations"], it)
 
-    def _diverged(self, t, r, it, how) -> None:
+    def _diverged(self, grp, t, r, it, how) -> None:
         worst = sorted(range(len(r)), key=lambda i: -abs(r[i]) if math.isfinite(r[i]) else -math.inf)[:3]
-        loops = getattr(getattr(self.system, "checked", None), "loops", None) or []
-        where = ("; loop " + " -> ".join(loops[0])) if loops else ""
+        loop = ", ".join(i.name for i in grp["members"])
         raise RunAborted(f"algorithm 'implicit' ({self.opts['method']}): the coupling iteration {how} at "
-                         f"t={_t(t)} (iteration {it}; largest residuals "
-                         + ", ".join(f"{self.labels[i]} {r[i]:.3g}" for i in worst) + where + ")")
+                         f"t={_t(t)} in the loop of {loop} (iteration {it}; largest residuals "
+                         + ", ".join(f"{grp['labels'][i]} {r[i]:.3g}" for i in worst) + ")")
 
     # -- the contract
     def initialize(self, t0: float) -> None:
-        if self.n:
-            u = self._g()
-            u = self._solve(u, t0, 0.0, None)
-            self._evaluate(u, t0, 0.0, None)
+        for grp in self.groups:
+            if grp["cyclic"] and grp["n"]:
+                u = self._solve(grp, self._g(grp), t0, 0.0, None)
+                self._evaluate(grp, u, t0, 0.0, None)
         self.hist.push(t0, self.seq)
+
+    def _predict(self, grp, t: float, h: float) -> List[float]:
+        """The iteration's start: the inputs extrapolated to t + h from the history (order >= 1),
+        else their values now."""
+        k = len(self.hist.times)
+        if not (self.order and k >= 2):
+            return self._g(grp)
+        q = min(self.order, k - 1)
+        u = [0.0] * grp["n"]
+        for inst, own in zip(grp["members"], grp["internal"]):
+            if own:
+                ts, ys = self.hist.inputs(inst, list(range(k - q - 1, k)))
+                d = taylor_at(ts, ys, t + h, 0)[0]
+                for j, kk in own:
+                    u[kk] = d[j]
+        return u
 
     def step(self, t: float, h: float) -> float:
         seq = self.seq
-        saved = {inst.name: inst.get_state(t) for inst in seq}
+        saved = {inst.name: inst.get_state(t) for grp in self.groups if grp["cyclic"] for inst in grp["members"]}
         try:
-            k = len(self.hist.times)
-            if self.n and self.order and k >= 2:      # predictor: extrapolate the inputs to t + h
-                q = min(self.order, k - 1)
-                u = []
-                for inst in seq:
+            for grp in self.groups:
+                if not grp["cyclic"] or not grp["n"]:
+                    for inst in grp["members"]:        # upstream of every loop: stepped once
+                        inst.set_inputs(seq, t)
+                        inst.step(t, h)
+                        inst.read_outputs(t)
+                    self.counters["do_steps"] += len(grp["members"])
+                    continue
+                u = self._solve(grp, self._predict(grp, t, h), t, h, saved)
+                # the group is at t + h, stepped with u; its inputs at t + h from the outputs
+                for inst, own in zip(grp["members"], grp["internal"]):
                     if inst.n_in:
-                        ts, ys = self.hist.inputs(inst, list(range(k - q - 1, k)))
-                        d = taylor_at(ts, ys, t + h, 0)
-                        u.extend(d[0])
-            else:
-                u = self._g()
-            if self.n:
-                u = self._solve(u, t, h, saved)
-                # the FMUs are at t + h, stepped with u; their inputs at t + h from the outputs
-                for inst, (a, b) in zip(seq, self.slices):
-                    if inst.n_in:
-                        inst.set_real_inputs(self._g()[a:b], t + h)
-                for inst in seq:
+                        inst.set_real_inputs(inst.input_values(seq), t + h)
+                for inst in grp["members"]:
                     inst.read_outputs(t + h)
-            else:
-                for inst in seq:
-                    inst.step(t, h)
-                    inst.read_outputs(t)
-                self.counters["do_steps"] += len(seq)
         finally:
-            for inst in seq:
+            for name, s in saved.items():
                 try:
-                    inst.free_state(saved[inst.name])
+                    self.system_instances[name].free_state(s)
                 except Exception:  # noqa: BLE001 - freeing on the way out
                     pass
         self.hist.push(t + h, seq)

@@ -149,7 +149,7 @@ def test_implicit_solves_an_algebraic_loop_of_gain_minus_1_5(method):
     assert abs(s1.x - exact) < 1.2e-3                     # the issue's bound at H = 0.01
     assert abs(s1.x - exact) > 1e-6                       # ... and it is the coupling's O(h) error
     st = alg.stats()
-    assert st["steps"] == 100 and st["max_iterations"] <= 30
+    assert st["steps"] == 100 and st["max_iterations"] <= 30 and st["loops"] == [["S1", "S2"]]
 
 
 def test_aitken_accelerates_the_fixed_point_iteration_where_it_converges():
@@ -168,7 +168,7 @@ def test_aitken_accelerates_the_fixed_point_iteration_where_it_converges():
 def test_plain_fixed_point_on_that_loop_is_reported_as_divergent():
     s1, s2 = _loop(-1.0, 1.5)
     alg = make("implicit", {"method": "fixed-point"})
-    with pytest.raises(RunAborted, match=r"the coupling iteration diverges at t=0\.0 .*largest residuals S[12]\.u0"):
+    with pytest.raises(RunAborted, match=r"the coupling iteration diverges at t=0\.0 in the loop of S1, S2 \(iteration \d+; largest residuals S[12]\.u0"):
         _run(alg, [s1, s2], 0.01, 1.0)
 
 
@@ -264,3 +264,17 @@ def test_an_algorithm_failure_names_the_fmi3_function():
     alg = make("jacobi")
     with pytest.raises(FmiCallError, match="failed in fmi3DoStep at t=0.0 with fmi3Discard"):
         _run(alg, [s1, s2], 0.01, 0.1)
+
+
+def test_implicit_iterates_only_the_loops_and_steps_what_feeds_them_once():
+    """A source upstream of a loop is in a group of its own: stepped once per step; the loop's
+    two FMUs are iterated (more doSteps)."""
+    src = Linear("src", c=1.0, x0=0.5)                                   # y = 0.5, no input
+    s2 = Linear("S2", d=1.5, inputs=[(2, 0, 1.0, 0.0)])                  # y2 = 1.5 y1
+    s1 = Linear("S1", a=-1.0, b=1.0, d=-1.0, x0=1.0,                     # u1 = y2 + y_src
+                inputs=[(1, 0, 1.0, 0.0), (0, 0, 1.0, 0.0)])
+    alg = make("implicit", {"method": "newton", "tol": 1e-12})
+    _run(alg, [src, s2, s1], 0.01, 0.2)
+    st = alg.stats()
+    assert src.steps == 20 and s1.steps > 20 and s2.steps == s1.steps
+    assert st["loops"] == [["S2", "S1"]]
