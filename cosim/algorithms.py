@@ -40,6 +40,7 @@ class Algorithm:
     requires: Sequence[str] = ()
     fixed_step = True
     solves_loops = False          # algebraic loops are iterated, not broken by the order
+    system = None                 # set by setup
 
     def __init__(self, **options):
         unknown = sorted(set(options) - set(self.options))
@@ -109,6 +110,7 @@ class _Approximating(Algorithm):
     """A fixed-step scheme whose inputs may be polynomials of degree ``order`` through the
     history (cosim.approximation); order 0 holds them constant (the plain scheme)."""
     options = {"order": 0}
+    order, first_step = 0, "explicit"
 
     def validate(self) -> None:
         _check_order(self)

@@ -319,7 +319,7 @@ def simulate(spec: SystemSpec, *, start: Optional[float] = None, stop: Optional[
         out.message = str(sim.terminated)
     result = Result(columns, recorder.rows, out.status, out.message, settings, components, cs.warnings,
                     wall, out.steps, failed_in=out.failed_in, loop_time=loop_time, terminated=terminated,
-                    algorithm=alg.stats())
+                    algorithm=alg.stats() if getattr(alg, "system", None) is not None else {})
     if pacer is not None:
         result.realtime = pacer.summary()
         if pacer.overruns and pacer.policy == "warn":
