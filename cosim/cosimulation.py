@@ -16,7 +16,7 @@ from typing import Callable, Dict, List, Optional, Sequence, Tuple
 from .algorithms import Algorithm, make
 from .errors import FmiCallError
 from .fmilog import LOG
-from .fmitypes import is_array, kind, recorded_outputs
+from .fmitypes import is_array, kind, recorded_variables
 from .instance import Instance, Terminated
 from .recording import Columns
 from .signals import Interrupted
@@ -62,7 +62,8 @@ class CoSimulation:
     def __init__(self, checked, order: Sequence[str], algorithm, start: float, stop: float,
                  step: float, profile: bool = False, trace: Optional[Callable[[str], None]] = None,
                  output_interval: Optional[float] = None, isolate: bool = False,
-                 step_timeout: Optional[float] = None, stop_flag: Sequence = ()):
+                 step_timeout: Optional[float] = None, stop_flag: Sequence = (),
+                 record: Optional[Sequence[str]] = None):
         self.trace = trace or (lambda what: None)
         self.cs = checked
         self.order = list(order)
@@ -82,8 +83,14 @@ class CoSimulation:
         self.t = start
         spec = checked.spec
         self.columns = Columns(["time"])
+        self.recorded: Dict[str, list] = {}
+        self.notes: List[str] = []
+        pats = [p.strip() for p in record or () if p.strip()]
         for c in spec.components:
-            outs = recorded_outputs(checked.models[c.name].md)
+            outs, note = recorded_variables(checked.models[c.name].md, c.name, pats)
+            self.recorded[c.name] = outs
+            if note:
+                self.notes.append(note)
             self.columns += [f"{c.name}.{v.name}" for v in outs]
             self.columns.kinds += ["Array" if is_array(v) else kind(v) for v in outs]
         self.terminated: Optional[Terminated] = None
@@ -131,9 +138,10 @@ class CoSimulation:
             where = self._extract(c.source, shared=not once or self.isolate)
             if self.isolate:
                 from .isolation import ProxyInstance
-                self.instances[c.name] = ProxyInstance(c.name, m, where, self.step_timeout, self.stop_flag)
+                self.instances[c.name] = ProxyInstance(c.name, m, where, self.step_timeout, self.stop_flag,
+                                                       recorded=self.recorded[c.name])
             else:
-                self.instances[c.name] = Instance(c.name, m, where)
+                self.instances[c.name] = Instance(c.name, m, where, recorded=self.recorded[c.name])
         idx = {n: i for i, n in enumerate(self.order)}
         self.seq = [self.instances[n] for n in self.order]
         self.col_inst = [self.instances[c.name] for c in spec.components]

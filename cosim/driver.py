@@ -145,7 +145,7 @@ def _record_filter(columns: List[str], patterns: Optional[Sequence[str]]):
         raise ConfigError(["`record` names no variable: give glob patterns such as 'plant.*'"])
     unmatched = [p for p in pats if not any(fnmatch.fnmatchcase(c, p) for c in columns)]
     if unmatched:
-        raise ConfigError([f"`record` pattern {p!r} matches no output (outputs: "
+        raise ConfigError([f"`record` pattern {p!r} matches no output or other variable (outputs: "
                            f"{', '.join(columns[1:6])}{', ...' if len(columns) > 6 else ''})" for p in unmatched])
     keep = [0] + [i for i, c in enumerate(columns) if i and any(fnmatch.fnmatchcase(c, p) for p in pats)]
     if len(keep) == 1:
@@ -285,8 +285,9 @@ def simulate(spec: SystemSpec, *, start: Optional[float] = None, stop: Optional[
     signals = Signals(on_abort) if own else (handle_signals or None)
     sim = CoSimulation(cs, order_names, alg, start, stop, step, profile=profile,
                        output_interval=step * every, isolate=isolate, step_timeout=step_timeout,
-                       stop_flag=signals.flag if signals is not None else ())
+                       stop_flag=signals.flag if signals is not None else (), record=record)
     columns, pick = _record_filter(sim.columns, record)
+    cs.warnings.extend(sim.notes)
     if record is not None:
         settings["record"] = list(record)
     _check_budget(recorder, max_values, n_steps // every + 1, len(columns))

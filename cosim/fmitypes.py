@@ -99,3 +99,37 @@ def recorded_outputs(md) -> list:
     """The outputs that are recorded: every output of any type, in the model's order,
     except clocks (FMI 3 clocks tick, they carry no value to sample)."""
     return [v for v in md.modelVariables if v.causality == "output" and kind(v) != "Clock"]
+
+
+def continuous_states(md) -> list:
+    """The continuous state variables (those a ModelStructure derivative differentiates)."""
+    out = []
+    for u in getattr(md, "derivatives", None) or ():
+        state = getattr(u.variable, "derivative", None)
+        if state is not None and state not in out:
+            out.append(state)
+    return out
+
+
+def recorded_variables(md, name: str, patterns=None) -> tuple:
+    """(variables recorded for the instance ``name``, note): its outputs (not clocks), then
+    every other variable whose ``name.variable`` matches one of ``patterns`` (globs: locals,
+    states, parameters, derivatives), in the model's order; an FMU without outputs records its
+    continuous states (``note`` says so)."""
+    import fnmatch
+    outs = recorded_outputs(md)
+    note = ""
+    extra = []
+    if patterns:
+        seen = {v.name for v in outs}
+        for v in md.modelVariables:
+            if v.name not in seen and kind(v) not in ("Clock", "Binary") and \
+                    any(fnmatch.fnmatchcase(f"{name}.{v.name}", p) for p in patterns):
+                extra.append(v)
+    if not outs and not extra:
+        states = continuous_states(md)
+        if states:
+            extra = states
+            note = (f"component {name!r} has no outputs: its continuous state{'s' if len(states) > 1 else ''} "
+                    + ", ".join(v.name for v in states) + " recorded")
+    return outs + extra, note

@@ -86,7 +86,7 @@ class Instance:
     setters: list = []
     no_set_prior = 1          # doStep's noSetFMUStatePriorToCurrentPoint: 0 once rollback may happen
 
-    def __init__(self, name: str, model, unzipdir: str):
+    def __init__(self, name: str, model, unzipdir: str, recorded: Optional[list] = None):
         self.name = name
         self.model = model
         md = model.md
@@ -98,7 +98,8 @@ class Instance:
         self.fmu = None              # the fmpy slave, made (its binary loaded) by instantiate
         self.c = None
         self.logs: List[Tuple[int, str]] = []
-        self.outputs = recorded_outputs(md)
+        # what is read after each step: the outputs, and variables recorded besides (cosim.fmitypes.recorded_variables)
+        self.outputs = list(recorded) if recorded is not None else recorded_outputs(md)
         self.out_index = {v.name: i for i, v in enumerate(self.outputs)}
         self.sizes = [size(v, model.vars) for v in self.outputs]
         real = "Float64" if self.fmi3 else "Real"

@@ -85,8 +85,8 @@ class ProxyInstance(Instance):
     """An Instance whose FMU runs in a worker process (see the module's docstring)."""
 
     def __init__(self, name: str, model, unzipdir: str, step_timeout: Optional[float] = None,
-                 stop_flag: Sequence = ()):
-        super().__init__(name, model, unzipdir)
+                 stop_flag: Sequence = (), recorded: Optional[list] = None):
+        super().__init__(name, model, unzipdir, recorded)
         self.step_timeout = step_timeout
         self.stop_flag = stop_flag
         self.proc: Optional[subprocess.Popen] = None
@@ -183,7 +183,7 @@ class ProxyInstance(Instance):
         self._start()
         spec = dataclasses.asdict(self.model.spec)
         self._rpc(self.fn["instantiate"], None, "open", self.name, spec, self.unzipdir, self.input_names,
-                  self.sources, timeout=max(120.0, self.step_timeout or 0))
+                  self.sources, [v.name for v in self.outputs], timeout=max(120.0, self.step_timeout or 0))
         self.c = True               # an instance exists (for the teardown)
 
     def _bind(self, f) -> None:     # nothing is called in this process
@@ -316,12 +316,12 @@ def _worker(rfd: int, wfd: int) -> None:
         cmd, args = msg[0], msg[1:]
         try:
             if cmd == "open":
-                name, spec, unzipdir, in_names, sources = args
+                name, spec, unzipdir, in_names, sources, recorded = args
                 problems: List[str] = []
                 model = read_model(ComponentSpec(**spec), problems)
                 if model is None:
                     raise RuntimeError("; ".join(problems))
-                inst = Instance(name, model, unzipdir)
+                inst = Instance(name, model, unzipdir, [model.vars[n] for n in recorded])
                 inst.wire(in_names, [tuple(s) for s in sources])
                 cb = LOG.callbacks(inst)
                 keep = [cb]       # noqa: F841 - the callbacks must outlive the instance

@@ -51,3 +51,29 @@ def test_fmu_state_round_trip_through_the_instance_api(tmp_path):
         inst.read_outputs(0.2)
         assert inst.values == first
         inst.free_state(s)
+
+
+def test_record_takes_any_variable_and_an_fmu_without_outputs_records_its_states():
+    """Dahlquist (FMI 2) has the output x only; its parameter k and the derivative der(x) can be
+    recorded by name; VanDerPol's outputs are x0, x1, and --record adds its parameter mu."""
+    spec = load_system(str(REF / "fmi2" / "Dahlquist.fmu"))
+    r = simulate(spec, stop=1.0, step=0.1, record=["Dahlquist.x", "Dahlquist.k", "Dahlquist.der(x)"])
+    assert r.ok and r.columns == ["time", "Dahlquist.x", "Dahlquist.der(x)", "Dahlquist.k"]   # the model's order
+    t, x, dx, k = r.rows[-1]
+    assert k == 1.0 and dx == pytest.approx(-k * x, rel=1e-12)
+    spec = load_system(str(REF / "fmi3" / "VanDerPol.fmu"))
+    r = simulate(spec, stop=0.5, step=0.1, record=["VanDerPol.*"])
+    assert "VanDerPol.mu" in r.columns and r.rows[-1][r.columns.index("VanDerPol.mu")] == 1.0
+
+
+def test_an_fmu_without_outputs_records_its_continuous_states_and_says_so():
+    from types import SimpleNamespace as NS
+    from cosim.fmitypes import recorded_variables
+    x = NS(name="x", type="Real", causality="local", dimensions=None)
+    dx = NS(name="der(x)", type="Real", causality="local", derivative=x, dimensions=None)
+    k = NS(name="k", type="Real", causality="parameter", dimensions=None)
+    md = NS(modelVariables=[x, dx, k], derivatives=[NS(variable=dx)])
+    got, note = recorded_variables(md, "hello")
+    assert got == [x] and note == "component 'hello' has no outputs: its continuous state x recorded"
+    got, note = recorded_variables(md, "hello", ["hello.k"])
+    assert got == [k] and note == ""
