@@ -62,6 +62,12 @@ class Model:
     feedthrough: Dict[str, frozenset]  # output name -> names of inputs it depends on
     capabilities: Capabilities = field(default_factory=Capabilities)
     tolerated: List[str] = field(default_factory=list)   # modelDescription problems read past
+    implementation: str = "CoSimulation"                 # or "ModelExchange": integrated by the master
+
+    @property
+    def model_identifier(self) -> str:
+        iface = self.md.coSimulation if self.implementation == "CoSimulation" else self.md.modelExchange
+        return getattr(iface, "modelIdentifier", "") or ""
 
 
 _Model = Model   # the name it had
@@ -179,6 +185,8 @@ def read_model(comp: ComponentSpec, problems: List[str], warnings: Optional[List
     component's name), what only deserves a word to ``warnings``."""
     from fmpy import platform as host_platform
     where = f"component {comp.name!r}"
+    if getattr(comp, "kind", "fmu") == "table":
+        return _read_table(comp, problems)
     if not os.path.exists(comp.source):
         problems.append(f"{where}: FMU {comp.source!r} does not exist"
                         + (" (run `cosim build`?)" if comp.source.endswith(".fmu") else ""))
@@ -195,8 +203,20 @@ def read_model(comp: ComponentSpec, problems: List[str], warnings: Optional[List
     if md.fmiVersion != "2.0" and not is_fmi3(md):
         problems.append(f"{where}: FMI version {md.fmiVersion!r}, expected '2.0' or '3.0'")
         return None
-    if md.coSimulation is None:
-        problems.append(f"{where}: {comp.source!r} does not support co-simulation")
+    impl = getattr(comp, "implementation", None) or None
+    if impl not in (None, "CoSimulation", "ModelExchange"):
+        problems.append(f"{where}: implementation {impl!r}, expected 'CoSimulation' or 'ModelExchange'")
+        return None
+    if impl is None:            # the master decides: co-simulation where the FMU offers it
+        impl = "CoSimulation" if md.coSimulation is not None else "ModelExchange"
+    if impl == "CoSimulation" and md.coSimulation is None:
+        problems.append(f"{where}: {comp.source!r} has no co-simulation interface"
+                        + (" (it has Model Exchange: set implementation='ModelExchange')"
+                           if md.modelExchange is not None else ""))
+        return None
+    if impl == "ModelExchange" and md.modelExchange is None:
+        problems.append(f"{where}: {comp.source!r} has no Model Exchange interface (implementation "
+                        "'ModelExchange' was asked for)")
         return None
     plats = _platforms(comp.source)
     if host_platform not in plats:
@@ -209,11 +229,29 @@ def read_model(comp: ComponentSpec, problems: List[str], warnings: Optional[List
                         f"{len(tolerated)} problem{'s' if len(tolerated) > 1 else ''} that tools "
                         f"tolerate ({what}); read anyway (`cosim validate` lists them)")
     variables = {v.name: v for v in md.modelVariables}
-    caps = Capabilities.of(md, _raw_cs_attributes(comp.source) if is_fmi3(md) else None)
-    return Model(comp, md, variables, _feedthrough(md), caps, tolerated)
+    if impl == "ModelExchange":
+        from .me_members import me_capabilities
+        caps = me_capabilities(md)
+    else:
+        caps = Capabilities.of(md, _raw_cs_attributes(comp.source) if is_fmi3(md) else None)
+    return Model(comp, md, variables, _feedthrough(md), caps, tolerated, impl)
 
 
 _read_model = read_model
+
+
+def _read_table(comp: ComponentSpec, problems: List[str]) -> Optional[Model]:
+    """A CSV table component (cosim.table): its columns are its Real outputs."""
+    from .table import CsvTable
+    from .virtual import table_model
+    try:
+        table = CsvTable(comp.source)
+    except ConfigError as exc:
+        problems.extend(f"component {comp.name!r}: {p}" for p in exc.problems)
+        return None
+    m = table_model(comp, table)
+    m.table = table
+    return m
 
 
 def convert(var, value, where: str, problems: List[str]):

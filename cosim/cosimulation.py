@@ -63,7 +63,7 @@ class CoSimulation:
                  step: float, profile: bool = False, trace: Optional[Callable[[str], None]] = None,
                  output_interval: Optional[float] = None, isolate: bool = False,
                  step_timeout: Optional[float] = None, stop_flag: Sequence = (),
-                 record: Optional[Sequence[str]] = None):
+                 record: Optional[Sequence[str]] = None, me_rtol: Optional[float] = None):
         self.trace = trace or (lambda what: None)
         self.cs = checked
         self.order = list(order)
@@ -75,6 +75,8 @@ class CoSimulation:
         self.isolate = bool(isolate or step_timeout)
         self.step_timeout, self.stop_flag = step_timeout, stop_flag
         self.instances: Dict[str, Instance] = {}
+        self.me = None                      # the Model Exchange group (cosim.me_members), if any
+        self.me_rtol = me_rtol
         self.seq: List[Instance] = []
         self.dirs: List[str] = []
         self.keep_alive: list = []         # ctypes callbacks must outlive their instance
@@ -132,11 +134,21 @@ class CoSimulation:
 
     def _instantiate(self) -> None:
         spec = self.cs.spec
+        me = None
         for c in spec.components:
             m = self.cs.models[c.name]
+            if getattr(c, "kind", "fmu") == "table":
+                from .virtual import TableInstance
+                self.instances[c.name] = TableInstance(c.name, m, m.table, recorded=self.recorded[c.name])
+                continue
             once = bool(getattr(m.md.coSimulation, "canBeInstantiatedOnlyOncePerProcess", False))
-            where = self._extract(c.source, shared=not once or self.isolate)
-            if self.isolate:
+            where = self._extract(c.source, shared=(not once or self.isolate) and m.implementation == "CoSimulation")
+            if m.implementation == "ModelExchange":
+                from .me_members import MEDriver, MEMember
+                if me is None:
+                    me = self.me = MEDriver(rtol=self.me_rtol)
+                self.instances[c.name] = MEMember(c.name, m, where, me, recorded=self.recorded[c.name])
+            elif self.isolate:
                 from .isolation import ProxyInstance
                 self.instances[c.name] = ProxyInstance(c.name, m, where, self.step_timeout, self.stop_flag,
                                                        recorded=self.recorded[c.name])
@@ -145,14 +157,21 @@ class CoSimulation:
         idx = {n: i for i, n in enumerate(self.order)}
         self.seq = [self.instances[n] for n in self.order]
         self.col_inst = [self.instances[c.name] for c in spec.components]
+        internal = []            # connections between ME members: resolved inside their group
         for inst in self.seq:
             ins, srcs = [], []
             for con in spec.connections:
                 if con.end_element == inst.name:
                     src = self.instances[con.start_element]
+                    if me is not None and src in me.members and inst in me.members:
+                        internal.append((src.name, con.start_connector, inst.name, con.end_connector,
+                                         con.factor, con.offset))
+                        continue
                     ins.append(con.end_connector)
                     srcs.append((idx[src.name], src.out_index[con.start_connector], con.factor, con.offset))
             inst.wire(ins, srcs)
+        if me is not None:
+            me.build(internal)
         for inst in self.seq:
             cb = LOG.callbacks(inst)
             self.keep_alive.append(cb)

@@ -162,7 +162,8 @@ class _Outcome:
 
 def _component_records(spec, cs) -> Dict[str, Dict[str, object]]:
     return {c.name: dict(source=c.source, sha256=_sha256(c.source),
-                         modelIdentifier=cs.models[c.name].md.coSimulation.modelIdentifier,
+                         modelIdentifier=cs.models[c.name].model_identifier,
+                         implementation=cs.models[c.name].implementation,
                          generationTool=cs.models[c.name].md.generationTool,
                          values={k: v for k, v in cs.values[c.name].items()})
             for c in spec.components}
