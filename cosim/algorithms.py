@@ -114,6 +114,9 @@ class _Approximating(Algorithm):
 
     def validate(self) -> None:
         _check_order(self)
+        r = self.opts.get("refresh", False)
+        if not isinstance(r, bool):
+            raise ConfigError([f"algorithm {self.name!r}: option `refresh` must be true or false, got {r!r}"])
 
     def setup(self, system) -> None:
         super().setup(system)
@@ -212,9 +215,29 @@ class GaussSeidel(_Approximating):
 class Jacobi(_Approximating):
     """Every FMU gets the outputs at t, then all step, then all outputs are read. Inputs held
     constant over the step (``order`` 0, the default; first order) or extrapolated from the
-    history (``order`` 1, 2: global order 2, 3) for FMUs that interpolate inputs. A direct
-    feedthrough in a loop lags one step."""
+    history (``order`` 1, 2: global order 2, 3) for FMUs that interpolate inputs.
+
+    ``refresh`` (default off): after the step, the new outputs are propagated through the
+    FMUs with direct feedthrough (their inputs set at t + h, their outputs read again, as many
+    passes as there are such FMUs), so that what is handed on at t + h is consistent at t + h:
+    the textbook Jacobi (Kübler & Schiehlen 2000). Off, an output with direct feedthrough is
+    read after the step from the inputs of the step's start and lags one step, as in libcosim's
+    and FMPy's Jacobi (which our default matches)."""
     name = "jacobi"
+    options = {"order": 0, "refresh": False}
+
+    def setup(self, system) -> None:
+        super().setup(system)
+        self.refresh = bool(self.opts["refresh"])
+        self.through = [i for i in self.seq if getattr(i, "model", None) is not None and any(i.model.feedthrough.values())] \
+            if self.refresh else []
+
+    def _refresh(self, t: float) -> None:
+        seq = self.seq
+        for _ in range(len(self.through)):
+            for inst in self.through:
+                inst.set_inputs(seq, t)
+                inst.read_outputs(t)
 
     def step(self, t: float, h: float) -> float:
         seq = self.seq
@@ -231,6 +254,8 @@ class Jacobi(_Approximating):
             inst.step(t, h)
         for inst in seq:
             inst.read_outputs(t)
+        if self.through:
+            self._refresh(t + h)
         if self.order:
             self.hist.push(t + h, seq)
         return h
