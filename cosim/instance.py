@@ -77,6 +77,18 @@ def failure(inst: "Instance", function: str, st: int, t: Optional[float] = None)
     return FmiCallError(inst.name, function, st, t, inst.last_error(), inst.prefix)
 
 
+def _load_reason(exc: Exception) -> str:
+    """dlopen's reason, naming the missing library: 'libblas.so.3: cannot open shared object
+    file: No such file or directory' (fmpy says "Failed to load shared library <path>. " first)."""
+    import re
+    text = str(exc).strip()
+    m = re.match(r"Failed to load shared library (.+?\.(?:so|dll|dylib))\. (.*)", text, re.S)
+    if m:
+        return f"{os.path.basename(m.group(1))} needs {m.group(2).strip()}" if ": cannot open shared object" in m.group(2) \
+            else f"{os.path.basename(m.group(1))}: {m.group(2).strip()}"
+    return text.splitlines()[-1] if text else type(exc).__name__
+
+
 class Instance:
     """One FMU instance (FMI 2 or FMI 3); see the module's docstring for its API."""
 
@@ -182,6 +194,10 @@ class Instance:
             try:
                 if self.fmu is None:
                     self._load()
+            except Exception as exc:  # noqa: BLE001 - fmpy: "Failed to load shared library ...", or OSError
+                raise FmiCallError(self.name, self.fn["instantiate"], None, None,
+                                   message=f"component {self.name!r}: cannot load its binary: {_load_reason(exc)}") from None
+            try:
                 if self.fmi3:
                     self._instantiate3(callbacks)
                 else:

@@ -94,3 +94,27 @@ def test_the_next_run_cleans_what_a_crashed_run_left(fault_fmu, tmp_path, monkey
     r = _run(fault_fmu, 0)
     assert r.ok and not [n for n in os.listdir(tmp_path) if n.startswith(f"cosim_fmu_{p.pid}_")]
     assert f"removed 1 unzipped-FMU folder that crashed runs left in the temp folder ({left[0]})" in r.warnings
+
+
+def test_a_binary_that_needs_a_missing_library_is_one_line_naming_it(fault_fmu, tmp_path):
+    """An FMU whose binary links a library the machine lacks (as some exports need
+    liblapack.so.3): instantiation fails, exit 2 from the command line, the library named."""
+    import shutil
+    from fmpy import platform
+    from cosim.chost import fmi_headers
+    cc = shutil.which("cc") or shutil.which("gcc")
+    lib = tmp_path / "libcosimmissing.so"
+    (tmp_path / "m.c").write_text("int cosim_missing(void) { return 1; }\n")
+    subprocess.run([cc, "-shared", "-fPIC", str(tmp_path / "m.c"), "-o", str(lib)], check=True)
+    so = tmp_path / "fault.so"
+    subprocess.run([cc, "-shared", "-fPIC", "-I", str(fmi_headers()), str(HERE / "fault.c"), "-o", str(so),
+                    "-L", str(tmp_path), "-Wl,--no-as-needed", "-lcosimmissing"], check=True)
+    lib.unlink()                                    # now the binary needs a library that is not there
+    fmu = tmp_path / "Needs.fmu"
+    with zipfile.ZipFile(fmu, "w") as zf:
+        zf.write(HERE / "modelDescription.xml", "modelDescription.xml")
+        zf.write(so, f"binaries/{platform}/fault.so")
+    r = simulate(load_system(str(fmu)), stop=0.1, step=0.01)
+    assert r.status == "failed" and r.failed_in == "instantiation"
+    assert r.message == ("instantiation failed: component 'Needs': cannot load its binary: fault.so needs "
+                         "libcosimmissing.so: cannot open shared object file: No such file or directory")
