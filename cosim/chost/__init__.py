@@ -24,12 +24,18 @@ def fmi_headers() -> Path:
     return Path(fmpy.__file__).parent / "c-code"
 
 
-def compile_host(dest: str, fmi: int = 2) -> Path:
-    if fmi not in (2, 3):
-        raise CosimError(f"no C host for FMI {fmi}: expected 2 or 3")
+def c_compiler() -> str:
+    """The machine's C compiler: $CC, else cc, else gcc (CosimError if none)."""
     cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
     if not cc:
         raise CosimError("no C compiler found (set CC, or install gcc)")
+    return cc
+
+
+def compile_host(dest: str, fmi: int = 2) -> Path:
+    if fmi not in (2, 3):
+        raise CosimError(f"no C host for FMI {fmi}: expected 2 or 3")
+    cc = c_compiler()
     source = SOURCE3 if fmi == 3 else SOURCE
     out = Path(dest) / source.stem
     cmd = [cc, "-O2", "-std=c99", "-D_DEFAULT_SOURCE", "-Wall", "-I", str(fmi_headers()), str(source),
