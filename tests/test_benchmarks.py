@@ -141,13 +141,32 @@ def test_polynomial_input_is_integrated_exactly_with_variable_steps(fmus):
     s.close()
 
 
+def test_setting_an_input_value_resets_its_derivatives(fmus):
+    """A master that sets values only gets inputs held constant, even after another master
+    (or an earlier step) set derivatives: fmi2SetReal of an input clears them."""
+    a, b = Slave(fmus["dualmass_s1"], "a"), Slave(fmus["dualmass_s1"], "b")
+    a.set(F=2.0)
+    a.set_derivs("F", 5.0, -7.0)
+    a.f.doStep(0.0, 0.1)
+    b.f.doStep(0.0, 0.1)
+    b.f.setFMUstate(a.f.getFMUstate())
+    for s in (a, b):
+        s.set(F=1.0)
+    b.set_derivs("F", 0.0, 0.0)
+    a.f.doStep(0.1, 0.2)
+    b.f.doStep(0.1, 0.2)
+    assert a.get("x1", "v1", "F") == b.get("x1", "v1", "F")
+    a.close()
+    b.close()
+
+
 def test_affine_term_and_large_steps_quarter_car_wheel(fmus):
     """The wheel alone (undamped, omega = sqrt(k_w/m_w) = 61 rad/s) with a constant suspension
     force: x_w = x_e (1 - cos omega t), x_e = z + F/k_w. One step of 3 s (29 periods; the FMU
     scales and squares 15 times) is within 1e-12 of the amplitude x_e omega = 7.5 m/s
     (measured 2.4e-12 relative on v_w, 2.5e-14 on x_w)."""
     p = analytic.QUARTERCAR
-    s = Slave(fmus["quartercar_wheel"])
+    s = Slave(fmus["quartercar_wheel_d"])
     s.set(F=300.0)
     s.f.doStep(0.0, 3.0)
     w = math.sqrt(p["k_w"] / p["m_w"])
@@ -439,6 +458,7 @@ def test_quartercar_under_the_current_master(folder):
     r = systems.run("quartercar", "gauss-seidel", 1e-3, **folder)
     print(f"quartercar gauss-seidel H=1e-3: error {r.error:.3g} {r.errors}, doSteps {r.do_steps}")
     assert r.status == "ok" and r.do_steps == 6000
+    assert r.error < 1e-2                 # measured 6.45e-3; the other split (fast variables held): 6.7e-2
     # positions settle at the road height: the coupling error is the transient's
     assert abs(r.columns["chassis.x_c"][-1] - 0.1) < 5e-3
 

@@ -204,7 +204,9 @@ MODELS: Dict[str, Model] = {m.name: m for m in (
           states=(), inputs=(Var("u", "1", "input"),),
           params=(Param("c0", 0.5, "1", "offset"), Param("c1", -0.5, "1", "gain")),
           A={}, outputs=(Output(Var("y", "1", "c0 + c1 u"), D={"u": "c1"}, d0="c0"),)),
-    Model(name="quartercar_wheel",
+    # quarter car, two splits (docs/benchmarks.md): "d" outputs displacement and velocity, "f"
+    # the suspension force with direct feedthrough
+    Model(name="quartercar_wheel_d",
           description="Quarter car, wheel: m_w x_w'' = -k_w (x_w - z_road) + F (F the suspension force, input)",
           states=(Var("x_w", "m", "wheel position"), Var("v_w", "m/s", "wheel velocity")),
           inputs=(Var("F", "N", "suspension force on the wheel"),),
@@ -213,7 +215,7 @@ MODELS: Dict[str, Model] = {m.name: m for m in (
                   Param("x_w_start", 0.0, "m", "initial value of x_w"), Param("v_w_start", 0.0, "m/s", "initial value of v_w")),
           A={("x_w", "v_w"): "1", ("v_w", "x_w"): "-k_w/m_w"}, B={("v_w", "F"): "1/m_w"},
           b0={"v_w": "k_w*z_road/m_w"}),
-    Model(name="quartercar_chassis",
+    Model(name="quartercar_chassis_f",
           description="Quarter car, chassis: m_c x_c'' = -F, F = k_c (x_c - x_w) + d_c (v_c - v_w)",
           states=(Var("x_c", "m", "chassis position"), Var("v_c", "m/s", "chassis velocity")),
           inputs=(Var("x_w", "m", "wheel position"), Var("v_w", "m/s", "wheel velocity")),
@@ -224,6 +226,26 @@ MODELS: Dict[str, Model] = {m.name: m for m in (
           B={("v_c", "x_w"): "k_c/m_c", ("v_c", "v_w"): "d_c/m_c"},
           outputs=(Output(Var("F", "N", "suspension force on the wheel"), C={"x_c": "k_c", "v_c": "d_c"},
                           D={"x_w": "-k_c", "v_w": "-d_c"}),)),
+    Model(name="quartercar_chassis_d", description="Quarter car, chassis: m_c x_c'' = -F (F the suspension force on the wheel, input)",
+          states=(Var("x_c", "m", "chassis position"), Var("v_c", "m/s", "chassis velocity")),
+          inputs=(Var("F", "N", "suspension force on the wheel"),),
+          params=(Param("m_c", 400.0, "kg", "chassis mass", positive=True),
+                  Param("x_c_start", 0.0, "m", "initial value of x_c"), Param("v_c_start", 0.0, "m/s", "initial value of v_c")),
+          A={("x_c", "v_c"): "1"}, B={("v_c", "F"): "-1/m_c"}),
+    Model(name="quartercar_wheel_f",
+          description="Quarter car, wheel and suspension: m_w x_w'' = -k_w (x_w - z_road) + F, "
+                      "F = k_c (x_c - x_w) + d_c (v_c - v_w)",
+          states=(Var("x_w", "m", "wheel position"), Var("v_w", "m/s", "wheel velocity")),
+          inputs=(Var("x_c", "m", "chassis position"), Var("v_c", "m/s", "chassis velocity")),
+          params=(Param("m_w", 40.0, "kg", "wheel mass", positive=True), Param("k_w", 150e3, "N/m", "tyre stiffness", min=0.0),
+                  Param("k_c", 15e3, "N/m", "suspension stiffness", min=0.0),
+                  Param("d_c", 1e3, "N.s/m", "suspension damping", min=0.0),
+                  Param("z_road", 0.1, "m", "road height (a step at t = 0)"),
+                  Param("x_w_start", 0.0, "m", "initial value of x_w"), Param("v_w_start", 0.0, "m/s", "initial value of v_w")),
+          A={("x_w", "v_w"): "1", ("v_w", "x_w"): "-(k_w + k_c)/m_w", ("v_w", "v_w"): "-d_c/m_w"},
+          B={("v_w", "x_c"): "k_c/m_w", ("v_w", "v_c"): "d_c/m_w"}, b0={"v_w": "k_w*z_road/m_w"},
+          outputs=(Output(Var("F", "N", "suspension force on the wheel"), C={"x_w": "-k_c", "v_w": "-d_c"},
+                          D={"x_c": "k_c", "v_c": "d_c"}),)),
 )}
 
 _IDENT = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")

@@ -128,7 +128,8 @@ def quartercar(t, params: Optional[Mapping[str, float]] = None) -> Dict[str, np.
     X = linear_response(A, [p["x_w_start"], p["v_w_start"], p["x_c_start"], p["v_c_start"]], t, b)
     x_w, v_w, x_c, v_c = X.T
     F = p["k_c"] * (x_c - x_w) + p["d_c"] * (v_c - v_w)
-    return {"wheel.x_w": x_w, "wheel.v_w": v_w, "chassis.x_c": x_c, "chassis.v_c": v_c, "chassis.F": F}
+    return {"wheel.x_w": x_w, "wheel.v_w": v_w, "chassis.x_c": x_c, "chassis.v_c": v_c, "chassis.F": F,
+            "wheel.F": F}
 
 
 def loop(t, params: Optional[Mapping[str, float]] = None) -> Dict[str, np.ndarray]:

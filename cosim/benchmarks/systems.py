@@ -68,8 +68,15 @@ BENCHMARKS: Dict[str, Benchmark] = {b.name: b for b in (
               (("a", "y", "b", "u"), ("b", "y", "a", "u")), 1.0, 0.1,
               lambda t: {k: np.full_like(np.asarray(t, dtype=float), v) for k, v in analytic.linloop().items()},
               ("a.y", "b.y")),
-    Benchmark("quartercar", "quarter car, displacement-force split, road step 0.1 m at t = 0",
-              (("wheel", "quartercar_wheel", {}), ("chassis", "quartercar_chassis", {})),
+    Benchmark("quartercar", "quarter car, road step 0.1 m at t = 0; the chassis outputs displacement "
+              "and velocity, the wheel the suspension force (feedthrough): the slow variables are held",
+              (("chassis", "quartercar_chassis_d", {}), ("wheel", "quartercar_wheel_f", {})),
+              (("chassis", "x_c", "wheel", "x_c"), ("chassis", "v_c", "wheel", "v_c"),
+               ("wheel", "F", "chassis", "F")), 3.0, 1e-3, analytic.quartercar,
+              ("wheel.x_w", "wheel.v_w", "chassis.x_c", "chassis.v_c")),
+    Benchmark("quartercar_wd", "quarter car, the other split: the wheel outputs displacement and velocity, "
+              "the chassis the suspension force (feedthrough): the fast variables are held",
+              (("wheel", "quartercar_wheel_d", {}), ("chassis", "quartercar_chassis_f", {})),
               (("wheel", "x_w", "chassis", "x_w"), ("wheel", "v_w", "chassis", "v_w"),
                ("chassis", "F", "wheel", "F")), 3.0, 1e-3, analytic.quartercar,
               ("wheel.x_w", "wheel.v_w", "chassis.x_c", "chassis.v_c")),
@@ -249,3 +256,40 @@ def energy_drift(r: BenchResult, instances: Sequence[str] = ("s1", "s2")) -> flo
     """max_t |E(t) - E(0)| of the total energy (the FMUs' E outputs summed), for ``springs``."""
     E = sum(v for c, v in r.columns.items() if c.split(".")[0] in instances and c.split(".")[1].startswith("E"))
     return float(np.max(np.abs(E - E[0])))
+
+
+# the current master's table (docs/benchmarks.md): python -m cosim.benchmarks.systems
+TABLE = (("dualmass", (0.025, 0.0125, 0.00625, 0.003125)), ("springs", (0.01, 0.001)),
+         ("quartercar", (5e-3, 2.5e-3, 1e-3)), ("quartercar_wd", (1e-3, 5e-4)), ("loop", (0.01,)), ("linloop", (0.1,)), ("discard", (0.0125, 0.01)))
+
+
+def table(algorithms: Sequence[str] = ("jacobi", "gauss-seidel"), rows=TABLE, folder=None,
+          out=print) -> List[BenchResult]:
+    """Run every benchmark of ``rows`` under each algorithm and print one line per run:
+    the max-norm error over the compared columns, the doStep calls, the status; for
+    springs the total energy drift; observed orders between consecutive steps."""
+    results = []
+    out(f"{'benchmark':<11} {'algorithm':<13} {'H':>9} {'error':>10} {'doSteps':>8}  notes")
+    for name, steps in rows:
+        for alg in algorithms:
+            errs = []
+            for h in steps:
+                r = run(name, alg, h, folder=folder)
+                results.append(r)
+                errs.append(r.error)
+                note = r.status if r.status != "ok" else ""
+                if r.status != "ok":
+                    note += ": " + r.message[:90]
+                if name == "springs" and r.status == "ok":
+                    note += f"energy drift {energy_drift(r):.3g} J"
+                if name == "dualmass":
+                    note += f"positions {max(r.errors['s1.x1'], r.errors['s2.x2']):.4g}"
+                out(f"{name:<11} {alg:<13} {h:>9g} {r.error:>10.4g} {r.do_steps:>8d}  {note}")
+            good = [e for e, r in zip(errs, results[-len(errs):]) if r.status == "ok" and math.isfinite(e) and e > 0]
+            if len(good) == len(errs) > 1:
+                out(f"{'':<11} {alg:<13} observed orders {', '.join('%.3f' % p for p in observed_orders(list(steps), errs))}")
+    return results
+
+
+if __name__ == "__main__":
+    table()

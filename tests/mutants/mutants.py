@@ -18,6 +18,7 @@ GROUPS = {
     "hil": ["tests/test_realtime.py", "tests/test_hil.py", "tests/test_interop.py"],
     "fmi3": ["tests/test_fmi3_builds.py", "tests/test_fmi3_chost.py"],
     "delay": ["tests/test_delay.py"],
+    "benchmarks": ["tests/test_benchmarks.py"],
 }
 
 GEO = "src/legsea_core/geometry.py"
@@ -41,6 +42,9 @@ SHIM = "src/pyshim/legsea_pyshim_core.h"      # finding and loading libpython (F
 SHIM3 = "src/pyshim/legsea_pyshim3.c"         # the FMI 3 shim's front end
 CHOST = "cosim/chost/chost_common.h"           # what the two C hosts share
 BRIDGE = "src/bridge_fmu/legsea_bridge_slave.py"
+BENCH = "cosim/benchmarks/__init__.py"           # the benchmark FMUs' declarations
+LTI = "cosim/benchmarks/lti_fmu.c"               # their one C source
+EXACT = "cosim/benchmarks/analytic.py"
 
 
 def _m(name, file, old, new, group):
@@ -232,4 +236,23 @@ MUTANTS = [
        "delay"),
     _m("delay.init_inputs_stale_ignored", COMMON, "(self._ev_inputs_stale and not self._initialized)", "(False)",
        "delay"),
+    # ------------------------------------------------------------------ coupling benchmarks (docs/benchmarks.md)
+    _m("bench.s1_spring_sign", BENCH, '(v, x): f"-{k}/{m}"', '(v, x): f"{k}/{m}"', "benchmarks"),
+    _m("bench.s2_feedthrough_not_declared", BENCH, "known = set(o.C) | set(o.D)", "known = set(o.C)", "benchmarks"),
+    _m("bench.taylor_coefficient", LTI, "term[i] /= k;", "term[i] /= k + 1;", "benchmarks"),
+    _m("bench.input_polynomial_half", LTI, "h * (s->u[j][1] + 0.5 * h * s->u[j][2])", "h * (s->u[j][1] + h * s->u[j][2])",
+       "benchmarks"),
+    _m("bench.input_chain", LTI, "M[(iu1 + j) * NM + iu2 + j] = h;", "M[(iu1 + j) * NM + iu2 + j] = 0.5 * h;", "benchmarks"),
+    _m("bench.energy_second_derivative", LTI, "acc += z1[i] * q * z1[j] + z[i] * q * z2[j];", "acc += z[i] * q * z2[j];",
+       "benchmarks"),
+    _m("bench.jacobian_D_sign", LTI, "*out = kx >= 0 ? s->C[i * NXa + kx] : s->D[i * NUa + ku];",
+       "*out = kx >= 0 ? s->C[i * NXa + kx] : -s->D[i * NUa + ku];", "benchmarks"),
+    _m("bench.state_not_restored", LTI, "    k->s = *(state_t *)state;\n",
+       "    { double x0 = k->s.x[0]; k->s = *(state_t *)state; k->s.x[0] = x0; }\n", "benchmarks"),
+    _m("bench.discard_limit", LTI, "if (h > s->p[VR_H_MAX - VR_P])", "if (h > 2 * s->p[VR_H_MAX - VR_P])", "benchmarks"),
+    _m("bench.derivatives_not_reset", LTI, "u[1] = u[2] = 0.0;", "(void)0;", "benchmarks"),
+    _m("bench.exact_dualmass_c2", EXACT, "-(c1 + c2) / m1, k2 / m1, c2 / m1]", "-(c1 + c2) / m1, k2 / m1, -c2 / m1]",
+       "benchmarks"),
+    _m("bench.exact_quartercar_road", EXACT, "b = np.array([0.0, kw * z / mw, 0.0, 0.0])",
+       "b = np.array([0.0, kw * z / mc, 0.0, 0.0])", "benchmarks"),
 ]
