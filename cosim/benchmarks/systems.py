@@ -175,7 +175,7 @@ class BenchResult:
     options: Dict[str, object]
     status: str
     message: str
-    error: float                       # max over time and compared columns of |sim - exact|
+    error: float                       # max over the recorded rows and compared columns of |sim - exact| (a failed run: the rows it has)
     errors: Dict[str, float]           # per column
     do_steps: int                      # doStep calls of all FMUs (n_doStep at the end)
     macro_steps: int                   # communication steps the master reports
@@ -284,7 +284,8 @@ def table(algorithms: Sequence[str] = ("jacobi", "gauss-seidel"), rows=TABLE, fo
                     note += f"energy drift {energy_drift(r):.3g} J"
                 if name == "dualmass":
                     note += f"positions {max(r.errors['s1.x1'], r.errors['s2.x2']):.4g}"
-                out(f"{name:<11} {alg:<13} {h:>9g} {r.error:>10.4g} {r.do_steps:>8d}  {note}")
+                err = f"{r.error:>10.4g}" if r.status == "ok" else f"{'-':>10}"
+                out(f"{name:<11} {alg:<13} {h:>9g} {err} {r.do_steps:>8d}  {note}")
             good = [e for e, r in zip(errs, results[-len(errs):]) if r.status == "ok" and math.isfinite(e) and e > 0]
             if len(good) == len(errs) > 1:
                 out(f"{'':<11} {alg:<13} observed orders {', '.join('%.3f' % p for p in observed_orders(list(steps), errs))}")
