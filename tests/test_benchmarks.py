@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from cosim.benchmarks import CALLS, MODELS, analytic, build, model_description, guid_of, systems
+from cosim.benchmarks import CALLS, MODELS, analytic, build, build_all, guid_of, model_description, systems
 from cosim.errors import ConfigError
 
 pytestmark = pytest.mark.fmu
@@ -15,8 +15,7 @@ pytestmark = pytest.mark.fmu
 
 @pytest.fixture(scope="module")
 def fmus(tmp_path_factory):
-    d = tmp_path_factory.mktemp("bench_fmus")
-    return {n: build(n, d) for n in MODELS}
+    return build_all(tmp_path_factory.mktemp("bench_fmus"))
 
 
 @pytest.fixture(scope="module")

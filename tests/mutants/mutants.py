@@ -42,7 +42,8 @@ SHIM = "src/pyshim/legsea_pyshim_core.h"      # finding and loading libpython (F
 SHIM3 = "src/pyshim/legsea_pyshim3.c"         # the FMI 3 shim's front end
 CHOST = "cosim/chost/chost_common.h"           # what the two C hosts share
 BRIDGE = "src/bridge_fmu/legsea_bridge_slave.py"
-BENCH = "cosim/benchmarks/__init__.py"           # the benchmark FMUs' declarations
+BENCH = "cosim/benchmarks/models.py"             # the benchmark FMUs' declarations
+BENCHGEN = "cosim/benchmarks/__init__.py"        # their modelDescription and C header
 LTI = "cosim/benchmarks/lti_fmu.c"               # their one C source
 EXACT = "cosim/benchmarks/analytic.py"
 
@@ -238,7 +239,7 @@ MUTANTS = [
        "delay"),
     # ------------------------------------------------------------------ coupling benchmarks (docs/benchmarks.md)
     _m("bench.s1_spring_sign", BENCH, '(v, x): f"-{k}/{m}"', '(v, x): f"{k}/{m}"', "benchmarks"),
-    _m("bench.s2_feedthrough_not_declared", BENCH, "known = set(o.C) | set(o.D)", "known = set(o.C)", "benchmarks"),
+    _m("bench.s2_feedthrough_not_declared", BENCHGEN, "known = set(o.C) | set(o.D)", "known = set(o.C)", "benchmarks"),
     _m("bench.taylor_coefficient", LTI, "term[i] /= k;", "term[i] /= k + 1;", "benchmarks"),
     _m("bench.input_polynomial_half", LTI, "h * (s->u[j][1] + 0.5 * h * s->u[j][2])", "h * (s->u[j][1] + h * s->u[j][2])",
        "benchmarks"),
