@@ -441,6 +441,13 @@ def test_springs_gauss_seidel_conserves_the_total_energy(folder):
 def test_linear_loop_and_algebraic_loop_under_the_current_master(folder):
     r = systems.run("linloop", "gauss-seidel", **folder)
     assert r.status == "ok" and r.error < 1e-12
+    # with the defaults the inputs' start values (0) are already the fixed point; with a0 = 2
+    # (x1 = 2 - x3: x1 = 3, x3 = -1) the current master's two initialization passes of
+    # fixed-point iteration (gain a1 c1 = 0.5) miss it by 0.5 at t = 0, the steps converge
+    r = systems.run("linloop", "gauss-seidel", params={"a": {"a0": 2.0}}, **folder)
+    assert analytic.linloop({"a0": 2.0}) == {"a.y": 3.0, "b.y": -1.0}
+    assert r.status == "ok" and r.errors["a.y"] == pytest.approx(0.5, abs=1e-12)
+    assert abs(r.columns["a.y"][-1] - 3.0) < 1e-3       # 0.5 per step: 4.9e-4 after 10 steps
     r = systems.run("loop", "jacobi", 0.01, stop=1.0, **folder)    # gain -1.5: diverges
     assert r.status != "ok" or r.error > 1e3
 

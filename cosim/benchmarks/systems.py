@@ -66,7 +66,7 @@ BENCHMARKS: Dict[str, Benchmark] = {b.name: b for b in (
     Benchmark("linloop", "linear loop x1 = 1 - x3, x3 = (1 - x1)/2 (two pure-feedthrough FMUs)",
               (("a", "linloop_a", {}), ("b", "linloop_b", {})),
               (("a", "y", "b", "u"), ("b", "y", "a", "u")), 1.0, 0.1,
-              lambda t: {k: np.full_like(np.asarray(t, dtype=float), v) for k, v in analytic.linloop().items()},
+              lambda t, p=None: {k: np.full_like(np.asarray(t, dtype=float), v) for k, v in analytic.linloop(p).items()},
               ("a.y", "b.y")),
     Benchmark("quartercar", "quarter car, road step 0.1 m at t = 0; the chassis outputs displacement "
               "and velocity, the wheel the suspension force (feedthrough): the slow variables are held",
