@@ -402,7 +402,8 @@ def test_current_master_dualmass_errors_and_observed_orders(folder):
     steps = [0.0125, 0.00625, 0.003125]
     for alg in ("jacobi", "gauss-seidel"):
         rs, orders = systems.sweep("dualmass", alg, steps, **folder)
-        pos = [max(r.errors["s1.x1"], r.errors["s2.x2"]) for r in rs]
+        pos = [r.error_positions for r in rs]
+        assert pos == [max(r.errors["s1.x1"], r.errors["s2.x2"]) for r in rs]
         p_pos = systems.observed_orders(steps, pos)
         for r, e in zip(rs, pos):
             print(f"dualmass {alg:12s} H={r.step:<8g} error(x1,v1,x2,v2)={r.error:.4g} "
@@ -460,13 +461,46 @@ def test_discard_benchmark_under_the_current_master(folder):
     assert ok.status == "ok" and ok.error == ref.error
 
 
+def _quartercar_inprocess(h, n, order=0, gauss_seidel=True):
+    """The default quarter-car split in-process: chassis (input F) stepped first, then the
+    wheel with the suspension (inputs x_c, v_c; output F with feedthrough, read with its
+    inputs of the new time); Jacobi extrapolates x_c, v_c and F from backward differences."""
+    p = analytic.QUARTERCAR
+    mc, mw, kc, dc, kw, z = (p[k] for k in ("m_c", "m_w", "k_c", "d_c", "k_w", "z_road"))
+    E1 = _augmented(np.array([[0, 1], [0, 0.0]]), np.array([[0.0], [-1 / mc]]), np.zeros(2), h)[:2]
+    E2 = _augmented(np.array([[0, 1], [-(kw + kc) / mw, -dc / mw]]), np.array([[0, 0], [kc / mw, dc / mw]]),
+                    np.array([0, kw * z / mw]), h)[:2]
+
+    def poly(hist):
+        o, v = min(order, len(hist) - 1), hist[-1]
+        return (v, 0 * v, 0 * v) if o == 0 else (v, (v - hist[-2]) / h, 0 * v)
+    c, w = np.zeros(2), np.zeros(2)
+    Fs, Cs, out = [np.zeros(1)], [c.copy()], [[*w, *c]]
+    for _ in range(n):
+        cn = E1 @ np.concatenate([c, *poly(Fs), [1.0]])
+        u = (cn, 0 * cn, 0 * cn) if gauss_seidel else poly(Cs)
+        w = E2 @ np.concatenate([w, *u, [1.0]])
+        c = cn
+        Fs.append(np.array([kc * (c[0] - w[0]) + dc * (c[1] - w[1])]))
+        Cs.append(c.copy())
+        out.append([*w, *c])
+    return np.array(out)
+
+
 def test_quartercar_under_the_current_master(folder):
     r = systems.run("quartercar", "gauss-seidel", 1e-3, **folder)
     print(f"quartercar gauss-seidel H=1e-3: error {r.error:.3g} {r.errors}, doSteps {r.do_steps}")
     assert r.status == "ok" and r.do_steps == 6000
     assert r.error < 1e-2                 # measured 6.45e-3; the other split (fast variables held): 6.7e-2
-    # positions settle at the road height: the coupling error is the transient's
-    assert abs(r.columns["chassis.x_c"][-1] - 0.1) < 5e-3
+    sim = np.column_stack([r.columns[c] for c in ("wheel.x_w", "wheel.v_w", "chassis.x_c", "chassis.v_c")])
+    assert np.max(np.abs(sim - _quartercar_inprocess(1e-3, 3000))) < 1e-11
+    # the issue's "best fixed step: 1200 doSteps for 2.6e-4": order-1 Jacobi at H = 5e-3 on the
+    # positions of this split (in-process; the master has no extrapolation yet)
+    exact = analytic.quartercar(np.arange(601) * 5e-3)
+    X = _quartercar_inprocess(5e-3, 600, order=1, gauss_seidel=False)
+    e = max(np.max(np.abs(X[:, 0] - exact["wheel.x_w"])), np.max(np.abs(X[:, 2] - exact["chassis.x_c"])))
+    print(f"quartercar in-process Jacobi order 1, H=5e-3 (1200 doSteps): positions' error {e:.3g}")
+    assert e < 2.6e-4
 
 
 def test_systems_refuse_bad_requests(folder):

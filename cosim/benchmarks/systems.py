@@ -11,7 +11,8 @@ against (``cosim.benchmarks.analytic``). In one call:
 ``run`` builds the FMUs (once per folder), writes the ``.ssd``, runs it with
 ``cosim.master.simulate`` recording every step, and compares every compared column with the
 exact solution at every recorded time: ``error = max_t max_var |sim - exact|`` (the whole
-trajectory, not the end point: end points at a common period super-converge). ``do_steps`` is
+trajectory, not the end point: end points at a common period super-converge);
+``error_positions`` the same over the positions alone (the issue's figures are those). ``do_steps`` is
 the sum over the FMUs of their ``n_doStep`` output at the end (every doStep call, discarded and
 rolled-back ones included). ``sweep`` runs a list of steps and gives the observed orders
 ``log(e_i / e_{i+1}) / log(H_i / H_{i+1})``.
@@ -43,6 +44,7 @@ class Benchmark:
     step: float
     reference: Optional[Callable] = None       # t -> {column: exact values}
     compared: Tuple[str, ...] = ()             # the columns the error is taken over
+    positions: Tuple[str, ...] = ()            # the subset error_positions is taken over (the issue's figures)
 
 
 _DUALMASS_WIRES = (("s1", "x1", "s2", "x1"), ("s1", "v1", "s2", "v1"), ("s2", "F", "s1", "F"))
@@ -51,15 +53,15 @@ _DM_COLS = ("s1.x1", "s1.v1", "s2.x2", "s2.v2")
 BENCHMARKS: Dict[str, Benchmark] = {b.name: b for b in (
     Benchmark("dualmass", "dual-mass oscillator, force-displacement split (S2 has direct feedthrough)",
               (("s1", "dualmass_s1", {}), ("s2", "dualmass_s2", {})), _DUALMASS_WIRES, 10.0, 0.0125,
-              analytic.dualmass, _DM_COLS),
+              analytic.dualmass, _DM_COLS, ("s1.x1", "s2.x2")),
     Benchmark("springs", "two masses, three springs, displacement-displacement split (each FMU has the "
               "coupling spring; S2 reports its energy); total energy E1 + E2",
               (("s1", "springs_s1", {}), ("s2", "springs_s2", {})),
               (("s1", "u1", "s2", "u1"), ("s2", "u2", "s1", "u2")), 10.0, 0.01, analytic.springs,
-              ("s1.u1", "s1.v1", "s2.u2", "s2.v2")),
+              ("s1.u1", "s1.v1", "s2.u2", "s2.v2"), ("s1.u1", "s2.u2")),
     Benchmark("discard", "the dual-mass oscillator with an S1 that discards steps longer than "
               "h_max_accepted = 0.01 s", (("s1", "dualmass_s1_discard", {}), ("s2", "dualmass_s2", {})),
-              _DUALMASS_WIRES, 10.0, 0.0125, analytic.dualmass, _DM_COLS),
+              _DUALMASS_WIRES, 10.0, 0.0125, analytic.dualmass, _DM_COLS, ("s1.x1", "s2.x2")),
     Benchmark("loop", "algebraic loop of gain alpha beta = -1.5 (S1: x' = -x + u, y = x + alpha u; S2: y = beta u)",
               (("s1", "loop_s1", {}), ("s2", "loop_s2", {})),
               (("s1", "y", "s2", "u"), ("s2", "y", "s1", "u")), 10.0, 0.01, analytic.loop, ("s1.x", "s1.y")),
@@ -73,13 +75,13 @@ BENCHMARKS: Dict[str, Benchmark] = {b.name: b for b in (
               (("chassis", "quartercar_chassis_d", {}), ("wheel", "quartercar_wheel_f", {})),
               (("chassis", "x_c", "wheel", "x_c"), ("chassis", "v_c", "wheel", "v_c"),
                ("wheel", "F", "chassis", "F")), 3.0, 1e-3, analytic.quartercar,
-              ("wheel.x_w", "wheel.v_w", "chassis.x_c", "chassis.v_c")),
+              ("wheel.x_w", "wheel.v_w", "chassis.x_c", "chassis.v_c"), ("wheel.x_w", "chassis.x_c")),
     Benchmark("quartercar_wd", "quarter car, the other split: the wheel outputs displacement and velocity, "
               "the chassis the suspension force (feedthrough): the fast variables are held",
               (("wheel", "quartercar_wheel_d", {}), ("chassis", "quartercar_chassis_f", {})),
               (("wheel", "x_w", "chassis", "x_w"), ("wheel", "v_w", "chassis", "v_w"),
                ("chassis", "F", "wheel", "F")), 3.0, 1e-3, analytic.quartercar,
-              ("wheel.x_w", "wheel.v_w", "chassis.x_c", "chassis.v_c")),
+              ("wheel.x_w", "wheel.v_w", "chassis.x_c", "chassis.v_c"), ("wheel.x_w", "chassis.x_c")),
 )}
 
 
@@ -177,6 +179,7 @@ class BenchResult:
     message: str
     error: float                       # max over the recorded rows and compared columns of |sim - exact| (a failed run: the rows it has)
     errors: Dict[str, float]           # per column
+    error_positions: float             # max over the benchmark's positions (NaN if it has none)
     do_steps: int                      # doStep calls of all FMUs (n_doStep at the end)
     macro_steps: int                   # communication steps the master reports
     time: np.ndarray = field(repr=False, default=None)
@@ -236,8 +239,9 @@ def run(name: str, algorithm: str = "gauss-seidel", step: Optional[float] = None
             d = np.abs(columns[c] - exact[c])
             errors[c] = float(np.max(d)) if np.all(np.isfinite(d)) else math.inf
     err = max(errors.values()) if errors else math.nan
+    pos = max(errors[c] for c in b.positions) if errors and b.positions else math.nan
     return BenchResult(name, algorithm, step, dict(options or {}), res.status, res.message, err, errors,
-                       calls, res.steps, t, columns)
+                       pos, calls, res.steps, t, columns)
 
 
 def observed_orders(steps: Sequence[float], errors: Sequence[float]) -> List[float]:
@@ -282,8 +286,8 @@ def table(algorithms: Sequence[str] = ("jacobi", "gauss-seidel"), rows=TABLE, fo
                     note += ": " + r.message[:90]
                 if name == "springs" and r.status == "ok":
                     note += f"energy drift {energy_drift(r):.3g} J"
-                if name == "dualmass":
-                    note += f"positions {max(r.errors['s1.x1'], r.errors['s2.x2']):.4g}"
+                if name in ("dualmass", "quartercar", "quartercar_wd") and r.status == "ok":
+                    note += f"positions {r.error_positions:.4g}"
                 err = f"{r.error:>10.4g}" if r.status == "ok" else f"{'-':>10}"
                 out(f"{name:<11} {alg:<13} {h:>9g} {err} {r.do_steps:>8d}  {note}")
             good = [e for e, r in zip(errs, results[-len(errs):]) if r.status == "ok" and math.isfinite(e) and e > 0]
