@@ -240,6 +240,9 @@ MUTANTS = [
     # ------------------------------------------------------------------ coupling benchmarks (docs/benchmarks.md)
     _m("bench.s1_spring_sign", BENCH, '(v, x): f"-{k}/{m}"', '(v, x): f"{k}/{m}"', "benchmarks"),
     _m("bench.s2_feedthrough_not_declared", BENCHGEN, "known = set(o.C) | set(o.D)", "known = set(o.C)", "benchmarks"),
+    _m("bench.wheel_suspension_stiffness", BENCH, '("v_w", "x_w"): "-(k_w + k_c)/m_w"', '("v_w", "x_w"): "-(k_w - k_c)/m_w"',
+       "benchmarks"),
+    _m("bench.springs_coupling_energy", BENCH, '(f"u{j}", f"u{j}"): "k12"', '(f"u{j}", f"u{j}"): "0.5*k12"', "benchmarks"),
     _m("bench.taylor_coefficient", LTI, "term[i] /= k;", "term[i] /= k + 1;", "benchmarks"),
     _m("bench.input_polynomial_half", LTI, "h * (s->u[j][1] + 0.5 * h * s->u[j][2])", "h * (s->u[j][1] + h * s->u[j][2])",
        "benchmarks"),
