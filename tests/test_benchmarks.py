@@ -337,6 +337,29 @@ def test_misuse_is_reported_by_the_fmu(fmus):
     assert any("parameter m1 = 0: expected > 0" in m for _, _, m in bad.logs), bad.logs
 
 
+def test_a_c_host_runs_a_benchmark_fmu(fmus, tmp_path):
+    """The FMUs need no Python: the project's C host (fmi2host, dlopen + the FMI 2.0 C API)
+    steps S1 with a constant force; x1, v1 equal scipy's expm to the 17 digits it prints."""
+    import subprocess
+    import zipfile
+    from cosim.chost import compile_host
+    host = compile_host(str(tmp_path))
+    with zipfile.ZipFile(fmus["dualmass_s1"]) as zf:
+        zf.extractall(tmp_path / "s1")
+    (tmp_path / "in.csv").write_text("time,F\n0,1.0\n")
+    proc = subprocess.run([str(host), str(tmp_path / "s1"), str(tmp_path / "in.csv"), str(tmp_path / "out.csv"),
+                           "--step", "0.5", "--stop", "2"], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    rows = [line.split(",") for line in (tmp_path / "out.csv").read_text().splitlines()]
+    assert rows[0][:3] == ['"time"', '"x1"', '"v1"']
+    M = np.zeros((3, 3))
+    M[:2, :2] = [[0, 1], [-10.0, -0.2]]
+    M[1, 2] = 1.0
+    for r in rows[1:]:
+        t = float(r[0])
+        assert np.allclose([float(r[1]), float(r[2])], (expm(M * t) @ [0, 0, 1.0])[:2], rtol=0, atol=1e-14), t
+
+
 def test_guid_follows_the_declaration():
     m = MODELS["dualmass_s1"]
     assert guid_of(m) in model_description(m, guid_of(m))
