@@ -33,7 +33,7 @@ from .errors import ConfigError, FmiCallError, RunAborted, _t
 class Adaptive(Algorithm):
     """See the module's docstring."""
     name = "adaptive"
-    options = {"base": "jacobi", "order": 1, "estimator": "doubling", "rtol": 1e-6, "atol": 1e-9,
+    options = {"base": "jacobi", "order": 1, "refresh": True, "estimator": "doubling", "rtol": 1e-6, "atol": 1e-9,
                "h_min": 1e-10, "h_max": None, "h0": None, "safety": 0.9, "fac_min": 0.2, "fac_max": 5.0}
     requires = ("can_get_and_set_state", "can_handle_variable_step")
     fixed_step = False
@@ -65,12 +65,18 @@ class Adaptive(Algorithm):
         self.order = int(o["order"])
         self.p = self.order + 1
         self.hist = History(self.seq, self.order + 1)
-        self.h_max = float(o["h_max"] or system.h)
+        self.h_max = float(o["h_max"] or (system.stop - system.start))
         self.h_next = float(o["h0"] or system.h)
         self.err_prev = 1.0
         self.counters = dict(accepted=0, rejected_tolerance=0, rejected_discard=0, do_steps=0,
                              h_smallest=math.inf, h_largest=0.0)
         self.rejections: List[Dict[str, object]] = []
+        self.continuous = [[i for i, v in enumerate(getattr(inst, "outputs", None) or [None] * len(inst.values))
+                            if getattr(v, "variability", "continuous") == "continuous"
+                            and getattr(v, "type", "Real") in ("Real", "Float64", "Float32")]
+                           for inst in self.seq]
+        self.through = [i for i in self.seq if getattr(i, "model", None) is not None
+                        and any(i.model.feedthrough.values())] if o["refresh"] else []
 
     def initialize(self, t0: float) -> None:
         self.hist.push(t0, self.seq)
@@ -89,11 +95,20 @@ class Adaptive(Algorithm):
                 inst.step(t, h)
             for inst in seq:
                 inst.read_outputs(t)
+        for _ in range(len(self.through)):      # feedthrough outputs consistent at t + h (Jacobi's refresh)
+            for inst in self.through:
+                inst.set_inputs(seq, t + h)
+                inst.read_outputs(t + h)
         self.counters["do_steps"] += len(seq)
         self.hist.push(t + h, seq)
 
     def _outputs(self) -> List[float]:
-        return [v for inst in self.seq for v in inst.values if type(v) is float]
+        """The continuous Real outputs (a discrete output, such as a counter, is not an error)."""
+        out = []
+        for inst, idx in zip(self.seq, self.continuous):
+            vals = inst.values
+            out.extend(vals[i] for i in idx)
+        return out
 
     def _norm(self, e, y) -> float:
         rtol, atol = float(self.opts["rtol"]), float(self.opts["atol"])

@@ -69,7 +69,8 @@ class CoSimulation:
         self.order = list(order)
         self.algorithm: Algorithm = make(algorithm) if isinstance(algorithm, str) else algorithm
         self.start, self.stop, self.h = start, stop, step
-        self.output_interval = output_interval if output_interval is not None else step
+        # None with a variable-step algorithm: a row at every accepted step
+        self.output_interval = output_interval if output_interval is not None or not self.algorithm.fixed_step else step
         self.profile = profile
         # the watchdog needs the FMUs in worker processes: a step timeout implies isolation
         self.isolate = bool(isolate or step_timeout)
@@ -271,7 +272,8 @@ class CoSimulation:
         t_next = perf() + 0.25 if progress is not None else None
         record(self.row(start))
         j, t, done = 1, start, 0
-        t_out = min(start + dt_out, stop)
+        every_step = dt_out is None          # no output interval: a row at every accepted step
+        t_out = stop if every_step else min(start + dt_out, stop)
         eps = 1e-12 * max(1.0, abs(stop))
         try:
             while t < stop - eps:
@@ -289,7 +291,9 @@ class CoSimulation:
                 done += 1
                 t = target if abs(t + h - target) <= eps else t + h
                 self.t = t
-                if t >= t_out - eps:
+                if every_step:
+                    record(self.row(t))
+                elif t >= t_out - eps:
                     record(self.row(t))
                     j += 1
                     t_out = min(start + j * dt_out, stop)

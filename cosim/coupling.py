@@ -41,7 +41,7 @@ class Implicit(Algorithm):
     """Implicit (iterative) coupling with rollback; see the module's docstring."""
     name = "implicit"
     options = {"method": "newton", "tol": 1e-10, "max_iter": 30, "order": 0, "jacobian_reuse": True,
-               "relaxation": 0.5}
+               "relaxation": 0.5, "sweep": "gauss-seidel"}
     requires = ("can_get_and_set_state",)
     solves_loops = True
 
@@ -58,6 +58,8 @@ class Implicit(Algorithm):
         r = o["relaxation"]
         if isinstance(r, bool) or not isinstance(r, (int, float)) or not 0 < r <= 1:
             problems.append(f"algorithm 'implicit': option `relaxation` must be in (0, 1], got {r!r}")
+        if o["sweep"] not in ("gauss-seidel", "jacobi"):
+            problems.append(f"algorithm 'implicit': option `sweep` must be gauss-seidel or jacobi, got {o['sweep']!r}")
         if problems:
             raise ConfigError(problems)
         _check_order(self)
@@ -96,8 +98,11 @@ class Implicit(Algorithm):
                         labels.append(f"{inst.name}.{inst.input_names[j]}")
                         k += 1
                 internal.append(own)
+            order = {i.name: n for n, i in enumerate(members)}
+            fresh = [{j for j, (si, so, f, o) in enumerate(inst.inputs)
+                      if seq[si].name in order and order[seq[si].name] < order[inst.name]} for inst in members]
             self.groups.append(dict(members=members, cyclic=cyclic, internal=internal, n=k, labels=labels,
-                                    J=None))
+                                    J=None, J_key=None, fresh=fresh))
         self.n = sum(g["n"] for g in self.groups)
         self.system_instances = {inst.name: inst for inst in seq}
         self.counters = dict(steps=0, iterations=0, max_iterations=0, evaluations=0, do_steps=0,
@@ -135,10 +140,27 @@ class Implicit(Algorithm):
             inst.set_real_inputs(u_i, t)
 
     def _evaluate(self, grp, u, t, h, saved) -> List[float]:
-        """g(u) on a group: restore (when ``saved``), set the inputs, step (when h), read."""
+        """g(u) on a group: restore (when ``saved``), set the inputs, step (when h), read.
+
+        ``sweep="gauss-seidel"``: the members step one after another and an input fed by a
+        member that already stepped in this sweep takes that member's new output (the iterate
+        u only for the others); ``"jacobi"``: every member steps with the iterate."""
         c = self.counters
         c["evaluations"] += 1
         members = grp["members"]
+        if h > 0 and self.opts["sweep"] == "gauss-seidel":
+            for inst, own, fresh in zip(members, grp["internal"], grp["fresh"]):
+                if saved is not None:
+                    inst.set_state(saved[inst.name], t)
+                vals = inst.input_values(self.seq)
+                for j, k in own:
+                    if j not in fresh:
+                        vals[j] = u[k]
+                self._set(inst, vals, t, h, True)
+                inst.step(t, h)
+                inst.read_outputs(t)
+            c["do_steps"] += len(members)
+            return self._g(grp)
         for inst, own in zip(members, grp["internal"]):
             if saved is not None:
                 inst.set_state(saved[inst.name], t)
@@ -209,8 +231,12 @@ class Implicit(Algorithm):
                 else:
                     u = [a + omega * b for a, b in zip(u, r)]
             else:  # newton
-                if grp["J"] is None or not o["jacobian_reuse"] or (prev is not None and nr > 0.5 * _norm(prev)
-                                                                      and not fresh_j):
+                # the Jacobian is reused across steps while the map keeps its form (the inputs'
+                # polynomial degree grows over the first steps) and the iteration contracts
+                key = (min(self.order, len(self.hist.times)), h)
+                if grp["J"] is None or not o["jacobian_reuse"] or grp["J_key"] != key or \
+                        (prev is not None and nr > 0.5 * _norm(prev) and not fresh_j):
+                    grp["J_key"] = key
                     grp["J"] = self._jacobian(grp, u, g, t, h, saved)
                     fresh_j = True
                 du = np.linalg.solve(grp["J"], -np.asarray(r))

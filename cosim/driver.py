@@ -284,8 +284,11 @@ def simulate(spec: SystemSpec, *, start: Optional[float] = None, stop: Optional[
 
     own = handle_signals is True
     signals = Signals(on_abort) if own else (handle_signals or None)
+    variable_rows = not alg.fixed_step and output_interval is None
+    if variable_rows:
+        settings["output_interval"] = None          # a row at every accepted step
     sim = CoSimulation(cs, order_names, alg, start, stop, step, profile=profile,
-                       output_interval=step * every, isolate=isolate, step_timeout=step_timeout,
+                       output_interval=None if variable_rows else step * every, isolate=isolate, step_timeout=step_timeout,
                        stop_flag=signals.flag if signals is not None else (), record=record)
     columns, pick = _record_filter(sim.columns, record)
     cs.warnings.extend(sim.notes)

@@ -221,8 +221,11 @@ def run(name: str, algorithm: str = "gauss-seidel", step: Optional[float] = None
         if "algorithm_options" not in inspect.signature(simulate).parameters:
             raise ConfigError([f"options {dict(options)!r}: this master's simulate() takes no algorithm options"])
         kw["algorithm_options"] = dict(options)
+    from ..algorithms import ALGORITHMS
+    fixed = getattr(ALGORITHMS.get(algorithm), "fixed_step", True)
+    # a fixed-step scheme records every step; a variable-step one every step it accepts
     res = simulate(load_system(str(ssd)), algorithm=algorithm, step=step, stop=stop,
-                   output_interval=step, **kw)
+                   output_interval=step if fixed else None, **kw)
     cols = list(res.columns)
     data = np.array(res.rows, dtype=float) if res.rows else np.zeros((0, len(cols)))
     t = data[:, 0] if len(data) else np.zeros(0)
