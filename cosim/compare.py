@@ -81,8 +81,16 @@ def read_result(path: str, mapping: Optional[Mapping[str, str]] = None):
                 raise CompareError(f"{path}: the files do not share one time column")
             df = pd.concat([df, other.drop(columns=["time"])], axis=1)
         return _rename(df, mapping, path)
-    if not os.path.isfile(path):
+    if not os.path.exists(path):
         raise CompareError(f"{path}: no such file")
+    if not os.path.isfile(path):
+        import stat
+        if stat.S_ISFIFO(os.stat(path).st_mode):
+            raise CompareError(f"{path}: a pipe, not a file; expected a CSV or Parquet file")
+        with open(path, "rb") as f:       # a device: /dev/null reads nothing
+            if not f.read(1):
+                raise CompareError(f"{path}: empty file, expected a CSV with a header row")
+        raise CompareError(f"{path}: not a regular file (a device); expected a CSV or Parquet file")
     with open(path, "rb") as f:
         magic = f.read(4)
     if magic == b"PAR1":      # Parquet (cosim run --out x.parquet)
@@ -92,8 +100,11 @@ def read_result(path: str, mapping: Optional[Mapping[str, str]] = None):
         except Exception as exc:  # noqa: BLE001 - pyarrow's errors name the problem
             raise CompareError(f"{path}: not a readable Parquet file: {exc}") from None
         return _checked(df, path, mapping)
-    with open(path, "r", newline="") as f:
-        first = f.readline()
+    try:
+        with open(path, "r", newline="") as f:
+            first = f.readline()
+    except UnicodeDecodeError as exc:
+        raise CompareError(f"{path}: not a text CSV (byte {exc.start} is not UTF-8) nor a Parquet file") from None
     if not first.strip():
         raise CompareError(f"{path}: empty file, expected a CSV with a header row")
     head = first.strip()
@@ -110,6 +121,8 @@ def read_result(path: str, mapping: Optional[Mapping[str, str]] = None):
         else:
             sep = ";" if head.count(";") > head.count(",") else ","
             df = pd.read_csv(path, sep=sep)
+    except UnicodeDecodeError as exc:       # past the header
+        raise CompareError(f"{path}: not a text CSV (byte {exc.start} after the header is not UTF-8)") from None
     except (ValueError, pd.errors.ParserError) as exc:
         raise CompareError(f"{path}: not a readable CSV: {exc}") from None
     return _checked(df, path, mapping)
@@ -487,10 +500,22 @@ def compare_files(test_path: str, reference_path: str, *, mapping: Optional[Mapp
 def nominals_from_fmus(sidecar_json: str) -> Dict[str, float]:
     """``nominal`` attributes of the FMUs named in a run's JSON sidecar, as {instance.var: nominal}."""
     from fmpy import read_model_description
-    with open(sidecar_json) as f:
-        side = json.load(f)
+    what = f"--nominals-from {sidecar_json!r}"
+    if not os.path.isfile(sidecar_json):
+        raise CompareError(f"{what}: no such file" if not os.path.exists(sidecar_json)
+                           else f"{what}: not a file")
+    try:
+        with open(sidecar_json, "rb") as f:
+            side = json.loads(f.read().decode("utf-8"))
+    except (ValueError, OSError) as exc:
+        raise CompareError(f"{what}: not a JSON sidecar of `cosim run`: {' '.join(str(exc).split())}") from None
+    comps = side.get("components") if isinstance(side, dict) else None
+    if not isinstance(comps, dict):
+        got = type(side).__name__ if not isinstance(side, dict) else "an object without \"components\""
+        raise CompareError(f"{what}: expected the JSON sidecar of a `cosim run` (an object with "
+                           f"\"components\"), got {got}")
     out = {}
-    for inst, info in side.get("components", {}).items():
+    for inst, info in comps.items():
         try:
             md = read_model_description(info["source"])
         except Exception:
@@ -520,9 +545,62 @@ def format_table(c: Comparison) -> str:
     return "\n".join(lines)
 
 
+def check_report_dir(outdir: str) -> None:
+    """A report folder is a new name, an empty folder or an earlier report (it has index.html
+    and summary.json): anything else (a file, a device such as /dev/full, a folder of other
+    files) is refused before the comparison, CompareError."""
+    what = f"--report {outdir!r}"
+    if not str(outdir).strip():
+        raise CompareError("--report: the folder name is empty")
+    if os.path.lexists(outdir) and not os.path.isdir(outdir):
+        raise CompareError(f"{what} exists and is not a folder; give a new folder name")
+    if os.path.isdir(outdir):
+        names = set(os.listdir(outdir))
+        if names and not {"index.html", "summary.json"} <= names:
+            raise CompareError(f"{what} is a folder that is not an earlier report (no index.html and "
+                               "summary.json); give a new or empty folder, the report replaces it whole")
+    parent = os.path.dirname(os.path.abspath(outdir))
+    while not os.path.exists(parent):
+        parent = os.path.dirname(parent)
+    if not os.path.isdir(parent) or not os.access(parent, os.W_OK | os.X_OK):
+        raise CompareError(f"{what}: cannot write in {parent!r}")
+
+
 def write_report(c: Comparison, outdir: str, failed_only: bool = False, plots: bool = True) -> str:
-    """JSON summary, a CSV per signal, PNG plots and an HTML index; returns the index path."""
-    os.makedirs(outdir, exist_ok=True)
+    """JSON summary, a CSV per signal, PNG plots and an HTML index; returns the index path.
+
+    Written whole into a temporary folder next to ``outdir``, which then takes its place
+    (an earlier report there is moved aside first and deleted after): an interrupt or a
+    write error leaves the earlier report, or nothing, never half a report (issue 19)."""
+    import shutil
+    import uuid
+    check_report_dir(outdir)
+    outdir = os.path.abspath(outdir)
+    parent, name = os.path.dirname(outdir), os.path.basename(outdir)
+    os.makedirs(parent, exist_ok=True)
+    tag = uuid.uuid4().hex[:12]
+    tmp = os.path.join(parent, f".{name}.{tag}.tmp")
+    old = os.path.join(parent, f".{name}.{tag}.old")
+    try:
+        os.mkdir(tmp)
+        _write_report_files(c, tmp, failed_only, plots)
+        if os.path.isdir(outdir):
+            os.rename(outdir, old)
+        os.rename(tmp, outdir)
+    except OSError as exc:
+        shutil.rmtree(tmp, ignore_errors=True)
+        if os.path.isdir(old) and not os.path.exists(outdir):
+            os.rename(old, outdir)
+        raise CompareError(f"--report {outdir!r}: cannot write the report: {exc.strerror or exc}; "
+                           "nothing of it is left") from None
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    shutil.rmtree(old, ignore_errors=True)
+    return os.path.join(outdir, "index.html")
+
+
+def _write_report_files(c: Comparison, outdir: str, failed_only: bool, plots: bool) -> str:
     with open(os.path.join(outdir, "summary.json"), "w") as f:
         json.dump(c.summary(), f, indent=2, default=float)
         f.write("\n")
@@ -575,8 +653,12 @@ def _esc(text: str) -> str:
 def _sidecar_units(path: str) -> Dict[str, str]:
     """Units of a result's columns from its JSON sidecar (``columns``, as cosim run writes it),
     or {} (no sidecar, another tool's file)."""
+    root, ext = os.path.splitext(str(path))
+    # cosim.results.sidecar_path: x.csv -> x.json, x.parquet -> x.parquet.json (before issue 19: x.json)
+    names = [root + ".json"] if ext.lower() == ".csv" else [str(path) + ".json", root + ".json"]
+    side = next((n for n in names if os.path.isfile(n)), "")
     try:
-        with open(os.path.splitext(str(path))[0] + ".json") as f:
+        with open(side) as f:
             cols = json.load(f).get("columns") or {}
         return {k: str(v.get("unit") or "") for k, v in cols.items() if isinstance(v, dict)}
     except (OSError, ValueError, AttributeError):

@@ -456,3 +456,42 @@ def test_compare_benchmark_removes_its_files(tmp_path, monkeypatch, capsys):
     assert benchmark(rows=2000, signals=2, repeats=1) == 0
     assert "2 of 2 pass" in capsys.readouterr().out
     assert list(tmp_path.iterdir()) == []
+
+
+def test_an_interrupted_report_leaves_the_earlier_one_and_nothing_half_written(tmp_path, monkeypatch):
+    """Ctrl-C while the report is written (issue 19): the earlier report stays whole, no temporary
+    folder is left; the next complete report replaces the earlier one whole."""
+    import cosim.compare as cc
+    ref = pd.DataFrame({"time": T, "a": SINE, "b": SINE})
+    test = pd.DataFrame({"time": T, "a": SINE, "b": SINE + np.where(T > 8, 1.0, 0.0)})
+    c = compare_frames(test, ref, keep_arrays=True)
+    rep = tmp_path / "rep"
+    write_report(c, str(rep), plots=False)
+    before = {p.name: p.read_bytes() for p in rep.iterdir()}
+    assert sorted(before) == ["a.csv", "b.csv", "index.html", "summary.json"]
+    calls = []
+    real = cc._plot_signal
+
+    def interrupted(s, path, unit=""):
+        calls.append(path)
+        if len(calls) == 2:                    # the first signal's files are written by now
+            raise KeyboardInterrupt
+        return real(s, path, unit)
+    monkeypatch.setattr(cc, "_plot_signal", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        write_report(c, str(rep))
+    assert len(calls) == 2
+    assert {p.name: p.read_bytes() for p in rep.iterdir()} == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["rep"]
+    monkeypatch.setattr(cc, "_plot_signal", real)
+    write_report(c, str(rep), failed_only=True)
+    assert sorted(p.name for p in rep.iterdir()) == ["b.csv", "b.png", "index.html", "summary.json"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["rep"]
+
+
+def test_a_report_refuses_a_folder_of_other_files(tmp_path):
+    c = compare_frames(pd.DataFrame({"time": T, "a": SINE}), pd.DataFrame({"time": T, "a": SINE}), keep_arrays=True)
+    (tmp_path / "mine.txt").write_text("keep me")
+    with pytest.raises(CompareError, match="is a folder that is not an earlier report"):
+        write_report(c, str(tmp_path))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["mine.txt"]
