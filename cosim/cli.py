@@ -195,7 +195,9 @@ def _cmd_run(a, plugins) -> int:
     overrides = parse_overrides(a.overrides)
     ext = ".parquet" if a.out_format == "parquet" else ".csv"
     out = a.out if a.out is not None else os.path.join("results", f"{spec.name or 'result'}{ext}")
-    rec = recorder_for(out, a.out_format)
+    inputs = run_inputs(spec, overrides, system)
+    rec = recorder_for(out, a.out_format, inputs=inputs)
+    _check_plugin_outputs(plugins, out, a, inputs)
     record = [g.strip() for g in a.record.split(",")] if a.record is not None else None
     max_values = None if a.max_values == 0 else a.max_values
     # SIGINT/SIGTERM: the first stops the run between steps, a second aborts at once --
@@ -223,7 +225,84 @@ def _cmd_run(a, plugins) -> int:
                 metrics.update(m)
         if metrics:
             _add_metrics(side, metrics)
+    if rc == 0:                      # also with --quiet: a plugin's verdict on the result
+        for p in plugins:
+            bad = _hook(p, "verdict", result, out, a, _log)
+            if bad:
+                print(f"cosim run: error: {bad}", file=sys.stderr)
+                _mark_failed(side, bad)
+                rc = 1
+                break
     return rc
+
+
+def run_inputs(spec, overrides=None, system=None) -> dict:
+    """{absolute path: what it is} of the files a run reads: the system file (and the .ssp it
+    came from), the FMUs of its components, and every String value -- bound in the system or
+    given with --set -- that names an existing file (a gait table, a parameter file). No output
+    may be one of them (issue 19 item 1)."""
+    found = {}
+
+    def add(path, what):
+        if path and isinstance(path, str):
+            try:
+                if os.path.isfile(path):
+                    found.setdefault(os.path.realpath(path), what)
+            except (OSError, ValueError):
+                pass
+    add(system and str(system), "the system file")
+    add(getattr(spec, "path", None), "the system file")
+    for f in getattr(spec, "input_files", None) or ():        # e.g. .ssv files an SSD references
+        add(str(f), "a file the system references")
+    for c in spec.components:
+        add(c.source, f"the FMU of component {c.name!r}")
+        for k, v in (c.parameters or {}).items():
+            if isinstance(v, str):
+                add(os.path.join(os.path.dirname(spec.path or ""), v) if not os.path.isabs(v) else v,
+                    f"{c.name}.{k}")
+                add(v, f"{c.name}.{k}")
+    for k, v in (overrides or {}).items():
+        add(str(v), f"--set {k}")
+    return found
+
+
+def _check_plugin_outputs(plugins, out, a, inputs) -> None:
+    """The other files a plugin writes after the run (figures): not inputs, not files of others."""
+    from .errors import OutputError
+    from .results import _input_problem
+    for p in plugins:
+        for path in _hook(p, "outputs", out, a) or ():
+            real = os.path.realpath(path)
+            problem = _input_problem(real, "figure", inputs)
+            if problem:
+                raise OutputError(problem)
+            if os.path.lexists(real) and not (os.path.isfile(real) and _is_png(real)):
+                raise OutputError(f"figure {real!r} exists and is not a PNG this command wrote; refusing "
+                                  "to replace it (remove it, choose another --out, or --no-plots)")
+
+
+def _is_png(path: str) -> bool:
+    try:
+        with open(path, "rb") as f:
+            head = f.read(8)
+    except OSError:
+        return False
+    return head in (b"", b"\x89PNG\r\n\x1a\n")
+
+
+def _mark_failed(side, message: str) -> None:
+    """The sidecar of a run a plugin's verdict failed: status "failed" and the reason."""
+    import json
+    from .results import _atomic_text
+    if not side:
+        return
+    try:
+        with open(side) as f:
+            doc = json.load(f)
+        doc["status"], doc["message"] = "failed", message
+        _atomic_text(side, json.dumps(doc, indent=2, default=str) + "\n")
+    except (OSError, ValueError) as exc:
+        print(f"cosim: warning: could not mark {side} as failed: {exc}", file=sys.stderr)
 
 
 def _finish_run(a, plugins, result, rec, out):
@@ -248,10 +327,15 @@ def _finish_run(a, plugins, result, rec, out):
     verb = {"ok": "ran", "failed": "FAILED after", "interrupted": "INTERRUPTED after"}[result.status]
     from .results import sidecar_path
     shown = (out, sidecar_path(out)) if note is None else (csv, side)
-    print(f"{verb} {result.steps} steps of {st['step']:g} s ({st['algorithm']}) in "
-          f"{result.wall_time:.2f} s wall; wrote {shown[0]} and {shown[1]}")
+    # --quiet: no summary line for a run that went as asked (its errors and notes below stay)
+    if not a.quiet or note is not None or result.status != "ok":
+        print(f"{verb} {result.steps} steps of {st['step']:g} s ({st['algorithm']}) in "
+              f"{result.wall_time:.2f} s wall; wrote {shown[0]} and {shown[1]}")
+    replaced = getattr(rec, "replaces", None)
+    if note is None and replaced and not a.quiet:
+        print(f"replaced {replaced[0]} (from {replaced[1]})")
     rt = getattr(result, "realtime", None)
-    if rt and rt.get("paced_steps"):
+    if rt and rt.get("paced_steps") and not a.quiet:
         print(f"real time x{rt['factor']:g}: lateness mean {rt['mean_lateness_s'] * 1e3:.3f} ms, "
               f"p99 {rt['p99_lateness_s'] * 1e3:.3f} ms, max {rt['max_lateness_s'] * 1e3:.3f} ms; "
               f"{rt['overruns']} overruns ({rt['overruns_per_1000_steps']:.3g} per 1000 steps)")
@@ -379,6 +463,9 @@ def _cmd_compare(a, plugins) -> int:
         if not eq or not k or not v:
             raise CompareError(f"--map {m!r}: expected TEST_NAME=REFERENCE_NAME")
         mapping[k.strip()] = v.strip()
+    if a.report:
+        from .compare import check_report_dir
+        check_report_dir(a.report)         # before the comparison's work
     nominals = nominals_from_fmus(a.nominals_from) if a.nominals_from else None
     c = compare_files(a.test, a.reference, mapping=mapping, tolerance=base,
                       per_signal=_parse_tol(a.signal_tols, base), signals=a.signals or None,
@@ -395,12 +482,83 @@ def main(argv: Optional[List[str]] = None) -> int:
     process: after a pythonfmu FMU was loaded it leaves through :func:`_leave` instead
     of returning, which skips the C-level exit handlers where pythonfmu 0.7.0's binary
     reads freed memory (docs/reliability.md)."""
+    if argv is None:
+        _guard_streams()
     rc = _main(argv)
     if argv is None:
         from . import master
         if master.PYTHONFMU_LOADED:
             _leave(rc)
     return rc
+
+
+class _SafeStream:
+    """stdout/stderr of the ``cosim`` program: a write or flush that fails (a closed pipe, as
+    ``cosim run ... | head -1`` leaves it; EIO) sends the rest of the stream to /dev/null
+    instead of raising. A closed output stream is not the run's failure: the results and
+    figures are still written and the exit code is the run's (docs/reliability.md)."""
+
+    def __init__(self, stream, fd: int):
+        self._s, self._fd, self.broken = stream, fd, False
+
+    def _lost(self) -> None:
+        self.broken = True
+        try:
+            null = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(null, self._fd)      # later flushes of the buffer (also at exit) succeed
+            os.close(null)
+        except OSError:
+            pass
+
+    def write(self, text):
+        if self.broken:
+            return len(text)
+        try:
+            return self._s.write(text)
+        except (OSError, ValueError):
+            self._lost()
+            return len(text)
+
+    def flush(self):
+        if self.broken:
+            return
+        try:
+            self._s.flush()
+        except (OSError, ValueError):
+            self._lost()
+
+    def isatty(self):
+        try:
+            return (not self.broken) and self._s.isatty()
+        except (OSError, ValueError):
+            return False
+
+    def __getattr__(self, name):
+        return getattr(self._s, name)
+
+
+def _guard_streams() -> None:
+    """Before anything else, when ``cosim`` owns the process: a standard descriptor that is
+    closed (``>&-``, ``2>&-``) is opened on /dev/null -- else the first file the run opens
+    would get descriptor 1 or 2, and whatever an FMU prints would land in the results -- and
+    stdout/stderr become :class:`_SafeStream`."""
+    for fd in (0, 1, 2):
+        try:
+            os.fstat(fd)
+        except OSError:
+            try:
+                null = os.open(os.devnull, os.O_RDWR)
+                if null != fd:
+                    os.dup2(null, fd)
+                    os.close(null)
+            except OSError:
+                pass
+    for name, fd in (("stdout", 1), ("stderr", 2)):
+        stream = getattr(sys, name)
+        if stream is None:
+            stream = open(fd, "w", closefd=False)
+        if not isinstance(stream, _SafeStream):
+            setattr(sys, name, _SafeStream(stream, fd))
 
 
 def _leave(rc: int) -> None:

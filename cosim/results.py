@@ -35,13 +35,75 @@ CHUNK = 512           # rows formatted and written at once: a flush takes about 
                       # period of a 1 ms real-time run; 2048 took 4.4 ms, the same per row)
 
 
-def sidecar_path(csv_path: str) -> str:
-    return os.path.splitext(csv_path)[0] + ".json"
+def sidecar_path(data_path: str) -> str:
+    """The JSON sidecar of a result file: ``x.csv`` -> ``x.json`` (as always), any other name
+    ``x.parquet`` -> ``x.parquet.json`` (the full file name), so that ``x.csv`` and ``x.parquet``
+    never share one (issue 19 item 8). A name without a suffix is refused by :func:`check_output`
+    (its ``x.json`` would be that of ``x.csv``)."""
+    root, ext = os.path.splitext(str(data_path))
+    return root + ".json" if ext.lower() == ".csv" else str(data_path) + ".json"
 
 
-def check_output(path: str) -> Tuple[str, str]:
-    """Check an output CSV path before a run; return (csv, sidecar) as absolute paths
-    (a symbolic link is followed to the file it names). Raise OutputError naming the problem."""
+def find_sidecar(data_path: str) -> Optional[str]:
+    """The sidecar of an existing result for reading: :func:`sidecar_path`, else the name used
+    before issue 19 (``x.json`` for ``x.parquet``, if that sidecar says it is a Parquet's), else None."""
+    new = sidecar_path(data_path)
+    if os.path.isfile(new):
+        return new
+    root, ext = os.path.splitext(str(data_path))
+    old = root + ".json"
+    if ext.lower() != ".csv" and os.path.isfile(old):
+        try:
+            with open(old) as f:
+                doc = json.load(f)
+        except (OSError, ValueError):
+            return None
+        if isinstance(doc, dict) and doc.get("format", "csv") == ext.lower().lstrip("."):
+            return old
+    return None
+
+
+def is_sidecar(path: str) -> bool:
+    """Is this existing file a sidecar cosim wrote (a JSON object with its status and settings
+    or run id)? Anything else next to an output is a file the run did not write."""
+    try:
+        with open(path, "rb") as f:
+            doc = json.loads(f.read(1 << 24).decode("utf-8"))
+    except (OSError, ValueError):
+        return False
+    return isinstance(doc, dict) and "status" in doc and ("run_id" in doc or "settings" in doc)
+
+
+def is_result(path: str) -> bool:
+    """Is this existing file one that a run may replace: empty, a CSV whose header starts with
+    the time column (cosim's, FMPy's), or a Parquet file? An SSD, an FMU, notes are not."""
+    try:
+        with open(path, "rb") as f:
+            head = f.read(16)
+    except OSError:
+        return False
+    return head == b"" or head.startswith((b'"time"', b"time,", b"time;", b'"time";', b"PAR1"))
+
+
+def _input_problem(real: str, what: str, inputs) -> Optional[str]:
+    for p, desc in (inputs or {}).items():
+        try:
+            same = os.path.exists(p) and os.path.exists(real) and os.path.samefile(p, real)
+        except OSError:
+            same = False
+        if same or os.path.normcase(os.path.realpath(p)) == os.path.normcase(real):
+            return f"{what} {real!r} is an input of the run ({desc}); refusing to overwrite it"
+    return None
+
+
+def check_output(path: str, inputs: Optional[Dict[str, str]] = None) -> Tuple[str, str]:
+    """Check an output path before a run; return (data file, sidecar) as absolute paths
+    (a symbolic link is followed to the file it names). Raise OutputError naming the problem.
+
+    ``inputs``: {path: what it is} of the files the run reads (the system file, its FMUs,
+    tables...): neither the output nor its sidecar may be one of them. An existing output
+    must be a result (:func:`is_result`) and an existing sidecar a cosim sidecar
+    (:func:`is_sidecar`): a run never replaces a file it did not write (issue 19 item 1)."""
     if path is None or not str(path).strip():
         raise OutputError("the output path is empty")
     path = str(path)
@@ -49,15 +111,26 @@ def check_output(path: str) -> Tuple[str, str]:
         raise OutputError(f"output {path!r} is a folder; give a file name such as {os.path.join(path, 'result.csv')!r}")
     real = os.path.realpath(path)
     side = sidecar_path(real)
-    if os.path.normcase(side) == os.path.normcase(real):
-        raise OutputError(f"output {path!r} would be overwritten by its own JSON sidecar; "
+    if os.path.splitext(real)[1].lower() == ".json":
+        raise OutputError(f"output {path!r} ends in .json, the suffix of the sidecars; "
                           "use a name that does not end in .json (e.g. .csv)")
     for p, what in ((real, "output"), (side, "sidecar")):
+        problem = _input_problem(p, what, inputs)
+        if problem:
+            raise OutputError(problem)
         if os.path.lexists(p):
             st = os.stat(p) if os.path.exists(p) else os.lstat(p)
             if not stat.S_ISREG(st.st_mode):
                 raise OutputError(f"{what} {p!r} exists and is not a regular file; "
                                   "refusing to replace it")
+    if not os.path.splitext(os.path.basename(real))[1]:
+        raise OutputError(f"output {path!r} has no suffix; name it {path + '.csv'!r} or {path + '.parquet'!r}")
+    if os.path.isfile(real) and not is_result(real):
+        raise OutputError(f"output {real!r} exists and is not a result (no time column): a file this "
+                          "command did not write; refusing to replace it (remove it or choose another name)")
+    if os.path.isfile(side) and not is_sidecar(side):
+        raise OutputError(f"sidecar {side!r} exists and is not a cosim sidecar: a file this command did "
+                          "not write; refusing to replace it (remove it or choose another output name)")
     folder = os.path.dirname(real)
     probe = folder
     while not os.path.exists(probe):
@@ -90,8 +163,12 @@ class CsvRecorder(Recorder):
     budget = 2e8          # values: a CSV of about 4 GB
     SUFFIX = ".csv"       # of a fallback file
 
-    def __init__(self, path: str, run_id: Optional[str] = None):
-        self.path, self.side = check_output(path)
+    def __init__(self, path: str, run_id: Optional[str] = None, inputs: Optional[Dict[str, str]] = None):
+        self.path, self.side = check_output(path, inputs)
+        # the earlier result this run will replace: (its path, its time), said when it is replaced
+        self.replaces = (path, _file_time(self.path)) if os.path.isfile(self.path) else None
+        self.hold: Optional[int] = None     # a descriptor on the temporary file, open until commit:
+                                            # the rescue copies from it when the folder is gone
         self.run_id = run_id or uuid.uuid4().hex[:12]
         self.folder = os.path.dirname(self.path)
         self.tmp: Optional[str] = None
@@ -113,9 +190,10 @@ class CsvRecorder(Recorder):
             raise OutputError(f"cannot create the folder {self.folder!r}: {exc.strerror}") from None
         self.tmp = os.path.join(self.folder, f".{os.path.basename(self.path)}.{self.run_id}.tmp")
         try:
-            return os.open(self.tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+            self.hold = os.open(self.tmp, os.O_RDWR | os.O_CREAT | os.O_EXCL, 0o644)
         except OSError as exc:
             raise OutputError(f"cannot write in {self.folder!r}: {exc.strerror}") from None
+        return self.hold
 
     def open(self, columns):
         self.fd = self._create_tmp()
@@ -169,38 +247,41 @@ class CsvRecorder(Recorder):
             except OSError:
                 continue
             try:
-                with open(self.tmp, "rb") as old:
-                    _write_all(fd, old.read(self.good))
+                _copy_fd(self.hold, fd, self.good)
                 _write_all(fd, data)
             except OSError:
                 os.close(fd)
                 _unlink(cand)
                 continue
-            os.close(self.fd)
+            self._release()
             _unlink(self.tmp)
-            self.fd, self.tmp, self.rescued = fd, cand, cand
+            self.fd, self.hold, self.tmp, self.rescued = fd, fd, cand, cand
             self.good += len(data)
             self.rescue_reason = first_error
             return
         raise OSError(f"{first_error}; no fallback file could be written either ({', '.join(_rescue_dirs())})")
 
     def close(self) -> None:
+        """Write what is buffered. The descriptor stays open (``hold``) until :meth:`commit`."""
         if self._closed or self.fd is None:
             return
         try:
             self.flush()
         finally:
-            os.close(self.fd)
             self.fd = None
             self._closed = True
 
-    def abort(self) -> None:
-        if self.fd is not None:
+    def _release(self) -> None:
+        if self.hold is not None:
             try:
-                os.close(self.fd)
+                os.close(self.hold)
             except OSError:
                 pass
-            self.fd = None
+            self.hold = None
+
+    def abort(self) -> None:
+        self.fd = None
+        self._release()
         if self.tmp and not self.rescued:
             _unlink(self.tmp)
         self._closed = True
@@ -220,7 +301,8 @@ class CsvRecorder(Recorder):
             doc.update(extra)
         text = json.dumps(doc, indent=2, default=str) + "\n"
         if self.rescued:
-            side = os.path.splitext(self.rescued)[0] + ".json"
+            self._release()
+            side = sidecar_path(self.rescued)
             try:
                 _atomic_text(side, text)
             except OSError:
@@ -237,26 +319,39 @@ class CsvRecorder(Recorder):
                 os.replace(side_tmp, self.side)
                 os.replace(self.tmp, self.path)
             self.tmp = None
+            self._release()
             return self.path, self.side, None
         except OSError as exc:
             _unlink(side_tmp)
             return self._move_to_rescue(text, f"cannot write {self.path!r}: {exc.strerror or exc}")
 
     def _move_to_rescue(self, text: str, reason: str):
-        import shutil
+        """The pair cannot be put in place: copy the rows into a fallback file. They are read
+        from the open descriptor, not from the temporary file's name, which is gone with its
+        folder when the output folder was deleted mid-run (issue 19 item 8)."""
+        size = os.fstat(self.hold).st_size if self.hold is not None else 0
         for d in _rescue_dirs():
             cand = os.path.join(d, f"cosim-rescued-{self.run_id}{self.SUFFIX}")
             try:
-                shutil.copyfile(self.tmp, cand)
-                _atomic_text(os.path.splitext(cand)[0] + ".json", text)
+                fd = os.open(cand, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+            except OSError:
+                continue
+            try:
+                try:
+                    _copy_fd(self.hold, fd, size)
+                finally:
+                    os.close(fd)
+                _atomic_text(sidecar_path(cand), text)
             except OSError:
                 _unlink(cand)
                 continue
+            self._release()
             _unlink(self.tmp)
             self.tmp = self.rescued = cand
-            return cand, os.path.splitext(cand)[0] + ".json", reason
+            return cand, sidecar_path(cand), reason
+        self._release()
         _unlink(self.tmp)
-        raise OSError(f"{reason}; no fallback file could be written either")
+        raise OSError(f"{reason}; no fallback file could be written either ({', '.join(_rescue_dirs())})")
 
 
 class _CsvRows:
@@ -307,7 +402,7 @@ class ParquetRecorder(CsvRecorder):
     def open(self, columns):
         import pyarrow as pa
         import pyarrow.parquet as pq
-        os.close(self._create_tmp())     # pyarrow's writer reopens it by name
+        self._create_tmp()               # pyarrow's writer reopens it by name; ``hold`` stays open
         self.columns = list(columns)
         self._pa = pa
         # the column's FMI kind (cosim.master.Columns.kinds; a plain list: all Real) -> Arrow type;
@@ -347,10 +442,14 @@ class ParquetRecorder(CsvRecorder):
             self.writer.close()
             self.fd = None
             self._closed = True
-        h = hashlib.sha256()
-        with open(self.tmp, "rb") as f:
-            for chunk in iter(lambda: f.read(1 << 20), b""):
-                h.update(chunk)
+        h = hashlib.sha256()      # from the descriptor: the name is gone if the folder was deleted
+        off = 0
+        while True:
+            chunk = os.pread(self.hold, 1 << 20, off)
+            if not chunk:
+                break
+            h.update(chunk)
+            off += len(chunk)
         self.sha = h
 
     def abort(self) -> None:
@@ -360,6 +459,7 @@ class ParquetRecorder(CsvRecorder):
             except Exception:  # noqa: BLE001 - leaving anyway
                 pass
             self.fd = None
+        self._release()
         if self.tmp and not self.rescued:
             _unlink(self.tmp)
         self._closed = True
@@ -388,14 +488,21 @@ class _ParquetRows(_CsvRows):
         return pq.read_table(self._file()).to_pandas()
 
 
-def recorder_for(path: str, fmt: Optional[str] = None, run_id: Optional[str] = None) -> CsvRecorder:
+def recorder_for(path: str, fmt: Optional[str] = None, run_id: Optional[str] = None,
+                 inputs: Optional[Dict[str, str]] = None) -> CsvRecorder:
     """The streaming recorder for ``path``: Parquet when ``fmt`` is 'parquet' or the name ends
-    in ``.parquet``, else CSV."""
+    in ``.parquet``, else CSV. A format that contradicts the name's suffix (``--format parquet
+    --out x.csv``: Parquet bytes in a .csv) is refused, not renamed: the user named the file."""
     if fmt not in (None, "csv", "parquet"):
         raise OutputError(f"output format must be 'csv' or 'parquet', got {fmt!r}")
-    if fmt == "parquet" or (fmt is None and str(path).lower().endswith(".parquet")):
-        return ParquetRecorder(path, run_id)
-    return CsvRecorder(path, run_id)
+    ext = os.path.splitext(str(path))[1].lower()
+    for f, wrong in (("parquet", ".csv"), ("csv", ".parquet")):
+        if fmt == f and ext == wrong:
+            raise OutputError(f"--format {f} with output {str(path)!r}: the name says {wrong[1:]}; "
+                              f"name it {os.path.splitext(str(path))[0] + ('.' + f)!r} or drop --format")
+    if fmt == "parquet" or (fmt is None and ext == ".parquet"):
+        return ParquetRecorder(path, run_id, inputs)
+    return CsvRecorder(path, run_id, inputs)
 
 
 class _FolderLock:
@@ -418,6 +525,34 @@ class _FolderLock:
         if self.fd is not None:
             os.close(self.fd)     # releases the lock
         return False
+
+
+def _copy_fd(src: Optional[int], dst: int, size: int) -> None:
+    """Copy the first ``size`` bytes of the open file ``src`` (by offset: its name may be gone) to ``dst``."""
+    if src is None:
+        raise OSError("the temporary file is not open")
+    off = 0
+    while off < size:
+        chunk = os.pread(src, min(1 << 20, size - off), off)
+        if not chunk:
+            break
+        _write_all(dst, chunk)
+        off += len(chunk)
+
+
+def _file_time(path: str) -> str:
+    """When the earlier result at ``path`` was written: its sidecar's "created", else the file's mtime."""
+    try:
+        with open(find_sidecar(path) or "", "rb") as f:
+            created = json.load(f).get("created")
+        if created:
+            return str(created)
+    except (OSError, ValueError, AttributeError):
+        pass
+    try:
+        return datetime.fromtimestamp(os.path.getmtime(path), timezone.utc).isoformat(timespec="seconds")
+    except OSError:
+        return "unknown time"
 
 
 def _write_all(fd: int, data: bytes) -> None:
@@ -561,6 +696,7 @@ def sidecar(result: Result) -> Dict[str, object]:
 
 
 def write_sidecar(result: Result, csv_path: str) -> str:
+    """The sidecar of a file :func:`write_csv` wrote (:func:`sidecar_path`)."""
     path = sidecar_path(csv_path)
     _atomic_text(path, json.dumps(sidecar(result), indent=2, default=str) + "\n")
     return path

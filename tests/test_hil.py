@@ -319,3 +319,79 @@ def test_a_rig_behind_the_master_gives_late_replies(built_fmus, rig, tmp_path):
     lost, late = int(df["plant.lost_packets"].iloc[-1]), int(df["plant.late_packets"].iloc[-1])
     assert lost >= 10 and 1 <= late <= lost        # a late reply is one whose step was lost first
     assert (np.diff(df["plant.late_packets"].to_numpy()) >= 0).all()
+
+
+# ----------------------------------------------------------------------------- issue 19 item 10: lost replies
+
+def _cosim(*args, env=None, **kw):
+    return [sys.executable, "-m", "cosim", *map(str, args)]
+
+
+def test_a_rig_killed_mid_run_fails_the_run_with_the_count(built_fmus, rig, tmp_path):
+    """Before: 2455 of 4000 replies lost, "status": "ok", exit 0. Now beyond --max-lost (2 %):
+    exit 1 with the count, the rows kept, the sidecar "failed"."""
+    r = rig("--no-pacing")
+    out = tmp_path / "hil.csv"
+    p = subprocess.Popen(_cosim("run", _hil_ssd(tmp_path, built_fmus, r.port), "--stop", "3",
+                                "--set", "plant.timeout=0.002", "--out", out, "--no-plots"),
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    line = p.stderr.readline()
+    while line and not line.startswith("  t = "):
+        line = p.stderr.readline()
+    assert line.startswith("  t = "), "no progress line"
+    r.kill()                                              # the rig dies mid-run
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == 1, err
+    df = pd.read_csv(out)
+    lost = int(df["plant.lost_packets"].iloc[-1])
+    assert len(df) == 3001 and 0 < lost < 3000
+    errors = [ln for ln in err.splitlines() if "error" in ln]
+    assert errors == [f"cosim run: error: {lost} of 3000 replies of the rig lost ({100 * lost / 3000:.3g} %; "
+                      "plant: each a step that kept the last sample), more than --max-lost 2 %; the rows are written"]
+    side = json.loads((tmp_path / "hil.json").read_text())
+    assert side["status"] == "failed" and f"{lost} of 3000 replies" in side["message"]
+    assert "Traceback" not in err
+
+
+def test_any_lost_reply_is_one_warning_line_even_with_quiet(built_fmus, rig, tmp_path):
+    r = rig("--no-pacing", "--drop-every", "100")
+    ssd = _hil_ssd(tmp_path, built_fmus, r.port)
+    run = lambda *a: subprocess.run(_cosim("run", ssd, "--stop", "0.2", "--set", "plant.timeout=0.3", "--quiet",
+                                           *a), capture_output=True, text=True, timeout=120)
+    p = run("--out", tmp_path / "a.csv")                  # 2 of 200 lost: 1 %, under the default 2 %
+    assert p.returncode == 0, p.stderr
+    assert p.stderr.splitlines() == ["cosim: warning: 2 of 200 replies of the rig lost (1 %; plant: each a step "
+                                     "that kept the last sample)"]
+    assert json.loads((tmp_path / "a.json").read_text())["status"] == "ok"
+    p = run("--out", tmp_path / "b.csv", "--max-lost", "0.5")
+    assert p.returncode == 1
+    assert p.stderr.splitlines() == ["cosim run: error: 2 of 200 replies of the rig lost (1 %; plant: each a step "
+                                     "that kept the last sample), more than --max-lost 0.5 %; the rows are written"]
+    assert json.loads((tmp_path / "b.json").read_text())["status"] == "failed"
+    assert len(pd.read_csv(tmp_path / "b.csv")) == 201
+
+
+def test_max_lost_must_be_a_percentage(scenario_ssd, tmp_path):
+    p = subprocess.run(_cosim("run", scenario_ssd("walking"), "--max-lost", "200", "--out", tmp_path / "x.csv"),
+                       capture_output=True, text=True)
+    assert p.returncode == 2 and "--max-lost must be a percentage in 0..100, got 200.0" in p.stderr
+    assert not (tmp_path / "x.csv").exists()
+
+
+@pytest.mark.parametrize("case", ["unknown-variable", "port-in-use"])
+def test_rig_error_paths_leave_no_temporary_folder(built_fmus, tmp_path, case):
+    import os
+    import socket
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    busy = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    busy.bind(("127.0.0.1", 0))
+    try:
+        args = ["--set", "nosuch=1"] if case == "unknown-variable" else ["--port", busy.getsockname()[1]]
+        p = subprocess.run(_cosim("rig", "--fmu", built_fmus / "LegSeaPlant.fmu", *args), capture_output=True,
+                           text=True, env={**os.environ, "TMPDIR": str(tmp)}, timeout=60)
+    finally:
+        busy.close()
+    assert p.returncode == 2, p.stderr
+    assert ("has no variable(s) nosuch" if case == "unknown-variable" else "cannot listen on udp") in p.stderr
+    assert os.listdir(tmp) == []

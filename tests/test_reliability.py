@@ -25,7 +25,7 @@ import pytest
 pytestmark = pytest.mark.fmu
 ROOT = Path(__file__).resolve().parents[1]
 PREV_CSV = b'"time","x"\n0.0,1.0\n'
-PREV_JSON = b'{"status": "ok", "previous": true}\n'
+PREV_JSON = b'{"status": "ok", "settings": {}, "previous": true}\n'    # a sidecar cosim wrote
 
 
 # ----------------------------------------------------------------------------- fixtures
@@ -106,6 +106,8 @@ def lab(built_fmus, walking_ssd, tmp_path_factory):
     systems["ssp"] = p
     ref = d / "ref.csv"
     ref.write_text('"time","a"\n0.0,1.0\n0.5,2.0\n1.0,3.0\n')
+    (d / "binary.csv").write_bytes(bytes(range(256)) * 4)          # issue 19: not text, not Parquet
+    (d / "list.json").write_text("[1, 2, 3]\n")                    # JSON, but not a sidecar
     gait = d / "short_gait.csv"        # 1 s of gait: shorter than most runs
     gait.write_text("time,angle\n0,0.2\n0.25,0.4\n0.5,0.3\n0.75,0.1\n1.0,0.2\n")
     systems["short_gait"] = gait       # a file, not a system: only a placeholder for --set
@@ -206,7 +208,7 @@ RUN_BAD = [
     ("out-folder", ["run", "{walking}", "--stop", "0.1", "--out", "results"], "is a folder"),
     ("out-trailing-slash", ["run", "{walking}", "--stop", "0.1", "--out", "results/new/"], "is a folder"),
     ("out-is-sidecar", ["run", "{walking}", "--stop", "0.1", "--out", "results/prev.json"],
-     "would be overwritten by its own JSON sidecar"),
+     "ends in .json, the suffix of the sidecars"),
     ("out-device", ["run", "{walking}", "--stop", "0.1", "--out", "/dev/null"], "is not a regular file"),
     ("out-under-a-file", ["run", "{walking}", "--stop", "0.1", "--out", "results/prev.csv/x.csv"],
      "is not a folder"),
@@ -288,6 +290,20 @@ OTHER = [
     ("compare-bad-window", ["compare", "{ref}", "{ref}", "--window", "a:b"], 2, "--window 'a:b'"),
     ("compare-bad-tol", ["compare", "{ref}", "{ref}", "--tol", "x"], 2, "--tol 'x'"),
     ("compare-bad-map", ["compare", "{ref}", "{ref}", "--map", "x"], 2, "--map 'x'"),
+    # issue 19 item 9: user mistakes that were exit 3 (internal error)
+    ("compare-binary-file", ["compare", "{binary}", "{ref}"], 2, "binary.csv: not a text CSV (byte 128 is not UTF-8)"),
+    ("compare-nominals-list", ["compare", "{ref}", "{ref}", "--nominals-from", "{listjson}"], 2,
+     "expected the JSON sidecar of a `cosim run` (an object with \"components\"), got list"),
+    ("compare-nominals-missing", ["compare", "{ref}", "{ref}", "--nominals-from", "none.json"], 2,
+     "--nominals-from 'none.json': no such file"),
+    ("compare-report-onto-file", ["compare", "{ref}", "{ref}", "--report", "results/prev.csv"], 2,
+     "--report 'results/prev.csv' exists and is not a folder"),
+    ("compare-report-dev-full", ["compare", "{ref}", "{ref}", "--report", "/dev/full"], 2,
+     "--report '/dev/full' exists and is not a folder"),
+    ("compare-report-into-other-files", ["compare", "{ref}", "{ref}", "--report", "results"], 2,
+     "is a folder that is not an earlier report"),
+    # issue 19: /dev/null was "no such file"
+    ("compare-dev-null", ["compare", "/dev/null", "{ref}"], 2, "/dev/null: empty file"),
     ("bench-repeats-0", ["bench", "--repeats", "0"], 2, "--repeats must be at least 1, got 0"),
     ("bench-step-0", ["bench", "--step", "0"], 2, "--step must be a finite number > 0"),
     ("bench-stop-nan", ["bench", "--stop", "nan"], 2, "--stop must be a finite number > 0"),
@@ -307,6 +323,7 @@ def test_other_commands_follow_the_taxonomy(lab, tmp_path, name, args, code, tex
     subs.update({f"fmu_{k}": str(v) for k, v in lab["fmus"].items()})
     subs["fmu_plant"] = str(lab["built"] / "LegSeaPlant.fmu")
     subs["ref"] = str(lab["ref"])
+    subs["binary"], subs["listjson"] = str(lab["dir"] / "binary.csv"), str(lab["dir"] / "list.json")
     p = run(*[a.format(**subs) for a in args])
     assert p.returncode == code, (p.stdout, p.stderr)
     assert "Traceback" not in p.stderr
@@ -317,8 +334,13 @@ def test_other_commands_follow_the_taxonomy(lab, tmp_path, name, args, code, tex
 
 # ----------------------------------------------------------------------------- runs that write
 
+def _sidecar(data: Path) -> Path:
+    """cosim.results.sidecar_path: x.csv -> x.json, any other name x.parquet -> x.parquet.json."""
+    return data.with_suffix(".json") if data.suffix == ".csv" else data.with_name(data.name + ".json")
+
+
 def _pair_is_consistent(csv: Path) -> dict:
-    side = json.loads(csv.with_suffix(".json").read_text())
+    side = json.loads(_sidecar(csv).read_text())
     assert side["csv_sha256"] == hashlib.sha256(csv.read_bytes()).hexdigest()
     assert side["rows"] == len(csv.read_bytes().splitlines()) - 1
     return side
@@ -363,7 +385,7 @@ def test_an_ssp_run_leaves_nothing_behind(lab, tmp_path):
 def test_a_symlinked_output_updates_the_file_it_names(lab, tmp_path):
     run = Run(tmp_path)
     target = run.ws / "results" / "target.csv"
-    target.write_text("old")
+    target.write_text('"time","x"\n0.0,1.0\n')     # an earlier result (anything else is refused)
     (run.ws / "link.csv").symlink_to(target)
     p = run("run", lab["systems"]["walking"], "--stop", "0.1", "--out", "link.csv", "--quiet")
     assert p.returncode == 0, p.stderr
@@ -669,3 +691,191 @@ def test_a_boolean_connected_to_an_integer_is_exit_2_naming_both(tmp_path):
     p = run("run", ssd, "--step", "0.1", "--allow-unconnected", "--out", PREV)
     expect(p, 2, "a.Boolean_output is Boolean but b.Int32_input is Int32", run)
     assert run.untouched()
+
+
+# ----------------------------------------------------------------------------- issue 19: what a run may replace
+
+def _own_copies(run, lab):
+    """A system, an FMU it uses and a gait table, copied into the workspace (a failing case must
+    not destroy the session's shared files)."""
+    import shutil
+    fmu = run.ws / "fmus" / "plant.fmu"
+    fmu.parent.mkdir()
+    shutil.copyfile(lab["built"] / "LegSeaPlant.fmu", fmu)
+    ssd = run.ws / "my.ssd"
+    ssd.write_text(lab["systems"]["walking"].read_text().replace(f"{lab['built']}/LegSeaPlant.fmu", str(fmu)))
+    table = run.ws / "gait.csv"
+    table.write_text("time,angle\n0,0.2\n0.25,0.4\n0.5,0.3\n0.75,0.1\n1.0,0.2\n")
+    return ssd, fmu, table
+
+
+OUT_REFUSED = [
+    # (name, --out, extra arguments, text of the one error line)
+    ("out-is-the-system", "my.ssd", [], "is an input of the run (the system file)"),
+    ("out-is-an-fmu-of-the-run", "fmus/plant.fmu", [], "is an input of the run (the FMU of component 'plant')"),
+    ("out-is-a-table-the-run-reads", "gait.csv", ["--set", "reference.table_file={table}"],
+     "is an input of the run (--set reference.table_file)"),
+    ("sidecar-is-a-table-the-run-reads", "gait.csv", ["--set", "reference.table_file={table_json}"],
+     "sidecar"),
+    ("out-is-not-a-result", "results/notes.txt", [], "exists and is not a result (no time column)"),
+    ("sidecar-is-not-ours", "results/data.csv", [], "results/data.json' exists and is not a cosim sidecar"),
+    ("figure-is-not-ours", "results/w.csv", [], "w_fig2_angle.png' exists and is not a PNG this command wrote"),
+    ("out-without-suffix", "results/w", [], "has no suffix; name it 'results/w.csv' or 'results/w.parquet'"),
+    ("format-contradicts-suffix", "results/w.csv", ["--format", "parquet"],
+     "--format parquet with output 'results/w.csv': the name says csv"),
+]
+
+
+@pytest.mark.parametrize("name, out, extra, text", OUT_REFUSED, ids=[c[0] for c in OUT_REFUSED])
+def test_an_output_never_replaces_an_input_or_a_file_the_run_did_not_write(lab, tmp_path, name, out, extra, text):
+    run = Run(tmp_path)
+    ssd, fmu, table = _own_copies(run, lab)
+    (run.ws / "results" / "notes.txt").write_text("my notes\n")
+    (run.ws / "results" / "data.json").write_text('{"my": "data"}\n')
+    (run.ws / "results" / "w_fig2_angle.png").write_text("not a figure\n")
+    table_json = run.ws / "gait.json"                    # a table whose name is gait.csv's sidecar
+    table_json.write_text("time,angle\n0,0.2\n1.0,0.2\n")
+    watched = {p: p.read_bytes() for p in (ssd, fmu, table, table_json, run.ws / "results" / "notes.txt",
+                                           run.ws / "results" / "data.json", run.ws / "results" / "w_fig2_angle.png")}
+    args = [a.format(table=table, table_json=table_json) for a in extra]
+    p = run("run", ssd, "--stop", "0.5", "--out", out, *args)
+    expect(p, 2, text, run)
+    assert all(p.read_bytes() == b for p, b in watched.items())
+    assert run.untouched()
+
+
+def test_an_unrelated_json_beside_the_output_is_not_its_sidecar(lab, tmp_path):
+    """--out results/notes.txt: the sidecar is notes.txt.json; results/notes.json (not cosim's) stays."""
+    run = Run(tmp_path)
+    notes = run.ws / "results" / "notes.json"
+    notes.write_text('{"mine": true}\n')
+    p = run("run", lab["systems"]["walking"], "--stop", "0.1", "--out", "results/notes.txt", "--quiet")
+    assert p.returncode == 0, p.stderr
+    assert notes.read_text() == '{"mine": true}\n'
+    _pair_is_consistent(run.ws / "results" / "notes.txt")
+    assert (run.ws / "results" / "notes.txt.json").is_file()
+
+
+def test_a_run_says_which_earlier_result_it_replaced(lab, tmp_path):
+    run = Run(tmp_path)
+    p = run("run", lab["systems"]["walking"], "--stop", "0.1", "--out", "results/w.csv", "--no-plots")
+    assert p.returncode == 0 and "replaced" not in p.stdout, p.stdout
+    created = json.loads((run.ws / "results" / "w.json").read_text())["created"]
+    p = run("run", lab["systems"]["walking"], "--stop", "0.2", "--out", "results/w.csv", "--no-plots")
+    assert p.returncode == 0, p.stderr
+    assert f"replaced results/w.csv (from {created})" in p.stdout.splitlines()
+
+
+def test_quiet_prints_nothing_on_stdout_for_a_run_that_went_as_asked(lab, tmp_path):
+    run = Run(tmp_path)
+    p = run("run", lab["systems"]["walking"], "--stop", "0.1", "--out", PREV, "--quiet")
+    assert p.returncode == 0 and p.stdout == "" and p.stderr == "", (p.stdout, p.stderr)
+    _pair_is_consistent(run.prev)
+
+
+def test_a_partial_record_names_the_columns_the_metrics_and_the_burst_check_need(lab, tmp_path):
+    run = Run(tmp_path)
+    p = run("run", lab["systems"]["walking"], "--stop", "0.1", "--out", PREV, "--record", "plant.*,controller.U_eq")
+    assert p.returncode == 0, p.stderr
+    line = next(ln for ln in p.stdout.splitlines() if "no walking metrics" in ln)
+    assert "burst check" in line
+    assert "this result has no reference.r, controller.xm1, controller.xm2)" in line
+
+
+# ----------------------------------------------------------------------------- issue 19: closed streams
+
+FIGS = ("fig2_angle", "fig3_errors", "fig4_torque", "fig5_gains")
+
+
+def _written_with_figures(run, stem="w"):
+    res = run.ws / "results"
+    side = _pair_is_consistent(res / f"{stem}.csv")
+    assert side["status"] == "ok"
+    for f in FIGS:
+        assert (res / f"{stem}_{f}.png").read_bytes().startswith(b"\x89PNG")
+    return side
+
+
+def test_stdout_closed_by_the_reader_costs_nothing(lab, tmp_path):
+    """`cosim run ... | head -1`: the reader goes after the first line; the figures are still
+    written, exit 0 (the run succeeded), no traceback."""
+    run = Run(tmp_path)
+    p = subprocess.Popen(run.cmd("run", lab["systems"]["walking"], "--stop", "0.5", "--out", "results/w.csv"),
+                         cwd=run.ws, env=run.env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    p.stdout.readline()
+    p.stdout.close()                                      # as head does after its line
+    err = p.stderr.read().decode()
+    p.wait(120)
+    assert p.returncode == 0, err
+    assert "Traceback" not in err and "Broken pipe" not in err and "internal error" not in err, err
+    _written_with_figures(run)
+    assert run.leftovers() == []
+
+
+@pytest.mark.parametrize("fd", [1, 2], ids=["stdout-closed", "stderr-closed"])
+def test_a_closed_standard_stream_costs_nothing(lab, tmp_path, fd):
+    """`>&-` and `2>&-`: exit 0, the results and figures written, and nothing an FMU or the run
+    prints lands in the CSV (the first file opened would otherwise get descriptor 1 or 2)."""
+    run = Run(tmp_path)
+    p = subprocess.run(run.cmd("run", lab["systems"]["walking"], "--stop", "0.5", "--out", "results/w.csv"),
+                       cwd=run.ws, env=run.env, capture_output=False, timeout=120,
+                       stdout=subprocess.PIPE if fd == 2 else None, stderr=subprocess.PIPE if fd == 1 else None,
+                       preexec_fn=lambda: os.close(fd))
+    assert p.returncode == 0, (p.stdout, p.stderr)
+    if fd == 1:
+        assert b"Traceback" not in p.stderr, p.stderr
+    _written_with_figures(run)
+    assert run.leftovers() == []
+
+
+# ----------------------------------------------------------------------------- issue 19: sidecars
+
+def test_csv_and_parquet_of_one_name_have_their_own_sidecars(lab, tmp_path):
+    """Concurrent runs to x.csv and x.parquet: each its own consistent pair (x.json, x.parquet.json)."""
+    run = Run(tmp_path)
+    procs = [subprocess.Popen(run.cmd("run", lab["systems"]["walking"], "--stop", stop, "--out", out, "--quiet"),
+                              cwd=run.ws, env=run.env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+             for stop, out in (("0.3", "results/x.csv"), ("0.4", "results/x.parquet"))]
+    for p in procs:
+        p.communicate(timeout=120)
+        assert p.returncode == 0
+    res = run.ws / "results"
+    csv = _pair_is_consistent(res / "x.csv")
+    par = json.loads((res / "x.parquet.json").read_text())
+    assert csv["settings"]["stop"] == 0.3 and "format" not in csv
+    assert par["settings"]["stop"] == 0.4 and par["format"] == "parquet" and par["rows"] == 401
+    assert par["csv_sha256"] == hashlib.sha256((res / "x.parquet").read_bytes()).hexdigest()
+    assert run.leftovers() == []
+
+
+def test_an_old_parquet_sidecar_is_still_found(tmp_path):
+    from cosim.results import find_sidecar, sidecar_path
+    data = tmp_path / "r.parquet"
+    data.write_bytes(b"PAR1")
+    assert sidecar_path(str(data)) == str(data) + ".json"
+    assert sidecar_path(str(tmp_path / "r.csv")) == str(tmp_path / "r.json")
+    (tmp_path / "r.json").write_text('{"status": "ok", "format": "parquet"}')
+    assert find_sidecar(str(data)) == str(tmp_path / "r.json")            # written before issue 19
+    (tmp_path / "r.json").write_text('{"status": "ok"}')                  # a CSV's: not this file's
+    assert find_sidecar(str(data)) is None
+
+
+def test_an_output_folder_deleted_mid_run_is_rescued_from_the_open_file(lab, tmp_path):
+    """The rows go to the home folder (the temporary file's name is gone with its folder), exit 1."""
+    import shutil
+    run = Run(tmp_path)
+    sub = run.ws / "results" / "sub"
+    p = subprocess.Popen(run.cmd("run", lab["systems"]["walking"], "--stop", "6", "--out", "results/sub/x.csv",
+                                 "--no-plots"),
+                         cwd=run.ws, env=run.env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    _wait_for_progress(p)
+    shutil.rmtree(sub)
+    out, err = p.communicate(timeout=120)
+    assert p.returncode == 1, (out, err)
+    saved = list(run.home.glob("cosim-rescued-*.csv"))
+    assert len(saved) == 1 and f"the results were saved to {saved[0]} instead" in err, err
+    side = json.loads(saved[0].with_suffix(".json").read_text())
+    assert side["status"] == "ok" and side["rows"] == side["steps"] + 1 == 6001
+    assert side["csv_sha256"] == hashlib.sha256(saved[0].read_bytes()).hexdigest()
+    assert len(saved[0].read_text().splitlines()) == 6002
+    assert "Traceback" not in err and not sub.exists() and run.untouched()

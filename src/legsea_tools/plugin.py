@@ -218,6 +218,19 @@ def add_run_arguments(p) -> None:
     p.add_argument("--transient", type=float, default=None,
                    help=f"seconds excluded from the metrics (default {TRANSIENT:g}; 0 for a run "
                    "that is not longer than that)")
+    p.add_argument("--max-lost", type=float, default=MAX_LOST, metavar="PERCENT",
+                   help=f"a NetworkBridge run (walking_hil.ssd) that lost more than PERCENT of its replies "
+                   f"fails, exit 1 (default {MAX_LOST:g}; any loss is one warning line, also with --quiet)")
+
+
+#: --max-lost's default [% of the steps]. On the shared 2-core machine the real-time HIL run at
+#: walking_hil's 0.8 ms timeout lost 0.71 % and 0.11 % (docs/hil.md) with phi inside the tube;
+#: a rig that dies or a second client loses most replies (61 %, 92 % in issue 19). 2 % passes
+#: every working loop measured and fails a broken one at once.
+MAX_LOST = 2.0
+
+#: the figures ``analysis.plot`` writes next to the result, ``<stem>_<name>.png``
+FIGURES = ("fig2_angle", "fig3_errors", "fig4_torque", "fig5_gains")
 
 
 def default_system() -> Optional[str]:
@@ -270,6 +283,9 @@ def check_run(args, spec) -> None:
             raise PluginUsageError(f"--plot-window: {exc}") from None
         if stop is not None and lo is not None and math.isfinite(stop) and lo >= stop:
             raise PluginUsageError(f"--plot-window {window!r} starts at or after the run's end ({stop!r} s)")
+    max_lost = getattr(args, "max_lost", MAX_LOST)
+    if max_lost is None or not math.isfinite(max_lost) or not 0.0 <= max_lost <= 100.0:
+        raise PluginUsageError(f"--max-lost must be a percentage in 0..100, got {max_lost!r}")
     if transient is None:
         args.transient = TRANSIENT if span is None or span > TRANSIENT else 0.0
         return
@@ -277,6 +293,44 @@ def check_run(args, spec) -> None:
     if span is not None and transient >= span and not args.quiet:
         raise PluginUsageError(f"--transient ({transient!r} s) must be shorter than the run "
                                f"({stop - start!r} s): no time would be left for the metrics")
+
+
+def outputs(out, args) -> list:
+    """The figures a run to ``out`` writes after it (none with --no-plots); the master refuses the
+    run if one of them is an input or a file that is not a PNG (issue 19 item 1)."""
+    if getattr(args, "no_plots", False) or getattr(args, "quiet", False):
+        return []
+    from pathlib import Path
+    return [str(Path(out).parent / f"{Path(out).stem}_{n}.png") for n in FIGURES]
+
+
+def lost_replies(result) -> Optional[tuple]:
+    """(lost, steps, [bridge instances]) of a run with NetworkBridge components, else None."""
+    cols = [c for c in result.columns if c.endswith(".lost_packets")]
+    if not cols or not result.steps:
+        return None
+    df = result.df
+    if not len(df):
+        return None
+    lost = sum(int(df[c].iloc[-1]) for c in cols)
+    return lost, result.steps * len(cols), [c.rsplit(".", 1)[0] for c in cols]
+
+
+def verdict(result, out, args, log) -> Optional[str]:
+    """After every run, also with --quiet: a HIL run's lost replies are one warning line, or,
+    beyond --max-lost, the run's failure (exit 1, the sidecar's status "failed"; the rows are kept)."""
+    got = lost_replies(result)
+    if got is None or got[0] == 0:
+        return None
+    lost, steps, names = got
+    pct = 100.0 * lost / steps
+    max_lost = getattr(args, "max_lost", MAX_LOST)
+    what = (f"{lost} of {steps} replies of the rig lost ({pct:.3g} %; {', '.join(names)}: "
+            "each a step that kept the last sample)")
+    if pct > max_lost:
+        return f"{what}, more than --max-lost {max_lost:g} %; the rows are written"
+    log(f"cosim: warning: {what}")
+    return None
 
 
 def report(result, out, args, log) -> Optional[dict]:

@@ -45,14 +45,25 @@ class Plant:
     def __init__(self, fmu: str, values: Dict[str, float]):
         import tempfile
         from fmpy import extract, read_model_description
-        self.md = read_model_description(fmu)
-        self.dir = extract(fmu, tempfile.mkdtemp(prefix="cosim_rig_"))
+        self.fmu = None
+        try:
+            self.md = read_model_description(fmu)
+        except Exception as exc:  # noqa: BLE001 - fmpy raises plain exceptions on unreadable FMUs
+            raise ValueError(f"{fmu}: not a readable FMU: {' '.join(str(exc).split())}") from None
         self.vars = {v.name: v for v in self.md.modelVariables}
         self.values = dict(values)
         unknown = [k for k in self.values if k not in self.vars]
         if unknown:
             raise ValueError(f"{fmu} has no variable(s) {', '.join(unknown)}")
-        self.fmu = None
+        # extracted last, and removed again if that fails: an error path leaves no cosim_rig_* folder
+        self.dir = tempfile.mkdtemp(prefix="cosim_rig_")
+        try:
+            extract(fmu, self.dir)
+        except BaseException as exc:
+            self.remove_files()
+            if isinstance(exc, Exception):
+                raise ValueError(f"{fmu}: cannot be unzipped: {exc}") from None
+            raise
 
     def reset(self, inputs: List[str], outputs: List[str], t0: float) -> List[float]:
         from fmpy.fmi2 import FMU2Slave
@@ -100,8 +111,16 @@ def serve(fmu: str, host: str = "127.0.0.1", port: int = 50510, values: Optional
           drop_every: int = 0, pacing: bool = True, log=print) -> int:
     L = link_module()
     plant = Plant(fmu, {**WALKING_PLANT, **(values or {})})
-    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    sock.bind((host, port))
+    try:
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            sock.bind((host, port))
+        except BaseException:
+            sock.close()
+            raise
+    except BaseException:
+        plant.remove_files()          # a port in use, a bad address: no cosim_rig_* left behind
+        raise
     sock.settimeout(0.25)
     stop = []
     for s in (signal.SIGINT, signal.SIGTERM):

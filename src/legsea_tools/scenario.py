@@ -35,8 +35,9 @@ def report(df, csv_path: str, plots: bool = True, transient: float = 2.0, log=pr
     from . import analysis
     missing = analysis.missing_columns(df)
     if missing:
-        log(f"(no walking metrics or plots: the result is not a walking loop, it has no "
-            f"{', '.join(missing[:3])}{'...' if len(missing) > 3 else ''})")
+        # name every missing column: after --record the user can add exactly these
+        log(f"(no walking metrics, plots or burst check: they need the columns "
+            f"{', '.join(analysis.REQUIRED)}; this result has no {', '.join(missing)})")
         return {}
     m = analysis.metrics(df, transient)
     log("metrics:")
