@@ -5,7 +5,12 @@ co-simulation FMUs). A project adds its own commands (this project: ``build``,
 ``stability``, ``study``, ``bench``), a default system for ``run`` and hooks around a
 run (build the FMUs before, metrics and plots after) through the ``cosim.plugins``
 entry point group (:mod:`cosim.plugins`); this module imports nothing of any project.
-Flags are the keyword arguments of :func:`cosim.simulate`.
+Flags are the keyword arguments of :func:`cosim.simulate`. Two optional plugin hooks of
+``cosim run`` beyond :mod:`cosim.plugins`' list (issue 19, docs/reliability.md):
+``outputs(out, args) -> [paths]`` names the files the plugin writes after the run (checked
+before it like the output: not an input, not someone else's file), and
+``verdict(result, out, args, log) -> Optional[str]``, called after every successful run (also
+with --quiet), whose returned message fails the run (exit 1, sidecar status "failed").
 
 Exit codes, for every command:
   0    success
