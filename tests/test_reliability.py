@@ -865,7 +865,7 @@ def test_an_output_folder_deleted_mid_run_is_rescued_from_the_open_file(lab, tmp
     import shutil
     run = Run(tmp_path)
     sub = run.ws / "results" / "sub"
-    p = subprocess.Popen(run.cmd("run", lab["systems"]["walking"], "--stop", "6", "--out", "results/sub/x.csv",
+    p = subprocess.Popen(run.cmd("run", lab["systems"]["walking"], "--stop", "12", "--out", "results/sub/x.csv",
                                  "--no-plots"),
                          cwd=run.ws, env=run.env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     _wait_for_progress(p)
@@ -875,7 +875,7 @@ def test_an_output_folder_deleted_mid_run_is_rescued_from_the_open_file(lab, tmp
     saved = list(run.home.glob("cosim-rescued-*.csv"))
     assert len(saved) == 1 and f"the results were saved to {saved[0]} instead" in err, err
     side = json.loads(saved[0].with_suffix(".json").read_text())
-    assert side["status"] == "ok" and side["rows"] == side["steps"] + 1 == 6001
+    assert side["status"] == "ok" and side["rows"] == side["steps"] + 1 == 12001
     assert side["csv_sha256"] == hashlib.sha256(saved[0].read_bytes()).hexdigest()
-    assert len(saved[0].read_text().splitlines()) == 6002
+    assert len(saved[0].read_text().splitlines()) == 12002
     assert "Traceback" not in err and not sub.exists() and run.untouched()
