@@ -470,7 +470,7 @@ def _cmd_compare(a, plugins) -> int:
         mapping[k.strip()] = v.strip()
     if a.report:
         from .compare import check_report_dir
-        check_report_dir(a.report)         # before the comparison's work
+        check_report_dir(a.report, [a.test, a.reference, a.nominals_from])   # before the comparison's work
     nominals = nominals_from_fmus(a.nominals_from) if a.nominals_from else None
     c = compare_files(a.test, a.reference, mapping=mapping, tolerance=base,
                       per_signal=_parse_tol(a.signal_tols, base), signals=a.signals or None,

@@ -545,13 +545,19 @@ def format_table(c: Comparison) -> str:
     return "\n".join(lines)
 
 
-def check_report_dir(outdir: str) -> None:
+def check_report_dir(outdir: str, inputs: Sequence[str] = ()) -> None:
     """A report folder is a new name, an empty folder or an earlier report (it has index.html
     and summary.json): anything else (a file, a device such as /dev/full, a folder of other
-    files) is refused before the comparison, CompareError."""
+    files) is refused before the comparison, CompareError. ``inputs`` (the compared files,
+    the nominals' sidecar) must not lie in it: the report replaces the folder whole."""
     what = f"--report {outdir!r}"
     if not str(outdir).strip():
         raise CompareError("--report: the folder name is empty")
+    top = os.path.realpath(outdir)
+    for f in inputs:
+        if f and os.path.commonpath([top, os.path.realpath(f)]) == top:
+            raise CompareError(f"{what} holds {f!r}, an input of the comparison; the report replaces "
+                               "the folder whole: give another folder")
     if os.path.lexists(outdir) and not os.path.isdir(outdir):
         raise CompareError(f"{what} exists and is not a folder; give a new folder name")
     if os.path.isdir(outdir):

@@ -302,6 +302,8 @@ OTHER = [
      "--report '/dev/full' exists and is not a folder"),
     ("compare-report-into-other-files", ["compare", "{ref}", "{ref}", "--report", "results"], 2,
      "is a folder that is not an earlier report"),
+    ("compare-report-holds-the-input", ["compare", "rep/a.csv", "{ref}", "--report", "rep"], 2,
+     "--report 'rep' holds 'rep/a.csv', an input of the comparison"),
     # issue 19: /dev/null was "no such file"
     ("compare-dev-null", ["compare", "/dev/null", "{ref}"], 2, "/dev/null: empty file"),
     ("bench-repeats-0", ["bench", "--repeats", "0"], 2, "--repeats must be at least 1, got 0"),
@@ -324,6 +326,11 @@ def test_other_commands_follow_the_taxonomy(lab, tmp_path, name, args, code, tex
     subs["fmu_plant"] = str(lab["built"] / "LegSeaPlant.fmu")
     subs["ref"] = str(lab["ref"])
     subs["binary"], subs["listjson"] = str(lab["dir"] / "binary.csv"), str(lab["dir"] / "list.json")
+    if name == "compare-report-holds-the-input":      # an earlier report that holds the test file
+        (run.ws / "rep").mkdir()
+        for f in ("index.html", "summary.json"):
+            (run.ws / "rep" / f).write_text("{}")
+        (run.ws / "rep" / "a.csv").write_bytes(lab["ref"].read_bytes())
     p = run(*[a.format(**subs) for a in args])
     assert p.returncode == code, (p.stdout, p.stderr)
     assert "Traceback" not in p.stderr
