@@ -49,10 +49,64 @@ class _Usage(Exception):
 
 
 def _add_run_options(p: argparse.ArgumentParser) -> None:
+    from .driver import ALGORITHMS      # the registry, with every scheme registered
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="INST.VAR=VALUE",
                    help="set a parameter or input start value, e.g. --set plant.D=0.8 (repeatable)")
     p.add_argument("--allow-unconnected", action="store_true",
                    help="let inputs that are neither connected nor set keep their start values")
+    p.add_argument("--algorithm", choices=tuple(ALGORITHMS),
+                   help="master algorithm (default: the system's, else gauss-seidel; docs/cosim.md)")
+    p.add_argument("--algorithm-option", dest="algorithm_options", action="append", default=[],
+                   metavar="KEY=VALUE", help="an option of the algorithm, e.g. order=1, method=newton, "
+                   "tol=1e-9, refresh=true (repeatable; each algorithm's options in docs/cosim.md)")
+    p.add_argument("--implementation", dest="implementations", action="append", default=[],
+                   metavar="COMPONENT=KIND", help="run a component as ModelExchange (integrated by the "
+                   "master) or CoSimulation, whatever the system file says (repeatable)")
+
+
+def parse_algorithm_options(items) -> dict:
+    """['order=1', 'method=newton', 'refresh=true'] -> {'order': 1, 'method': 'newton', 'refresh': True}."""
+    from .errors import ConfigError
+    out, bad = {}, []
+    for it in items:
+        key, sep, value = it.partition("=")
+        key, value = key.strip(), value.strip()
+        if not sep or not key or not value:
+            bad.append(f"--algorithm-option {it!r}: expected KEY=VALUE")
+            continue
+        low = value.lower()
+        if low in ("true", "false"):
+            out[key] = low == "true"
+        elif low in ("none", "null"):
+            out[key] = None
+        else:
+            try:
+                out[key] = int(value)
+            except ValueError:
+                try:
+                    out[key] = float(value)
+                except ValueError:
+                    out[key] = value
+    if bad:
+        raise ConfigError(bad)
+    return out
+
+
+def _apply_implementations(spec, items) -> None:
+    """``--implementation plant=ModelExchange``: override the components' implementation."""
+    from .errors import ConfigError
+    names = {c.name: c for c in spec.components}
+    bad = []
+    for it in items:
+        comp, sep, kind = it.partition("=")
+        comp, kind = comp.strip(), kind.strip()
+        if not sep or comp not in names or kind not in ("ModelExchange", "CoSimulation"):
+            bad.append(f"--implementation {it!r}: expected COMPONENT=ModelExchange or COMPONENT=CoSimulation"
+                       + (f" (components: {', '.join(names)})" if sep and comp not in names else ""))
+            continue
+        names[comp].implementation = kind
+    if bad:
+        raise ConfigError(bad)
 
 
 def _parser(plugins: List[Any]) -> argparse.ArgumentParser:
@@ -70,7 +124,12 @@ def _parser(plugins: List[Any]) -> argparse.ArgumentParser:
     r.add_argument("--start", type=float, help="start time [s] (default: the .ssd's, else 0)")
     r.add_argument("--stop", type=float, help="stop time [s] (default: the .ssd's DefaultExperiment)")
     r.add_argument("--step", type=float, help="communication step size [s] (default: the .ssd's)")
-    r.add_argument("--algorithm", choices=("gauss-seidel", "jacobi"), help="master algorithm")
+    r.add_argument("--isolate", action="store_true",
+                   help="run every FMU in a worker process of its own: a crashing FMU fails the run "
+                        "(exit 1, the rows so far written) instead of killing it")
+    r.add_argument("--step-timeout", type=float, default=None, metavar="SECONDS",
+                   help="a call into an FMU that takes longer fails the run (exit 1, rows kept); "
+                        "implies --isolate")
     r.add_argument("--output-interval", type=float, help="recording interval [s], a multiple of --step")
     r.add_argument("--order", help="Gauss-Seidel stepping order, comma separated component names")
     r.add_argument("--out", help="CSV to write (default results/<system name>.csv); a .json sidecar "
@@ -195,6 +254,7 @@ def _cmd_run(a, plugins) -> int:
         if system is None:
             raise _Usage("no system given (and no installed plugin names a default one)")
     spec = _load_spec(str(system), plugins)
+    _apply_implementations(spec, a.implementations)
     for p in plugins:
         _hook(p, "check_run", a, spec)
     overrides = parse_overrides(a.overrides)
@@ -210,6 +270,8 @@ def _cmd_run(a, plugins) -> int:
     with Signals(_hard_abort) as signals:
         signals.cleanups.append(rec.abort)
         result = simulate(spec, start=a.start, stop=a.stop, step=a.step, algorithm=a.algorithm,
+                          algorithm_options=parse_algorithm_options(a.algorithm_options) or None,
+                          isolate=a.isolate, step_timeout=a.step_timeout,
                           output_interval=a.output_interval, overrides=overrides,
                           allow_unconnected=a.allow_unconnected,
                           order=[n.strip() for n in a.order.split(",")] if a.order else None,
@@ -375,9 +437,13 @@ def _add_metrics(side: str, metrics: dict) -> None:
 def _cmd_check(a, plugins) -> int:
     from .errors import ConfigError
     from .master import check_system, parse_overrides, probe, stepping_order
+    from .algorithms import make
     spec = _load_spec(a.system, plugins)
+    _apply_implementations(spec, a.implementations)
     overrides = parse_overrides(a.overrides)
-    cs = check_system(spec, overrides, a.allow_unconnected)
+    name = a.algorithm or spec.algorithm or "gauss-seidel"
+    alg = make(name, parse_algorithm_options(a.algorithm_options))
+    cs = check_system(spec, overrides, a.allow_unconnected, algorithm=alg)
     order = stepping_order(cs, spec.order)
     if not a.no_instantiate:
         problems = probe(spec, overrides, a.allow_unconnected)
@@ -385,8 +451,9 @@ def _cmd_check(a, plugins) -> int:
             raise ConfigError(problems, a.system)
     for w in cs.warnings:
         print(f"cosim: warning: {w}", file=sys.stderr)
-    print(f"{a.system}: OK: {len(spec.components)} components, {len(spec.connections)} connections; "
-          f"Gauss-Seidel order {', '.join(order)}")
+    loops = f"; {len(cs.loops)} algebraic loop{'s' if len(cs.loops) != 1 else ''}" if cs.loops else ""
+    print(f"{a.system}: OK for {name}: {len(spec.components)} components, {len(spec.connections)} connections"
+          f"{loops}; Gauss-Seidel order {', '.join(order)}")
     return 0
 
 

@@ -196,6 +196,10 @@ def _drive(sim, signals, own, recorder, rec, progress, pacer, out: _Outcome) -> 
         out.status, out.message, out.failed_in = Status.FAILED, str(exc), phase
         if phase != Phase.STEP:
             out.message = f"{phase.value} failed: {out.message}"
+        if isinstance(exc, RunAborted):
+            # the master's own failure (an iteration that diverges, a step below h_min, a
+            # real-time overrun): the run ran and failed, wherever it was (exit 1, not 2)
+            out.failed_in = Phase.STEP
         out.steps = sim.steps_done
     except OSError as exc:    # the recorder could not write, even to a fallback file
         out.status, out.failed_in = Status.FAILED, Phase.OUTPUT
