@@ -1,14 +1,26 @@
-"""Read an SSP 1.0 SystemStructureDescription (``.ssd``, or a zipped ``.ssp``).
+"""Read an SSP 1.0 or 2.0 SystemStructureDescription (``.ssd``, or a zipped ``.ssp``) as
+tools write it, flattened into the flat :class:`SystemSpec` the master runs.
 
-What is read: the components (FMU ``source`` paths, relative to the .ssd's
-folder, or to the root of a .ssp archive), their inline parameter bindings
-(ssv:Real/Integer/Boolean/String), the connections by variable name, the
-DefaultExperiment start/stop time, and this master's settings annotation
-(``type="org.cosim.master"``, or the older ``org.legsea.cosim``: stepSize, algorithm,
-order; else the step of
-libcosim's ``com.opensimulationplatform`` FixedStepAlgorithm). The file is first
-validated against the SSP 1.0 XML schema shipped with fmpy; every problem is
-reported with its line.
+What is read (docs/ssp.md has the details and the choices made):
+
+- SSP 1.0 and 2.0 (both use the ``http://ssp-standard.org/SSP1/...`` namespaces; the
+  ``version`` attribute tells them apart). Each SSD file is validated against the schema of
+  its version: SSP 1.0's as shipped with fmpy, SSP 2.0's from pyssp-standard when it is
+  installed (else one warning says the file was not schema-checked).
+- Components: FMUs (``application/x-fmu-sharedlibrary``; a ``source`` that is an unzipped
+  FMU folder is kept as the folder), CSV tables (``text/csv``: ``kind="table"``) and other
+  systems (``application/x-ssp-definition``: an ``.ssd`` or ``.ssp`` flattened under the
+  component's name), their ``implementation`` attribute.
+- Nested systems: a component ``c`` in sub-system ``S`` becomes ``S.c``; connections through
+  system connectors (any level, either direction, chains) become FMU-to-FMU connections with
+  the linear transformations and unit conversions along the chain composed.
+- Parameter bindings: inline ``ssv:ParameterSet`` and ``.ssv`` files, ``prefix``, parameter
+  mappings (inline and ``.ssm``, with linear transformations), at component and system
+  level, values of every FMI type; precedence as SSP 2.0 sect. ParameterBinding says.
+- Units from ``ssd:Units`` and the FMUs' UnitDefinitions (:mod:`cosim.ssp_units`).
+- DefaultExperiment start/stop, this master's settings annotation (``org.cosim.master``,
+  the older ``org.legsea.cosim``) and libcosim's FixedStepAlgorithm base step.
+- Everything else is named in one "ignored: ..." warning per file (``SystemSpec.warnings``).
 """
 from __future__ import annotations
 
@@ -18,17 +30,22 @@ import re
 import shutil
 import tempfile
 import weakref
-import zipfile
+from collections import Counter
 from dataclasses import dataclass, field
-from typing import Dict, List, Optional, Union
+from typing import Dict, List, Optional, Tuple, Union
 
 from .errors import ConfigError
+from . import ssp_files as files
+from . import ssp_units as units
 
 NS = {
     "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
     "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
     "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
+    "ssm": "http://ssp-standard.org/SSP1/SystemStructureParameterMapping",
+    "ssb": "http://ssp-standard.org/SSP1/SystemStructureSignalDictionary",
 }
+_PREFIX = {v: k for k, v in NS.items()}
 ANNOTATION_TYPE = "org.cosim.master"
 # read as well: the name this annotation had when the master lived inside one project
 LEGACY_ANNOTATION_TYPES = ("org.legsea.cosim",)
@@ -37,13 +54,20 @@ OSP_ANNOTATION_TYPE = "com.opensimulationplatform"
 OSP_NS = "http://opensimulationplatform.com/SSP/OSPAnnotations"
 Value = Union[float, int, bool, str]
 
+FMU_TYPE = "application/x-fmu-sharedlibrary"
+SSP_TYPES = ("application/x-ssp-definition", "application/x-ssp-package")
+CSV_TYPE = "text/csv"
+IMPLEMENTATIONS = ("any", "CoSimulation", "ModelExchange", "ScheduledExecution")
+
 
 @dataclass
 class ComponentSpec:
     name: str
-    source: str                       # absolute path of the FMU file
+    source: str                       # absolute path of the FMU file (or folder, or CSV table)
     parameters: Dict[str, Value] = field(default_factory=dict)
     line: Optional[int] = None
+    implementation: Optional[str] = None   # "CoSimulation", "ModelExchange", ... or None: the master decides
+    kind: str = "fmu"                 # "fmu" or "table" (a CsvTable whose outputs are its columns)
 
 
 @dataclass
@@ -53,7 +77,7 @@ class ConnectionSpec:
     end_element: str
     end_connector: str
     line: Optional[int] = None
-    factor: float = 1.0          # ssd:LinearTransformation: end = factor * start + offset
+    factor: float = 1.0          # end = factor * start + offset (transformations and unit conversions)
     offset: float = 0.0
 
     def __str__(self) -> str:
@@ -72,6 +96,7 @@ class SystemSpec:
     algorithm: Optional[str] = None
     order: Optional[List[str]] = None
     single_fmu: bool = False     # a bare .fmu run as a one-component system (inputs keep start values)
+    warnings: List[str] = field(default_factory=list)   # what the reader tolerated (ignored elements, ...)
 
     def component(self, name: str) -> ComponentSpec:
         for c in self.components:
@@ -80,34 +105,39 @@ class SystemSpec:
         raise KeyError(name)
 
 
+# ----------------------------------------------------------------------------- helpers
+
 def _schema_problems(root, where: str) -> List[str]:
-    from lxml import etree
+    """Validate against the SSP 1.0 schema shipped with fmpy (kept for callers of old)."""
+    return _validate(root, where, _ssp1_schema_path())
+
+
+def _ssp1_schema_path() -> str:
     import fmpy.ssp.ssd as fssd
-    xsd = os.path.join(os.path.dirname(fssd.__file__), "schema", "SystemStructureDescription.xsd")
-    schema = etree.XMLSchema(file=xsd)
+    return os.path.join(os.path.dirname(fssd.__file__), "schema", "SystemStructureDescription.xsd")
+
+
+def _ssp2_schema_path() -> Optional[str]:
+    try:
+        import pyssp_standard
+    except ImportError:
+        return None
+    p = os.path.join(os.path.dirname(pyssp_standard.__file__), "resources", "ssp2",
+                     "SystemStructureDescription.xsd")
+    return p if os.path.isfile(p) else None
+
+
+_SCHEMAS: Dict[str, object] = {}
+
+
+def _validate(root, where: str, xsd: str) -> List[str]:
+    from lxml import etree
+    schema = _SCHEMAS.get(xsd)
+    if schema is None:
+        schema = _SCHEMAS[xsd] = etree.XMLSchema(file=xsd)
     if schema.validate(root):
         return []
     return [f"{where}:{e.line}: {e.message}" for e in schema.error_log]
-
-
-def _value(elem, where: str, problems: List[str]) -> Optional[Value]:
-    for tag, conv in (("Real", float), ("Integer", int), ("Boolean", None), ("String", str)):
-        v = elem.find(f"ssv:{tag}", NS)
-        if v is None:
-            continue
-        raw = v.get("value")
-        try:
-            if tag == "Boolean":
-                if raw not in ("true", "false", "1", "0"):
-                    raise ValueError
-                return raw in ("true", "1")
-            return conv(raw)
-        except (TypeError, ValueError):
-            problems.append(f"{where}:{v.sourceline}: parameter {elem.get('name')!r}: "
-                            f"{raw!r} is not a valid {tag}")
-            return None
-    problems.append(f"{where}:{elem.sourceline}: parameter {elem.get('name')!r} has no value")
-    return None
 
 
 def _float_attr(elem, name: str, where: str, problems: List[str]) -> Optional[float]:
@@ -125,21 +155,847 @@ def _float_attr(elem, name: str, where: str, problems: List[str]) -> Optional[fl
     return v
 
 
-def load_system(path: str) -> SystemSpec:
-    """Parse and schema-validate ``path`` (.ssd or .ssp); raise ConfigError listing every problem.
+def _q(elem) -> str:
+    """'ssd:Connector' for an element of a known namespace, else its Clark name."""
+    tag = elem.tag if isinstance(elem.tag, str) else ""
+    if tag.startswith("{"):
+        ns, _, local = tag[1:].partition("}")
+        return f"{_PREFIX[ns]}:{local}" if ns in _PREFIX else local
+    return tag
 
-    A .ssp is unzipped into a temporary folder that lives as long as the returned spec
-    (removed when it is garbage collected, at interpreter exit at the latest, and at once
-    when loading fails)."""
+
+# elements this reader understands; everything else in a file is named in its "ignored" warning
+_UNDERSTOOD = {
+    "ssd:SystemStructureDescription", "ssd:System", "ssd:Elements", "ssd:Component",
+    "ssd:Connectors", "ssd:Connector", "ssd:ParameterBindings", "ssd:ParameterBinding",
+    "ssd:ParameterValues", "ssd:ParameterMapping", "ssd:Connections", "ssd:Connection",
+    "ssd:Units", "ssd:DefaultExperiment", "ssd:Annotations", "ssc:Annotation",
+    "ssc:Unit", "ssc:BaseUnit", "ssc:LinearTransformation",
+    "ssv:ParameterSet", "ssv:Parameters", "ssv:Parameter", "ssv:Units",
+    "ssm:ParameterMapping", "ssm:MappingEntry", "ssm:Units",
+}
+_TYPE_TAGS = ("Real", "Float64", "Float32", "Integer", "Int8", "UInt8", "Int16", "UInt16",
+              "Int32", "UInt32", "Int64", "UInt64", "Boolean", "String", "Enumeration", "Binary")
+_UNDERSTOOD |= {f"ssc:{t}" for t in _TYPE_TAGS} | {f"ssv:{t}" for t in _TYPE_TAGS}
+_OUR_ANNOTATIONS = (ANNOTATION_TYPE, OSP_ANNOTATION_TYPE) + LEGACY_ANNOTATION_TYPES
+
+
+def _ignored_elements(root) -> Counter:
+    """What a file holds that this reader does not use, by name (annotations by type)."""
+    out: Counter = Counter()
+
+    def walk(e):
+        for c in e:
+            if not isinstance(c.tag, str):
+                continue                       # comments, processing instructions
+            q = _q(c)
+            if q == "ssc:Annotation":
+                if c.get("type") not in _OUR_ANNOTATIONS:
+                    out[f"annotation {c.get('type')!r}"] += 1
+                continue
+            if q not in _UNDERSTOOD:
+                out[q] += 1
+                continue
+            walk(c)
+    walk(root)
+    return out
+
+
+def _ignored_line(where: str, counts: Counter, extra: Optional[List[str]] = None) -> Optional[str]:
+    items = [f"{k} ({n})" if n > 1 else k for k, n in sorted(counts.items())] + list(extra or [])
+    if not items:
+        return None
+    return f"{where}: ignored: " + ", ".join(items)
+
+
+# ----------------------------------------------------------------------------- values
+
+_INT_TAGS = ("Integer", "Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32", "Int64", "UInt64")
+_REAL_TAGS = ("Real", "Float64", "Float32")
+
+
+@dataclass
+class _PV:
+    """One parameter value from a binding: the name as the binding's level sees it."""
+    name: str
+    value: Value
+    type: str                     # Real, Integer, Boolean, String, Enumeration
+    unit: Optional[str]
+    units: Dict[str, units.Unit]  # the unit definitions of the file that holds it
+    where: str
+    strict: bool                  # inline: an unknown name is an error; from a file: ignored
+    transform: Optional[Tuple[float, float]] = None
+
+
+def _value(elem, where: str, problems: List[str]) -> Optional[Tuple[str, Value, Optional[str]]]:
+    """(type, value, unit) of an ssv:Parameter; None (and a problem) if it has none."""
+    for child in elem:
+        if not isinstance(child.tag, str):
+            continue
+        q = _q(child)
+        if not q.startswith("ssv:"):
+            continue
+        tag = q[4:]
+        raw = child.get("value")
+        try:
+            if tag in _REAL_TAGS:
+                v = float(raw)
+                if not math.isfinite(v):
+                    raise ValueError
+                return "Real", v, child.get("unit")
+            if tag in _INT_TAGS:
+                return "Integer", int(raw), None
+            if tag == "Boolean":
+                if raw not in ("true", "false", "1", "0"):
+                    raise ValueError
+                return "Boolean", raw in ("true", "1"), None
+            if tag == "String":
+                if raw is None:
+                    raise ValueError
+                return "String", raw, None
+            if tag == "Enumeration":
+                if raw is None:
+                    raise ValueError
+                return "Enumeration", raw, None
+            if tag == "Binary":
+                return None   # reported by the caller as ignored
+        except (TypeError, ValueError):
+            problems.append(f"{where}:{child.sourceline}: parameter {elem.get('name')!r}: "
+                            f"{raw!r} is not a valid {tag}")
+            return None
+    problems.append(f"{where}:{elem.sourceline}: parameter {elem.get('name')!r} has no value")
+    return None
+
+
+# ----------------------------------------------------------------------------- the tree
+
+@dataclass
+class _Conn:
+    kind: Optional[str]
+    type: Optional[str]
+    unit: Optional[str]
+
+
+@dataclass
+class _Node:
+    name: str
+    where: str
+    line: Optional[int]
+    kind: str                              # "system", "fmu" or "table"
+    units: Dict[str, units.Unit]           # unit definitions of the SSD file that declares it
+    connectors: Dict[str, _Conn] = field(default_factory=dict)
+    bindings: List[_PV] = field(default_factory=list)
+    elements: List["_Node"] = field(default_factory=list)
+    connections: List[dict] = field(default_factory=list)
+    source: Optional[str] = None
+    implementation: Optional[str] = None
+    md: object = None
+    vars: Optional[Dict[str, object]] = None
+    table_names: Optional[List[str]] = None
+
+    def child(self, name: str) -> Optional["_Node"]:
+        for e in self.elements:
+            if e.name == name:
+                return e
+        return None
+
+
+class _Loc:
+    """Where an SSD file lives: on disk, or as an entry of an opened archive."""
+
+    def __init__(self, where: str, path: Optional[str] = None, archive=None, member: str = ""):
+        self.where, self.path, self.archive, self.member = where, path, archive, member
+
+    def resolve(self, source: Optional[str], what: str) -> Tuple[str, str]:
+        kind, p, fragment = files.split_source(source, what)
+        if kind == "file":
+            return os.path.normpath(p), fragment
+        if self.archive is not None:
+            return files.resolve_in_archive(self.archive, self.member, p, what, source), fragment
+        base = os.path.dirname(os.path.abspath(self.path))
+        return os.path.normpath(os.path.join(base, *p.split("/"))), fragment
+
+
+class _Loader:
+    def __init__(self, max_bytes: Optional[int]):
+        self.problems: List[str] = []
+        self.warnings: List[str] = []
+        self.max_bytes = files.max_bytes_setting(max_bytes)
+        self.tmp: Optional[str] = None
+        self.archives: list = []
+        self.md_cache: Dict[str, object] = {}
+        self.stack: List[str] = []
+        self.edges: List[dict] = []
+        self.ends: Dict[tuple, Tuple[Optional[str], Dict[str, units.Unit]]] = {}
+        self.kinds: Dict[tuple, Optional[str]] = {}
+        self.dotted = False
+
+    def tmpdir(self) -> str:
+        if self.tmp is None:
+            self.tmp = tempfile.mkdtemp(prefix="cosim_ssp_")
+        return self.tmp
+
+    def close(self):
+        for a in self.archives:
+            a.close()
+
+    # ------------------------------------------------------------------ files
+    def open_ssd(self, path: str, where: str, fragment: str = ""):
+        """-> (root element, _Loc) of an .ssd file or of the SSD inside an .ssp."""
+        from lxml import etree
+        if os.path.isdir(path):
+            raise ConfigError([f"{where} is a folder, not an SSD file or SSP archive"])
+        if not os.path.exists(path):
+            raise ConfigError([f"system file {where!r} does not exist"])
+        is_zip = files.zipfile.is_zipfile(path)
+        if path.lower().endswith(".ssp") and not is_zip:
+            raise ConfigError([f"{where} is not an SSP archive (zip)"])
+        if is_zip:
+            arch = files.Archive(path, where, self.tmpdir(), self.max_bytes)
+            self.archives.append(arch)
+            member = fragment or "SystemStructure.ssd"
+            if member not in arch.infos:
+                raise ConfigError([f"{where}: the archive has no {member}"])
+            ssd_path = arch.extract(member)
+            loc = _Loc(f"{where}!{member}", ssd_path, arch, member)
+        else:
+            ssd_path = path
+            loc = _Loc(where, path)
+        try:
+            # no network, no entity expansion: XXE and billion-laughs files are refused
+            parser = etree.XMLParser(resolve_entities=False, no_network=True, huge_tree=False)
+            tree = etree.parse(ssd_path, parser)
+        except etree.XMLSyntaxError as exc:
+            raise ConfigError([f"{loc.where}: not well-formed XML: {exc}"]) from None
+        except OSError as exc:
+            raise ConfigError([f"{loc.where}: cannot be read: {exc}"]) from None
+        root = tree.getroot()
+        if _q(root) != "ssd:SystemStructureDescription":
+            raise ConfigError([f"{loc.where}: the root element is {root.tag!r}, expected "
+                               "ssd:SystemStructureDescription (namespace "
+                               f"{NS['ssd']})"])
+        version = (root.get("version") or "").strip()
+        if version.startswith("2."):
+            xsd = _ssp2_schema_path()
+            if xsd is None:
+                self.warnings.append(f"{loc.where}: SSP {version} file not schema-checked "
+                                     "(no SSP 2.0 schema installed: pip install pyssp-standard)")
+            else:
+                problems = _validate(root, loc.where, xsd)
+                if problems:
+                    raise ConfigError(problems, "the system file does not follow the SSP 2.0 schema")
+        else:
+            problems = _validate(root, loc.where, _ssp1_schema_path())
+            if problems:
+                raise ConfigError(problems, "the system file does not follow the SSP 1.0 schema")
+        line = _ignored_line(loc.where, _ignored_elements(root))
+        if line:
+            self.warnings.append(line)
+        return root, loc
+
+    def read_xml(self, path: str, where: str, expect: str):
+        from lxml import etree
+        if not os.path.isfile(path):
+            raise ConfigError([f"{where} does not exist"])
+        try:
+            parser = etree.XMLParser(resolve_entities=False, no_network=True)
+            root = etree.parse(path, parser).getroot()
+        except etree.XMLSyntaxError as exc:
+            raise ConfigError([f"{where}: not well-formed XML: {exc}"]) from None
+        if _q(root) != expect:
+            raise ConfigError([f"{where}: the root element is {root.tag!r}, expected {expect}"])
+        line = _ignored_line(where, _ignored_elements_in(root))
+        if line:
+            self.warnings.append(line)
+        return root
+
+    def model(self, path: str):
+        if path in self.md_cache:
+            return self.md_cache[path]
+        md = None
+        if os.path.isfile(path) or os.path.isfile(os.path.join(path, "modelDescription.xml")):
+            try:
+                from fmpy import read_model_description
+                md = read_model_description(path, validate=False)
+            except Exception:   # the master reports unreadable FMUs with their reason
+                md = None
+        self.md_cache[path] = md
+        return md
+
+
+def _ignored_elements_in(root) -> Counter:
+    c = _ignored_elements(root)
+    return c
+
+
+# ----------------------------------------------------------------------------- parsing
+
+def _connectors(elem, where: str) -> Dict[str, _Conn]:
+    out: Dict[str, _Conn] = {}
+    for c in elem.findall("ssd:Connectors/ssd:Connector", NS):
+        typ = unit = None
+        for t in c:
+            q = _q(t)
+            if q.startswith("ssc:") and q[4:] in _TYPE_TAGS:
+                typ, unit = q[4:], t.get("unit")
+        out[c.get("name")] = _Conn(c.get("kind"), typ, unit)
+    return out
+
+
+def _parse_parameter_set(ld: _Loader, pset, where: str, strict: bool, prefix: str,
+                         mapping: Optional[dict]) -> List[_PV]:
+    try:
+        pu = units.units_from_xml(pset.find("ssv:Units", NS), NS)
+    except ValueError as exc:
+        ld.problems.append(f"{where}: bad unit definition: {exc}")
+        pu = {}
+    out: List[_PV] = []
+    binary = 0
+    for p in pset.findall("ssv:Parameters/ssv:Parameter", NS):
+        if p.find("ssv:Binary", NS) is not None:
+            binary += 1
+            continue
+        tv = _value(p, where, ld.problems)
+        if tv is None:
+            continue
+        typ, v, unit = tv
+        name = prefix + (p.get("name") or "")
+        targets = mapping.get(name) if mapping else None
+        if targets is None:
+            out.append(_PV(name, v, typ, unit, pu, where, strict))
+        else:
+            for target, tr in targets:
+                out.append(_PV(target, v, typ, unit, pu, where, strict, tr))
+    if binary:
+        ld.warnings.append(f"{where}: ignored: {binary} Binary parameter value(s) (not supported)")
+    return out
+
+
+def _parse_mapping(ld: _Loader, pm, where: str) -> dict:
+    """ssm:ParameterMapping -> {source name: [(target, (factor, offset) or None)]}."""
+    out: Dict[str, list] = {}
+    empty = 0
+    other = Counter()
+    for e in pm.findall("ssm:MappingEntry", NS):
+        src, tgt = e.get("source"), e.get("target")
+        if not src:
+            empty += 1
+            continue
+        if not tgt:
+            ld.problems.append(f"{where}:{e.sourceline}: mapping entry {src!r} has no target")
+            continue
+        tr = None
+        lt = e.find("ssc:LinearTransformation", NS)
+        if lt is not None:
+            f = _float_attr(lt, "factor", where, ld.problems)
+            o = _float_attr(lt, "offset", where, ld.problems)
+            tr = (1.0 if f is None else f, 0.0 if o is None else o)
+        for t in e:
+            q = _q(t)
+            if q.startswith("ssc:") and q.endswith("MappingTransformation"):
+                other[q] += 1
+        out.setdefault(src, []).append((tgt, tr))
+    extra = []
+    if empty:
+        extra.append(f"{empty} mapping entries with an empty source (they map nothing)")
+    if other:
+        extra.append(", ".join(f"{k} ({n})" for k, n in other.items()) + " (not supported; "
+                     "those entries map the name only)")
+    if extra:
+        ld.warnings.append(f"{where}: ignored: " + "; ".join(extra))
+    return out
+
+
+def _parse_bindings(ld: _Loader, elem, loc: _Loc, owner: str) -> List[_PV]:
+    out: List[_PV] = []
+    for b in elem.findall("ssd:ParameterBindings/ssd:ParameterBinding", NS):
+        btype = b.get("type", "application/x-ssp-parameter-set")
+        if btype != "application/x-ssp-parameter-set":
+            ld.warnings.append(f"{loc.where}:{b.sourceline}: ignored: a parameter binding of "
+                               f"{owner} of type {btype!r} (only SSV parameter sets are read)")
+            continue
+        prefix = b.get("prefix") or ""
+        mapping = None
+        pm = b.find("ssd:ParameterMapping", NS)
+        if pm is not None:
+            if pm.get("source"):
+                path, _ = loc.resolve(pm.get("source"), f"parameter mapping of {owner}")
+                mwhere = f"{loc.where} -> {pm.get('source')}"
+                mroot = ld.read_xml(path, mwhere, "ssm:ParameterMapping")
+                mapping = _parse_mapping(ld, mroot, mwhere)
+            else:
+                inline = pm.find("ssm:ParameterMapping", NS)
+                if inline is not None:
+                    mapping = _parse_mapping(ld, inline, loc.where)
+        if b.get("source"):
+            path, _ = loc.resolve(b.get("source"), f"parameter binding of {owner}")
+            vwhere = f"{loc.where} -> {b.get('source')}"
+            pset = ld.read_xml(path, vwhere, "ssv:ParameterSet")
+            out += _parse_parameter_set(ld, pset, vwhere, False, prefix, mapping)
+        else:
+            pset = b.find("ssd:ParameterValues/ssv:ParameterSet", NS)
+            if pset is not None:
+                out += _parse_parameter_set(ld, pset, loc.where, True, prefix, mapping)
+    return out
+
+
+def _connections(ld: _Loader, system, where: str) -> List[dict]:
+    out = []
+    for e in system.findall("ssd:Connections/ssd:Connection", NS):
+        d = dict(a_el=e.get("startElement") or None, a_c=e.get("startConnector"),
+                 b_el=e.get("endElement") or None, b_c=e.get("endConnector"), line=e.sourceline,
+                 where=where, f=1.0, o=0.0,
+                 suppress=(e.get("suppressUnitConversion") or "false").strip() in ("true", "1"))
+        lt = e.find("ssc:LinearTransformation", NS)
+        if lt is not None:
+            f = _float_attr(lt, "factor", where, ld.problems)
+            o = _float_attr(lt, "offset", where, ld.problems)
+            d["f"] = 1.0 if f is None else f
+            d["o"] = 0.0 if o is None else o
+        for other in ("ssc:BooleanMappingTransformation", "ssc:IntegerMappingTransformation",
+                      "ssc:EnumerationMappingTransformation"):
+            if e.find(other, NS) is not None:
+                ld.problems.append(f"{where}:{e.sourceline}: {other.split(':')[1]} is not "
+                                   "supported (only LinearTransformation)")
+        out.append(d)
+    return out
+
+
+def _parse_system(ld: _Loader, system, loc: _Loc, file_units) -> _Node:
+    node = _Node(system.get("name"), loc.where, system.sourceline, "system", file_units,
+                 connectors=_connectors(system, loc.where))
+    node.bindings = _parse_bindings(ld, system, loc, f"system {node.name!r}")
+    seen = set()
+    for el in system.findall("ssd:Elements/*", NS):
+        q = _q(el)
+        if q == "ssd:System":
+            child = _parse_system(ld, el, loc, file_units)
+        elif q == "ssd:Component":
+            child = _parse_component(ld, el, loc, file_units)
+        else:
+            continue   # ssd:SignalDictionaryReference etc.: named in the file's "ignored" line
+        if child is None:
+            continue
+        if child.name in seen:
+            ld.problems.append(f"{loc.where}:{el.sourceline}: element name {child.name!r} is used "
+                               f"twice in system {node.name!r}")
+        seen.add(child.name)
+        node.elements.append(child)
+    node.connections = _connections(ld, system, loc.where)
+    return node
+
+
+def _parse_component(ld: _Loader, c, loc: _Loc, file_units) -> Optional[_Node]:
+    name = c.get("name")
+    what = f"{loc.where}:{c.sourceline}: component {name!r}"
+    source = c.get("source")
+    ctype = c.get("type")
+    try:
+        path, fragment = loc.resolve(source, what)
+    except ConfigError as exc:
+        ld.problems.extend(exc.problems)
+        return None
+    low = (source or "").lower().split("#")[0]
+    if ctype is None:
+        ctype = (CSV_TYPE if low.endswith(".csv") else
+                 SSP_TYPES[0] if low.endswith((".ssd", ".ssp")) else FMU_TYPE)
+    impl = c.get("implementation")
+    if impl is not None and impl not in IMPLEMENTATIONS:
+        ld.problems.append(f"{what}: implementation={impl!r}, expected one of "
+                           f"{', '.join(IMPLEMENTATIONS)}")
+    impl = None if impl in (None, "any") else impl
+    bindings = _parse_bindings(ld, c, loc, f"component {name!r}")
+    connectors = _connectors(c, loc.where)
+    if ctype in SSP_TYPES:
+        key = os.path.abspath(path) + "#" + fragment
+        if key in ld.stack:
+            ld.problems.append(f"{what}: {source!r} includes itself (through "
+                               f"{' -> '.join(ld.stack)})")
+            return None
+        ld.stack.append(key)
+        try:
+            root, sub = ld.open_ssd(path, f"{loc.where} -> {source}", fragment)
+            node = _parse_system(ld, root.find("ssd:System", NS), sub, _file_units(ld, root, sub))
+        except ConfigError as exc:
+            ld.problems.extend(exc.problems)
+            return None
+        finally:
+            ld.stack.pop()
+        node.name = name
+        node.line = c.sourceline
+        # SSP 2.0: bindings of a referencing component act as if they were the last bindings
+        # of the referenced top-level system (so they take priority over its own)
+        node.bindings += bindings
+        for k, v in connectors.items():
+            node.connectors.setdefault(k, v)
+        return node
+    if ctype == CSV_TYPE:
+        node = _Node(name, loc.where, c.sourceline, "table", file_units, connectors=connectors,
+                     source=path, implementation=impl)
+        from .table import CsvTable
+        try:
+            node.table_names = CsvTable(path).names
+        except ConfigError as exc:
+            ld.problems.extend(f"{what}: {p}" for p in exc.problems)
+            return None
+        if bindings:
+            ld.warnings.append(f"{what}: ignored: {len(bindings)} parameter value(s) bound to a "
+                               "CSV table")
+        return node
+    if ctype != FMU_TYPE:
+        ld.problems.append(f"{what} has type {ctype!r}; supported: {FMU_TYPE}, {CSV_TYPE}, "
+                           f"{SSP_TYPES[0]}")
+        return None
+    node = _Node(name, loc.where, c.sourceline, "fmu", file_units, connectors=connectors,
+                 source=path, implementation=impl, bindings=bindings)
+    node.md = ld.model(path)
+    if node.md is not None:
+        node.vars = {v.name: v for v in node.md.modelVariables}
+        try:
+            node.units = {**units.units_from_model_description(node.md), **file_units}
+        except (TypeError, ValueError):
+            pass
+    return node
+
+
+def _file_units(ld: _Loader, root, loc: _Loc) -> Dict[str, units.Unit]:
+    try:
+        return units.units_from_xml(root.find("ssd:Units", NS), NS)
+    except ValueError as exc:
+        ld.problems.append(f"{loc.where}: bad unit definition: {exc}")
+        return {}
+
+
+# ----------------------------------------------------------------------------- flattening
+
+@dataclass
+class _Leaf:
+    spec: ComponentSpec
+    node: _Node
+
+
+def _settable(var) -> bool:
+    return var.causality in ("parameter", "input") and var.variability != "constant"
+
+
+def _typed(ld: _Loader, pv: _PV, leaf: _Leaf, var_name: str) -> Optional[Value]:
+    """The value of ``pv`` for variable ``var_name`` of ``leaf``: unit conversion, then the
+    mapping's linear transformation (SSP: "the value of source is already converted to the
+    target unit"), Enumeration literals to their integer."""
+    v = pv.value
+    var = (leaf.node.vars or {}).get(var_name)
+    if pv.type == "Enumeration" and isinstance(v, str):
+        items = getattr(getattr(var, "declaredType", None), "items", None) or []
+        for it in items:
+            if it.name == v:
+                return int(it.value)
+        try:
+            return int(v)
+        except ValueError:
+            if var is not None:
+                ld.problems.append(f"{pv.where}: parameter {pv.name!r}: {v!r} is not an item of "
+                                   f"the enumeration of {leaf.spec.name}.{var_name}")
+                return None
+            return v
+    if pv.type == "Real":
+        vu = units.variable_unit(var)
+        if pv.unit and vu and pv.unit != vu:
+            a = pv.units.get(pv.unit) or leaf.node.units.get(pv.unit)
+            b = leaf.node.units.get(vu)
+            if a is not None and b is not None:
+                try:
+                    f, o = units.conversion(a, b)
+                    v = f * v + o
+                except units.UnitMismatch as exc:
+                    ld.problems.append(f"{pv.where}: parameter {pv.name!r} for "
+                                       f"{leaf.spec.name}.{var_name}: units {exc}")
+                    return None
+        if pv.transform is not None:
+            v = pv.transform[0] * v + pv.transform[1]
+    elif pv.transform is not None and pv.transform != (1.0, 0.0):
+        ld.problems.append(f"{pv.where}: parameter {pv.name!r}: a linear transformation applies "
+                           f"to Real values only, not to {pv.type}")
+        return None
+    return v
+
+
+def _apply(ld: _Loader, bindings: List[_PV], leaves: Dict[str, _Leaf], level: str):
+    """Apply one level's bindings (in order: later ones win) to the leaves below it, keyed
+    by their names relative to that level."""
+    unmatched: Dict[str, List[str]] = {}
+    names = sorted(leaves, key=len, reverse=True)
+    for pv in bindings:
+        target = var = None
+        if len(leaves) == 1 and level == "component":
+            target, var = next(iter(leaves)), pv.name
+        else:
+            for rel in names:
+                if pv.name.startswith(rel + "."):
+                    target, var = rel, pv.name[len(rel) + 1:]
+                    break
+        if target is None:
+            unmatched.setdefault(pv.where, []).append(pv.name)
+            continue
+        leaf = leaves[target]
+        if leaf.spec.kind != "fmu":
+            unmatched.setdefault(pv.where, []).append(pv.name)
+            continue
+        if not pv.strict and leaf.node.vars is not None:
+            v = leaf.node.vars.get(var)
+            if v is None or not _settable(v):
+                unmatched.setdefault(pv.where, []).append(pv.name)
+                continue
+        value = _typed(ld, pv, leaf, var)
+        if value is not None:
+            leaf.spec.parameters[var] = value
+    for where, ns in unmatched.items():
+        eg = ", ".join(ns[:3]) + (", ..." if len(ns) > 3 else "")
+        ld.warnings.append(f"{where}: {len(ns)} parameter value(s) match no settable variable "
+                           f"and are ignored (as SSP says): {eg}")
+
+
+def _flatten(ld: _Loader, node: _Node, prefix: str, out: List[_Leaf]) -> Dict[str, _Leaf]:
+    """Leaves under ``node`` keyed by their names relative to it; appends them to ``out`` in
+    order; applies bindings bottom-up so that higher levels take precedence."""
+    here: Dict[str, _Leaf] = {}
+    for el in node.elements:
+        full = prefix + el.name
+        if el.kind == "system":
+            for rel, leaf in _flatten(ld, el, full + ".", out).items():
+                here[f"{el.name}.{rel}"] = leaf
+            continue
+        spec = ComponentSpec(full, el.source, {}, el.line, el.implementation,
+                             "table" if el.kind == "table" else "fmu")
+        leaf = _Leaf(spec, el)
+        out.append(leaf)
+        here[el.name] = leaf
+        _apply(ld, el.bindings, {el.name: leaf}, "component")
+    _apply(ld, node.bindings, here, "system")
+    _collect_edges(ld, node, prefix)
+    return here
+
+
+def _endpoint(ld: _Loader, node: _Node, prefix: str, elem: Optional[str], conn: str, where: str,
+              line) -> Optional[tuple]:
+    syspath = prefix[:-1]
+    if elem is None:
+        c = node.connectors.get(conn)
+        key = ("S", syspath, conn)
+        ld.ends.setdefault(key, (c.unit if c else None, node.units))
+        return key
+    target = node.child(elem)
+    path_prefix = prefix
+    if target is None and "." in elem:
+        # an extension: 'Sub.comp' addresses a component inside a sub-system directly
+        # (what OMSimulator's API does with CRef('root', 'Sub', 'comp'))
+        parts = elem.split(".")
+        cur, pp = node, prefix
+        for i, part in enumerate(parts):
+            nxt = cur.child(part)
+            if nxt is None:
+                cur = None
+                break
+            if i < len(parts) - 1:
+                if nxt.kind != "system":
+                    cur = None
+                    break
+                pp = pp + part + "."
+            cur = nxt
+        if cur is not None:
+            target, path_prefix = cur, pp
+            ld.dotted = True
+    if target is None:
+        ld.problems.append(f"{where}:{line}: connection {elem}.{conn}: no element named "
+                           f"{elem!r} in system {node.name!r}")
+        return None
+    full = path_prefix + target.name
+    c = target.connectors.get(conn)
+    if target.kind == "system":
+        key = ("S", full, conn)
+        ld.ends.setdefault(key, (c.unit if c else None, target.units))
+        return key
+    key = ("L", full, conn)
+    unit = c.unit if c and c.unit else None
+    kind_ = c.kind if c else None
+    if target.kind == "table":
+        if target.table_names is not None and conn not in target.table_names:
+            ld.problems.append(f"{where}:{line}: CSV table {full!r} has no column {conn!r} "
+                               f"(it has {', '.join(target.table_names)})")
+            return None
+        kind_ = "output"
+    elif target.vars is not None:
+        v = target.vars.get(conn)
+        if v is not None:
+            kind_ = v.causality
+            unit = unit or units.variable_unit(v)
+    ld.ends.setdefault(key, (unit, target.units))
+    ld.kinds[key] = kind_
+    return key
+
+
+def _collect_edges(ld: _Loader, node: _Node, prefix: str):
+    for d in node.connections:
+        a = _endpoint(ld, node, prefix, d["a_el"], d["a_c"], d["where"], d["line"])
+        b = _endpoint(ld, node, prefix, d["b_el"], d["b_c"], d["where"], d["line"])
+        if a is None or b is None:
+            continue
+        ld.edges.append({**d, "a": a, "b": b})
+
+
+def _name(key) -> str:
+    return f"{key[1]}.{key[2]}" if key[1] else key[2]
+
+
+def _unit_step(ld: _Loader, cur: Optional[Tuple[str, dict]], key, suppress: bool, label: str):
+    """Conversion from the unit the value is in (``cur``) to the unit of ``key``:
+    -> ((factor, offset), new current unit)."""
+    unit, defs = ld.ends.get(key, (None, {}))
+    if unit is None:
+        return (1.0, 0.0), cur                 # a connector without a unit passes the value on
+    if suppress or cur is None or cur[0] == unit:
+        return (1.0, 0.0), (unit, defs)
+    a = cur[1].get(cur[0])
+    b = defs.get(unit)
+    if a is None or b is None:
+        missing = cur[0] if a is None else unit
+        ld.warnings.append(f"connection {label}: unit {missing!r} is not defined (in the SSD's "
+                           "or the FMU's unit definitions); no unit conversion")
+        return (1.0, 0.0), (unit, defs)
+    try:
+        return units.conversion(a, b), (unit, defs)
+    except units.UnitMismatch as exc:
+        ld.problems.append(f"connection {label}: units {exc}, and the connection has no "
+                           "transformation that says how to convert")
+        return (1.0, 0.0), (unit, defs)
+
+
+def _resolve_connections(ld: _Loader) -> List[ConnectionSpec]:
+    """FMU-to-FMU connections: from every leaf output, walk the connections through system
+    connectors (in either direction), composing unit conversions and transformations."""
+    incident: Dict[tuple, List[dict]] = {}
+    for e in ld.edges:
+        incident.setdefault(e["a"], []).append(e)
+        incident.setdefault(e["b"], []).append(e)
+    out: List[ConnectionSpec] = []
+    reached = set()
+    for start, kind_ in list(ld.kinds.items()):
+        if kind_ != "output":
+            continue
+        unit0 = ld.ends.get(start, (None, {}))
+        cur0 = (unit0[0], unit0[1]) if unit0[0] else None
+        todo = [(start, (1.0, 0.0), cur0, None, None)]
+        seen = {start}
+        while todo:
+            key, m, cur, line, came = todo.pop(0)
+            for e in incident.get(key, []):
+                if e is came:
+                    continue
+                fwd = e["a"] == key
+                nxt = e["b"] if fwd else e["a"]
+                if nxt in seen:
+                    continue
+                label = f"{_name(e['a'])} -> {_name(e['b'])} ({e['where']}:{e['line']})"
+                tr = (e["f"], e["o"])
+                if fwd:
+                    # SSP: unit conversion first, then the transformation
+                    conv, ncur = _unit_step(ld, cur, nxt, e["suppress"], label)
+                    step = units.compose(tr, conv)
+                else:
+                    if tr[0] == 0.0:
+                        ld.problems.append(f"connection {label}: factor 0 cannot be traversed "
+                                           "from its end to its start")
+                        continue
+                    back = units.invert(tr)
+                    conv, ncur = _unit_step(ld, cur, nxt, e["suppress"], label)
+                    step = units.compose(conv, back)
+                nm = units.compose(step, m)
+                seen.add(nxt)
+                if nxt[0] == "L":
+                    k2 = ld.kinds.get(nxt)
+                    if k2 == "output":
+                        ld.problems.append(f"connection {label}: joins two outputs, "
+                                           f"{_name(start)} and {_name(nxt)}")
+                        continue
+                    out.append(ConnectionSpec(start[1], start[2], nxt[1], nxt[2], e["line"],
+                                              nm[0], nm[1]))
+                    reached.add(nxt)
+                    continue
+                todo.append((nxt, nm, ncur, e["line"], e))
+    # inputs reached only through system connectors that nothing drives
+    for key, kind_ in ld.kinds.items():
+        if kind_ != "output" and key not in reached and key[0] == "L" and key in incident:
+            via = [_name(e["a"] if e["b"] == key else e["b"]) for e in incident[key]]
+            ld.warnings.append(f"input {_name(key)} is connected only to {', '.join(via)}, "
+                               "which nothing drives; it keeps its start value")
+    return out
+
+
+# ----------------------------------------------------------------------------- entry points
+
+def load_system(path: str, max_bytes: Optional[int] = None) -> SystemSpec:
+    """Parse, schema-validate and flatten ``path`` (.ssd, .ssp, or a bare .fmu); raise one
+    ConfigError listing every problem.
+
+    A .ssp is extracted (only the entries the system uses, see :mod:`cosim.ssp_files`) into
+    a temporary folder that lives as long as the returned spec (removed when it is garbage
+    collected, at interpreter exit at the latest, and at once when loading fails)."""
     if str(path).lower().endswith(".fmu"):
         return system_from_fmu(path)
-    made: List[str] = []
+    ld = _Loader(max_bytes)
     try:
-        return _load_system(path, made)
+        spec = _load_system(str(path), ld)
     except BaseException:
-        for d in made:
-            shutil.rmtree(d, ignore_errors=True)
+        ld.close()
+        if ld.tmp:
+            shutil.rmtree(ld.tmp, ignore_errors=True)
         raise
+    ld.close()
+    if ld.tmp:
+        weakref.finalize(spec, shutil.rmtree, ld.tmp, True)
+    return spec
+
+
+def _load_system(path: str, ld: _Loader) -> SystemSpec:
+    root, loc = ld.open_ssd(path, path)
+    top = _parse_system(ld, root.find("ssd:System", NS), loc, _file_units(ld, root, loc))
+    if ld.problems:
+        raise ConfigError(ld.problems, loc.where)
+    leaves: List[_Leaf] = []
+    _flatten(ld, top, "", leaves)
+    connections = _resolve_connections(ld)
+    if ld.dotted:
+        ld.warnings.append(f"{loc.where}: connections address components inside sub-systems "
+                           "by dotted names (an extension of SSP, see docs/ssp.md)")
+    spec = SystemSpec(name=top.name or root.get("name"), path=path,
+                      components=[l.spec for l in leaves], connections=connections)
+    problems = ld.problems
+    where = loc.where
+    de = root.find("ssd:DefaultExperiment", NS)
+    if de is not None:
+        spec.start_time = _float_attr(de, "startTime", where, problems)
+        spec.stop_time = _float_attr(de, "stopTime", where, problems)
+    osp_step = None
+    for ann in root.iter(f"{{{NS['ssc']}}}Annotation"):
+        if ann.get("type") == OSP_ANNOTATION_TYPE:
+            for fs in ann.iter(f"{{{OSP_NS}}}FixedStepAlgorithm"):
+                if fs.get("baseStepSize"):
+                    osp_step = _float_attr(fs, "baseStepSize", where, problems)
+            continue
+        if ann.get("type") != ANNOTATION_TYPE and ann.get("type") not in LEGACY_ANNOTATION_TYPES:
+            continue
+        for s in ann:
+            spec.step_size = _float_attr(s, "stepSize", where, problems) if s.get("stepSize") else spec.step_size
+            if s.get("algorithm"):
+                spec.algorithm = s.get("algorithm")
+            if s.get("order"):
+                spec.order = [n.strip() for n in s.get("order").split(",") if n.strip()]
+    if spec.step_size is None:
+        spec.step_size = osp_step
+    if problems:
+        raise ConfigError(problems, where)
+    seen = set()
+    spec.warnings = [w for w in ld.warnings if not (w in seen or seen.add(w))]
+    return spec
 
 
 def system_from_fmu(path: str) -> SystemSpec:
@@ -167,121 +1023,3 @@ def system_from_fmu(path: str) -> SystemSpec:
                       start_time=start, stop_time=stop, step_size=step, single_fmu=True)
 
 
-def _load_system(path: str, made: List[str]) -> SystemSpec:
-    from lxml import etree
-
-    if not os.path.exists(path):
-        raise ConfigError([f"system file {path!r} does not exist"])
-    where = path
-    if zipfile.is_zipfile(path):
-        unzip = tempfile.mkdtemp(prefix="cosim_ssp_")
-        made.append(unzip)
-        try:
-            with zipfile.ZipFile(path) as zf:
-                bad = [n for n in zf.namelist() if n.startswith("/") or "\\" in n or ":" in n
-                       or ".." in n.split("/")]
-                if bad:
-                    raise ConfigError([f"{path}: zip entries outside the archive's folder "
-                                       f"({', '.join(bad[:3])}); refusing to extract it"])
-                zf.extractall(unzip)
-        except (zipfile.BadZipFile, OSError) as exc:
-            shutil.rmtree(unzip, ignore_errors=True)
-            raise ConfigError([f"{path}: cannot unzip: {exc}"]) from None
-        except ConfigError:
-            shutil.rmtree(unzip, ignore_errors=True)
-            raise
-        ssd_file = os.path.join(unzip, "SystemStructure.ssd")
-        if not os.path.exists(ssd_file):
-            shutil.rmtree(unzip, ignore_errors=True)
-            raise ConfigError([f"{path}: the archive has no SystemStructure.ssd"])
-        base = unzip
-        where = f"{path}!SystemStructure.ssd"
-    else:
-        ssd_file = path
-        base = os.path.dirname(os.path.abspath(path))
-    try:
-        tree = etree.parse(ssd_file)
-    except etree.XMLSyntaxError as exc:
-        raise ConfigError([f"{where}: not well-formed XML: {exc}"]) from None
-    except OSError as exc:
-        raise ConfigError([f"{where}: cannot be read: {exc}"]) from None
-    root = tree.getroot()
-    problems = _schema_problems(root, where)
-    if problems:
-        raise ConfigError(problems, "the system file does not follow the SSP 1.0 schema")
-
-    system = root.find("ssd:System", NS)
-    components: List[ComponentSpec] = []
-    seen = set()
-    for c in system.findall("ssd:Elements/ssd:Component", NS):
-        name = c.get("name")
-        if name in seen:
-            problems.append(f"{where}:{c.sourceline}: component name {name!r} is used twice")
-        seen.add(name)
-        ctype = c.get("type", "application/x-fmu-sharedlibrary")
-        if ctype != "application/x-fmu-sharedlibrary":
-            problems.append(f"{where}:{c.sourceline}: component {name!r} has type {ctype!r}; "
-                            "only FMUs (application/x-fmu-sharedlibrary) are supported")
-        source = c.get("source")
-        params: Dict[str, Value] = {}
-        for b in c.findall("ssd:ParameterBindings/ssd:ParameterBinding", NS):
-            if b.get("source") is not None:
-                problems.append(f"{where}:{b.sourceline}: external parameter files (source=) "
-                                "are not supported; bind the values inline")
-            for p in b.findall("ssd:ParameterValues/ssv:ParameterSet/ssv:Parameters/ssv:Parameter", NS):
-                v = _value(p, where, problems)
-                if v is not None:
-                    params[p.get("name")] = v
-        components.append(ComponentSpec(name=name, source=os.path.normpath(os.path.join(base, source)),
-                                        parameters=params, line=c.sourceline))
-    if system.findall("ssd:Elements/ssd:System", NS):
-        problems.append(f"{where}: nested systems are not supported")
-
-    connections = []
-    for e in system.findall("ssd:Connections/ssd:Connection", NS):
-        con = ConnectionSpec(e.get("startElement"), e.get("startConnector"),
-                             e.get("endElement"), e.get("endConnector"), e.sourceline)
-        if con.start_element is None or con.end_element is None:
-            problems.append(f"{where}:{con.line}: connections to the system's own connectors "
-                            "are not supported (startElement and endElement are required)")
-        lt = e.find("ssc:LinearTransformation", NS)
-        if lt is not None:
-            factor = _float_attr(lt, "factor", where, problems)
-            offset = _float_attr(lt, "offset", where, problems)
-            con.factor = 1.0 if factor is None else factor
-            con.offset = 0.0 if offset is None else offset
-        for other in ("ssc:BooleanMappingTransformation", "ssc:IntegerMappingTransformation",
-                      "ssc:EnumerationMappingTransformation"):
-            if e.find(other, NS) is not None:
-                problems.append(f"{where}:{con.line}: {other.split(':')[1]} is not supported")
-        connections.append(con)
-
-    spec = SystemSpec(name=system.get("name") or root.get("name"), path=path,
-                      components=components, connections=connections)
-    if made:
-        # the unzipped .ssp lives as long as the spec (and is removed at exit at the latest)
-        weakref.finalize(spec, shutil.rmtree, base, True)
-    de = root.find("ssd:DefaultExperiment", NS)
-    if de is not None:
-        spec.start_time = _float_attr(de, "startTime", where, problems)
-        spec.stop_time = _float_attr(de, "stopTime", where, problems)
-    osp_step = None
-    for ann in root.iter(f"{{{NS['ssc']}}}Annotation"):
-        if ann.get("type") == OSP_ANNOTATION_TYPE:
-            for fs in ann.iter(f"{{{OSP_NS}}}FixedStepAlgorithm"):
-                if fs.get("baseStepSize"):
-                    osp_step = _float_attr(fs, "baseStepSize", where, problems)
-            continue
-        if ann.get("type") != ANNOTATION_TYPE and ann.get("type") not in LEGACY_ANNOTATION_TYPES:
-            continue
-        for s in ann:
-            spec.step_size = _float_attr(s, "stepSize", where, problems) if s.get("stepSize") else spec.step_size
-            if s.get("algorithm"):
-                spec.algorithm = s.get("algorithm")
-            if s.get("order"):
-                spec.order = [n.strip() for n in s.get("order").split(",") if n.strip()]
-    if spec.step_size is None:
-        spec.step_size = osp_step
-    if problems:
-        raise ConfigError(problems, where)
-    return spec
