@@ -577,7 +577,8 @@ def _parse_system(ld: _Loader, system, loc: _Loc, file_units) -> _Node:
         if child is None:
             continue
         if child.name in seen:
-            ld.problems.append(f"{loc.where}:{el.sourceline}: element name {child.name!r} is used "
+            what = "component" if q == "ssd:Component" else "element"
+            ld.problems.append(f"{loc.where}:{el.sourceline}: {what} name {child.name!r} is used "
                                f"twice in system {node.name!r}")
         seen.add(child.name)
         node.elements.append(child)
@@ -805,9 +806,11 @@ def _endpoint(ld: _Loader, node: _Node, prefix: str, elem: Optional[str], conn: 
             target, path_prefix = cur, pp
             ld.dotted = True
     if target is None:
-        ld.problems.append(f"{where}:{line}: connection {elem}.{conn}: no element named "
-                           f"{elem!r} in system {node.name!r}")
-        return None
+        # passed on as a component of that name: the master reports it with the others
+        key = ("L", prefix + elem, conn)
+        ld.ends.setdefault(key, (None, {}))
+        ld.kinds.setdefault(key, None)
+        return key
     full = path_prefix + target.name
     c = target.connectors.get(conn)
     if target.kind == "system":
@@ -878,9 +881,25 @@ def _resolve_connections(ld: _Loader) -> List[ConnectionSpec]:
         incident.setdefault(e["b"], []).append(e)
     out: List[ConnectionSpec] = []
     reached = set()
-    for start, kind_ in list(ld.kinds.items()):
-        if kind_ != "output":
+    sources = []
+    for e in ld.edges:
+        a, b = e["a"], e["b"]
+        if a[0] == "L" and b[0] == "L":
+            # component to component: as written (the master checks kinds and names)
+            label = f"{_name(a)} -> {_name(b)} ({e['where']}:{e['line']})"
+            cur = ld.ends.get(a, (None, {}))
+            conv, _ = _unit_step(ld, cur if cur[0] else None, b, e["suppress"], label)
+            m = units.compose((e["f"], e["o"]), conv)
+            out.append(ConnectionSpec(a[1], a[2], b[1], b[2], e["line"], m[0], m[1]))
+            reached.add(b)
             continue
+        for key, other, first in ((a, b, True), (b, a, False)):
+            if key[0] != "L" or other[0] != "S":
+                continue
+            k = ld.kinds.get(key)
+            if (k == "output" or (k is None and first)) and key not in sources:
+                sources.append(key)
+    for start in sources:
         unit0 = ld.ends.get(start, (None, {}))
         cur0 = (unit0[0], unit0[1]) if unit0[0] else None
         todo = [(start, (1.0, 0.0), cur0, None, None)]
@@ -892,7 +911,7 @@ def _resolve_connections(ld: _Loader) -> List[ConnectionSpec]:
                     continue
                 fwd = e["a"] == key
                 nxt = e["b"] if fwd else e["a"]
-                if nxt in seen:
+                if nxt in seen or (key[0] == "L" and nxt[0] == "L"):
                     continue
                 label = f"{_name(e['a'])} -> {_name(e['b'])} ({e['where']}:{e['line']})"
                 tr = (e["f"], e["o"])
@@ -916,14 +935,14 @@ def _resolve_connections(ld: _Loader) -> List[ConnectionSpec]:
                         ld.problems.append(f"connection {label}: joins two outputs, "
                                            f"{_name(start)} and {_name(nxt)}")
                         continue
-                    out.append(ConnectionSpec(start[1], start[2], nxt[1], nxt[2], e["line"],
-                                              nm[0], nm[1]))
+                    a, b = (start, nxt)
+                    out.append(ConnectionSpec(a[1], a[2], b[1], b[2], e["line"], nm[0], nm[1]))
                     reached.add(nxt)
                     continue
                 todo.append((nxt, nm, ncur, e["line"], e))
     # inputs reached only through system connectors that nothing drives
     for key, kind_ in ld.kinds.items():
-        if kind_ != "output" and key not in reached and key[0] == "L" and key in incident:
+        if kind_ == "input" and key not in reached and key[0] == "L" and key in incident:
             via = [_name(e["a"] if e["b"] == key else e["b"]) for e in incident[key]]
             ld.warnings.append(f"input {_name(key)} is connected only to {', '.join(via)}, "
                                "which nothing drives; it keeps its start value")
