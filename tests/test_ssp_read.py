@@ -105,7 +105,8 @@ def _nested_ssd(tmp_path, inner_unit="rpm"):
            + _comp("back", [("M", "input", "N.m")])
            + '</ssd:Elements><ssd:Connections>'
            + _con("src", "w", "S", "w_in", '<ssc:LinearTransformation factor="3" offset="0.5"/>')
-           + _con("back", "M", "S", "M_out")         # written end-to-start, as easySSP does
+           # written end-to-start, as easySSP does: S.M_out = 2 back.M + 1
+           + _con("back", "M", "S", "M_out", '<ssc:LinearTransformation factor="2" offset="1"/>')
            + '</ssd:Connections></ssd:System>')
     return _write(tmp_path / "nested.ssd", top + NESTED)
 
@@ -125,7 +126,8 @@ def test_nested_systems_flatten_with_dotted_names_and_composed_conversions(tmp_p
     y = ((3 * (k * x) + 0.5) * 2 + 1) / k
     assert c.factor * x + c.offset == pytest.approx(y, rel=1e-13)
     m = cons[("back", "M")]
-    assert (m.start_element, m.start_connector, m.factor, m.offset) == ("S.T.sink", "M", 1.0, 0.0)
+    # traversed from its end: back.M = (S.M_out - 1) / 2 (Nm, N.m: the same base units)
+    assert (m.start_element, m.start_connector, m.factor, m.offset) == ("S.T.sink", "M", 0.5, -0.5)
 
 
 def test_base_unit_mismatch_is_an_error_naming_the_connection_and_both_units(tmp_path):
