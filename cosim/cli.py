@@ -129,6 +129,9 @@ def _parser(plugins: List[Any]) -> argparse.ArgumentParser:
     dr.add_argument("--env", action="store_true", help="print only the KEY=VALUE lines a non-Python host needs")
     dr.set_defaults(cosim_command=_cmd_doctor)
 
+    from .pack import add_command as _add_pack   # cosim pack (cosim/pack.py)
+    _add_pack(sub)
+
     for p in plugins:
         _hook(p, "add_run_arguments", r)
         _hook(p, "add_commands", sub)
