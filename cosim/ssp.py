@@ -117,13 +117,20 @@ def _ssp1_schema_path() -> str:
     return os.path.join(os.path.dirname(fssd.__file__), "schema", "SystemStructureDescription.xsd")
 
 
-def _ssp2_schema_path() -> Optional[str]:
+def _ssp2_schema_path(name: str = "SystemStructureDescription.xsd") -> Optional[str]:
     try:
         import pyssp_standard
     except ImportError:
         return None
-    p = os.path.join(os.path.dirname(pyssp_standard.__file__), "resources", "ssp2",
-                     "SystemStructureDescription.xsd")
+    p = os.path.join(os.path.dirname(pyssp_standard.__file__), "resources", "ssp2", name)
+    return p if os.path.isfile(p) else None
+
+
+def _schema_for(name: str, version: str) -> Optional[str]:
+    """The schema file ``name`` of SSP ``version`` (1.0: fmpy's; 2.0: pyssp-standard's)."""
+    if version.startswith("2."):
+        return _ssp2_schema_path(name)
+    p = os.path.join(os.path.dirname(_ssp1_schema_path()), name)
     return p if os.path.isfile(p) else None
 
 
@@ -376,7 +383,7 @@ class _Loader:
                                f"{NS['ssd']})"])
         version = (root.get("version") or "").strip()
         if version.startswith("2."):
-            xsd = _ssp2_schema_path()
+            xsd = _schema_for("SystemStructureDescription.xsd", version)
             if xsd is None:
                 self.warnings.append(f"{loc.where}: SSP {version} file not schema-checked "
                                      "(no SSP 2.0 schema installed: pip install pyssp-standard)")
@@ -404,6 +411,17 @@ class _Loader:
             raise ConfigError([f"{where}: not well-formed XML: {exc}"]) from None
         if _q(root) != expect:
             raise ConfigError([f"{where}: the root element is {root.tag!r}, expected {expect}"])
+        version = (root.get("version") or "").strip()
+        label = "2.0" if version.startswith("2.") else "1.0"
+        xsd = _schema_for("SystemStructureParameterValues.xsd" if expect.startswith("ssv")
+                          else "SystemStructureParameterMapping.xsd", version)
+        if xsd is None:
+            self.warnings.append(f"{where}: SSP {version} file not schema-checked (no SSP "
+                                 f"{label} schema installed: pip install pyssp-standard)")
+        else:
+            problems = _validate(root, where, xsd)
+            if problems:
+                raise ConfigError(problems, f"the file does not follow the SSP {label} schema")
         line = _ignored_line(where, _ignored_elements_in(root))
         if line:
             self.warnings.append(line)

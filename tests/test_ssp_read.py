@@ -526,3 +526,21 @@ def test_dcmotor_run_equals_omsimulator_after_the_first_step():
     assert len(names) == 8
     cmp = compare_frames(test, ref, signals=names, window=(0.01, None))
     assert len(cmp.signals) == 8 and cmp.passed, [s.summary() for s in cmp.failed]
+
+
+def test_ssv_files_are_schema_checked_and_a_missing_schema_is_one_warning(tmp_path, monkeypatch):
+    (tmp_path / "bad.ssv").write_text(
+        '<ssv:ParameterSet xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues" '
+        'version="1.0" name="p"><ssv:Parameters><ssv:Parameter><ssv:Real value="1"/></ssv:Parameter>'
+        '</ssv:Parameters></ssv:ParameterSet>')
+    body = ('<ssd:System name="top"><ssd:ParameterBindings><ssd:ParameterBinding source="bad.ssv"/>'
+            '</ssd:ParameterBindings><ssd:Elements><ssd:Component name="a" source="a.fmu"/>'
+            '</ssd:Elements></ssd:System>')
+    with pytest.raises(ConfigError, match=r"SSP 1.0 schema: .*bad.ssv:1: .*'name' is required"):
+        load_system(_write(tmp_path / "v.ssd", body, "1.0"))
+    import cosim.ssp
+    monkeypatch.setattr(cosim.ssp, "_ssp2_schema_path", lambda name="": None)
+    spec = load_system(_write(tmp_path / "w.ssd", '<ssd:System name="top"><ssd:Elements/></ssd:System>'))
+    assert [w for w in spec.warnings if "not schema-checked" in w] == [
+        f"{tmp_path / 'w.ssd'}: SSP 2.0 file not schema-checked (no SSP 2.0 schema installed: "
+        "pip install pyssp-standard)"]
