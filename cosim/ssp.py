@@ -670,11 +670,46 @@ def _parse_component(ld: _Loader, c, loc: _Loc, file_units) -> Optional[_Node]:
     node.md = ld.model(path)
     if node.md is not None:
         node.vars = {v.name: v for v in node.md.modelVariables}
+        _check_connectors(ld, node, what)
         try:
             node.units = {**units.units_from_model_description(node.md), **file_units}
         except (TypeError, ValueError):
             pass
     return node
+
+
+def _type_class(t: Optional[str]) -> Optional[str]:
+    if t is None:
+        return None
+    if t in _REAL_TAGS:
+        return "Real"
+    if t in _INT_TAGS:
+        return "Integer"
+    return t
+
+
+def _check_connectors(ld: _Loader, node: _Node, what: str):
+    """SSD connectors that the FMU contradicts: one warning line per component (the FMU's
+    modelDescription is what the master uses)."""
+    missing, kinds, types = [], [], []
+    for name, c in node.connectors.items():
+        v = node.vars.get(name)
+        if v is None:
+            missing.append(name)
+            continue
+        if c.kind and c.kind != v.causality:
+            kinds.append(f"{name} ({c.kind} in the SSD, {v.causality} in the FMU)")
+        if c.type and _type_class(c.type) != _type_class(v.type):
+            types.append(f"{name} ({c.type} in the SSD, {v.type} in the FMU)")
+    parts = []
+    for label, items in (("not in the FMU", missing), ("of another kind", kinds),
+                         ("of another type", types)):
+        if items:
+            parts.append(f"{len(items)} connector(s) {label}: " + ", ".join(items[:3])
+                         + (", ..." if len(items) > 3 else ""))
+    if parts:
+        ld.warnings.append(f"{what}: the SSD's connectors contradict the FMU (the FMU's "
+                           "modelDescription is used): " + "; ".join(parts))
 
 
 def _file_units(ld: _Loader, root, loc: _Loc) -> Dict[str, units.Unit]:

@@ -544,3 +544,29 @@ def test_ssv_files_are_schema_checked_and_a_missing_schema_is_one_warning(tmp_pa
     assert [w for w in spec.warnings if "not schema-checked" in w] == [
         f"{tmp_path / 'w.ssd'}: SSP 2.0 file not schema-checked (no SSP 2.0 schema installed: "
         "pip install pyssp-standard)"]
+
+
+REF = Path(os.environ.get("COSIM_REFERENCE_FMUS", ROOT.parent / "shared" / "reference-fmus")).resolve()
+
+
+@pytest.mark.skipif(not (REF / "fmi2" / "Dahlquist.fmu").is_file(), reason=f"no Reference FMUs at {REF}")
+def test_connectors_the_fmu_contradicts_and_file_values_it_cannot_take(tmp_path):
+    (tmp_path / "v.ssv").write_text(
+        '<ssv:ParameterSet xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues" '
+        'version="1.0" name="v"><ssv:Parameters>'
+        '<ssv:Parameter name="d.k"><ssv:Real value="-2"/></ssv:Parameter>'
+        '<ssv:Parameter name="d.x"><ssv:Real value="5"/></ssv:Parameter>'      # an output
+        '</ssv:Parameters></ssv:ParameterSet>')
+    body = ('<ssd:System name="top"><ssd:ParameterBindings><ssd:ParameterBinding source="v.ssv"/>'
+            '</ssd:ParameterBindings><ssd:Elements>'
+            + _comp("d", [("x", "input", None), ("nope", "output", None)],
+                    source=f"file://{REF}/fmi2/Dahlquist.fmu")
+            + '</ssd:Elements></ssd:System>')
+    spec = load_system(_write(tmp_path / "c.ssd", body))
+    assert spec.component("d").parameters == {"k": -2.0}
+    w = [x for x in spec.warnings if "contradict the FMU" in x]
+    assert len(w) == 1
+    assert "1 connector(s) not in the FMU: nope" in w[0]
+    assert "x (input in the SSD, output in the FMU)" in w[0]
+    assert any("1 parameter value(s) match no settable variable" in x and "d.x" in x
+               for x in spec.warnings)
