@@ -738,6 +738,10 @@ def _typed(ld: _Loader, pv: _PV, leaf: _Leaf, var_name: str) -> Optional[Value]:
     target unit"), Enumeration literals to their integer."""
     v = pv.value
     var = (leaf.node.vars or {}).get(var_name)
+    if var is not None and not _type_fits(pv.type, var.type):
+        ld.problems.append(f"{pv.where}: parameter {pv.name!r} is a {pv.type} value but "
+                           f"{leaf.spec.name}.{var_name} is {var.type}")
+        return None
     if pv.type == "Enumeration" and isinstance(v, str):
         items = getattr(getattr(var, "declaredType", None), "items", None) or []
         for it in items:
@@ -771,6 +775,19 @@ def _typed(ld: _Loader, pv: _PV, leaf: _Leaf, var_name: str) -> Optional[Value]:
                            f"to Real values only, not to {pv.type}")
         return None
     return v
+
+
+def _type_fits(value_type: str, var_type: str) -> bool:
+    """Whether an SSV value of ``value_type`` may set an FMU variable of ``var_type``
+    (an Integer value may set a Real; an Enumeration literal or Integer an Enumeration)."""
+    var = _type_class(var_type)
+    if value_type == "Real":
+        return var == "Real"
+    if value_type == "Integer":
+        return var in ("Integer", "Real", "Enumeration")
+    if value_type == "Enumeration":
+        return var in ("Enumeration", "Integer")
+    return var == value_type
 
 
 def _apply(ld: _Loader, bindings: List[_PV], leaves: Dict[str, _Leaf], level: str):

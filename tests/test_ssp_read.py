@@ -570,3 +570,15 @@ def test_connectors_the_fmu_contradicts_and_file_values_it_cannot_take(tmp_path)
     assert "x (input in the SSD, output in the FMU)" in w[0]
     assert any("1 parameter value(s) match no settable variable" in x and "d.x" in x
                for x in spec.warnings)
+
+
+@pytest.mark.skipif(not (REF / "fmi2" / "Dahlquist.fmu").is_file(), reason=f"no Reference FMUs at {REF}")
+def test_a_value_of_the_wrong_type_is_an_error_naming_both_types(tmp_path):
+    body = ('<ssd:System name="top"><ssd:Elements>'
+            f'<ssd:Component name="d" source="file://{REF}/fmi2/Dahlquist.fmu"><ssd:ParameterBindings>'
+            + _binding([("k", "String", 'value="1.5"')])
+            + '</ssd:ParameterBindings></ssd:Component></ssd:Elements></ssd:System>')
+    with pytest.raises(ConfigError, match="parameter 'k' is a String value but d.k is Real"):
+        load_system(_write(tmp_path / "t.ssd", body))
+    ok = body.replace('ssv:String value="1.5"', 'ssv:Integer value="3"')
+    assert load_system(_write(tmp_path / "u.ssd", ok)).component("d").parameters == {"k": 3}
