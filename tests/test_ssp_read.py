@@ -582,3 +582,15 @@ def test_a_value_of_the_wrong_type_is_an_error_naming_both_types(tmp_path):
         load_system(_write(tmp_path / "t.ssd", body))
     ok = body.replace('ssv:String value="1.5"', 'ssv:Integer value="3"')
     assert load_system(_write(tmp_path / "u.ssd", ok)).component("d").parameters == {"k": 3}
+
+
+def test_which_value_types_fit_which_variable_types():
+    from cosim.ssp import _type_fits
+    fits = {(a, b) for a in ("Real", "Integer", "Boolean", "String", "Enumeration")
+            for b in ("Real", "Float64", "Integer", "Int32", "Boolean", "String", "Enumeration")
+            if _type_fits(a, b)}
+    assert fits == {("Real", "Real"), ("Real", "Float64"),
+                    ("Integer", "Real"), ("Integer", "Float64"), ("Integer", "Integer"),
+                    ("Integer", "Int32"), ("Integer", "Enumeration"),
+                    ("Enumeration", "Enumeration"), ("Enumeration", "Integer"), ("Enumeration", "Int32"),
+                    ("Boolean", "Boolean"), ("String", "String")}
