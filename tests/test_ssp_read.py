@@ -594,3 +594,38 @@ def test_which_value_types_fit_which_variable_types():
                     ("Integer", "Int32"), ("Integer", "Enumeration"),
                     ("Enumeration", "Enumeration"), ("Enumeration", "Integer"), ("Enumeration", "Int32"),
                     ("Boolean", "Boolean"), ("String", "String")}
+
+
+@pytest.mark.fmu
+@pytest.mark.skipif(not (REF / "fmi2" / "BouncingBall.fmu").is_file(), reason=f"no Reference FMUs at {REF}")
+def test_fmu_unit_definitions_convert_connections_and_bound_values(tmp_path):
+    """BouncingBall.h is in metres by the FMU's own UnitDefinitions (declared type Position);
+    the SSD declares Feedthrough's input in mm: the connection carries factor 1000. The
+    gravity is bound in cm/s2 from an .ssv and reaches the FMU in m/s2. Run: the pass-through
+    output is 1000 h exactly, and h follows 1 - g t^2 / 2 before the first impact."""
+    from cosim.master import simulate
+    (tmp_path / "g.ssv").write_text(
+        '<ssv:ParameterSet xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues" '
+        'xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" version="1.0" name="g">'
+        '<ssv:Parameters><ssv:Parameter name="ball.g"><ssv:Real value="-500" unit="cm/s2"/>'
+        '</ssv:Parameter></ssv:Parameters><ssv:Units><ssc:Unit name="cm/s2">'
+        '<ssc:BaseUnit m="1" s="-2" factor="0.01"/></ssc:Unit></ssv:Units></ssv:ParameterSet>')
+    body = ('<ssd:System name="top"><ssd:ParameterBindings><ssd:ParameterBinding source="g.ssv"/>'
+            '</ssd:ParameterBindings><ssd:Elements>'
+            f'<ssd:Component name="ball" source="{REF}/fmi2/BouncingBall.fmu"/>'
+            + _comp("ft", [("Float64_continuous_input", "input", "mm")],
+                    source=f"{REF}/fmi2/Feedthrough.fmu")
+            + '</ssd:Elements><ssd:Connections>'
+            + _con("ball", "h", "ft", "Float64_continuous_input")
+            + '</ssd:Connections></ssd:System>' + _units(("mm", 'm="1" factor="0.001"')))
+    spec = load_system(_write(tmp_path / "bb.ssd", body, "1.0"))
+    assert spec.component("ball").parameters == {"g": pytest.approx(-5.0, rel=1e-15)}
+    c = spec.connections[0]
+    assert (c.factor, c.offset) == (pytest.approx(1000.0, rel=1e-15), 0.0)
+    r = simulate(spec, stop=0.3, step=1e-3, algorithm="gauss-seidel", allow_unconnected=True)
+    assert r.status == "ok", r.message
+    col = {n: i for i, n in enumerate(r.columns)}
+    for row in r.rows[::50]:
+        t, h, out = row[0], row[col["ball.h"]], row[col["ft.Float64_continuous_output"]]
+        assert out == pytest.approx(1000.0 * h, rel=1e-12, abs=1e-9)
+        assert h == pytest.approx(1.0 - 2.5 * t * t, abs=5e-3)      # the FMU's own fixed-step solver
