@@ -336,6 +336,7 @@ class _Loader:
         self.ends: Dict[tuple, Tuple[Optional[str], Dict[str, units.Unit]]] = {}
         self.kinds: Dict[tuple, Optional[str]] = {}
         self.dotted = False
+        self.bound: set = set()        # inputs given a value through a system connector
 
     def tmpdir(self) -> str:
         if self.tmp is None:
@@ -790,11 +791,56 @@ def _type_fits(value_type: str, var_type: str) -> bool:
     return var == value_type
 
 
-def _apply(ld: _Loader, bindings: List[_PV], leaves: Dict[str, _Leaf], level: str):
+def _behind_connector(ld: _Loader, start: tuple) -> List[Tuple[tuple, Tuple[float, float]]]:
+    """The component inputs/parameters a system connector reaches through the connections
+    collected so far (its own system and below), with the transformation along the way."""
+    out = []
+    seen = {start}
+    todo = [(start, (1.0, 0.0))]
+    while todo:
+        key, m = todo.pop(0)
+        for e in ld.edges:
+            if key not in (e["a"], e["b"]):
+                continue
+            fwd = e["a"] == key
+            nxt = e["b"] if fwd else e["a"]
+            if nxt in seen:
+                continue
+            tr = (e["f"], e["o"])
+            if not fwd:
+                if tr[0] == 0.0:
+                    continue
+                tr = units.invert(tr)
+            nm = units.compose(tr, m)
+            seen.add(nxt)
+            if nxt[0] == "L":
+                if ld.kinds.get(nxt) in ("input", "parameter"):
+                    out.append((nxt, nm))
+                continue
+            todo.append((nxt, nm))
+    return out
+
+
+def _system_connector(node: _Node, prefix: str, name: str) -> Optional[tuple]:
+    """('S', system path, connector) if ``name`` is a connector of ``node`` or, dotted, of
+    one of its sub-systems (SSP hierarchical names: 'B.SP1')."""
+    if name in node.connectors:
+        return ("S", prefix[:-1], name)
+    for el in sorted((e for e in node.elements if e.kind == "system"),
+                     key=lambda e: len(e.name), reverse=True):
+        if name.startswith(el.name + "."):
+            return _system_connector(el, prefix + el.name + ".", name[len(el.name) + 1:])
+    return None
+
+
+def _apply(ld: _Loader, bindings: List[_PV], leaves: Dict[str, _Leaf], level: str,
+           node: Optional[_Node] = None, prefix: str = ""):
     """Apply one level's bindings (in order: later ones win) to the leaves below it, keyed
-    by their names relative to that level."""
+    by their names relative to that level. A name that is one of the system's connectors
+    sets the inputs/parameters behind that connector."""
     unmatched: Dict[str, List[str]] = {}
     names = sorted(leaves, key=len, reverse=True)
+    by_full = {l.spec.name: l for l in leaves.values()}
     for pv in bindings:
         target = var = None
         if len(leaves) == 1 and level == "component":
@@ -804,6 +850,22 @@ def _apply(ld: _Loader, bindings: List[_PV], leaves: Dict[str, _Leaf], level: st
                 if pv.name.startswith(rel + "."):
                     target, var = rel, pv.name[len(rel) + 1:]
                     break
+        conn = _system_connector(node, prefix, pv.name) if target is None and node else None
+        if conn is not None:
+            behind = _behind_connector(ld, conn)
+            for key, m in behind:
+                leaf = by_full.get(key[1])
+                if leaf is None or leaf.spec.kind != "fmu":
+                    continue
+                tr = units.compose(m, pv.transform or (1.0, 0.0))
+                sub = _PV(pv.name, pv.value, pv.type, pv.unit, pv.units, pv.where, pv.strict,
+                          None if tr == (1.0, 0.0) else tr)
+                value = _typed(ld, sub, leaf, key[2])
+                if value is not None:
+                    leaf.spec.parameters[key[2]] = value
+                    ld.bound.add(key)
+            if behind:
+                continue
         if target is None:
             unmatched.setdefault(pv.where, []).append(pv.name)
             continue
@@ -841,8 +903,8 @@ def _flatten(ld: _Loader, node: _Node, prefix: str, out: List[_Leaf]) -> Dict[st
         out.append(leaf)
         here[el.name] = leaf
         _apply(ld, el.bindings, {el.name: leaf}, "component")
-    _apply(ld, node.bindings, here, "system")
     _collect_edges(ld, node, prefix)
+    _apply(ld, node.bindings, here, "system", node, prefix)
     return here
 
 
@@ -1012,7 +1074,8 @@ def _resolve_connections(ld: _Loader) -> List[ConnectionSpec]:
                 todo.append((nxt, nm, ncur, e["line"], e))
     # inputs reached only through system connectors that nothing drives
     for key, kind_ in ld.kinds.items():
-        if kind_ == "input" and key not in reached and key[0] == "L" and key in incident:
+        if kind_ == "input" and key not in reached and key[0] == "L" and key in incident \
+                and key not in ld.bound:
             via = [_name(e["a"] if e["b"] == key else e["b"]) for e in incident[key]]
             ld.warnings.append(f"input {_name(key)} is connected only to {', '.join(via)}, "
                                "which nothing drives; it keeps its start value")

@@ -629,3 +629,24 @@ def test_fmu_unit_definitions_convert_connections_and_bound_values(tmp_path):
         t, h, out = row[0], row[col["ball.h"]], row[col["ft.Float64_continuous_output"]]
         assert out == pytest.approx(1000.0 * h, rel=1e-12, abs=1e-9)
         assert h == pytest.approx(1.0 - 2.5 * t * t, abs=5e-3)      # the FMU's own fixed-step solver
+
+
+def test_a_value_bound_to_a_system_connector_sets_the_inputs_behind_it(tmp_path):
+    """SSP: "All kinds of system connectors can be parameterized"; the value reaches the
+    inputs the connector drives, through the connections' transformations."""
+    sub = ('<ssd:System name="S"><ssd:Connectors>'
+           '<ssd:Connector name="gain" kind="parameter"><ssc:Real/></ssd:Connector></ssd:Connectors>'
+           '<ssd:Elements>' + _comp("a", [("k", "parameter", None)]) + _comp("b", [("k", "parameter", None)])
+           + '</ssd:Elements><ssd:Connections>' + _con(None, "gain", "a", "k")
+           + _con(None, "gain", "b", "k", '<ssc:LinearTransformation factor="2" offset="1"/>')
+           + '</ssd:Connections></ssd:System>')
+    top = ('<ssd:System name="top"><ssd:ParameterBindings>' + _binding([("S.gain", "Real", 'value="3"')])
+           + '</ssd:ParameterBindings><ssd:Elements>' + sub + '</ssd:Elements></ssd:System>')
+    spec = load_system(_write(tmp_path / "p.ssd", top))
+    assert spec.component("S.a").parameters == {"k": 3.0}
+    assert spec.component("S.b").parameters == {"k": 7.0}
+    assert spec.connections == []
+    # an input behind a bound connector has its value: no "keeps its start value" warning
+    spec = load_system(_write(tmp_path / "q.ssd", top.replace('"parameter"', '"input"')))
+    assert spec.component("S.b").parameters == {"k": 7.0}
+    assert not any("keeps its start value" in w for w in spec.warnings)
