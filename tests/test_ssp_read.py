@@ -637,14 +637,21 @@ def test_a_value_bound_to_a_system_connector_sets_the_inputs_behind_it(tmp_path)
     sub = ('<ssd:System name="S"><ssd:Connectors>'
            '<ssd:Connector name="gain" kind="parameter"><ssc:Real/></ssd:Connector></ssd:Connectors>'
            '<ssd:Elements>' + _comp("a", [("k", "parameter", None)]) + _comp("b", [("k", "parameter", None)])
+           + '<ssd:System name="T"><ssd:Connectors><ssd:Connector name="g" kind="parameter">'
+           '<ssc:Real/></ssd:Connector></ssd:Connectors><ssd:Elements>'
+           + _comp("c", [("k", "parameter", None)]) + '</ssd:Elements><ssd:Connections>'
+           + _con(None, "g", "c", "k", '<ssc:LinearTransformation factor="1" offset="2"/>')
+           + '</ssd:Connections></ssd:System>'
            + '</ssd:Elements><ssd:Connections>' + _con(None, "gain", "a", "k")
            + _con(None, "gain", "b", "k", '<ssc:LinearTransformation factor="2" offset="1"/>')
+           + _con(None, "gain", "T", "g", '<ssc:LinearTransformation factor="3" offset="0"/>')
            + '</ssd:Connections></ssd:System>')
     top = ('<ssd:System name="top"><ssd:ParameterBindings>' + _binding([("S.gain", "Real", 'value="3"')])
            + '</ssd:ParameterBindings><ssd:Elements>' + sub + '</ssd:Elements></ssd:System>')
     spec = load_system(_write(tmp_path / "p.ssd", top))
     assert spec.component("S.a").parameters == {"k": 3.0}
     assert spec.component("S.b").parameters == {"k": 7.0}
+    assert spec.component("S.T.c").parameters == {"k": 11.0}      # 3 * 3, then + 2
     assert spec.connections == []
     # an input behind a bound connector has its value: no "keeps its start value" warning
     spec = load_system(_write(tmp_path / "q.ssd", top.replace('"parameter"', '"input"')))
