@@ -362,10 +362,10 @@ def _check_connections(spec: SystemSpec, models, problems) -> Dict[Tuple[str, st
             continue
         src = models[con.start_element].vars[con.start_connector]
         dst = models[con.end_element].vars[con.end_connector]
-        if kind(src) != kind(dst):
+        if kind(src) != kind(dst) and {kind(src), kind(dst)} != {"Integer", "Enumeration"}:
             problems.append(f"{where}: {con.start_element}.{con.start_connector} is {src.type} but "
                             f"{con.end_element}.{con.end_connector} is {dst.type}; connected "
-                            "signals must be of the same type (Real, Integer, Enumeration, "
+                            "signals must be of the same type (Real, Integer or Enumeration, "
                             "Boolean or String)")
             continue
         if kind(src) != "Real" and (con.factor != 1.0 or con.offset != 0.0):

@@ -1155,11 +1155,11 @@ def system_from_fmu(path: str) -> SystemSpec:
     outputs are recorded as ``<stem>.<variable>``), nothing is connected (inputs keep their
     start values, with a warning each), and start, stop and step come from the FMU's
     DefaultExperiment; without a stepSize the step is (stop - start) / 500, FMPy's default."""
-    if not os.path.isfile(path):
+    if not os.path.exists(path):
         raise ConfigError([f"FMU {path!r} does not exist"])
     from fmpy import read_model_description
-    try:
-        md = read_model_description(path)
+    try:       # what tools write, as tools read it: the master lists the problems it tolerates
+        md = read_model_description(path, validate=False)
     except Exception as exc:  # fmpy raises plain exceptions for unreadable files
         raise ConfigError([f"cannot read the modelDescription of {path!r}: {exc}"]) from None
     ex = md.defaultExperiment
