@@ -63,7 +63,8 @@ class CoSimulation:
                  step: float, profile: bool = False, trace: Optional[Callable[[str], None]] = None,
                  output_interval: Optional[float] = None, isolate: bool = False,
                  step_timeout: Optional[float] = None, stop_flag: Sequence = (),
-                 record: Optional[Sequence[str]] = None, me_rtol: Optional[float] = None):
+                 record: Optional[Sequence[str]] = None, me_rtol: Optional[float] = None,
+                 output_times: Optional[Sequence[float]] = None):
         self.trace = trace or (lambda what: None)
         self.cs = checked
         self.order = list(order)
@@ -77,6 +78,7 @@ class CoSimulation:
         self.step_timeout, self.stop_flag = step_timeout, stop_flag
         self.instances: Dict[str, Instance] = {}
         self.me = None                      # the Model Exchange group (cosim.me_members), if any
+        self.output_times = None if output_times is None else sorted(set(output_times))
         self.me_rtol = me_rtol
         self.seq: List[Instance] = []
         self.dirs: List[str] = []
@@ -228,6 +230,8 @@ class CoSimulation:
         start, stop, h, advance = self.start, self.stop, self.h, self.algorithm.step
         n_steps = int(round((stop - start) / h))
         every = max(1, int(round(self.output_interval / h)))
+        # output times given: a row at the grid point each one falls on (and none other)
+        at = None if self.output_times is None else {int(round((x - start) / h)) for x in self.output_times}
         pace = pacer.begin(start, h) if pacer is not None else None
         row = self.row
         perf = _time.perf_counter
@@ -249,7 +253,7 @@ class CoSimulation:
                     return done
                 done = k + 1
                 self.t = start + done * h
-                if done % every == 0:
+                if (done in at) if at is not None else (done % every == 0):
                     record(row(self.t))
                 if t_next is not None and (done & 63 == 0 or done == n_steps):
                     now = perf()

@@ -143,11 +143,13 @@ def _record_filter(columns: List[str], patterns: Optional[Sequence[str]]):
     pats = [p.strip() for p in patterns if p.strip()]
     if not pats:
         raise ConfigError(["`record` names no variable: give glob patterns such as 'plant.*'"])
-    unmatched = [p for p in pats if not any(fnmatch.fnmatchcase(c, p) for c in columns)]
+    def hit(c, p):          # a name as it is (FMU names hold brackets: 'pn[2].h'), else a glob
+        return c == p or fnmatch.fnmatchcase(c, p)
+    unmatched = [p for p in pats if not any(hit(c, p) for c in columns)]
     if unmatched:
         raise ConfigError([f"`record` pattern {p!r} matches no output or other variable (outputs: "
                            f"{', '.join(columns[1:6])}{', ...' if len(columns) > 6 else ''})" for p in unmatched])
-    keep = [0] + [i for i, c in enumerate(columns) if i and any(fnmatch.fnmatchcase(c, p) for p in pats)]
+    keep = [0] + [i for i, c in enumerate(columns) if i and any(hit(c, p) for p in pats)]
     if len(keep) == 1:
         return Columns(["time"], kinds[:1]), lambda row: (row[0],)
     return Columns([columns[i] for i in keep], [kinds[i] for i in keep]), operator.itemgetter(*keep)
@@ -233,7 +235,8 @@ def simulate(spec: SystemSpec, *, start: Optional[float] = None, stop: Optional[
              on_abort: Optional[Callable[[], None]] = None,
              record: Optional[Sequence[str]] = None, realtime: Optional[float] = None,
              overrun: str = "warn", overrun_tolerance: Optional[float] = None,
-             isolate: bool = False, step_timeout: Optional[float] = None) -> Result:
+             isolate: bool = False, step_timeout: Optional[float] = None,
+             output_times: Optional[Sequence[float]] = None) -> Result:
     """Check and run ``spec``.
 
     Misuse raises ConfigError (nothing is run). An FMU failing mid-run returns a Result with
@@ -260,7 +263,9 @@ def simulate(spec: SystemSpec, *, start: Optional[float] = None, stop: Optional[
     ``Result.realtime``. ``isolate``: every FMU in a worker process of its own
     (:mod:`cosim.isolation`): a crashing FMU fails the run with the rows so far instead of
     killing the process. ``step_timeout`` [s]: a call into an FMU that takes longer fails the
-    run (implies ``isolate``).
+    run (implies ``isolate``). ``output_times``: record rows only at these times (each at
+    the grid point it falls on, e.g. a peer's recording times; fixed-step algorithms), instead
+    of every ``output_interval``.
     """
     if step_timeout is not None and (isinstance(step_timeout, bool) or not isinstance(step_timeout, (int, float))
                                      or not math.isfinite(step_timeout) or not step_timeout > 0):
@@ -288,17 +293,28 @@ def simulate(spec: SystemSpec, *, start: Optional[float] = None, stop: Optional[
 
     own = handle_signals is True
     signals = Signals(on_abort) if own else (handle_signals or None)
+    if output_times is not None:
+        bad = [x for x in output_times if isinstance(x, bool) or not isinstance(x, (int, float))
+               or not math.isfinite(x) or not start <= x <= stop
+               or abs((x - start) / step - round((x - start) / step)) > 1e-6]
+        if bad or not alg.fixed_step:
+            raise ConfigError([f"`output_times` must lie in [start, stop] on the step grid (and need a fixed-step "
+                               f"algorithm); {len(bad)} do not, e.g. {bad[0]!r}" if bad else
+                               f"`output_times` need a fixed-step algorithm, not {name!r}"])
+        settings["output_times"] = len(set(output_times))
     variable_rows = not alg.fixed_step and output_interval is None
     if variable_rows:
         settings["output_interval"] = None          # a row at every accepted step
     sim = CoSimulation(cs, order_names, alg, start, stop, step, profile=profile,
                        output_interval=None if variable_rows else step * every, isolate=isolate, step_timeout=step_timeout,
-                       stop_flag=signals.flag if signals is not None else (), record=record)
+                       stop_flag=signals.flag if signals is not None else (), record=record,
+                       output_times=output_times)
     columns, pick = _record_filter(sim.columns, record)
     cs.warnings.extend(sim.notes)
     if record is not None:
         settings["record"] = list(record)
-    _check_budget(recorder, max_values, n_steps // every + 1, len(columns))
+    _check_budget(recorder, max_values, (len(set(output_times)) + 1) if output_times is not None
+                  else n_steps // every + 1, len(columns))
 
     from .cosimulation import clean_stale_folders
     stale = clean_stale_folders()

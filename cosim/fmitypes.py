@@ -124,7 +124,7 @@ def recorded_variables(md, name: str, patterns=None) -> tuple:
         seen = {v.name for v in outs}
         for v in md.modelVariables:
             if v.name not in seen and kind(v) not in ("Clock", "Binary") and \
-                    any(fnmatch.fnmatchcase(f"{name}.{v.name}", p) for p in patterns):
+                    any(f"{name}.{v.name}" == p or fnmatch.fnmatchcase(f"{name}.{v.name}", p) for p in patterns):
                 extra.append(v)
     if not outs and not extra:
         states = continuous_states(md)
