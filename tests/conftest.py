@@ -1,10 +1,50 @@
 import importlib.util
+import os
 import sys
 from pathlib import Path
 
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
+
+# Shared data that is not in the checkout: the FMI Reference FMUs (FMUs nobody on this project
+# wrote). One place says where they are: $COSIM_REFERENCE_FMUS, else ../shared/reference-fmus
+# beside the checkout (where CI puts them).
+REFERENCE_FMUS = Path(os.environ.get("COSIM_REFERENCE_FMUS")
+                      or ROOT.parent / "shared" / "reference-fmus").resolve()
+
+# CI sets CI=true (or CI=1): there, missing shared data is a failure, not a silent skip.
+IN_CI = os.environ.get("CI", "").strip().lower() in ("1", "true", "yes")
+
+# Tests that use one of these fixtures build or run real FMUs: they get the `fmu` marker
+# automatically (pytest_collection_modifyitems below), so `-m "not fmu"` builds nothing.
+# The project's FMUs, the shipped systems pointed at them, the Reference FMUs, and the test
+# modules' own FMUs (test_fmi3.gain3: a pythonfmu3 FMU; test_sweep.probe_ssd: a pythonfmu one).
+FMU_FIXTURES = frozenset({"built_fmus", "walking_ssd", "scenario_ssd", "reference_fmus",
+                          "gain3", "probe_ssd"})
+
+
+def missing_shared_data(what: str):
+    """Skip a test whose shared data is absent, or fail it under CI (where it must be there)."""
+    message = f"{what} (set COSIM_REFERENCE_FMUS or put ../shared beside the checkout)"
+    if IN_CI:
+        pytest.fail(f"CI: {message}", pytrace=False)
+    pytest.skip(message)
+
+
+def pytest_collection_modifyitems(config, items):
+    """Mark every test that (directly or through another fixture) uses a built-FMU fixture."""
+    for item in items:
+        if FMU_FIXTURES.intersection(getattr(item, "fixturenames", ())):
+            item.add_marker(pytest.mark.fmu)
+
+
+@pytest.fixture(scope="session")
+def reference_fmus():
+    """The FMI Reference FMUs' folder (``fmi2/``, ``fmi3/``, ``<Model>_out.csv``)."""
+    if not (REFERENCE_FMUS / "fmi2").is_dir() or not (REFERENCE_FMUS / "fmi3").is_dir():
+        missing_shared_data(f"no FMI Reference FMUs at {REFERENCE_FMUS}")
+    return REFERENCE_FMUS
 
 
 def load_slave(rel: str):

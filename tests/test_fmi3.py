@@ -1,11 +1,8 @@
 """FMI 3.0 in the master beyond the Reference FMUs: a Python FMI 3 slave built with pythonfmu3
 (so pythonfmu3 builds here and its FMUs pass fmpy's FMI 3 validation), run alone and in a
 mixed FMI 2 / FMI 3 system, with FMI 3 failure messages from the one status funnel."""
-import os
 import subprocess
 import sys
-import textwrap
-from pathlib import Path
 
 import pytest
 
@@ -14,7 +11,6 @@ from cosim.master import simulate
 from cosim.ssp import load_system
 
 pythonfmu3 = pytest.importorskip("pythonfmu3")
-REF = (Path(__file__).resolve().parents[1].parent / "shared" / "reference-fmus").resolve()   # ../shared beside the checkout
 
 SLAVE = '''
 from pythonfmu3 import Fmi3Slave, Fmi3Causality, Fmi3Variability, Float64, Int32
@@ -64,8 +60,7 @@ def test_a_pythonfmu3_fmu_is_clean_under_fmpys_fmi3_validation(gain3):
     assert validate_fmu(str(gain3)) == []
 
 
-@pytest.mark.skipif(not REF.is_dir(), reason=f"no Reference FMUs at {REF} (../shared beside the checkout)")
-def test_a_mixed_fmi2_fmi3_system_runs(gain3, tmp_path):
+def test_a_mixed_fmi2_fmi3_system_runs(gain3, tmp_path, reference_fmus):
     """Dahlquist (FMI 2, C) x -> Gain3 (FMI 3, Python) u: y = k x of the step before in
     Gauss-Seidel order (Dahlquist first), n counts the steps."""
     ssd = tmp_path / "mixed.ssd"
@@ -73,7 +68,7 @@ def test_a_mixed_fmi2_fmi3_system_runs(gain3, tmp_path):
 <ssd:SystemStructureDescription version="1.0" name="mixed"
     xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription">
   <ssd:System name="mixed"><ssd:Elements>
-    <ssd:Component name="d" source="{REF}/fmi2/Dahlquist.fmu"/>
+    <ssd:Component name="d" source="{reference_fmus}/fmi2/Dahlquist.fmu"/>
     <ssd:Component name="g" source="{gain3}"/></ssd:Elements>
   <ssd:Connections><ssd:Connection startElement="d" startConnector="x" endElement="g" endConnector="u"/>
   </ssd:Connections></ssd:System>

@@ -13,7 +13,6 @@ import sys
 import zipfile
 
 import numpy as np
-import pandas as pd
 import pytest
 
 from conftest import fmpy_like_the_c_host

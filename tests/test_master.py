@@ -355,7 +355,6 @@ def test_an_algebraic_loop_is_warned_about(built_fmus, tmp_path):
 @pytest.mark.parametrize("status, raises", [(0, False), (1, False), (2, True), (3, True), (4, True)])
 def test_the_call_funnel_checks_every_status(status, raises):
     """Calls outside the hot loop (setup, initialization, setting values) go through _Instance.call."""
-    import ctypes
     from types import SimpleNamespace
     from cosim.master import StepFailure, _Instance
     calls = []

@@ -94,15 +94,12 @@ def test_compare_finds_the_tube_indices_once_with_the_same_verdicts():
     assert [s.passed for s in c.signals] == [True, False]
 
 
-def test_parquet_keeps_every_fmi_type_as_the_csv_does(tmp_path):
+def test_parquet_keeps_every_fmi_type_as_the_csv_does(tmp_path, reference_fmus):
     """Integer, Boolean, String (FMI 2 Feedthrough) and array (FMI 3 StateSpace) columns in
     Parquet: typed columns, the same values as the CSV of the same run, read alike by compare."""
     import pyarrow.parquet as pq
-    from pathlib import Path
     from cosim.compare import read_result
-    shared = Path(__file__).resolve().parents[2] / "shared" / "reference-fmus"
-    if not shared.is_dir():
-        pytest.skip("the FMI Reference FMUs (../shared/reference-fmus) are not here")
+    shared = reference_fmus
     for fmu, expect in ((shared / "fmi2" / "Feedthrough.fmu",
                          {"Feedthrough.Int32_output": "int64", "Feedthrough.Boolean_output": "bool",
                           "Feedthrough.String_output": "string", "Feedthrough.Enumeration_output": "int64"}),

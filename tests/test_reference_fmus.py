@@ -3,10 +3,6 @@ and FMI 3 builds: each run alone in its default experiment must reproduce its pu
 result within cosim compare's default tube, record every output whatever its type, and end
 orderly when it asks to terminate (issue 14 item 8). Typed connections between them."""
 import json
-import os
-import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -18,9 +14,9 @@ from cosim.master import cell, recorded_outputs, simulate
 from cosim.results import CsvRecorder
 from cosim.ssp import load_system
 
-REF = Path(__file__).resolve().parents[1].parent / "shared" / "reference-fmus"   # ../shared beside the checkout
-REF = Path(os.environ.get("COSIM_REFERENCE_FMUS", REF)).resolve()
-pytestmark = pytest.mark.skipif(not REF.is_dir(), reason=f"no Reference FMUs at {REF}")
+from conftest import REFERENCE_FMUS as REF
+
+pytestmark = pytest.mark.usefixtures("reference_fmus")     # skipped, or failed under CI, without them
 
 # Clocks has no CoSimulation interface (ModelExchange/ScheduledExecution only) and Roberts'
 # published CSV is a copy of BouncingBall's (README there): both are checked separately below.

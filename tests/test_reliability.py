@@ -438,7 +438,7 @@ def test_an_interrupt_stops_between_steps_and_writes_the_rows_so_far(lab, tmp_pa
     side = _pair_is_consistent(run.prev)
     assert side["status"] == "interrupted" and 0 < side["steps"] < 200000
     assert side["rows"] == side["steps"] + 1
-    assert f"cosim run: interrupted at t=" in err and f"after {side['steps']} steps" in err
+    assert "cosim run: interrupted at t=" in err and f"after {side['steps']} steps" in err
     assert run.leftovers() == []
 
 
@@ -495,7 +495,7 @@ def test_cosim_imports_nothing_of_the_project(lab, tmp_path):
     ssd.write_text(lab["systems"]["walking"].read_text().split("<ssd:Elements>")[0] + f"""<ssd:Elements>
       <ssd:Component name="plant" source="{lab['built']}/LegSeaPlantNative.fmu"/></ssd:Elements>
       </ssd:System></ssd:SystemStructureDescription>""")
-    code = f"""
+    code = """
 import sys
 from importlib import metadata
 real = metadata.entry_points
@@ -621,8 +621,8 @@ def test_valgrind_finds_no_pythonfmu_exit_read_in_cosim_run(lab, tmp_path):
 # ----------------------------------------------------------------------------- FMUs nobody here wrote
 # (issue 14 item 8; the FMI Reference FMUs in ../shared/reference-fmus)
 
-REFERENCE_FMUS = (ROOT.parent / "shared" / "reference-fmus").resolve()   # ../shared beside the checkout
-needs_reference_fmus = pytest.mark.skipif(not REFERENCE_FMUS.is_dir(), reason="no Reference FMUs")
+from conftest import REFERENCE_FMUS  # noqa: E402
+needs_reference_fmus = pytest.mark.usefixtures("reference_fmus")   # skipped, or failed under CI, without them
 
 
 @needs_reference_fmus
