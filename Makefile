@@ -5,12 +5,12 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 
-.PHONY: setup build run test mutants stability bench study longwalk scenarios figure figures references clean
+.PHONY: setup build run test test-fast lint mutants stability bench study longwalk scenarios figure figures references clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e ".[test]"
+	$(BIN)/python -m pip install --quiet -e ".[all,test]"
 	touch $(STAMP)
 
 setup: $(STAMP)
@@ -26,6 +26,16 @@ run: $(STAMP)
 test: $(STAMP)
 	@$(BIN)/python -m pytest -q; s=$$?; \
 	if [ $$s -eq 5 ]; then echo "make test: pytest collected no tests" >&2; exit 1; fi; exit $$s
+
+# pyflakes-level checks of the whole tree ([tool.ruff] in pyproject.toml); .ci/run runs it first
+lint: $(STAMP)
+	$(BIN)/ruff check .
+
+# the pure layers only (core maths, master with fake instances, comparison, settings): no FMU
+# is built or run; under a minute
+test-fast: $(STAMP)
+	@$(BIN)/python -m pytest -q -m "not fmu"; s=$$?; \
+	if [ $$s -eq 5 ]; then echo "make test-fast: pytest collected no tests" >&2; exit 1; fi; exit $$s
 
 # hand-written mutants of the core, slaves, comparison and master must each fail their fast tests
 # (tests/mutants/mutants.py); prints the score and the survivors; a few minutes
