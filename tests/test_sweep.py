@@ -5,6 +5,7 @@ Most cluster tests use a one-component probe FMU built here from a pythonfmu scr
 with switches that make a step fail or the whole process exit), so runs take milliseconds and the
 worker-death path is a real os._exit inside a worker process. One test sweeps the walking FMUs.
 """
+import json
 import math
 import os
 import socket
@@ -378,3 +379,114 @@ def test_stability_cells_on_the_engine_match_the_direct_loop(cluster, tmp_path):
         if ok:
             assert row[stability.METRIC] == pytest.approx(worst, rel=1e-12)
     assert not stability.stable(r.table.iloc[-1], 0.1)        # 20 ms, Jacobi: diverges
+
+
+# ----------------------------------------------------------------------------- sizing and folders
+
+def test_latin_hypercube_strata_are_permuted_independently_per_column():
+    """One permutation shared by the columns puts draw i in stratum p(i) of every column:
+    perfectly rank-correlated columns, which sorting each column (above) does not see."""
+    d = [(f"m.x{j}", sw.Distribution("uniform", (0.0, 1.0))) for j in range(3)]
+    n = 50
+    pts = sw.design((), d, n=n, seed=7, method="lhs")
+    ranks = [np.argsort(np.argsort([p[f"m.x{j}"] for p in pts])) for j in range(3)]
+    for a in range(3):
+        for b in range(a + 1, 3):
+            rho = np.corrcoef(ranks[a], ranks[b])[0, 1]          # Spearman's rank correlation
+            assert abs(rho) < 0.5, (a, b, rho)                    # independent: sd 1/sqrt(49) = 0.14
+
+
+def test_a_design_over_the_limit_is_refused_with_its_numbers_before_any_draw():
+    grids = [(f"m.g{j}", list(range(100))) for j in range(5)]               # 10^10 points
+    assert sw.design_size(grids) == 10 ** 10
+    with pytest.raises(sw.SweepError, match=r"10,000,000,000 runs \(m\.g0\[100\] x m\.g1\[100\]"):
+        sw.design(grids)
+    samples = [("m.a", sw.Distribution("uniform", (0.0, 1.0)))]
+    with pytest.raises(sw.SweepError, match=r"1,000,000,000 runs \(1000000000 draws\).*--max-runs"):
+        sw.design((), samples, n=10 ** 9)                    # refused before a 10^9 matrix is drawn
+    # just over the limit too, and just at it is fine
+    over = [("m.a", list(range(sw.MAX_RUNS + 1)))]
+    with pytest.raises(sw.SweepError, match=f"{sw.MAX_RUNS + 1:,} runs"):
+        sw.design(over)
+    assert len(sw.design([("m.a", list(range(sw.MAX_RUNS)))])) == sw.MAX_RUNS
+    assert sw.check_size(grids, max_runs=0) == 10 ** 10           # 0 = no limit
+    assert sw.design_size([("m.a", [1, 2, 3])], samples, n=7) == 21
+
+
+def test_workers_are_refused_past_four_per_core_and_warned_past_the_cores():
+    said = []
+    sw.check_workers(2, cores=2, log=said.append)
+    assert said == []
+    sw.check_workers(3, cores=2, log=said.append)
+    assert len(said) == 1 and "--workers 3 exceeds the 2 cores" in said[0]
+    sw.check_workers(8, cores=2, log=said.append)
+    with pytest.raises(sw.SweepError, match=r"--workers 9: .*\(2 cores here: at most 8\)"):
+        sw.check_workers(9, cores=2)
+    with pytest.raises(sw.SweepError, match="at least 1"):
+        sw.check_workers(0, cores=2)
+    with pytest.raises(sw.SweepError, match=r"--workers \d+: more than 4 worker processes per core"):
+        sw.Cluster(workers=1000 * (os.cpu_count() or 1))        # refused before any process starts
+
+
+def test_a_value_both_fixed_and_swept_is_an_error():
+    with pytest.raises(sw.SweepError, match="plant.D: both fixed and swept"):
+        sw.build_cases(None, [{"plant.D": 1.0}, {"plant.D": 2.0}], {"plant.D": 3.0}, {}, [], 0.0,
+                       fingerprint="x")
+
+
+def test_a_folder_holding_another_study_is_refused_the_same_design_resumes(tmp_path):
+    grid = {"system": "/s.ssd", "grid": {"p.a": [1.0, 2.0]}, "sample": {}, "samples": 0}
+    mc = {"system": "/s.ssd", "grid": {}, "sample": {"p.a": "uniform(1.0, 2.0)"}, "samples": 5}
+    out = tmp_path / "sweep"
+    sw.claim_folder(out, "cosim sweep", grid)
+    assert json.loads((out / sw.STUDY_FILE).read_text())["design"] == grid
+    sw.claim_folder(out, "cosim sweep", dict(grid))                           # the same: resume
+    with pytest.raises(sw.SweepError, match=r"holds another study \(grid: \{\"p.a\": \[1.0, 2.0\]\} there, \{\} here\)"):
+        sw.claim_folder(out, "cosim sweep", mc)
+    with pytest.raises(sw.SweepError, match="written by cosim sweep, not cosim study"):
+        sw.claim_folder(out, "cosim study", grid)
+    # a folder with a study's files but no study.json (written before it existed, or by hand)
+    old = tmp_path / "old"
+    old.mkdir()
+    (old / "done.jsonl").write_text("")
+    with pytest.raises(sw.SweepError, match="holds another study"):
+        sw.claim_folder(old, "cosim sweep", grid)
+    # ... unless its sweep.json describes the same design
+    (old / "sweep.json").write_text(json.dumps({**grid, "runs": 2, "workers": 2}))
+    sw.claim_folder(old, "cosim sweep", grid)
+
+
+def test_the_cluster_keeps_daskss_scratch_space_in_its_own_folder_and_removes_it(tmp_path, monkeypatch):
+    import tempfile
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    monkeypatch.setenv("TMPDIR", str(tmp_path))
+    c = sw.Cluster(workers=1)
+    try:
+        assert Path(c.scratch).parent == tmp_path
+        assert c.n_workers == 1
+        assert (Path(c.scratch) / "dask-scratch-space").is_dir()
+    finally:
+        c.close()
+    assert list(tmp_path.iterdir()) == []          # no dask-scratch-space/, no cosim-dask-*
+
+
+def test_cli_sweep_refuses_a_folder_of_another_study_and_fixed_and_swept(probe_ssd, cluster, capsys, tmp_path):
+    from cosim.cli import main
+    address = cluster.client.scheduler.address
+    out = tmp_path / "shared"
+    base = ["sweep", str(probe_ssd), "--scheduler", address, "--no-plots", "--out", str(out)]
+    assert main(base + ["--grid", "p.a=1,2"]) == 0
+    capsys.readouterr()
+    assert main(base + ["--sample", "p.a=uniform(1,2)", "--samples", "3"]) == 2
+    err = capsys.readouterr().err
+    assert "holds another study" in err and len(err.strip().splitlines()) == 1
+    assert len((out / "done.jsonl").read_text().splitlines()) == 2           # untouched
+    assert main(base + ["--grid", "p.a=1,2"]) == 0                            # the same: resumed
+    assert "2 of 2 runs already done" in capsys.readouterr().err
+    assert main(base + ["--set", "p.a=3", "--grid", "p.a=1,2"]) == 2
+    assert "p.a: both fixed (--set) and swept" in capsys.readouterr().err
+    assert main(base + ["--grid", "p.a=0:1:400", "--grid", "p.fail_at=0:1:400"]) == 2
+    assert "160,000 runs (p.a[400] x p.fail_at[400])" in capsys.readouterr().err
+    assert main(["sweep", str(probe_ssd), "--workers", "100000", "--out", str(tmp_path / "w")]) == 2
+    assert "--workers 100000: more than 4 worker processes per core" in capsys.readouterr().err
+    assert not (tmp_path / "w").exists()
