@@ -428,6 +428,17 @@ def test_workers_are_refused_past_four_per_core_and_warned_past_the_cores():
         sw.Cluster(workers=1000 * (os.cpu_count() or 1))        # refused before any process starts
 
 
+def test_a_grid_and_a_monte_carlo_of_one_system_get_folders_of_their_own():
+    """The README's grid and Monte Carlo commands, without --out, do not meet in one folder."""
+    g = sw.default_out("scenarios/walking.ssd", ["plant.D", "controller.gamma_r"])
+    mc = sw.default_out("scenarios/walking.ssd", [], ["plant.m", "plant.D"])
+    assert g == Path("results/sweep/walking-plant.D-controller.gamma_r")
+    assert mc == Path("results/sweep/walking-mc-plant.m-plant.D")
+    assert sw.default_out("x/probe.ssd") == Path("results/sweep/probe")
+    long = sw.default_out("s.ssd", [f"component.parameter_{i}" for i in range(10)])
+    assert len(long.name) <= 100 and long != sw.default_out("s.ssd", [f"component.parameter_{i}" for i in range(11)])
+
+
 def test_a_value_both_fixed_and_swept_is_an_error():
     with pytest.raises(sw.SweepError, match="plant.D: both fixed and swept"):
         sw.build_cases(None, [{"plant.D": 1.0}, {"plant.D": 2.0}], {"plant.D": 3.0}, {}, [], 0.0,

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence
@@ -131,5 +132,12 @@ def build_cases(spec, points: Sequence[Mapping[str, Any]], fixed: Mapping[str, A
     return cases
 
 
-def default_out(system_path: str) -> Path:
-    return Path("results") / "sweep" / Path(system_path).stem
+def default_out(system_path: str, grid_names: Sequence[str] = (), sample_names: Sequence[str] = ()) -> Path:
+    """``results/sweep/<system>[-<grid names>][-mc-<sampled names>]``: a folder per kind of
+    study, so that a grid and a Monte Carlo of one system do not meet in one folder (where the
+    second would be refused)."""
+    parts = [Path(system_path).stem] + list(grid_names) + (["mc", *sample_names] if sample_names else [])
+    name = "-".join(re.sub(r"[^A-Za-z0-9_.]+", "_", p) for p in parts)
+    if len(name) > 100:
+        name = name[:80] + "-" + hashlib.sha256(name.encode()).hexdigest()[:12]
+    return Path("results") / "sweep" / name

@@ -49,7 +49,8 @@ def add_parser(subparsers):
                         "default: walking metrics if the result has them, else max_abs of every output)")
     p.add_argument("--transient", type=float, default=2.0, help="seconds excluded from the walking metrics")
     add_cluster_arguments(p)
-    p.add_argument("--out", help="output folder (default results/sweep/<system>)")
+    p.add_argument("--out", help="output folder (default results/sweep/<system>[-<grid names>][-mc-<sampled names>]); "
+                                 "one holding another study is refused")
     p.add_argument("--series", action="store_true", help="also write every run's time series to DIR/series/")
     p.add_argument("--retry-failed", action="store_true", help="when resuming, run failed cases again")
     p.add_argument("--no-plots", action="store_true")
@@ -134,7 +135,7 @@ def handle(a) -> int:
     settings = dict(start=a.start, stop=a.stop, step=a.step, algorithm=a.algorithm,
                     output_interval=a.output_interval)
     cases = build_cases(spec, points, fixed, settings, metrics, a.transient, a.series)
-    out = Path(a.out) if a.out else default_out(a.system)
+    out = Path(a.out) if a.out else default_out(a.system, [n for n, _ in grids], [n for n, _ in samples])
     info = {"system": os.path.abspath(a.system),
             "options": {k: v for k, v in vars(a).items() if k not in ("handler", "command")},
             "grid": {n: v for n, v in grids}, "sample": {n: str(d) for n, d in samples},
