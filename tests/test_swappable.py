@@ -190,3 +190,41 @@ def test_study_writes_tables_and_plots(tmp_path):
     assert {"study.csv", "study.md", "nominal.png", "mismatch.png", "step.png", "periodic.png"} <= files
     md = (tmp_path / "study" / "study.md").read_text().splitlines()
     assert len(md) == 10 and md[2].startswith("| nominal | MRAC |")
+
+
+def _plant_steps(path, step, max_internal_step, n):
+    """The plant FMU at ``path`` driven by fmpy: U_eq = 0.4 held, ``n`` steps of ``step``."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+    md = read_model_description(path)
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    f = FMU2Slave(guid=md.guid, unzipDirectory=extract(path),
+                  modelIdentifier=md.coSimulation.modelIdentifier, instanceName="substeps")
+    f.instantiate()
+    f.setupExperiment(startTime=0.0)
+    f.enterInitializationMode()
+    f.setReal([vr["max_internal_step"]], [max_internal_step])
+    f.exitInitializationMode()
+    outs = [vr[k] for k in ("phi", "phi_dot", "tau_sea", "tau_sea_dot", "delta")]
+    rows = []
+    for i in range(n):
+        f.setReal([vr["U_eq"]], [0.4])
+        f.doStep(i * step, step)
+        rows.append(f.getReal(outs))
+    f.terminate()
+    f.freeInstance()
+    return np.array(rows)
+
+
+def test_a_step_that_is_not_a_multiple_of_max_internal_step_takes_the_substeps_rounded_up(built_fmus):
+    """5 ms steps with max_internal_step 2 ms: 3 RK4 substeps of 5/3 ms (the fewest not larger
+    than 2 ms), in the C plant as in the Python one. Every other run steps at exactly
+    max_internal_step, where truncating the count and rounding it up agree."""
+    assert pl.substeps(5e-3, 2e-3) == 3 and pl.substeps(4e-3, 2e-3) == 2 and pl.substeps(1e-3, 2e-3) == 1
+    c_plant = _plant_steps(str(built_fmus / "LegSeaPlantNative.fmu"), 5e-3, 2e-3, 40)
+    python = _plant_steps(str(built_fmus / "LegSeaPlant.fmu"), 5e-3, 2e-3, 40)
+    assert np.all(np.isfinite(c_plant)) and np.abs(c_plant[-1, 0] - c_plant[0, 0]) > 1e-3   # it moved
+    np.testing.assert_allclose(c_plant, python, rtol=1e-10, atol=1e-14)
+    # and the substeps matter at this step: 2 substeps of 2.5 ms are visibly another result
+    two = _plant_steps(str(built_fmus / "LegSeaPlant.fmu"), 5e-3, 2.5e-3, 40)
+    assert np.max(np.abs(two - python)) > 1e-9
