@@ -281,3 +281,32 @@ def test_longwalk_study_writes_its_table_and_plots(tmp_path, capsys):
     assert (out / "cycles_nominal_jacobi.png").stat().st_size > 10000
     assert longwalk_study.main(["--laws", "nope", "--out", str(out)]) == 2
     assert "unknown law" in capsys.readouterr().err
+
+
+def _synthetic_walk(chatter_tau_from=None, chatter_u_from=None, stop=10.0, dt=1e-3):
+    """A smooth 1 s gait (its first 3 harmonics) in every signal; 28 Hz chatter added to
+    tau_SEA alone, or to U_eq alone, from the given times on (a burst of one signal)."""
+    t = np.arange(0.0, stop + 0.5 * dt, dt)
+    gait = 0.3 * np.sin(2 * np.pi * t) + 0.1 * np.sin(4 * np.pi * t + 0.3) + 0.05 * np.cos(6 * np.pi * t)
+    tau, u = 2.0 * gait, 5.0 * gait
+    chatter = np.sin(2 * np.pi * 28.0 * t)
+    if chatter_tau_from is not None:
+        tau = tau + np.where(t >= chatter_tau_from, 0.5 * chatter, 0.0)
+    if chatter_u_from is not None:
+        u = u + np.where(t >= chatter_u_from, 2.0 * chatter, 0.0)
+    cols = {"time": t, "reference.r": gait, "plant.phi": gait, "controller.xm1": gait,
+            "plant.tau_sea": tau, "controller.U_eq": u}
+    return pd.DataFrame(cols)
+
+
+@pytest.mark.parametrize("which", ["tau_sea", "U_eq"])
+def test_a_burst_of_either_signal_alone_is_a_burst(which):
+    """The detector flags a cycle when tau_SEA *or* U_eq chatters (module docstring); the
+    walking results always have both chattering together, which `and` would pass as well."""
+    kw = {"chatter_tau_from": 6.0} if which == "tau_sea" else {"chatter_u_from": 6.0}
+    s = longwalk.per_cycle(_synthetic_walk(**kw), transient=2.0, period=1.0)["summary"]
+    assert s["n_cycles"] == 8 and s["burst"] == 1.0
+    assert s["burst_cycles"] == 4.0                      # cycles starting at 6, 7, 8, 9 s
+    assert s["burst_time_s"] == pytest.approx(6.0, abs=0.02)
+    quiet = longwalk.per_cycle(_synthetic_walk(), transient=2.0, period=1.0)["summary"]
+    assert quiet["burst"] == 0.0 and quiet["max_hf_fraction_tau_sea"] < 1e-6
