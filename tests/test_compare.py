@@ -32,6 +32,24 @@ def test_time_shift_below_delta_t_passes_and_above_fails():
     assert not r.passed and r.violations > 0
 
 
+def test_the_time_width_is_from_the_references_span_not_its_end_time():
+    """A reference over [1000, 1010] s: dt = rtol_t x 10 s = 0.02 s (not x 1010 s = 2.02 s); a
+    cosine shifted by 0.5 s is outside the tube, for Reals as for Strings. Every other test
+    reference starts at t = 0, where span and end time are one number."""
+    t = 1000.0 + T
+    f = lambda t: np.cos(2 * np.pi * (t - 1000.0) / 10.0 * 3)
+    dt, _ = tube_size(t, f(t), Tolerance())
+    assert dt == pytest.approx(0.02, rel=1e-9)
+    assert compare_signal("s", t, f(t - 0.5 * dt), t, f(t)).passed
+    r = compare_signal("s", t, f(t - 0.5), t, f(t))
+    assert not r.passed and r.delta_t == pytest.approx(0.02, rel=1e-9)
+    from cosim.compare import compare_strings
+    labels = np.where(t >= 1005.0, "b", "a").astype(object)
+    assert compare_strings("w", t, np.where(t >= 1005.01, "b", "a").astype(object), t, labels).passed
+    w = compare_strings("w", t, np.where(t >= 1005.5, "b", "a").astype(object), t, labels)
+    assert not w.passed and w.delta_t == pytest.approx(0.02, rel=1e-9)
+
+
 def test_step_event_shifted_within_delta_t_passes():
     # reference with an event at t = 5: duplicate time, values 0 then 1
     tr = np.array([0.0, 5.0, 5.0, 10.0])
