@@ -28,9 +28,8 @@ STEP, STOP = 0.001, 0.5
 
 @pytest.fixture(scope="module")
 def chost3(tmp_path_factory):
-    import shutil
-    from cosim.chost import compile_host
-    if not (shutil.which("cc") or shutil.which("gcc") or os.environ.get("CC")):
+    from cosim.chost import c_compiler, compile_host
+    if not c_compiler():
         pytest.skip("no C compiler")
     return compile_host(str(tmp_path_factory.mktemp("chost3")), fmi=3)
 

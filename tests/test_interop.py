@@ -1,7 +1,6 @@
 """Our FMUs in other hosts: libcosim (C++, its own SSP reader) and a C program."""
 import json
 import os
-import shutil
 import subprocess
 import sys
 import zipfile
@@ -58,8 +57,8 @@ def test_how_far_gauss_seidel_is_from_libcosim(walking_ssd, libcosim_walking, ca
 
 @pytest.fixture(scope="module")
 def chost(tmp_path_factory):
-    from cosim.chost import compile_host
-    if not (shutil.which("cc") or shutil.which("gcc") or os.environ.get("CC")):
+    from cosim.chost import c_compiler, compile_host
+    if not c_compiler():
         pytest.skip("no C compiler")
     return compile_host(str(tmp_path_factory.mktemp("chost")))
 

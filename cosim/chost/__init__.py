@@ -12,6 +12,7 @@ import os
 import shutil
 import subprocess
 from pathlib import Path
+from typing import Iterable, Optional, Sequence, Type
 
 from ..errors import CosimError
 
@@ -24,17 +25,34 @@ def fmi_headers() -> Path:
     return Path(fmpy.__file__).parent / "c-code"
 
 
+def c_compiler() -> Optional[str]:
+    """The machine's C compiler: ``$CC``, else ``cc``, else ``gcc`` on the PATH; None if none."""
+    return os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
+
+
+def compile_c(sources: Sequence[os.PathLike], out: os.PathLike, *, flags: Iterable[str] = (),
+              includes: Iterable[os.PathLike] = (), libs: Iterable[str] = (),
+              error: Type[Exception] = CosimError) -> Path:
+    """``cc FLAGS -I INCLUDE... SOURCES -o OUT LIBS`` (the C hosts, the project's C FMUs and its
+    shim all compile this way); ``error`` (one line: the last source's name and the end of the
+    compiler's output) when there is no compiler or the compilation fails."""
+    cc = c_compiler()
+    if not cc:
+        raise error("no C compiler found (set CC, or install gcc)")
+    sources = [Path(s) for s in sources]
+    cmd = [cc, *flags]
+    for inc in includes:
+        cmd += ["-I", str(inc)]
+    cmd += [str(s) for s in sources] + ["-o", str(out), *libs]
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise error(f"compiling {sources[-1].name} failed: {proc.stderr.strip()[-800:]}")
+    return Path(out)
+
+
 def compile_host(dest: str, fmi: int = 2) -> Path:
     if fmi not in (2, 3):
         raise CosimError(f"no C host for FMI {fmi}: expected 2 or 3")
-    cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
-    if not cc:
-        raise CosimError("no C compiler found (set CC, or install gcc)")
     source = SOURCE3 if fmi == 3 else SOURCE
-    out = Path(dest) / source.stem
-    cmd = [cc, "-O2", "-std=c99", "-D_DEFAULT_SOURCE", "-Wall", "-I", str(fmi_headers()), str(source),
-           "-o", str(out), "-ldl"]
-    proc = subprocess.run(cmd, capture_output=True, text=True)
-    if proc.returncode != 0:
-        raise CosimError(f"compiling {source.name} failed: {proc.stderr.strip()[-500:]}")
-    return out
+    return compile_c([source], Path(dest) / source.stem, flags=["-O2", "-std=c99", "-D_DEFAULT_SOURCE", "-Wall"],
+                     includes=[fmi_headers()], libs=["-ldl"])

@@ -2,8 +2,7 @@
 
 Each is compiled with the machine's C compiler from its C source (``NATIVES``) and the shared
 headers in ``src/native_common`` (the one C geometry kernel ``legsea_sea_kernel.h``; the FMI
-layer ``legsea_native_fmi.h`` of the controller and the gait, the C counterpart of
-legsea_fmi.ComponentSlave). Their variables are those of the pythonfmu FMU they mirror by
+layer ``legsea_native_fmi.h`` of all four, the C counterpart of legsea_fmi.ComponentSlave). Their variables are those of the pythonfmu FMU they mirror by
 construction: the modelDescription.xml is that FMU's with the model identifier, GUID and
 generation tool changed, and the C header of value references, names and start values
 (``<model>_vars.h``) is generated from the component's declaration (legsea_core.components,
@@ -16,9 +15,6 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import os
-import shutil
-import subprocess
 import tempfile
 import uuid
 import zipfile
@@ -35,13 +31,13 @@ class Native:
     component: str     # its declaration in legsea_core.components
     source: str        # checkout-relative C file
     header: str        # generated header name
-    generic: bool      # uses legsea_native_fmi.h (String parameters, VAR_NAMES)
+    generic: bool      # its header has the String tables and VAR_NAMES legsea_native_fmi.h uses
     description: str
 
 
 NATIVES: Dict[str, Native] = {
     "LegSeaPlantNative": Native(
-        "LegSeaPlant", "PLANT", "src/plant_native/legsea_plant_native.c", "legsea_plant_native_vars.h", False,
+        "LegSeaPlant", "PLANT", "src/plant_native/legsea_plant_native.c", "legsea_plant_native_vars.h", True,
         "Humanoid lower limb driven by a linear series elastic actuator, in C: the same model, variables and "
         "state handling as the pythonfmu FMU LegSeaPlant (Eqs. (1)-(32) of Luu et al.). No Python needed."),
     "MracBacksteppingControllerNative": Native(
@@ -175,16 +171,46 @@ def model_description(python_md: bytes, guid: str, name: str = NAME) -> bytes:
     return etree.tostring(root, xml_declaration=True, encoding="UTF-8", pretty_print=True)
 
 
-def build(python_fmu: Path, dest: Path, digest: str, name: str = NAME) -> Path:
-    """Build the C FMU ``name`` (a key of NATIVES) next to the pythonfmu FMU it mirrors."""
+# how every C FMU is compiled (a shared library exporting the FMI functions, warnings are errors)
+CFLAGS = ("-shared", "-fPIC", "-O2", "-std=c99", "-D_DEFAULT_SOURCE", "-Wall", "-Werror", "-fvisibility=default")
+
+
+def check_platform() -> None:
     from fmpy import platform as plat
-    nat = NATIVES[name]
     if plat != "linux64":
         raise NativeBuildError(f"the native FMUs are built for linux64 only (this is {plat})")
-    cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
-    if not cc:
-        raise NativeBuildError("no C compiler found (set CC, or install gcc)")
-    import fmpy
+
+
+def compile_and_zip(name: str, md: bytes, hdr_name: str, hdr: str, main: Path, sources: List[Path],
+                    includes: List[Path], binaries: str, dest: Path) -> Path:
+    """Compile ``main`` (with the generated header ``hdr_name`` and ``includes``) into
+    ``dest/<name>.fmu``: its modelDescription.xml, ``binaries/<binaries>/<name>.so``, every file of
+    ``sources`` and the header under ``sources/``, docs/fmu as ``documentation/``."""
+    from cosim.chost import compile_c, fmi_headers
+    with tempfile.TemporaryDirectory(prefix="legsea_native_") as tmp:
+        tmp = Path(tmp)
+        (tmp / hdr_name).write_text(hdr)
+        so = compile_c([main], tmp / f"{name}.so", flags=CFLAGS, includes=[fmi_headers(), tmp, *includes],
+                       libs=["-lm"], error=NativeBuildError)
+        dest.mkdir(parents=True, exist_ok=True)
+        out = dest / f"{name}.fmu"
+        with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as zf:
+            zf.writestr("modelDescription.xml", md)
+            zf.write(so, f"binaries/{binaries}/{name}.so")
+            for f in sources:
+                zf.write(f, f"sources/{f.name}")
+            zf.writestr(f"sources/{hdr_name}", hdr)
+            docs = resources.source("docs/fmu")
+            for f in sorted(docs.rglob("*")) if docs.is_dir() else []:
+                if f.is_file():
+                    zf.write(f, f"documentation/{f.relative_to(docs)}")
+    return out
+
+
+def build(python_fmu: Path, dest: Path, digest: str, name: str = NAME) -> Path:
+    """Build the C FMU ``name`` (a key of NATIVES) next to the pythonfmu FMU it mirrors."""
+    check_platform()
+    nat = NATIVES[name]
     source = resources.source(nat.source)
     common = [resources.source(c) for c in COMMON]
     with zipfile.ZipFile(python_fmu) as zf:
@@ -197,29 +223,8 @@ def build(python_fmu: Path, dest: Path, digest: str, name: str = NAME) -> Path:
     if key(declared) != key(in_md):
         raise NativeBuildError(f"{nat.base}.fmu's variables differ from the declaration; rebuild it")
     hdr = header(declared, guid, nat.base, nat.generic)
-    with tempfile.TemporaryDirectory(prefix="legsea_native_") as tmp:
-        tmp = Path(tmp)
-        (tmp / nat.header).write_text(hdr)
-        so = tmp / f"{name}.so"
-        cmd = [cc, "-shared", "-fPIC", "-O2", "-std=c99", "-D_DEFAULT_SOURCE", "-Wall", "-Werror",
-               "-fvisibility=default", "-I", str(Path(fmpy.__file__).parent / "c-code"), "-I", str(tmp),
-               "-I", str(common[0].parent), str(source), "-o", str(so), "-lm"]
-        proc = subprocess.run(cmd, capture_output=True, text=True)
-        if proc.returncode != 0:
-            raise NativeBuildError(f"compiling {source.name} failed: {proc.stderr.strip()[-800:]}")
-        out = dest / f"{name}.fmu"
-        with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as zf:
-            zf.writestr("modelDescription.xml", md)
-            zf.write(so, f"binaries/linux64/{name}.so")
-            zf.write(source, f"sources/{source.name}")
-            for c in common:
-                zf.write(c, f"sources/{c.name}")
-            zf.writestr(f"sources/{nat.header}", hdr)
-            docs = resources.source("docs/fmu")
-            for f in sorted(docs.rglob("*")) if docs.is_dir() else []:
-                if f.is_file():
-                    zf.write(f, f"documentation/{f.relative_to(docs)}")
-    return out
+    return compile_and_zip(name, md, nat.header, hdr, source, [source, *common], [common[0].parent],
+                           "linux64", dest)
 
 
 def source_digest(python_digest: str, name: str = NAME) -> str:

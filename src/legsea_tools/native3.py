@@ -12,10 +12,6 @@ Kept apart from legsea_tools.native so the FMI 2.0 C FMUs' digests, GUIDs and by
 from __future__ import annotations
 
 import hashlib
-import os
-import shutil
-import subprocess
-import tempfile
 import uuid
 import zipfile
 from pathlib import Path
@@ -56,14 +52,8 @@ def _variables3(md_xml: bytes) -> List[Dict[str, str]]:
 
 def build3(python_fmu3: Path, dest: Path, digest: str, name: str = NAME) -> Path:
     """Build the FMI 3.0 C FMU ``name`` (a key of FMI3_SOURCES) into ``dest`` (fmus/fmi3)."""
-    from fmpy import platform as plat
+    native.check_platform()
     nat = NATIVES[name]
-    if plat != "linux64":
-        raise NativeBuildError(f"the native FMUs are built for linux64 only (this is {plat})")
-    cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
-    if not cc:
-        raise NativeBuildError("no C compiler found (set CC, or install gcc)")
-    import fmpy
     source3 = resources.source(FMI3_SOURCES[name])
     source = resources.source(nat.source)
     common = [resources.source(c) for c in COMMON]
@@ -77,31 +67,8 @@ def build3(python_fmu3: Path, dest: Path, digest: str, name: str = NAME) -> Path
     if want != [(v["name"], v["vr"], v["causality"]) for v in in_md]:
         raise NativeBuildError(f"fmi3/{nat.base}.fmu's variables differ from the declaration; rebuild it")
     hdr = header(declared, token, nat.base, nat.generic)
-    with tempfile.TemporaryDirectory(prefix="legsea_native3_") as tmp:
-        tmp = Path(tmp)
-        (tmp / nat.header).write_text(hdr)
-        so = tmp / f"{name}.so"
-        cmd = [cc, "-shared", "-fPIC", "-O2", "-std=c99", "-D_DEFAULT_SOURCE", "-Wall", "-Werror",
-               "-fvisibility=default", "-I", str(Path(fmpy.__file__).parent / "c-code"), "-I", str(tmp),
-               "-I", str(common[0].parent), "-I", str(source.parent), str(source3), "-o", str(so), "-lm"]
-        proc = subprocess.run(cmd, capture_output=True, text=True)
-        if proc.returncode != 0:
-            raise NativeBuildError(f"compiling {source3.name} failed: {proc.stderr.strip()[-800:]}")
-        dest.mkdir(parents=True, exist_ok=True)
-        out = dest / f"{name}.fmu"
-        with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as zf:
-            zf.writestr("modelDescription.xml", md)
-            zf.write(so, f"binaries/x86_64-linux/{name}.so")
-            zf.write(source3, f"sources/{source3.name}")
-            zf.write(source, f"sources/{source.name}")
-            for c in common:
-                zf.write(c, f"sources/{c.name}")
-            zf.writestr(f"sources/{nat.header}", hdr)
-            docs = resources.source("docs/fmu")
-            for f in sorted(docs.rglob("*")) if docs.is_dir() else []:
-                if f.is_file():
-                    zf.write(f, f"documentation/{f.relative_to(docs)}")
-    return out
+    return native.compile_and_zip(name, md, nat.header, hdr, source3, [source3, source, *common],
+                                  [common[0].parent, source.parent], "x86_64-linux", dest)
 
 
 def source_digest3(python3_digest: str, name: str = NAME) -> str:

@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import os
 import shutil
-import subprocess
 import sys
 import sysconfig
 import tempfile
@@ -70,18 +69,9 @@ def interpreter() -> Dict[str, str]:
 
 def compile_shim(out: Path, fmi: int = 2) -> Path:
     """Compile the FMI ``fmi`` (2 or 3) shim into ``out``, against fmpy's FMI headers."""
-    cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
-    if not cc:
-        raise ShimError("no C compiler found (set CC, or install gcc)")
-    import fmpy
-    src = source(fmi)
-    cmd = [cc, "-shared", "-fPIC", "-O2", "-std=c99", "-Wall", "-Werror", "-I",
-           str(Path(fmpy.__file__).parent / "c-code"), "-I", str(core().parent), str(src), "-o", str(out),
-           "-ldl", "-lpthread"]
-    p = subprocess.run(cmd, capture_output=True, text=True)
-    if p.returncode != 0:
-        raise ShimError(f"compiling {src.name} failed: {p.stderr.strip()[-800:]}")
-    return out
+    from cosim.chost import compile_c, fmi_headers
+    return compile_c([source(fmi)], out, flags=["-shared", "-fPIC", "-O2", "-std=c99", "-Wall", "-Werror"],
+                     includes=[fmi_headers(), core().parent], libs=["-ldl", "-lpthread"], error=ShimError)
 
 
 def is_shimmed(fmu: Path) -> bool:
