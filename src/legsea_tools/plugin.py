@@ -281,6 +281,13 @@ def check_run(args, spec) -> None:
 
 def report(result, out, args, log) -> Optional[dict]:
     """Walking metrics (printed) and plots next to the CSV; nothing for other systems."""
+    from cosim.errors import ConfigError
+    from cosim.util import require
+    try:
+        require("pandas", "cosim run's report (metrics, figures)")
+    except ConfigError as exc:       # the result is written; say what the rest needs, in one line
+        log(f"{exc} (the result is written)")
+        return None
     from .scenario import report as walking_report
     from .analysis import parse_window
     df = result.df
