@@ -1,4 +1,4 @@
-"""Build the FMI 3.0 C FMU fmus/fmi3/LegSeaPlantNative.fmu (issue 14 item 7).
+"""Build the FMI 3.0 C FMU fmus/fmi3/LegSeaPlantNative.fmu.
 
 The same model source as the FMI 2.0 C plant (legsea_tools.native): the small FMI 3.0 layer
 src/plant_native/legsea_plant_native_fmi3.c #includes src/plant_native/legsea_plant_native.c

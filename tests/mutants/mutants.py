@@ -136,7 +136,7 @@ MUTANTS = [
     _m("ref.table.finite_values", REF, "if not (math.isfinite(times[i]) and math.isfinite(values[i])):", "if not math.isfinite(times[i]):", "core"),
     _m("cmp.reader.first_column", CMP, 'if first_col.lower() != "time":', "if False:", "compare"),
     # ------------------------------------------------------------------ slaves (legsea_fmi and the slave modules)
-    # ------------------------------------------------------------------ robust laws and tracking mode (issue 10)
+    # ------------------------------------------------------------------ robust laws and tracking mode (docs/robust.md)
     _m("ada.sigma.sign", ADA, "d = [d[i] - leak[i] for i in range(5)]", "d = [d[i] + leak[i] for i in range(5)]", "robust"),
     _m("ada.emod.abs", ADA, "w = rb.sigma + rb.nu * abs(s)", "w = rb.sigma + rb.nu * s", "robust"),
     _m("ada.theta0.ignored", ADA, "dev = [theta[i] - rb.theta0[i] for i in range(5)]", "dev = [theta[i] for i in range(5)]", "robust"),
