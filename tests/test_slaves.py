@@ -327,3 +327,41 @@ def test_many_instances_of_one_fmu_in_one_process(built_fmus, name):
     r = subprocess.run([sys.executable, "-c", code, str(built_fmus / f"{name}.fmu")], capture_output=True,
                        text=True, timeout=120)
     assert r.returncode == 0 and "instances ok" in r.stdout, (r.returncode, r.stderr[-500:])
+
+
+def test_the_lifecycle_hooks_run_at_their_points_of_the_fmi_calls():
+    """A slave that is more than its declaration (NetworkBridge: a link) overrides the hooks,
+    not the FMI methods: each hook runs at its point, and a step taken over by
+    _step_component still passes the common checks first."""
+    calls = []
+
+    class LegSeaPlant(plant_mod.LegSeaPlant):
+        def _on_output(self):
+            calls.append(("output", self._initialized))
+
+        def _on_initialized(self):
+            calls.append(("initialized", self.constants_ is not None))
+
+        def _step_component(self, t, h):
+            calls.append(("step", t, h))
+            return super()._step_component(t, h)
+
+        def _on_terminate(self):
+            calls.append(("terminate",))
+
+    s, vr = make(LegSeaPlant)
+    s.setup_experiment(0.0, None, None)
+    get(s, vr, "phi")
+    assert calls == [("output", False)]
+    s.exit_initialization_mode()
+    assert calls[-1] == ("initialized", True)
+    assert s.do_step(0.0, 1e-3) and calls[-1] == ("step", 0.0, 1e-3)
+    get(s, vr, "phi")
+    assert calls[-1] == ("output", True)
+    s.terminate()
+    assert calls[-1] == ("terminate",)
+    # a stopped instance does not reach the hook: the common checks refuse the step first
+    s.set_real([vr["m"]], [-1.0])
+    n = len(calls)
+    assert not s.do_step(1e-3, 1e-3)
+    assert ("step", 1e-3, 1e-3) not in calls[n:]

@@ -14,55 +14,12 @@ module (its builder takes the class with the longest MRO; its binary walks
 written once. Give each slave module and bundled package a unique name (pythonfmu
 #228: two FMUs whose modules share a name clash in one process).
 
-What :class:`ComponentSlave` derives from the component's declaration
-(:class:`legsea_core.component.Component`):
-
-- the variables: every parameter field by the one flattening rule of
-  :mod:`legsea_core.component` (``gamma_x11``, ``Bm_1``, ``nominal.D``, NaN = derived),
-  the inputs and the outputs, with units and descriptions, in that order;
-- a complete ModelStructure (Outputs with ``dependencies`` from the declared
-  feedthrough, InitialUnknowns) and UnitDefinitions, so ``fmpy validate`` passes;
-- evaluation once per sample: the component's ``evaluate`` runs at most once per
-  (state, inputs, sample interval); ``get_real`` serves its outputs; setting an input
-  makes only the outputs with direct feedthrough stale (in initialization mode: every output),
-  and only when the value changed;
-  ``do_step`` reuses the evaluation the outputs were served from when the step needs it;
-- ``latch`` on the first input set of a new sample;
-- FMU state get/set/serialize of the parameters, inputs, the component's state, time
-  and flags (pythonfmu's default saves only registered variables);
-- errors: a bad parameter or a failed/rejected step is logged once as fmi2Error and
-  ``do_step`` returns False (fmi2Discard); a Python exception never reaches the C layer.
-  After a step every output is checked with ``math.isfinite`` one by one.
-
-Contract for implementers (in the manner of scipy's ``OdeSolver``)
-------------------------------------------------------------------
-A subclass sets one class attribute, ``component``, and its class name must be the
-component's ``name`` (the FMU's modelName). It does not override the FMI methods.
-The declaration's functions must be pure (all state in ``state``), and:
-
-``constants(*groups)``
-    validates the parameter groups and returns resolved constants; raise
-    ``ParameterError`` with a message naming the parameter and the constraint.
-``initial_state(k, t0)``
-    returns the state at ``t0`` (JSON-serializable: floats and lists of floats).
-``evaluate(k, state, u, h)``
-    returns ``(y, aux)``; ``y`` the outputs in declared order. Outputs not named in
-    ``feedthrough`` must not depend on ``u`` (they are served from an evaluation made
-    with earlier inputs).
-``step(k, state, u, t, h, aux)``
-    returns the state at ``t + h``; raise ``StepRejected(message)`` to refuse.
-``latch(state, u_previous)`` (optional)
-    the per-sample memory update.
-``sample_interval(state)``
-    the ``h`` passed to ``evaluate`` when outputs are served between steps.
-
-Attributes a subclass may read: ``state``, ``time``, ``constants_`` (None until the
-parameters are applied), ``error`` (None or the message that stopped the instance).
-
-The behaviour is written once for both FMI versions in
-:class:`legsea_fmi_common.ComponentInstance` (bundled beside this package); this class
-registers pythonfmu's variable types, writes the FMI 2.0 modelDescription and maps the
-FMI 2.0 calls onto it.
+The contract of a slave (what a subclass sets, what the base class guarantees, the
+lifecycle hooks) is written once, in :mod:`legsea_fmi_common` (where the behaviour is,
+:class:`legsea_fmi_common.ComponentInstance`); the contract of the declaration's functions
+is :class:`legsea_core.component.Component`'s docstring. This class gives pythonfmu's
+variable types, writes the FMI 2.0 modelDescription (units, ModelStructure by index) and
+maps the FMI 2.0 calls onto the shared behaviour.
 """
 from __future__ import annotations
 
@@ -73,7 +30,7 @@ from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Re
 from pythonfmu.enums import Fmi2Status
 
 from legsea_core.component import Component
-from legsea_fmi_common import ComponentInstance, check_declaration
+from legsea_fmi_common import ComponentInstance, VariableTypes, add_unit_definitions, check_declaration
 
 __all__ = ["ComponentSlave"]
 
@@ -115,53 +72,14 @@ class ComponentSlave(ComponentInstance, Fmi2Slave):
             cls.description = decl.description
         _pin_module_globals(cls)
 
+    _types = VariableTypes(Real, String, Fmi2Causality, Fmi2Variability, Fmi2Initial,
+                           units_in_type=False, input_start=False)
+
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        decl = self.component
-        self._init_parameters()
-        self._units: Dict[str, str] = {}
-        for v in self._pvars:
-            self._register_parameter(v)
-        self._u: List[float] = [0.0] * len(decl.inputs)
-        self._vr_in: Dict[int, int] = {}
-        for i, s in enumerate(decl.inputs):
-            var = Real(s.name, causality=Fmi2Causality.input, variability=Fmi2Variability.continuous,
-                       description=s.description, getter=lambda i=i: self._u[i],
-                       setter=lambda x, i=i: self._set_input(i, x))
-            self._add(var, s.unit)
-            self._vr_in[var.value_reference] = i
-        self._vr_out: Dict[int, int] = {}
-        self._direct = [bool(decl.feedthrough.get(s.name)) for s in decl.outputs]
-        for i, s in enumerate(decl.outputs):
-            var = Real(s.name, causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
-                       initial=Fmi2Initial.calculated, description=s.description,
-                       getter=lambda i=i: self._output(i))
-            self._add(var, s.unit)
-            self._vr_out[var.value_reference] = i
+        self._register_variables()
         self.time = 0.0
         self._init_instance()
-
-    # ------------------------------------------------------------------ registration
-
-    def _add(self, var, unit: str) -> None:
-        self.register_variable(var, nested=False)
-        self._units[var.name] = unit
-
-    def _register_parameter(self, v) -> None:
-        path = v.path
-
-        def get(_p=path):
-            return self._p[_p]
-
-        if v.kind == "String":
-            var = String(v.name, causality=Fmi2Causality.parameter, variability=Fmi2Variability[v.variability],
-                         description=v.description, getter=get,
-                         setter=lambda x, _p=path: self._set_parameter(_p, str(x)))
-        else:
-            var = Real(v.name, causality=Fmi2Causality.parameter, variability=Fmi2Variability[v.variability],
-                       description=v.description, getter=get,
-                       setter=lambda x, _p=path: self._set_parameter(_p, float(x)))
-        self._add(var, v.unit)
 
     # ------------------------------------------------------------------ model description
 
@@ -178,12 +96,7 @@ class ComponentSlave(ComponentInstance, Fmi2Slave):
                 typ.set("unit", unit)
             if typ.get("start") == "nan":   # xs:double spells it NaN
                 typ.set("start", "NaN")
-        units = sorted({u for u in self._units.values() if u})
-        if units:
-            ud = Element("UnitDefinitions")
-            for u in units:
-                SubElement(ud, "Unit", {"name": u})
-            root.insert(list(root).index(root.find("CoSimulation")) + 1, ud)
+        add_unit_definitions(root, self._units.values())
         root.remove(root.find("ModelStructure"))
         ms = SubElement(root, "ModelStructure")
         outs = [s.name for s in self.component.outputs]
@@ -224,3 +137,6 @@ class ComponentSlave(ComponentInstance, Fmi2Slave):
 
     def do_step(self, current_time: float, step_size: float) -> bool:
         return self._do_step(current_time, step_size)
+
+    def terminate(self):
+        self._on_terminate()

@@ -17,16 +17,11 @@ no ``Py_DECREF`` of a borrowed module dict), so pythonfmu 0.7.0's refcount bug t
 ``legsea_fmi.ComponentSlave.__init_subclass__`` works around is absent here
 (tests/test_fmi3_builds.py runs several instances of one FMU in one process).
 
-Everything else is :class:`legsea_fmi.ComponentSlave`'s contract (read its docstring):
-the same variables from the same declaration (``legsea_core.components``), evaluation
-once per sample, ``latch`` on the first input of a new sample, FMU state get/set of
-parameters, inputs, state, time and flags, errors logged once and ``do_step`` returning
-False (fmi3Discard), never a Python exception into the C layer, ``math.isfinite`` per
-output, the ``check_experiment`` hook, ModelStructure dependencies from the feedthrough,
-units. That behaviour is written once for both FMI versions in
-:class:`legsea_fmi_common.ComponentInstance` (bundled beside this package in the FMI 3
-FMUs, without pythonfmu); this class registers pythonfmu3's variable types, writes the
-FMI 3.0 modelDescription and maps the FMI 3.0 calls onto it.
+Everything else is the one contract of both FMI versions, written in
+:mod:`legsea_fmi_common` beside the behaviour (:class:`legsea_fmi_common.ComponentInstance`,
+bundled in the FMI 3 FMUs without pythonfmu); this class gives pythonfmu3's variable types,
+writes the FMI 3.0 modelDescription (ModelStructure by value reference) and maps the FMI 3.0
+calls onto it.
 
 FMI 3 differences: a Float64 ``time`` variable of causality ``independent`` (pythonfmu3
 requires it); pythonfmu3 0.3.4 drops the start and stop time of
@@ -36,14 +31,14 @@ message saying so.
 """
 from __future__ import annotations
 
-from typing import Dict, List, Optional, Sequence
+from typing import Dict, Optional, Sequence
 from xml.etree.ElementTree import Element, SubElement
 
 from pythonfmu3 import Fmi3Causality, Fmi3Initial, Fmi3Slave, Fmi3Variability, Float64, String
 from pythonfmu3.enums import Fmi3Status
 
 from legsea_core.component import Component
-from legsea_fmi_common import ComponentInstance, check_declaration
+from legsea_fmi_common import ComponentInstance, VariableTypes, add_unit_definitions, check_declaration
 
 __all__ = ["ComponentSlave3"]
 
@@ -57,6 +52,9 @@ class ComponentSlave3(ComponentInstance, Fmi3Slave):
         super().__init_subclass__(**kwargs)
         check_declaration(cls)
 
+    _types = VariableTypes(Float64, String, Fmi3Causality, Fmi3Variability, Fmi3Initial,
+                           units_in_type=True, input_start=True)
+
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         decl = self.component
@@ -68,49 +66,8 @@ class ComponentSlave3(ComponentInstance, Fmi3Slave):
                                        variability=Fmi3Variability.continuous,
                                        description="simulation time", unit="s"))
         self._units["time"] = "s"
-        self._init_parameters()
-        for v in self._pvars:
-            self._register_parameter(v)
-        self._u: List[float] = [0.0] * len(decl.inputs)
-        self._vr_in: Dict[int, int] = {}
-        for i, s in enumerate(decl.inputs):
-            var = Float64(s.name, causality=Fmi3Causality.input, variability=Fmi3Variability.continuous,
-                          description=s.description, unit=s.unit or None, start=0.0,
-                          getter=lambda i=i: self._u[i], setter=lambda x, i=i: self._set_input(i, x))
-            self._add(var, s.unit)
-            self._vr_in[var.value_reference] = i
-        self._vr_out: Dict[int, int] = {}
-        self._direct = [bool(decl.feedthrough.get(s.name)) for s in decl.outputs]
-        for i, s in enumerate(decl.outputs):
-            var = Float64(s.name, causality=Fmi3Causality.output, variability=Fmi3Variability.continuous,
-                          initial=Fmi3Initial.calculated, description=s.description, unit=s.unit or None,
-                          getter=lambda i=i: self._output(i))
-            self._add(var, s.unit)
-            self._vr_out[var.value_reference] = i
+        self._register_variables()
         self._init_instance()
-
-    # ------------------------------------------------------------------ registration
-
-    def _add(self, var, unit: str) -> None:
-        self.register_variable(var, nested=False)
-        self._units[var.name] = unit
-
-    def _register_parameter(self, v) -> None:
-        path = v.path
-
-        def get(_p=path):
-            return self._p[_p]
-
-        if v.kind == "String":
-            var = String(v.name, causality=Fmi3Causality.parameter, variability=Fmi3Variability[v.variability],
-                         description=v.description, getter=get,
-                         setter=lambda x, _p=path: self._set_parameter(_p, str(x)))
-        else:
-            var = Float64(v.name, causality=Fmi3Causality.parameter,
-                          variability=Fmi3Variability[v.variability], description=v.description,
-                          unit=v.unit or None, getter=get,
-                          setter=lambda x, _p=path: self._set_parameter(_p, float(x)))
-        self._add(var, v.unit)
 
     # ------------------------------------------------------------------ model description
 
@@ -120,12 +77,7 @@ class ComponentSlave3(ComponentInstance, Fmi3Slave):
         for el in root.find("ModelVariables"):
             if el.get("start") == "nan":   # xs:double spells it NaN
                 el.set("start", "NaN")
-        units = sorted({u for u in self._units.values() if u})
-        if units and root.find("UnitDefinitions") is None:
-            ud = Element("UnitDefinitions")
-            for u in units:
-                SubElement(ud, "Unit", {"name": u})
-            root.insert(list(root).index(root.find("CoSimulation")) + 1, ud)
+        add_unit_definitions(root, self._units.values())
         root.remove(root.find("ModelStructure"))
         ms = SubElement(root, "ModelStructure")
         outs = [s.name for s in self.component.outputs]
@@ -169,3 +121,6 @@ class ComponentSlave3(ComponentInstance, Fmi3Slave):
 
     def do_step(self, current_time: float, step_size: float) -> bool:
         return self._do_step(current_time, step_size)
+
+    def terminate(self):
+        self._on_terminate()

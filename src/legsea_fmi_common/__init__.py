@@ -2,46 +2,89 @@
 
 :class:`ComponentInstance` is the behaviour shared by the FMI 2.0 base class
 (:class:`legsea_fmi.ComponentSlave`, pythonfmu) and the FMI 3.0 one
-(:class:`legsea_fmi3.ComponentSlave3`, pythonfmu3); each of those only registers the
-variables in its library's types, writes its modelDescription and maps its FMI calls
-onto the methods below. This module imports no FMI library (an FMI 3 FMU bundles it
-without pythonfmu, an FMI 2 one without pythonfmu3) and no physics: the component's
-declaration (:class:`legsea_core.component.Component`) brings the functions.
+(:class:`legsea_fmi3.ComponentSlave3`, pythonfmu3); each of those only gives its library's
+variable types and calls (:class:`VariableTypes`), writes its modelDescription's
+ModelStructure and maps its FMI calls onto the methods below. This module imports no FMI
+library (an FMI 3 FMU bundles it without pythonfmu, an FMI 2 one without pythonfmu3) and no
+physics: the component's declaration (:class:`legsea_core.component.Component`, whose
+docstring is the contract of its functions) brings the functions.
 
-The contract (the full text is :mod:`legsea_fmi`'s docstring):
+The contract of a slave (written here only)
+-------------------------------------------
+A slave class sets one class attribute, ``component``, and is named after it
+(``Component.name`` is the FMU's modelName); it overrides no FMI method. What it may
+override are the lifecycle hooks below, for a slave that is more than its declaration's
+pure functions (``NetworkBridge``: a network link). It may read ``state``, ``time``,
+``constants_`` (None until the parameters are applied) and ``error`` (None or the message
+that stopped the instance).
 
+What the base classes guarantee:
+
+- the variables: every parameter field by the one flattening rule of
+  :mod:`legsea_core.component` (``gamma_x11``, ``Bm_1``, ``nominal.D``, NaN = derived),
+  the inputs and the outputs, with units and descriptions, in that order; a complete
+  ModelStructure (outputs with ``dependencies`` from the declared feedthrough, initial
+  unknowns) and UnitDefinitions, so ``fmpy validate`` passes;
 - parameters are held flattened by path (``self._p``), applied lazily
   (:meth:`_apply_parameters`: ``constants``, and before initialization the initial state);
 - the component's ``evaluate`` runs at most once per (state, inputs, sample interval):
   outputs are served from the last evaluation; setting an input to a *different* value
   makes only the outputs with direct feedthrough stale (in initialization mode: every
-  output) (:meth:`_output`, :meth:`_set_input`);
-  ``step`` reuses that evaluation when the component's step needs it;
-- the first input set of a new sample calls the component's ``latch``
-  (:meth:`_open_sample`);
-- an error (bad parameter, rejected or failed step, non-finite output) is logged once
-  through :meth:`_log_error` (the adapter's FMI status) and stops the instance: outputs
-  then read NaN and every step returns False (fmi2Discard / fmi3Discard); no Python
-  exception reaches the C layer;
+  output) (:meth:`_output`, :meth:`_set_input`); ``step`` reuses that evaluation when the
+  component's step needs it;
+- the first input set of a new sample calls the component's ``latch`` (:meth:`_open_sample`);
+- an error (bad parameter, rejected or failed step, non-finite output: every output is
+  checked with ``math.isfinite`` after a step) is logged once through :meth:`_log_error`
+  (the adapter's FMI status) and stops the instance: outputs then read NaN and every step
+  returns False (fmi2Discard / fmi3Discard); no Python exception reaches the C layer;
 - the FMU state (:meth:`_get_fmu_state`, :meth:`_set_fmu_state`) holds the parameters,
-  inputs, the component's state, time and flags.
+  inputs, the component's state, time and flags (pythonfmu's default saves only registered
+  variables).
 
-Adapters implement ``_log_error(message)`` and ``_set_other(vr, value)`` (a Real/Float64
-that is neither an input nor an output: a parameter, set through the library's own
-setter), may override ``_first_step_problem(current_time)`` (FMI 3: the start time
-pythonfmu3 drops), and call ``_init_instance()`` at the end of their ``__init__``, after
-registering the inputs (``self._u``, ``self._vr_in``) and outputs (``self._vr_out``,
-``self._direct``).
+Lifecycle hooks (no-ops by default, the FMI calls stay the base class's):
+``_on_output()`` before an output is served; ``_on_initialized()`` when initialization
+ends (after the parameters and ``check_experiment``); ``_step_component(t, h) -> bool``
+the step itself, after the common checks (parameters applied, no error; the default runs
+the component's ``step``, evaluates and checks the outputs); ``_on_terminate()`` at
+``terminate``.
+
+Adapters (the FMI 2 and FMI 3 base classes) give ``_types`` (:class:`VariableTypes`),
+implement ``_log_error(message)`` and ``_set_other(vr, value)`` (a Real/Float64 that is
+neither an input nor an output: a parameter, set through the library's own setter), may
+override ``_first_step_problem(current_time)`` (FMI 3: the start time pythonfmu3 drops),
+and call ``_register_variables()`` then ``_init_instance()`` in their ``__init__``.
 """
 from __future__ import annotations
 
 import copy
 import math
-from typing import Any, Dict, List, Optional, Sequence
+from typing import Any, Dict, List, NamedTuple, Optional, Sequence
 
 from legsea_core.component import Component, StepRejected
 
-__all__ = ["ComponentInstance", "check_declaration"]
+__all__ = ["ComponentInstance", "VariableTypes", "check_declaration", "add_unit_definitions"]
+
+
+class VariableTypes(NamedTuple):
+    """One FMI version's variable classes and enums (pythonfmu's or pythonfmu3's)."""
+    real: Any                # Real (FMI 2) or Float64 (FMI 3)
+    string: Any
+    causality: Any           # Fmi2Causality / Fmi3Causality
+    variability: Any
+    initial: Any
+    units_in_type: bool      # the real type takes ``unit=`` (pythonfmu3); else to_xml writes them
+    input_start: bool        # inputs declare ``start=0.0`` (FMI 3 requires a start on inputs)
+
+
+def add_unit_definitions(root, units) -> None:
+    """UnitDefinitions (one ``Unit`` per name) after the CoSimulation element, if any units."""
+    from xml.etree.ElementTree import Element, SubElement
+    units = sorted({u for u in units if u})
+    if units and root.find("UnitDefinitions") is None:
+        ud = Element("UnitDefinitions")
+        for u in units:
+            SubElement(ud, "Unit", {"name": u})
+        root.insert(list(root).index(root.find("CoSimulation")) + 1, ud)
 
 
 def check_declaration(cls) -> Component:
@@ -65,6 +108,54 @@ class ComponentInstance:
         """The flattened parameter values keyed by (group index,) + path, from the dataclass defaults."""
         self._pvars = self.component.variables()
         self._p: Dict[tuple, Any] = {v.path: v.start for v in self._pvars}
+
+    def _register_variables(self) -> None:
+        """Register the parameters, inputs and outputs of the declaration, in that order, in
+        the library's types (``self._types``); ``self._units`` maps each name to its unit."""
+        t: VariableTypes = self._types
+        decl = self.component
+        self._units: Dict[str, str] = getattr(self, "_units", {})
+        self._init_parameters()
+        for v in self._pvars:
+            path = v.path
+
+            def get(_p=path):
+                return self._p[_p]
+
+            if v.kind == "String":
+                var = t.string(v.name, causality=t.causality.parameter, variability=t.variability[v.variability],
+                               description=v.description, getter=get,
+                               setter=lambda x, _p=path: self._set_parameter(_p, str(x)))
+            else:
+                var = t.real(v.name, causality=t.causality.parameter, variability=t.variability[v.variability],
+                             description=v.description, getter=get,
+                             setter=lambda x, _p=path: self._set_parameter(_p, float(x)),
+                             **({"unit": v.unit or None} if t.units_in_type else {}))
+            self._add(var, v.unit)
+        self._u: List[float] = [0.0] * len(decl.inputs)
+        self._vr_in: Dict[int, int] = {}
+        for i, s in enumerate(decl.inputs):
+            extra = {"unit": s.unit or None} if t.units_in_type else {}
+            if t.input_start:
+                extra["start"] = 0.0
+            var = t.real(s.name, causality=t.causality.input, variability=t.variability.continuous,
+                         description=s.description, getter=lambda i=i: self._u[i],
+                         setter=lambda x, i=i: self._set_input(i, x), **extra)
+            self._add(var, s.unit)
+            self._vr_in[var.value_reference] = i
+        self._vr_out: Dict[int, int] = {}
+        self._direct = [bool(decl.feedthrough.get(s.name)) for s in decl.outputs]
+        for i, s in enumerate(decl.outputs):
+            var = t.real(s.name, causality=t.causality.output, variability=t.variability.continuous,
+                         initial=t.initial.calculated, description=s.description,
+                         getter=lambda i=i: self._output(i),
+                         **({"unit": s.unit or None} if t.units_in_type else {}))
+            self._add(var, s.unit)
+            self._vr_out[var.value_reference] = i
+
+    def _add(self, var, unit: str) -> None:
+        self.register_variable(var, nested=False)
+        self._units[var.name] = unit
 
     def _init_instance(self) -> None:
         decl = self.component
@@ -97,6 +188,17 @@ class ComponentInstance:
     def _first_step_problem(self, current_time: float) -> Optional[str]:
         return None
 
+    # ------------------------------------------------------------------ lifecycle hooks of a slave
+
+    def _on_output(self) -> None:
+        """Before an output is served (e.g. a handshake that gives the outputs in initialization mode)."""
+
+    def _on_initialized(self) -> None:
+        """When initialization ends, after the parameters and ``check_experiment``."""
+
+    def _on_terminate(self) -> None:
+        """At ``terminate`` (e.g. close a link)."""
+
     # ------------------------------------------------------------------ errors
 
     def _fail(self, message: str) -> None:
@@ -128,6 +230,7 @@ class ComponentInstance:
         return self._ev
 
     def _output(self, i: int) -> float:
+        self._on_output()
         if self._params_changed:
             self._apply_parameters()
         if self.error is not None:
@@ -175,6 +278,7 @@ class ComponentInstance:
                 self._fail(str(exc))
         self._initialized = True
         self._sample_open = False
+        self._on_initialized()
 
     def _get_values(self, vrs: Sequence[int]) -> List[float]:
         out, ins, g = self._vr_out, self._vr_in, self.vars
@@ -209,6 +313,11 @@ class ComponentInstance:
             self._log_error(f"{self.instance_name}: cannot step at t={round(current_time, 12)!r}: {self.error}")
             return False
         self._sample_open = False
+        return self._step_component(current_time, step_size)
+
+    def _step_component(self, current_time: float, step_size: float) -> bool:
+        """The step after the common checks: the component's ``step``, the evaluation of the
+        outputs at the new state, each output checked finite (a hook: see the module docstring)."""
         decl = self.component
         try:
             aux = None
