@@ -1,8 +1,8 @@
-"""legsea_fmi_common: what an FMU instance of a component does, for any FMI version (layer 2).
+"""legsea_fmi.common: what an FMU instance of a component does, for any FMI version (layer 2).
 
 :class:`ComponentInstance` is the behaviour shared by the FMI 2.0 base class
-(:class:`legsea_fmi.ComponentSlave`, pythonfmu) and the FMI 3.0 one
-(:class:`legsea_fmi3.ComponentSlave3`, pythonfmu3); each of those only gives its library's
+(:class:`legsea_fmi.fmi2.ComponentSlave`, pythonfmu) and the FMI 3.0 one
+(:class:`legsea_fmi.fmi3.ComponentSlave3`, pythonfmu3); each of those only gives its library's
 variable types and calls (:class:`VariableTypes`), writes its modelDescription's
 ModelStructure and maps its FMI calls onto the methods below. This module imports no FMI
 library (an FMI 3 FMU bundles it without pythonfmu, an FMI 2 one without pythonfmu3) and no

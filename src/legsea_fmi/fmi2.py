@@ -1,4 +1,4 @@
-"""legsea_fmi: the one base class of the project's pythonfmu slaves (layer 2, no physics).
+"""legsea_fmi.fmi2: the one base class of the project's pythonfmu (FMI 2.0) slaves (layer 2, no physics).
 
 A slave module is a few lines::
 
@@ -15,8 +15,8 @@ written once. Give each slave module and bundled package a unique name (pythonfm
 #228: two FMUs whose modules share a name clash in one process).
 
 The contract of a slave (what a subclass sets, what the base class guarantees, the
-lifecycle hooks) is written once, in :mod:`legsea_fmi_common` (where the behaviour is,
-:class:`legsea_fmi_common.ComponentInstance`); the contract of the declaration's functions
+lifecycle hooks) is written once, in :mod:`legsea_fmi.common` (where the behaviour is,
+:class:`legsea_fmi.common.ComponentInstance`); the contract of the declaration's functions
 is :class:`legsea_core.component.Component`'s docstring. This class gives pythonfmu's
 variable types, writes the FMI 2.0 modelDescription (units, ModelStructure by index) and
 maps the FMI 2.0 calls onto the shared behaviour.
@@ -30,7 +30,7 @@ from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Re
 from pythonfmu.enums import Fmi2Status
 
 from legsea_core.component import Component
-from legsea_fmi_common import ComponentInstance, VariableTypes, add_unit_definitions, check_declaration
+from legsea_fmi.common import ComponentInstance, VariableTypes, add_unit_definitions, check_declaration
 
 __all__ = ["ComponentSlave"]
 

@@ -1,4 +1,4 @@
-"""legsea_fmi3: the FMI 3.0 twin of :mod:`legsea_fmi` (layer 2, no physics), for pythonfmu3.
+"""legsea_fmi.fmi3: the FMI 3.0 twin of :mod:`legsea_fmi.fmi2` (layer 2, no physics), for pythonfmu3.
 
 A slave module is a few lines; the class statement must name ``Fmi3Slave`` itself,
 because pythonfmu3 (0.3.4) finds the slave class *textually* (its builder and its
@@ -6,7 +6,7 @@ binary search the module's source with the regex ``class (\\w+)\\(...\\bFmi3Slav
 
     from pythonfmu3 import Fmi3Slave
     from legsea_core.components import PLANT
-    from legsea_fmi3 import ComponentSlave3
+    from legsea_fmi.fmi3 import ComponentSlave3
 
     class LegSeaPlant(ComponentSlave3, Fmi3Slave):
         component = PLANT
@@ -14,11 +14,11 @@ binary search the module's source with the regex ``class (\\w+)\\(...\\bFmi3Slav
 pythonfmu3 therefore has no "deepest subclass" rule, and its binary takes the class
 with ``PyObject_GetAttr`` on the imported module (no re-execution of the module source,
 no ``Py_DECREF`` of a borrowed module dict), so pythonfmu 0.7.0's refcount bug that
-``legsea_fmi.ComponentSlave.__init_subclass__`` works around is absent here
+``legsea_fmi.fmi2.ComponentSlave.__init_subclass__`` works around is absent here
 (tests/test_fmi3_builds.py runs several instances of one FMU in one process).
 
 Everything else is the one contract of both FMI versions, written in
-:mod:`legsea_fmi_common` beside the behaviour (:class:`legsea_fmi_common.ComponentInstance`,
+:mod:`legsea_fmi.common` beside the behaviour (:class:`legsea_fmi.common.ComponentInstance`,
 bundled in the FMI 3 FMUs without pythonfmu); this class gives pythonfmu3's variable types,
 writes the FMI 3.0 modelDescription (ModelStructure by value reference) and maps the FMI 3.0
 calls onto it.
@@ -38,7 +38,7 @@ from pythonfmu3 import Fmi3Causality, Fmi3Initial, Fmi3Slave, Fmi3Variability, F
 from pythonfmu3.enums import Fmi3Status
 
 from legsea_core.component import Component
-from legsea_fmi_common import ComponentInstance, VariableTypes, add_unit_definitions, check_declaration
+from legsea_fmi.common import ComponentInstance, VariableTypes, add_unit_definitions, check_declaration
 
 __all__ = ["ComponentSlave3"]
 

@@ -11,7 +11,7 @@ FMU is made of; an FMU is rebuilt only when that digest changes (or
 ``force``). Each build runs in a fresh interpreter so that nothing the build
 imports leaks into the calling process.
 
-The FMI 3.0 builds of the same five Python FMUs (pythonfmu3, ``legsea_fmi3``
+The FMI 3.0 builds of the same five Python FMUs (pythonfmu3, ``legsea_fmi.fmi3``
 bundled instead of ``legsea_fmi``) go to ``fmus/fmi3/<Name>.fmu`` under the same
 model identifiers; build one by the name ``fmi3/<Name>``.
 """
@@ -38,19 +38,19 @@ SLAVES: Dict[str, str] = {
 }
 # modules bundled in resources/ beside the slave module, per FMU
 EXTRAS: Dict[str, Tuple[str, ...]] = {"NetworkBridge": ("src/bridge_fmu/legsea_bridge_link.py",)}
-BUNDLED = ("src/legsea_core", "src/legsea_fmi_common", "src/legsea_fmi")
+BUNDLED = ("src/legsea_core", "src/legsea_fmi")
 DOCS = "docs/fmu"
-# FMI 3.0 builds of the same declarations (pythonfmu3, legsea_fmi3): fmus/fmi3/<Name>.fmu, so the
+# FMI 3.0 builds of the same declarations (pythonfmu3, legsea_fmi.fmi3): fmus/fmi3/<Name>.fmu, so the
 # model identifiers stay the FMI 2 names; built by the name "fmi3/<Name>"
 FMI3 = "fmi3/"
 SLAVES3: Dict[str, str] = {
-    "LegSeaPlant": "src/plant_fmu3/legsea_plant_slave3.py",
-    "MracBacksteppingController": "src/controller_fmu3/legsea_mrac_slave3.py",
-    "GaitReference": "src/reference_fmu3/legsea_gait_slave3.py",
-    "PidController": "src/controller_fmu3/legsea_pid_slave3.py",
-    "SignalSource": "src/signal_fmu3/legsea_signal_slave3.py",
+    "LegSeaPlant": "src/plant_fmu/legsea_plant_slave3.py",
+    "MracBacksteppingController": "src/controller_fmu/legsea_mrac_slave3.py",
+    "GaitReference": "src/reference_fmu/legsea_gait_slave3.py",
+    "PidController": "src/controller_fmu/legsea_pid_slave3.py",
+    "SignalSource": "src/signal_fmu/legsea_signal_slave3.py",
 }
-BUNDLED3 = ("src/legsea_core", "src/legsea_fmi_common", "src/legsea_fmi3")
+BUNDLED3 = ("src/legsea_core", "src/legsea_fmi")
 
 
 class BuildError(RuntimeError):

@@ -37,21 +37,21 @@ class Native:
 
 NATIVES: Dict[str, Native] = {
     "LegSeaPlantNative": Native(
-        "LegSeaPlant", "PLANT", "src/plant_native/legsea_plant_native.c", "legsea_plant_native_vars.h", True,
+        "LegSeaPlant", "PLANT", "src/plant_fmu/legsea_plant_native.c", "legsea_plant_native_vars.h", True,
         "Humanoid lower limb driven by a linear series elastic actuator, in C: the same model, variables and "
         "state handling as the pythonfmu FMU LegSeaPlant (Eqs. (1)-(32) of Luu et al.). No Python needed."),
     "MracBacksteppingControllerNative": Native(
-        "MracBacksteppingController", "MRAC", "src/controller_native/legsea_mrac_native.c",
+        "MracBacksteppingController", "MRAC", "src/controller_fmu/legsea_mrac_native.c",
         "legsea_mrac_native_vars.h", True,
         "MRAC with back-stepping for the SEA-driven leg, in C: the same laws, options (robust adaptation, "
         "tracking mode), variables and state handling as the pythonfmu FMU MracBacksteppingController "
         "(Eqs. (33)-(58) of Luu et al.). No Python needed."),
     "GaitReferenceNative": Native(
-        "GaitReference", "GAIT", "src/reference_native/legsea_gait_native.c", "legsea_gait_native_vars.h", True,
+        "GaitReference", "GAIT", "src/reference_fmu/legsea_gait_native.c", "legsea_gait_native_vars.h", True,
         "Gait reference (Fourier fit of normative hip flexion), in C: the same variables as the pythonfmu FMU "
         "GaitReference; a table_file is refused (Fourier fit only). No Python needed."),
     "SignalSourceNative": Native(
-        "SignalSource", "SIGNAL", "src/signal_native/legsea_signal_native.c", "legsea_signal_native_vars.h", True,
+        "SignalSource", "SIGNAL", "src/signal_fmu/legsea_signal_native.c", "legsea_signal_native_vars.h", True,
         "Test signal (offset + step + sine; the disturbance of the walking systems), in C: the same variables "
         "as the pythonfmu FMU SignalSource. No Python needed."),
 }

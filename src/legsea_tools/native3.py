@@ -1,7 +1,7 @@
 """Build the FMI 3.0 C FMU fmus/fmi3/LegSeaPlantNative.fmu.
 
 The same model source as the FMI 2.0 C plant (legsea_tools.native): the small FMI 3.0 layer
-src/plant_native/legsea_plant_native_fmi3.c #includes src/plant_native/legsea_plant_native.c
+src/plant_fmu/legsea_plant_native_fmi3.c #includes src/plant_fmu/legsea_plant_native.c
 (the FMI 2.0 functions renamed legsea2_fmi2..., so no FMI 2.0 host can bind them) and maps the
 FMI 3.0 API onto it. The modelDescription.xml is that of the pythonfmu3 FMU
 fmi3/LegSeaPlant.fmu (the same declaration: `time` is value reference 0, every declared variable
@@ -21,7 +21,7 @@ from . import native, resources
 from .native import COMMON, NAME, NATIVES, NativeBuildError, _component, declared_variables, header
 
 
-FMI3_SOURCES: Dict[str, str] = {"LegSeaPlantNative": "src/plant_native/legsea_plant_native_fmi3.c"}
+FMI3_SOURCES: Dict[str, str] = {"LegSeaPlantNative": "src/plant_fmu/legsea_plant_native_fmi3.c"}
 
 
 def model_description3(python_md: bytes, token: str, name: str = NAME) -> bytes:

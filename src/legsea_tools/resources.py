@@ -2,7 +2,7 @@
 
 The FMU builds need files that are not Python modules of an importable
 package: the slave scripts (``src/*_fmu/*.py``), the C plant
-(``src/plant_native/*.c``), the system files (``scenarios/*.ssd``), the FMU
+(``src/*_fmu/*.c``), the system files (``scenarios/*.ssd``), the FMU
 documentation (``docs/fmu``) and the normative gait data
 (``data/hip_flexion_normative.csv``). Every one is named here by its path in a
 checkout, and found (docs/architecture.md, "Installed vs checkout"):

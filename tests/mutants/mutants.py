@@ -26,9 +26,9 @@ CTL = "src/legsea_core/controller.py"
 PID = "src/legsea_core/pid.py"
 REF = "src/legsea_core/reference.py"
 PAR = "src/legsea_core/params.py"
-FMI = "src/legsea_fmi/__init__.py"
-FMI3 = "src/legsea_fmi3/__init__.py"
-COMMON = "src/legsea_fmi_common/__init__.py"
+FMI = "src/legsea_fmi/fmi2.py"
+FMI3 = "src/legsea_fmi/fmi3.py"
+COMMON = "src/legsea_fmi/common.py"
 LYA = "src/legsea_core/lyapunov.py"
 COMPS = "src/legsea_core/components.py"
 ADA = "src/legsea_core/adaptation.py"
@@ -146,7 +146,7 @@ MUTANTS = [
     _m("pre.command.a1", PRE, "(r_dd + a1 * r_d + a0 * r) / b", "(r_dd + a0 * r_d + a1 * r) / b", "robust"),
     _m("pre.command.rate", PRE, "(r_ddd + a1 * r_dd + a0 * r_d) / b", "(r_ddd + a1 * r_dd) / b", "robust"),
     # the slaves are ComponentSlave (src/legsea_fmi) over the declarations (src/legsea_core/components.py);
-    # the behaviour both FMI versions share is src/legsea_fmi_common, mutated here through the FMI 2 FMUs
+    # the behaviour both FMI versions share is src/legsea_fmi/common.py, mutated here through the FMI 2 FMUs
     _m("slave.output_index_shift", COMMON, "        return float(self._ev[0][i])", "        return float(self._ev[0][i - 1])", "slaves"),
     _m("slave.state.internal_not_saved", COMMON, '"state": copy.deepcopy(self.state)', '"state": None', "slaves"),
     _m("slave.inputs_not_stale", COMMON, "            self._ev_inputs_stale = True", "            pass", "slaves"),
@@ -158,7 +158,7 @@ MUTANTS = [
     _m("slave.experiment_not_checked", COMMON, "        if check is not None and self.error is None", "        if False and check is not None", "slaves"),
     _m("slave.fmi2.stop_time_dropped", FMI, 'self._exit_initialization(getattr(self, "_stop", None))', "self._exit_initialization(None)", "slaves"),
     _m("slave.fmi2.error_not_logged", FMI, "self.log(message, Fmi2Status.error)", "self.log(message, Fmi2Status.warning)", "slaves"),
-    # the FMI 3 adapter (src/legsea_fmi3), through its built FMUs (its tests compare them with the
+    # the FMI 3 adapter (src/legsea_fmi/fmi3.py), through its built FMUs (its tests compare them with the
     # FMI 2 builds, so a mutant of the shared behaviour changes both alike: those are the slaves group's)
     _m("fmi3.modelstructure_dependencies", FMI3, "d = sorted(vr[i] for i in self._dependencies.get(n, ()))", "d = []", "fmi3"),
     _m("fmi3.start_time_not_checked", FMI3, "        if current_time != self.time:", "        if False:", "fmi3"),
