@@ -323,6 +323,8 @@ def build(name: str, dest) -> Path:
     dest = Path(dest)
     dest.mkdir(parents=True, exist_ok=True)
     cc = c_compiler()
+    if not cc:
+        raise ConfigError(["no C compiler found to build the benchmark FMUs (set CC, or install gcc)"])
     with tempfile.TemporaryDirectory(prefix="cosim_bench_") as tmp:
         tmp = Path(tmp)
         (tmp / "model.h").write_text(header(m, guid))
