@@ -23,7 +23,7 @@ time and the residual (status 'failed', exit 1); the rows so far are kept.
 from __future__ import annotations
 
 import math
-from typing import Dict, List, Optional
+from typing import Dict, List
 
 from .algorithms import Algorithm, _check_order, register
 from .approximation import History, taylor_at
@@ -297,8 +297,8 @@ class Implicit(Algorithm):
                         inst.read_outputs(t)
                     self.counters["do_steps"] += len(grp["members"])
                     continue
-                u = self._solve(grp, self._predict(grp, t, h), t, h, saved)
-                # the group is at t + h, stepped with u; its inputs at t + h from the outputs
+                self._solve(grp, self._predict(grp, t, h), t, h, saved)
+                # the group is at t + h, stepped with the solution; its inputs at t + h from the outputs
                 for inst, own in zip(grp["members"], grp["internal"]):
                     if inst.n_in:
                         inst.set_real_inputs(inst.input_values(seq), t + h)

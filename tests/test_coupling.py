@@ -2,7 +2,6 @@
 the coupling schemes' errors (max norm over the whole trajectory, the positions as the
 issue's figures), observed orders, iteration counts and stability, measured through the
 master itself."""
-import math
 
 import pytest
 

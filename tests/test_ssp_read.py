@@ -38,7 +38,7 @@ def _write(path: Path, body: str, version: str = "2.0") -> str:
 
 def _comp(name, conns, extra="", source=None):
     """A component whose FMU need not exist: kinds and units come from its SSD connectors."""
-    cs = "".join(f'<ssd:Connector name="{n}" kind="{k}"><ssc:Real{f" unit=" + chr(34) + u + chr(34) if u else ""}/></ssd:Connector>'
+    cs = "".join(f'<ssd:Connector name="{n}" kind="{k}"><ssc:Real{" unit=" + chr(34) + u + chr(34) if u else ""}/></ssd:Connector>'
                  for n, k, u in conns)
     return (f'<ssd:Component name="{name}" source="{source or name + ".fmu"}">'
             f'<ssd:Connectors>{cs}</ssd:Connectors>{extra}</ssd:Component>')
