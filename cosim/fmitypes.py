@@ -112,19 +112,26 @@ def continuous_states(md) -> list:
 
 
 def recorded_variables(md, name: str, patterns=None) -> tuple:
-    """(variables recorded for the instance ``name``, note): its outputs (not clocks), then
-    every other variable whose ``name.variable`` matches one of ``patterns`` (globs: locals,
-    states, parameters, derivatives), in the model's order; an FMU without outputs records its
-    continuous states (``note`` says so)."""
+    """(variables recorded for the instance ``name``, note): its outputs (not clocks), then the
+    other variables (locals, states, parameters, derivatives) that a pattern of ``patterns``
+    names, in the model's order. A pattern is an exact ``name.variable`` or a glob; a pattern
+    that matches one of the instance's outputs stays with its outputs (``plant.*`` records the
+    plant's outputs, as before), one that matches none of them is matched against its other
+    variables (``plant.D``, ``plant.der(*)``). An FMU without outputs records its continuous
+    states (``note`` says so)."""
     import fnmatch
     outs = recorded_outputs(md)
     note = ""
     extra = []
     if patterns:
         seen = {v.name for v in outs}
+
+        def hit(v, p):
+            full = f"{name}.{v.name}"
+            return full == p or fnmatch.fnmatchcase(full, p)
+        beyond = [p for p in patterns if not any(hit(v, p) for v in outs)]
         for v in md.modelVariables:
-            if v.name not in seen and kind(v) not in ("Clock", "Binary") and \
-                    any(f"{name}.{v.name}" == p or fnmatch.fnmatchcase(f"{name}.{v.name}", p) for p in patterns):
+            if v.name not in seen and kind(v) not in ("Clock", "Binary") and any(hit(v, p) for p in beyond):
                 extra.append(v)
     if not outs and not extra:
         states = continuous_states(md)

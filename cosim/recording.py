@@ -18,7 +18,7 @@ class Columns(list):
 def cell(value) -> str:
     """One CSV cell as FMPy's writer (fmpy.util.write_csv) writes it: a float with ``repr``
     (full precision), an integer as digits, a Boolean as ``True``/``False``, an array as its
-    values separated by spaces (each float with ``repr``, so that it reads back exactly),
+    values separated by spaces (each float with ``%.17g``, so that it reads back exactly),
     Binary as hex; a String as it is, quoted only when it holds a comma, quote or line
     break (FMPy does not quote, which breaks such files)."""
     if type(value) is float:
@@ -28,7 +28,7 @@ def cell(value) -> str:
     if isinstance(value, int):
         return str(value)
     if isinstance(value, tuple):
-        return " ".join(float.__repr__(float(v)) if isinstance(v, float) else str(v) for v in value)
+        return " ".join(f"{v:.17g}" if isinstance(v, float) else str(v) for v in value)
     if isinstance(value, (bytes, bytearray)):
         return value.hex()
     text = str(value)

@@ -55,7 +55,7 @@ def test_fmu_state_round_trip_through_the_instance_api(tmp_path):
 
 def test_record_takes_any_variable_and_an_fmu_without_outputs_records_its_states():
     """Dahlquist (FMI 2) has the output x only; its parameter k and the derivative der(x) can be
-    recorded by name; VanDerPol's outputs are x0, x1, and --record adds its parameter mu."""
+    recorded by name; VanDerPol.* stays with its outputs x0, x1, VanDerPol.m* adds its parameter mu."""
     spec = load_system(str(REF / "fmi2" / "Dahlquist.fmu"))
     r = simulate(spec, stop=1.0, step=0.1, record=["Dahlquist.x", "Dahlquist.k", "Dahlquist.der(x)"])
     assert r.ok and r.columns == ["time", "Dahlquist.x", "Dahlquist.der(x)", "Dahlquist.k"]   # the model's order
@@ -63,7 +63,9 @@ def test_record_takes_any_variable_and_an_fmu_without_outputs_records_its_states
     assert k == 1.0 and dx == pytest.approx(-k * x, rel=1e-12)
     spec = load_system(str(REF / "fmi3" / "VanDerPol.fmu"))
     r = simulate(spec, stop=0.5, step=0.1, record=["VanDerPol.*"])
-    assert "VanDerPol.mu" in r.columns and r.rows[-1][r.columns.index("VanDerPol.mu")] == 1.0
+    assert r.columns == ["time", "VanDerPol.x0", "VanDerPol.x1"]
+    r = simulate(spec, stop=0.5, step=0.1, record=["VanDerPol.x*", "VanDerPol.m*"])
+    assert r.columns == ["time", "VanDerPol.x0", "VanDerPol.x1", "VanDerPol.mu"] and r.rows[-1][-1] == 1.0
 
 
 def test_an_fmu_without_outputs_records_its_continuous_states_and_says_so():
@@ -77,3 +79,13 @@ def test_an_fmu_without_outputs_records_its_continuous_states_and_says_so():
     assert got == [x] and note == "component 'hello' has no outputs: its continuous state x recorded"
     got, note = recorded_variables(md, "hello", ["hello.k"])
     assert got == [k] and note == ""
+
+
+def test_array_cells_read_back_exactly():
+    """An FMI 3 array in a CSV cell: %.17g per element (16 digits would lose 1/3's last bit),
+    whole numbers without a fraction as FMPy writes them."""
+    from cosim.recording import cell
+    vals = (0.1, 1 / 3, 2.0 / 7, 1.0, -2.5e-300)
+    text = cell(vals)
+    assert tuple(float(x) for x in text.split()) == vals
+    assert cell((1.0, 2.5)) == "1 2.5"

@@ -119,8 +119,5 @@ def test_parquet_keeps_every_fmi_type_as_the_csv_does(tmp_path, reference_fmus):
         for c in a.columns:
             if c in a.attrs.get("strings", ()):
                 assert (a[c].astype(str) == b[c].astype(str)).all(), c
-            elif "[" in c:    # array elements: the CSV writes them as FMPy does (%.16g), Parquet keeps every bit
-                np.testing.assert_allclose(a[c].to_numpy(dtype=float), b[c].to_numpy(dtype=float), rtol=1e-15,
-                                           atol=0, err_msg=c)
-            else:
+            else:             # array elements too: the CSV writes them with %.17g, which reads back exactly
                 np.testing.assert_array_equal(a[c].to_numpy(dtype=float), b[c].to_numpy(dtype=float), err_msg=c)

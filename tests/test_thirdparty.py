@@ -25,10 +25,9 @@ def _against_omsimulator(case, spec, prefix="", **kw):
     ref = ref[[c for c in ref.columns if not c.endswith("$wallTime")]]
     times = sorted(set(float(round(t, 9)) for t in ref["time"]))
     from cosim.checking import check_system
-    from cosim.fmitypes import recorded_variables
     cs = check_system(spec, allow_unconnected=kw.get("allow_unconnected", False))
     ours = {f"{prefix}{c}.{v.name}": f"{c}.{v.name}" for c, m in cs.models.items()
-            for v in recorded_variables(m.md, c, ["*"])[0]}
+            for v in m.md.modelVariables if v.type not in ("Binary", "Clock")}
     common = [c for c in ref.columns[1:] if c in ours]
     r = simulate(spec, stop=times[-1], output_times=times, record=[ours[c] for c in common], **kw)
     assert r.ok, r.message
