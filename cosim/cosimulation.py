@@ -58,6 +58,8 @@ def clean_stale_folders(tmp: Optional[str] = None) -> List[str]:
 
 class CoSimulation:
     """See the module's docstring. ``algorithm``: a name or an :class:`Algorithm`."""
+    output_times = None       # record only at these times (grid points), else every output_interval
+    me = None                 # the Model Exchange group (cosim.me_members), if any
 
     def __init__(self, checked, order: Sequence[str], algorithm, start: float, stop: float,
                  step: float, profile: bool = False, trace: Optional[Callable[[str], None]] = None,

@@ -309,12 +309,17 @@ class Instance:
         else:
             self.call(setter, vr, 1, arr)
 
+    tolerance: Optional[float] = None     # the relative tolerance handed to the FMU (None: not defined)
+
     def enter_initialization(self, start: float, stop: float) -> None:
-        """setupExperiment (FMI 2) and enter initialization mode, stop time defined."""
+        """setupExperiment (FMI 2) and enter initialization mode, stop time defined, and the
+        relative tolerance for the FMU's own solver when the run defines one."""
+        tol = self.tolerance
+        on, value = (tol is not None), (float(tol) if tol is not None else 0.0)
         if self.fmi3:
-            self.call("fmi3EnterInitializationMode", False, 0.0, start, True, stop)
+            self.call("fmi3EnterInitializationMode", on, value, start, True, stop)
         else:
-            self.call("fmi2SetupExperiment", 0, 0.0, start, 1, stop)
+            self.call("fmi2SetupExperiment", 1 if on else 0, value, start, 1, stop)
             self.call("fmi2EnterInitializationMode")
 
     def exit_initialization(self) -> None:
