@@ -1,0 +1,557 @@
+"""Model Exchange FMUs integrated together: one stiff integrator for all ME members of a
+system, behind a co-simulation-like interface (issue 20 item 2; docs/modelexchange.md).
+
+The group's state vector is the concatenation of every member's continuous states,
+y = (x_1, …, x_M). Its right-hand side (FMI 2.0.4 §3.1, FMI 3.0 §3.1: ẋ = f(x, u, t)) is
+evaluated by setting time and states on every member, resolving the connections
+u_dst = factor · y_src + offset in dependency order (an algebraic loop among them solved by
+Newton's method), and getting every member's derivatives. The event indicators of all members
+form CVODE's root function. Hybrid behaviour follows the ME state machines of FMI 2.0.4 §3.2.3
+and FMI 3.0 §3.3: time events (nextEventTime), state events (roots of the indicators), step
+events (completedIntegratorStep asking for Event Mode), and the event iteration
+(fmi2NewDiscreteStates / fmi3UpdateDiscreteStates until no member needs another).
+
+Every event is group-wide: all members enter Event Mode together, since a discrete change in
+one member's outputs reaches the others' inputs through the connections (as OMSimulator's
+ME system does).
+"""
+from __future__ import annotations
+
+import math
+import time as _time
+from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
+
+import numpy as np
+
+from .errors import CosimError
+from .me_cvode import CV_ROOT_RETURN, Cvode
+from .me_fmi import REAL_TYPES, Member, output_dependencies
+
+DEFAULT_RTOL = 1e-6
+MAX_EVENT_ITERATIONS = 100
+LOOP_MAX_ITERATIONS = 30
+
+
+def _settable_instantiated(v) -> bool:     # fmpy.simulation's rule, FMI 2.0.4 Table p.111
+    return v.causality == "input" or (v.variability != "constant" and v.initial in ("approx", "exact"))
+
+
+def _settable_init(v) -> bool:
+    return (v.causality == "input" or (v.causality != "parameter" and v.variability == "tunable")
+            or (v.variability != "constant" and v.initial == "exact"))
+
+
+class Link:
+    """A connection u_dst := factor · y_src + offset."""
+
+    def __init__(self, src: Member, sv, dst: Member, dv, factor: float, offset: float):
+        self.src, self.sv, self.dst, self.dv = src, sv, dst, dv
+        self.factor, self.offset = float(factor), float(offset)
+        self.real = sv.type in REAL_TYPES and dv.type in REAL_TYPES
+        self.value: Any = None              # last value set on dst
+        self.label = f"{src.name}.{sv.name} -> {dst.name}.{dv.name}"
+
+    def source(self):
+        y = self.src.get(self.sv)
+        if self.real:
+            return self.factor * y + self.offset
+        if self.factor != 1.0 or self.offset != 0.0:
+            return type(y)(self.factor * y + self.offset) if not isinstance(y, (bool, str)) else y
+        return y
+
+    def push(self, value) -> bool:
+        """Set ``value`` on the destination; True if it differs from the last one set."""
+        changed = self.value is None or value != self.value
+        self.dst.set(self.dv, value)
+        self.value = value
+        return changed
+
+
+def _strongly_connected(n: int, succ: List[List[int]]) -> List[List[int]]:
+    """Tarjan's algorithm (Tarjan 1972), iterative; components in topological order."""
+    index, low, on, stack, out = {}, {}, set(), [], []
+    counter = [0]
+    for root in range(n):
+        if root in index:
+            continue
+        work = [(root, 0)]
+        while work:
+            v, i = work.pop()
+            if i == 0:
+                index[v] = low[v] = counter[0]
+                counter[0] += 1
+                stack.append(v)
+                on.add(v)
+            recurse = False
+            for j in range(i, len(succ[v])):
+                w = succ[v][j]
+                if w not in index:
+                    work.append((v, j + 1))
+                    work.append((w, 0))
+                    recurse = True
+                    break
+                if w in on:
+                    low[v] = min(low[v], index[w])
+            if recurse:
+                continue
+            if low[v] == index[v]:
+                comp = []
+                while True:
+                    w = stack.pop()
+                    on.discard(w)
+                    comp.append(w)
+                    if w == v:
+                        break
+                out.append(comp)
+            if work:
+                u = work[-1][0]
+                low[u] = min(low[u], low[v])
+    return out[::-1]
+
+
+class MEGroup:
+    """All ME FMUs of a system integrated by one CVODE instance (BDF, Newton, dense).
+
+    ``members``: ``(name, model_description, unzip_dir)`` (fmpy ``ModelDescription`` read with
+    ``validate=False``; FMI 2 or FMI 3 with a ModelExchange interface). ``connections``:
+    ``(src, src_var, dst, dst_var, factor, offset)`` among members. ``rtol``: CVODE's relative
+    tolerance; default the smallest DefaultExperiment tolerance among the members, else 1e-6.
+    ``atol``: absolute tolerance per state is ``atol · nominal`` (default ``rtol · nominal``).
+    ``max_step``: CVODE's largest step (default (stop − start)/50, as FMPy).
+    ``log``: a callable receiving one line per event and re-initialization.
+    """
+
+    def __init__(self, members: Sequence[Tuple[str, Any, str]], connections: Sequence[Tuple] = (),
+                 *, rtol: Optional[float] = None, atol: Optional[float] = None,
+                 max_step: Optional[float] = None, log: Optional[Callable[[str], None]] = None):
+        if not members:
+            raise CosimError("MEGroup: no members")
+        self.time = float("nan")
+        self.members: List[Member] = []
+        self.by_name: Dict[str, Member] = {}
+        for name, md, unzip in members:
+            if name in self.by_name:
+                raise CosimError(f"MEGroup: member name {name!r} given twice")
+            m = Member(name, md, unzip, self)
+            self.members.append(m)
+            self.by_name[name] = m
+        self.links: List[Link] = []
+        for c in connections:
+            if len(c) != 6:
+                raise CosimError(f"MEGroup: connection {c!r}: expected (src, src_var, dst, dst_var,"
+                                 f" factor, offset)")
+            s, sv, d, dv, fac, off = c
+            src, dst = self.member(s), self.member(d)
+            self.links.append(Link(src, src.variable(sv), dst, dst.variable(dv), fac, off))
+        dsts = {}
+        for ln in self.links:
+            key = (ln.dst.name, ln.dv.name)
+            if key in dsts:
+                raise CosimError(f"MEGroup: input {key[0]}.{key[1]} is driven by two connections "
+                                 f"({dsts[key]} and {ln.label})")
+            dsts[key] = ln.label
+        if rtol is None:
+            tols = [md.defaultExperiment.tolerance for _, md, _ in members
+                    if md.defaultExperiment is not None and md.defaultExperiment.tolerance]
+            rtol = min(float(t) for t in tols) if tols else DEFAULT_RTOL
+        if not (rtol > 0 and math.isfinite(rtol)):
+            raise CosimError(f"MEGroup: rtol must be positive and finite, got {rtol!r}")
+        if atol is not None and not atol > 0:
+            raise CosimError(f"MEGroup: atol must be positive, got {atol!r}")
+        if max_step is not None and not max_step > 0:
+            raise CosimError(f"MEGroup: max_step must be positive, got {max_step!r}")
+        self.rtol, self.atol, self.max_step = float(rtol), atol, max_step
+        self.log = log or (lambda msg: None)
+        self.stages = self._plan()
+        self.cvode: Optional[Cvode] = None
+        self.terminated: Optional[Dict[str, Any]] = None
+        self.counts = {"time_events": 0, "state_events": 0, "step_events": 0,
+                       "event_iterations": 0, "loop_solves": 0, "loop_iterations": 0,
+                       "rhs_calls": 0}
+        self._pending: List[Tuple[Member, Any, Any]] = []     # discrete inputs for the next event
+        self._reinit = False
+        self._instantiated = False
+        self.events: List[Tuple[float, str]] = []     # (time, "state"/"time"/"step" ...)
+
+    # -- structure ----------------------------------------------------------------------------
+    def member(self, name: str) -> Member:
+        m = self.by_name.get(name)
+        if m is None:
+            raise CosimError(f"MEGroup: no member {name!r} (members: "
+                             f"{', '.join(self.by_name)})")
+        return m
+
+    def _plan(self) -> List[Tuple[List[Link], bool]]:
+        """Order the connections so that each is evaluated after every connection whose
+        destination its source depends on (direct feedthrough, from the outputs'
+        ``dependencies``; undeclared: on every input). Strongly connected sets of two or more
+        connections (or one feeding itself) are algebraic loops, solved together."""
+        deps = {m.name: output_dependencies(m.md) for m in self.members}
+        n = len(self.links)
+        succ: List[List[int]] = [[] for _ in range(n)]
+        for a, la in enumerate(self.links):
+            for b, lb in enumerate(self.links):
+                if la.dst is not lb.src:
+                    continue
+                d = deps[lb.src.name].get(lb.sv.name, [])
+                # a state or local read as a "source" depends on no input
+                if lb.sv.causality != "output":
+                    d = []
+                if d is None or la.dv.name in d:
+                    succ[a].append(b)
+        stages = []
+        for comp in _strongly_connected(n, succ):
+            loop = len(comp) > 1 or comp[0] in succ[comp[0]]
+            stages.append(([self.links[i] for i in sorted(comp)], loop))
+        return stages
+
+    # -- life cycle ---------------------------------------------------------------------------
+    def instantiate(self):
+        for m in self.members:
+            m.instantiate(logging_on=False)
+        self._instantiated = True
+
+    def initialize(self, start: float, stop: Optional[float] = None,
+                   values: Optional[Dict[str, Dict[str, Any]]] = None):
+        """Set ``values`` ({member: {variable: value}}), run every member's initialization with
+        the connections resolved, then the initial event iteration, and start CVODE at
+        ``start``."""
+        if not self._instantiated:
+            raise CosimError("MEGroup: initialize() before instantiate()")
+        self.time = float(start)
+        self.start, self.stop = float(start), (None if stop is None else float(stop))
+        values = values or {}
+        late: List[Tuple[Member, Any, Any]] = []
+        for mname, vals in values.items():
+            m = self.member(mname)
+            for vname, value in vals.items():
+                v = m.variable(vname)
+                if _settable_instantiated(v):
+                    m.set(v, value)
+                elif _settable_init(v):
+                    late.append((m, v, value))
+                else:
+                    raise CosimError(f"{mname}.{vname}: cannot be set before or during "
+                                     f"initialization (causality {v.causality}, variability "
+                                     f"{v.variability}, initial {v.initial})")
+        for m in self.members:
+            m.enter_init(None, self.start, self.stop)
+        for m, v, value in late:
+            m.set(v, value)
+        self._resolve()
+        for m in self.members:
+            m.call("exit_init")
+        for m in self.members:     # counts may depend on structural parameters (FMI 3)
+            m.count()
+        off_x = off_z = 0
+        for m in self.members:
+            m.offset_x, m.offset_z = off_x, off_z
+            off_x += m.nx
+            off_z += m.nz
+        self.nx, self.nz = off_x, off_z
+        self.n = max(self.nx, 1)       # CVODE needs one state: a dummy y' = 0 if none
+        # after fmi2/3ExitInitializationMode an ME FMU is in Event Mode
+        self._event_iteration(entered=True)
+        if self.terminated:
+            return
+        y0, atol = self._states()
+        self.cvode = Cvode(self.n, self.nz, self._rhs, self._roots, self.time, y0, self.rtol,
+                           atol, self.max_step if self.max_step is not None else
+                           ((self.stop - self.start) / 50 if self.stop is not None else math.inf))
+
+    def _states(self):
+        y = np.zeros(self.n)
+        nom = np.ones(self.n)
+        for m in self.members:
+            m.get_x(y[m.offset_x:m.offset_x + m.nx])
+            m.get_nominals(nom[m.offset_x:m.offset_x + m.nx])
+        scale = self.atol if self.atol is not None else self.rtol
+        return y, scale * np.abs(np.where(nom == 0, 1.0, nom))
+
+    # -- the model the integrator sees --------------------------------------------------------
+    def _set(self, t: float, y: np.ndarray):
+        self.time = t
+        for m in self.members:
+            m.set_time(t)
+            if m.nx:
+                m.set_x(y[m.offset_x:m.offset_x + m.nx])
+        self._resolve()
+
+    def _rhs(self, t, y, ydot):
+        self.counts["rhs_calls"] += 1
+        self._set(t, y)
+        if self.nx == 0:
+            ydot[0] = 0.0
+        for m in self.members:
+            if m.nx:
+                m.get_dx(ydot[m.offset_x:m.offset_x + m.nx])
+        return 0
+
+    def _roots(self, t, y, gout):
+        self._set(t, y)
+        for m in self.members:
+            if m.nz:
+                m.get_z(gout[m.offset_z:m.offset_z + m.nz])
+        return 0
+
+    def _resolve(self) -> bool:
+        """Push every connection in dependency order; True if some destination changed."""
+        changed = False
+        for links, loop in self.stages:
+            if loop:
+                changed |= self._solve_loop(links)
+            else:
+                ln = links[0]
+                changed |= ln.push(ln.source())
+        return changed
+
+    def _solve_loop(self, links: List[Link]) -> bool:
+        """Solve u = g(u), g(u)_i = factor_i · y_src_i(u) + offset_i, for the destinations u of
+        an algebraic loop: fixed point first (it is exact at once when the loop is not a real
+        one), then Newton's method with a forward-difference Jacobian (Kelley, "Solving
+        Nonlinear Equations with Newton's Method", SIAM 2003, §1.2, §2.3)."""
+        self.counts["loop_solves"] += 1
+        if not all(ln.real for ln in links):        # discrete loop: fixed point only
+            for _ in range(LOOP_MAX_ITERATIONS):
+                if not any([ln.push(ln.source()) for ln in links]):
+                    return False
+            raise CosimError(f"algebraic loop {', '.join(ln.label for ln in links)} at "
+                             f"t={self.time!r}: the discrete values did not settle in "
+                             f"{LOOP_MAX_ITERATIONS} iterations")
+        old = [ln.value for ln in links]
+        u = np.array([0.0 if v is None else float(v) for v in old])
+
+        def g(u):
+            for ln, ui in zip(links, u):
+                ln.dst.set(ln.dv, float(ui))
+                ln.value = float(ui)
+            return np.array([ln.source() for ln in links])
+
+        tol = 1e-3 * self.rtol
+        gu = g(u)
+        r = gu - u
+        it = 0
+        for it in range(1, LOOP_MAX_ITERATIONS + 1):
+            scale = tol * (1.0 + np.abs(u))
+            if np.all(np.abs(r) <= scale):
+                break
+            # the residual after a plain substitution tells whether the loop is real
+            u1 = gu
+            g1 = g(u1)
+            r1 = g1 - u1
+            if np.all(np.abs(r1) <= tol * (1.0 + np.abs(u1))):
+                u, gu, r = u1, g1, r1
+                break
+            n = len(u1)
+            J = np.empty((n, n))
+            for j in range(n):
+                du = 1e-7 * max(1.0, abs(u1[j]))
+                up = u1.copy()
+                up[j] += du
+                J[:, j] = (g(up) - g1) / du
+            J -= np.eye(n)
+            try:
+                step = np.linalg.solve(J, -r1)
+            except np.linalg.LinAlgError:
+                raise CosimError(f"algebraic loop {', '.join(ln.label for ln in links)} at "
+                                 f"t={self.time!r}: singular Jacobian (I - dg/du)") from None
+            u = u1 + step
+            gu = g(u)
+            r = gu - u
+        else:
+            raise CosimError(f"algebraic loop {', '.join(ln.label for ln in links)} at "
+                             f"t={self.time!r}: Newton did not converge in "
+                             f"{LOOP_MAX_ITERATIONS} iterations (residual "
+                             f"{float(np.max(np.abs(r))):.3g})")
+        self.counts["loop_iterations"] += it
+        # leave the FMUs at the solution
+        for ln, ui in zip(links, u):
+            ln.dst.set(ln.dv, float(ui))
+            ln.value = float(ui)
+        return any(o is None or abs(float(o) - float(ui)) > 0 for o, ui in zip(old, u))
+
+    # -- events -------------------------------------------------------------------------------
+    def _event_iteration(self, entered: bool = False):
+        """Event Mode for every member: push the pending discrete inputs, then
+        fmi2NewDiscreteStates / fmi3UpdateDiscreteStates until no member needs another and no
+        connection changes (FMI 2.0.4 §3.2.3, FMI 3.0 §3.3.3 "super-dense time")."""
+        if not entered:
+            for m in self.members:
+                m.call("enter_event")
+        for m, v, value in self._pending:
+            m.set(v, value)
+        self._pending = []
+        self._resolve()
+        self.values_changed = False
+        for k in range(MAX_EVENT_ITERATIONS):
+            self.counts["event_iterations"] += 1
+            need = False
+            for m in self.members:
+                n, term, nom, val = m.update_discrete()
+                need |= n
+                self.values_changed |= val or nom
+                if term and not self.terminated:
+                    self.terminated = {"member": m.name, "time": self.time}
+            if self.terminated:
+                self.log(f"{self.terminated['member']} requested termination at "
+                         f"t={self.time!r}")
+                return
+            changed = self._resolve()
+            if not need and not changed:
+                break
+        else:
+            raise CosimError(f"MEGroup: event iteration at t={self.time!r} did not end in "
+                             f"{MAX_EVENT_ITERATIONS} rounds")
+        for m in self.members:
+            m.call("enter_ct")
+
+    def _next_time_event(self) -> Optional[float]:
+        ts = [m.next_event for m in self.members if m.next_event is not None]
+        return min(ts) if ts else None
+
+    # -- stepping -----------------------------------------------------------------------------
+    def do_step(self, t: float, h: float) -> float:
+        """Integrate from ``t`` (the group's time) to exactly ``t + h`` (CVODE's stop time:
+        never past it), handling every event on the way; events at ``t + h`` are handled
+        before returning, so values read afterwards are those after the event. Returns the
+        time reached: ``t + h``, or the time at which a member requested termination
+        (``self.terminated`` then says who)."""
+        if self.cvode is None and not self.terminated:
+            raise CosimError("MEGroup: do_step() before initialize()")
+        if self.terminated:
+            return self.time
+        if not h > 0:
+            raise CosimError(f"MEGroup: step size must be positive, got {h!r}")
+        eps = 1e-12 * max(1.0, abs(t))
+        if abs(t - self.time) > eps:
+            raise CosimError(f"MEGroup: do_step from t={t!r} but the group is at t={self.time!r}")
+        tend = t + h
+        cv = self.cvode
+        if self._pending:
+            self._event_iteration()
+            if self.terminated:
+                return self.time
+            self._reinit = True
+        if self._reinit:
+            y, _ = self._states()
+            cv.reinit(self.time, y)
+            self._reinit = False
+        while True:
+            te = self._next_time_event()
+            tstop = tend
+            if te is not None and te <= tend + eps:
+                tstop = max(te, self.time) if te < tend - eps else tend
+            if tstop > self.time:
+                flag, tr = cv.step(tstop)
+            else:                      # a time event at the current instant
+                flag, tr = 0, self.time
+            self._set(tr, cv.yv)
+            step_event = False
+            for m in self.members:
+                if m.needs_completed:
+                    e, term = m.completed_step()
+                    step_event |= e
+                    if term and not self.terminated:
+                        self.terminated = {"member": m.name, "time": tr}
+            if self.terminated:
+                self.log(f"{self.terminated['member']} requested termination at t={tr!r}")
+                return tr
+            state_event = flag == CV_ROOT_RETURN
+            time_event = te is not None and tr >= te - eps
+            if state_event or time_event or step_event:
+                self.counts["state_events"] += state_event
+                self.counts["time_events"] += time_event
+                self.counts["step_events"] += step_event
+                self.events.append((tr, " ".join(k for k, on in (("state", state_event),
+                                    ("time", time_event), ("step", step_event)) if on)))
+                self._event_iteration()
+                if self.terminated:
+                    return tr
+                y, atol = self._states()
+                cv.reinit(tr, y)
+                self.log(f"event at t={tr!r} ({'state ' if state_event else ''}"
+                         f"{'time ' if time_event else ''}{'step' if step_event else ''})")
+            if tr >= tend - eps:
+                break
+        self.time = tend
+        return tend
+
+    # -- values -------------------------------------------------------------------------------
+    def set_input(self, member: str, var: str, value):
+        """Set an input driven from outside the group, held constant over the next steps. A
+        change of a continuous Real input restarts CVODE (the right-hand side jumps); a
+        discrete input is applied in an event iteration at the start of the next step, as FMI
+        allows discrete inputs to change only in Event Mode."""
+        m = self.member(member)
+        v = m.variable(var)
+        if v.causality != "input":
+            raise CosimError(f"{member}.{var}: not an input (causality {v.causality})")
+        if any(ln.dst is m and ln.dv is v for ln in self.links):
+            raise CosimError(f"{member}.{var}: driven by a connection inside the group")
+        if v.type in REAL_TYPES and v.variability == "continuous":
+            if self.cvode is not None and m.get(v) != value:
+                self._reinit = True
+            m.set(v, value)
+        elif self.cvode is None:
+            m.set(v, value)
+        else:
+            self._pending.append((m, v, value))
+
+    def get(self, member: str, var: str):
+        m = self.member(member)
+        return m.get(m.variable(var))
+
+    def outputs(self, member: str) -> Dict[str, Any]:
+        m = self.member(member)
+        return {v.name: m.get(v) for v in m.md.modelVariables if v.causality == "output"}
+
+    def stats(self) -> Dict[str, int]:
+        out = dict(self.counts)
+        if self.cvode is not None:
+            out.update({k.lower(): v for k, v in self.cvode.stats().items()})
+        return out
+
+    # -- rollback -----------------------------------------------------------------------------
+    def get_state(self):
+        """Every member's FMU state plus the group's (time, pending inputs, connection values,
+        next event times). CVODE's history cannot be saved, so the integrator restarts from
+        (t, y) on the next do_step -- both after this call and after set_state, so that the
+        two paths from t are the same computation."""
+        s = {"fmu": {m.name: m.get_state() for m in self.members}, "time": self.time,
+             "pending": list(self._pending), "links": [ln.value for ln in self.links],
+             "next": {m.name: m.next_event for m in self.members},
+             "terminated": self.terminated}
+        self._reinit = True
+        return s
+
+    def set_state(self, s):
+        for m in self.members:
+            m.set_state(s["fmu"][m.name])
+        self.time = s["time"]
+        self._pending = list(s["pending"])
+        for ln, v in zip(self.links, s["links"]):
+            ln.value = v
+        for m in self.members:
+            m.next_event = s["next"][m.name]
+        self.terminated = s["terminated"]
+        self._reinit = True
+
+    def free_state(self, s):
+        for m in self.members:
+            m.free_state(s["fmu"][m.name])
+        s["fmu"] = {}
+
+    def terminate(self):
+        for m in self.members:
+            m.call("terminate")
+
+    def free(self):
+        if self.cvode is not None:
+            self.cvode.free()
+            self.cvode = None
+        for m in self.members:
+            try:
+                m.fmu.freeInstance()
+            except Exception as e:          # noqa: BLE001
+                raise m.failure("fmi3FreeInstance" if m.v3 else "fmi2FreeInstance", e) from None
+        self._instantiated = False
