@@ -129,6 +129,28 @@ class MEGroup:
         self.time = float("nan")
         self.members: List[Member] = []
         self.by_name: Dict[str, Member] = {}
+        try:
+            self._build(members, connections, rtol, atol, max_step)
+        except BaseException:
+            for m in self.members:          # unload what was loaded before the refusal
+                try:
+                    m.fmu.freeLibrary()
+                except Exception:           # noqa: BLE001 -- the first error is the one to see
+                    pass
+            raise
+        self.log = log or (lambda msg: None)
+        self.stages = self._plan()
+        self.cvode: Optional[Cvode] = None
+        self.terminated: Optional[Dict[str, Any]] = None
+        self.counts = {"time_events": 0, "state_events": 0, "step_events": 0,
+                       "event_iterations": 0, "loop_solves": 0, "loop_iterations": 0,
+                       "rhs_calls": 0}
+        self._pending: List[Tuple[Member, Any, Any]] = []     # discrete inputs for the next event
+        self._reinit = False
+        self._instantiated = False
+        self.events: List[Tuple[float, str]] = []     # (time, "state"/"time"/"step" ...)
+
+    def _build(self, members, connections, rtol, atol, max_step):
         for name, md, unzip in members:
             if name in self.by_name:
                 raise CosimError(f"MEGroup: member name {name!r} given twice")
@@ -161,17 +183,6 @@ class MEGroup:
         if max_step is not None and not max_step > 0:
             raise CosimError(f"MEGroup: max_step must be positive, got {max_step!r}")
         self.rtol, self.atol, self.max_step = float(rtol), atol, max_step
-        self.log = log or (lambda msg: None)
-        self.stages = self._plan()
-        self.cvode: Optional[Cvode] = None
-        self.terminated: Optional[Dict[str, Any]] = None
-        self.counts = {"time_events": 0, "state_events": 0, "step_events": 0,
-                       "event_iterations": 0, "loop_solves": 0, "loop_iterations": 0,
-                       "rhs_calls": 0}
-        self._pending: List[Tuple[Member, Any, Any]] = []     # discrete inputs for the next event
-        self._reinit = False
-        self._instantiated = False
-        self.events: List[Tuple[float, str]] = []     # (time, "state"/"time"/"step" ...)
 
     # -- structure ----------------------------------------------------------------------------
     def member(self, name: str) -> Member:
