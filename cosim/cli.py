@@ -127,6 +127,9 @@ def _parser(plugins: List[Any]) -> argparse.ArgumentParser:
     r.add_argument("--isolate", action="store_true",
                    help="run every FMU in a worker process of its own: a crashing FMU fails the run "
                         "(exit 1, the rows so far written) instead of killing it")
+    r.add_argument("--tolerance", type=float, default=None, metavar="RTOL",
+                   help="relative tolerance of the Model Exchange integrator (default: the ME FMUs' "
+                        "DefaultExperiment, else 1e-6), also handed to every FMU's own solver")
     r.add_argument("--step-timeout", type=float, default=None, metavar="SECONDS",
                    help="a call into an FMU that takes longer fails the run (exit 1, rows kept); "
                         "implies --isolate")
@@ -274,7 +277,7 @@ def _cmd_run(a, plugins) -> int:
         signals.cleanups.append(rec.abort)
         result = simulate(spec, start=a.start, stop=a.stop, step=a.step, algorithm=a.algorithm,
                           algorithm_options=parse_algorithm_options(a.algorithm_options) or None,
-                          isolate=a.isolate, step_timeout=a.step_timeout,
+                          isolate=a.isolate, step_timeout=a.step_timeout, tolerance=a.tolerance,
                           output_interval=a.output_interval, overrides=overrides,
                           allow_unconnected=a.allow_unconnected,
                           order=[n.strip() for n in a.order.split(",")] if a.order else None,

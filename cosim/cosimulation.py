@@ -59,6 +59,8 @@ def clean_stale_folders(tmp: Optional[str] = None) -> List[str]:
 class CoSimulation:
     """See the module's docstring. ``algorithm``: a name or an :class:`Algorithm`."""
     output_times = None       # record only at these times (grid points), else every output_interval
+    signals: list = []        # system connectors recorded (component, output index, factor, offset)
+    tolerance = None          # the relative tolerance handed to the FMUs' solvers
     me = None                 # the Model Exchange group (cosim.me_members), if any
 
     def __init__(self, checked, order: Sequence[str], algorithm, start: float, stop: float,
@@ -66,7 +68,7 @@ class CoSimulation:
                  output_interval: Optional[float] = None, isolate: bool = False,
                  step_timeout: Optional[float] = None, stop_flag: Sequence = (),
                  record: Optional[Sequence[str]] = None, me_rtol: Optional[float] = None,
-                 output_times: Optional[Sequence[float]] = None):
+                 output_times: Optional[Sequence[float]] = None, tolerance: Optional[float] = None):
         self.trace = trace or (lambda what: None)
         self.cs = checked
         self.order = list(order)
@@ -81,6 +83,7 @@ class CoSimulation:
         self.instances: Dict[str, Instance] = {}
         self.me = None                      # the Model Exchange group (cosim.me_members), if any
         self.output_times = None if output_times is None else sorted(set(output_times))
+        self.tolerance = tolerance
         self.me_rtol = me_rtol
         self.seq: List[Instance] = []
         self.dirs: List[str] = []
@@ -100,6 +103,18 @@ class CoSimulation:
                 self.notes.append(note)
             self.columns += [f"{c.name}.{v.name}" for v in outs]
             self.columns.kinds += ["Array" if is_array(v) else kind(v) for v in outs]
+        # the systems' connectors, from the outputs that drive them (factor * value + offset)
+        self.signals = []
+        taken = set(self.columns)
+        for sig in getattr(spec, "signals", None) or ():
+            outs = self.recorded.get(sig.component, [])
+            pos = next((i for i, v in enumerate(outs) if v.name == sig.variable), None)
+            if pos is None or sig.name in taken or kind(outs[pos]) != "Real" or is_array(outs[pos]):
+                continue
+            taken.add(sig.name)
+            self.signals.append((sig.component, pos, sig.factor, sig.offset))
+            self.columns.append(sig.name)
+            self.columns.kinds.append("Real")
         self.terminated: Optional[Terminated] = None
 
     # -- setup
@@ -184,6 +199,8 @@ class CoSimulation:
             inst.instantiate(cb)
             if self.profile:
                 inst.time_calls()
+            if self.tolerance is not None:
+                inst.tolerance = self.tolerance
         self.algorithm.setup(self)
 
     def initialize(self) -> None:
@@ -215,6 +232,9 @@ class CoSimulation:
         r = [t]
         for inst in self.col_inst:
             r.extend(inst.values)
+        if self.signals:
+            inst = self.instances
+            r.extend(f * inst[c].values[i] + o for c, i, f, o in self.signals)
         return tuple(r)
 
     def run(self, record: Callable, progress=None, stop_flag: Sequence = (), pacer=None) -> int:

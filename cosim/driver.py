@@ -236,7 +236,7 @@ def simulate(spec: SystemSpec, *, start: Optional[float] = None, stop: Optional[
              record: Optional[Sequence[str]] = None, realtime: Optional[float] = None,
              overrun: str = "warn", overrun_tolerance: Optional[float] = None,
              isolate: bool = False, step_timeout: Optional[float] = None,
-             output_times: Optional[Sequence[float]] = None) -> Result:
+             output_times: Optional[Sequence[float]] = None, tolerance: Optional[float] = None) -> Result:
     """Check and run ``spec``.
 
     Misuse raises ConfigError (nothing is run). An FMU failing mid-run returns a Result with
@@ -265,8 +265,13 @@ def simulate(spec: SystemSpec, *, start: Optional[float] = None, stop: Optional[
     killing the process. ``step_timeout`` [s]: a call into an FMU that takes longer fails the
     run (implies ``isolate``). ``output_times``: record rows only at these times (each at
     the grid point it falls on, e.g. a peer's recording times; fixed-step algorithms), instead
-    of every ``output_interval``.
+    of every ``output_interval``. ``tolerance``: the relative tolerance of the Model Exchange
+    integrator (default: the ME FMUs' DefaultExperiment, else 1e-6) and the one handed to every
+    FMU's own solver (setupExperiment / enterInitializationMode; default: not defined).
     """
+    if tolerance is not None and (isinstance(tolerance, bool) or not isinstance(tolerance, (int, float))
+                                  or not math.isfinite(tolerance) or not 0 < tolerance < 1):
+        raise ConfigError([f"`tolerance` must be a relative tolerance in (0, 1), got {tolerance!r}"])
     if step_timeout is not None and (isinstance(step_timeout, bool) or not isinstance(step_timeout, (int, float))
                                      or not math.isfinite(step_timeout) or not step_timeout > 0):
         raise ConfigError([f"`step_timeout` must be a positive number of seconds, got {step_timeout!r}"])
@@ -287,6 +292,8 @@ def simulate(spec: SystemSpec, *, start: Optional[float] = None, stop: Optional[
         settings["algorithm_options"] = dict(alg.opts)
     if isolate or step_timeout:
         settings.update(isolate=True, step_timeout=step_timeout)
+    if tolerance is not None:
+        settings["tolerance"] = tolerance
     if pacer is not None:
         settings.update(realtime=pacer.factor, overrun=pacer.policy, overrun_tolerance=overrun_tolerance)
     components = _component_records(spec, cs)
@@ -308,7 +315,7 @@ def simulate(spec: SystemSpec, *, start: Optional[float] = None, stop: Optional[
     sim = CoSimulation(cs, order_names, alg, start, stop, step, profile=profile,
                        output_interval=None if variable_rows else step * every, isolate=isolate, step_timeout=step_timeout,
                        stop_flag=signals.flag if signals is not None else (), record=record,
-                       output_times=output_times)
+                       output_times=output_times, me_rtol=tolerance, tolerance=tolerance)
     columns, pick = _record_filter(sim.columns, record)
     cs.warnings.extend(sim.notes)
     if record is not None:

@@ -191,7 +191,7 @@ class ProxyInstance(Instance):
 
     def enter_initialization(self, start: float, stop: float) -> None:
         self._rpc("fmi3EnterInitializationMode" if self.fmi3 else "fmi2EnterInitializationMode", start,
-                  "enter_init", start, stop)
+                  "enter_init", start, stop, self.tolerance)
 
     def set_value(self, var, value) -> None:
         self._rpc(CALLS[self.fmi3]["set_real"], None, "set_value", var.name, value)
@@ -328,7 +328,8 @@ def _worker(rfd: int, wfd: int) -> None:
                 inst.instantiate(cb)
                 out = None
             elif cmd == "enter_init":
-                inst.enter_initialization(*args)
+                inst.tolerance = args[2]
+                inst.enter_initialization(args[0], args[1])
                 out = None
             elif cmd == "set_value":
                 inst.set_value(inst.model.vars[args[0]], args[1])

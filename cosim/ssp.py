@@ -85,6 +85,17 @@ class ConnectionSpec:
 
 
 @dataclass
+class ConnectorSignal:
+    """A system connector (``SuT.wB``; a top-level one by its own name) and what drives it:
+    ``factor * component.variable + offset`` (unit conversions and transformations composed)."""
+    name: str
+    component: str
+    variable: str
+    factor: float = 1.0
+    offset: float = 0.0
+
+
+@dataclass
 class SystemSpec:
     name: str
     path: str
@@ -97,6 +108,8 @@ class SystemSpec:
     order: Optional[List[str]] = None
     single_fmu: bool = False     # a bare .fmu run as a one-component system (inputs keep start values)
     warnings: List[str] = field(default_factory=list)   # what the reader tolerated (ignored elements, ...)
+    # the systems' connectors, each as the FMU output that drives it (recorded as results)
+    signals: List["ConnectorSignal"] = field(default_factory=list)
 
     def component(self, name: str) -> ComponentSpec:
         for c in self.components:
@@ -337,6 +350,8 @@ class _Loader:
         self.kinds: Dict[tuple, Optional[str]] = {}
         self.dotted = False
         self.bound: set = set()        # inputs given a value through a system connector
+        self.signals: List[ConnectorSignal] = []   # system connectors, as the output driving each
+        self.signal_names: set = set()
 
     def tmpdir(self) -> str:
         if self.tmp is None:
@@ -1061,6 +1076,9 @@ def _resolve_connections(ld: _Loader) -> List[ConnectionSpec]:
                     step = units.compose(conv, back)
                 nm = units.compose(step, m)
                 seen.add(nxt)
+                if nxt[0] == "S" and ld.kinds.get(start) == "output" and _name(nxt) not in ld.signal_names:
+                    ld.signal_names.add(_name(nxt))
+                    ld.signals.append(ConnectorSignal(_name(nxt), start[1], start[2], nm[0], nm[1]))
                 if nxt[0] == "L":
                     k2 = ld.kinds.get(nxt)
                     if k2 == "output":
@@ -1119,7 +1137,8 @@ def _load_system(path: str, ld: _Loader) -> SystemSpec:
         ld.warnings.append(f"{loc.where}: connections address components inside sub-systems "
                            "by dotted names (an extension of SSP, see docs/ssp.md)")
     spec = SystemSpec(name=top.name or root.get("name"), path=path,
-                      components=[l.spec for l in leaves], connections=connections)
+                      components=[l.spec for l in leaves], connections=connections,
+                      signals=list(ld.signals))
     problems = ld.problems
     where = loc.where
     de = root.find("ssd:DefaultExperiment", NS)

@@ -28,6 +28,7 @@ def _against_omsimulator(case, spec, prefix="", **kw):
     cs = check_system(spec, allow_unconnected=kw.get("allow_unconnected", False))
     ours = {f"{prefix}{c}.{v.name}": f"{c}.{v.name}" for c, m in cs.models.items()
             for v in m.md.modelVariables if v.type not in ("Binary", "Clock")}
+    ours.update({prefix + sig.name: sig.name for sig in spec.signals})       # the systems' connectors
     common = [c for c in ref.columns[1:] if c in ours]
     r = simulate(spec, stop=times[-1], output_times=times, record=[ours[c] for c in common], **kw)
     assert r.ok, r.message
@@ -45,3 +46,42 @@ def test_embrace_equals_omsimulator_on_every_signal_both_record(case):
     cmp, n, total = _against_omsimulator(case, spec, step=1e-3)
     bad = [s.name for s in cmp.signals if not s.passed]
     assert n >= total - 12 and not bad, (n, total, bad[:10])
+
+
+def test_dcmotor_runs_unchanged_as_model_exchange_and_equals_omsimulator():
+    """SSP 2.0 from easySSP: a nested system, inline .ssv bindings that differ from the FMUs'
+    starts, Nm/N.m units, three Dymola 2024x FMUs with implementation="ModelExchange", all
+    integrated by the master's CVODE."""
+    spec = load_system(str(THIRD / "dcmotor" / "dcmotor.ssp"))
+    assert {c.implementation for c in spec.components} == {"ModelExchange"}
+    cmp, n, total = _against_omsimulator("dcmotor", spec, prefix="DC-Motor.", step=1e-3)
+    bad = sorted(s.name for s in cmp.signals if not s.passed)
+    # OMSimulator records the top system's three output connectors as 0 over the whole run;
+    # we record what drives them, the sub-system's connectors of the same name (which agree)
+    ref = read_result(str(THIRD / "dcmotor" / "omsimulator_result.csv"))
+    quirk = sorted(f"DC-Motor.{c}" for c in ("M_mot", "wB", "I"))
+    assert all((ref[c] == 0).all() for c in quirk)
+    assert n == total == 30 and bad == quirk, (n, total, bad)
+    good = {s.name for s in cmp.signals if s.passed}
+    assert {f"DC-Motor.SuT.{c}" for c in ("M_mot", "wB", "I")} <= good
+
+
+def test_dcmotor_me_test_three_uncoupled_fmus_under_cvode(tmp_path):
+    """dcmotorMETest: the three FMUs alone (nothing connected, their own start values) as
+    Model Exchange with relative tolerance 1e-4, as OMSimulator's script builds it."""
+    import zipfile
+    with zipfile.ZipFile(THIRD / "dcmotor" / "dcmotor.ssp") as zf:
+        for n in ("edrive_mass", "emachine_model", "stimuli_model"):
+            zf.extract(f"resources/{n}.fmu", tmp_path)
+    comps = "".join(f'<ssd:Component name="{n}" source="resources/{n}.fmu" implementation="ModelExchange"/>'
+                    for n in ("edrive_mass", "emachine_model", "stimuli_model"))
+    ssd = tmp_path / "dcmotorMETest.ssd"
+    ssd.write_text('<?xml version="1.0" encoding="UTF-8"?><ssd:SystemStructureDescription version="2.0" '
+                   'name="default" xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription">'
+                   f'<ssd:System name="default"><ssd:Elements>{comps}</ssd:Elements></ssd:System>'
+                   '<ssd:DefaultExperiment startTime="0" stopTime="10"/></ssd:SystemStructureDescription>')
+    spec = load_system(str(ssd))
+    cmp, n, total = _against_omsimulator("dcmotorMETest", spec, prefix="default.", step=1e-3,
+                                         tolerance=1e-4, allow_unconnected=True)
+    bad = [s.name for s in cmp.signals if not s.passed]
+    assert n == total and not bad, (n, total, bad)
