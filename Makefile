@@ -5,7 +5,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 
-.PHONY: setup build run test test-fast lint mutants stability bench study longwalk scenarios figure figures references clean
+.PHONY: setup build run test test-fast lint coupling-table mutants stability bench study longwalk scenarios figure figures references clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -36,6 +36,10 @@ lint: $(STAMP)
 test-fast: $(STAMP)
 	@$(BIN)/python -m pytest -q -m "not fmu"; s=$$?; \
 	if [ $$s -eq 5 ]; then echo "make test-fast: pytest collected no tests" >&2; exit 1; fi; exit $$s
+
+# the coupling schemes on the benchmark FMUs with analytic solutions: the table in docs/cosim.md
+coupling-table: $(STAMP)
+	$(BIN)/python -m cosim.benchmarks.schemes --docs docs/cosim.md
 
 # hand-written mutants of the core, slaves, comparison and master must each fail their fast tests
 # (tests/mutants/mutants.py); prints the score and the survivors; a few minutes
