@@ -407,6 +407,8 @@ def _finish_run(a, plugins, result, rec, out):
     replaced = getattr(rec, "replaces", None)
     if note is None and replaced and not a.quiet:
         print(f"replaced {replaced[0]} (from {replaced[1]})")
+    for old, new in getattr(rec, "recovered", None) or ():
+        print(f"cosim: warning: a run that crashed left its rows in {old}: kept as {new}", file=sys.stderr)
     rt = getattr(result, "realtime", None)
     if rt and rt.get("paced_steps") and not a.quiet:
         print(f"real time x{rt['factor']:g}: lateness mean {rt['mean_lateness_s'] * 1e3:.3f} ms, "

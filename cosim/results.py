@@ -154,6 +154,45 @@ def _rescue_dirs() -> List[str]:
     return dirs
 
 
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def _recover_crashed(folder: str, base: str) -> List[Tuple[str, str]]:
+    """The rows a crashed run left in its hidden temporary file next to ``base`` (its process
+    is gone): kept as ``<stem>.crashed-<pid><suffix>`` beside it (the header and every row it
+    flushed, a readable partial result), the temporary file removed. Returns (old, new) pairs."""
+    import re
+    out: List[Tuple[str, str]] = []
+    try:
+        names = os.listdir(folder)
+    except OSError:
+        return out
+    pat = re.compile(r"^\." + re.escape(base) + r"\.(\d+)-[0-9a-f]+\.tmp$")
+    stem, suffix = os.path.splitext(base)
+    for n in names:
+        m = pat.match(n)
+        if not m or _pid_alive(int(m.group(1))):
+            continue
+        old = os.path.join(folder, n)
+        new = os.path.join(folder, f"{stem}.crashed-{m.group(1)}{suffix}")
+        try:
+            if os.path.getsize(old) == 0:
+                os.unlink(old)
+                continue
+            os.replace(old, new)
+            out.append((old, new))
+        except OSError:
+            pass
+    return out
+
+
 class CsvRecorder(Recorder):
     """Stream rows to a temporary CSV next to ``path``; :meth:`commit` makes it ``path``.
 
@@ -162,6 +201,8 @@ class CsvRecorder(Recorder):
     """
     budget = 2e8          # values: a CSV of about 4 GB
     SUFFIX = ".csv"       # of a fallback file
+
+    recovered: List[Tuple[str, str]] = []    # (temporary file a crashed run left, where it was kept)
 
     def __init__(self, path: str, run_id: Optional[str] = None, inputs: Optional[Dict[str, str]] = None):
         self.path, self.side = check_output(path, inputs)
@@ -188,7 +229,9 @@ class CsvRecorder(Recorder):
             os.makedirs(self.folder, exist_ok=True)
         except OSError as exc:
             raise OutputError(f"cannot create the folder {self.folder!r}: {exc.strerror}") from None
-        self.tmp = os.path.join(self.folder, f".{os.path.basename(self.path)}.{self.run_id}.tmp")
+        self.recovered = _recover_crashed(self.folder, os.path.basename(self.path))
+        # the pid in the name: a later run knows a file whose process is gone was left by a crash
+        self.tmp = os.path.join(self.folder, f".{os.path.basename(self.path)}.{os.getpid()}-{self.run_id}.tmp")
         try:
             self.hold = os.open(self.tmp, os.O_RDWR | os.O_CREAT | os.O_EXCL, 0o644)
         except OSError as exc:

@@ -118,3 +118,27 @@ def test_a_binary_that_needs_a_missing_library_is_one_line_naming_it(fault_fmu, 
     assert r.status == "failed" and r.failed_in == "instantiation"
     assert r.message == ("instantiation failed: component 'Needs': cannot load its binary: fault.so needs "
                          "libcosimmissing.so: cannot open shared object file: No such file or directory")
+
+
+def test_the_rows_of_a_run_that_crashed_in_process_are_kept_by_the_next_run(fault_fmu, tmp_path):
+    """cosim run without isolation: the FMU SIGKILLs the process at t = 0.5; the rows flushed
+    so far stay in the hidden temporary file; the next run to that name keeps them as
+    <name>.crashed-<pid>.csv (a readable partial result) and says so."""
+    import os
+    import sys
+    args = [sys.executable, "-m", "cosim", "run", str(fault_fmu), "--stop", "20", "--step", "0.001",
+            "--set", "Fault.fault=4", "--set", "Fault.fault_time=12", "--out", "r.csv", "--quiet"]
+    p = subprocess.Popen(args, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    p.communicate(timeout=120)
+    assert p.returncode == -9
+    left = [n for n in os.listdir(tmp_path) if n.endswith(".tmp")]
+    assert left == [f".r.csv.{p.pid}-{left[0].split('-')[1]}"] if left else False
+    args[args.index("Fault.fault=4")] = "Fault.fault=0"
+    q = subprocess.run(args, cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert q.returncode == 0, q.stderr
+    kept = tmp_path / f"r.crashed-{p.pid}.csv"
+    assert f"a run that crashed left its rows in {tmp_path / left[0]}: kept as {kept}" in q.stderr
+    lines = kept.read_text().splitlines()
+    assert lines[0] == '"time","Fault.y"' and len(lines) > 1000          # the chunks flushed before t = 12 s
+    assert float(lines[-1].split(",")[0]) <= 12.0
+    assert not [n for n in os.listdir(tmp_path) if n.endswith(".tmp")]
