@@ -200,6 +200,11 @@ _UNDERSTOOD |= {f"ssc:{t}" for t in _TYPE_TAGS} | {f"ssv:{t}" for t in _TYPE_TAG
 _OUR_ANNOTATIONS = (ANNOTATION_TYPE, OSP_ANNOTATION_TYPE) + LEGACY_ANNOTATION_TYPES
 
 
+# annotations of tools that SSP files commonly carry for their own use (OMSimulator's system type,
+# libcosim's algorithm, easySSP's editor state): meant for that tool alone, not named as ignored
+_OTHER_TOOLS = ("org.openmodelica", "com.opensimulationplatform", "com.easy-ssp", "org.easy-ssp")
+
+
 def _ignored_elements(root) -> Counter:
     """What a file holds that this reader does not use, by name (annotations by type)."""
     out: Counter = Counter()
@@ -210,9 +215,11 @@ def _ignored_elements(root) -> Counter:
                 continue                       # comments, processing instructions
             q = _q(c)
             if q == "ssc:Annotation":
-                if c.get("type") not in _OUR_ANNOTATIONS:
+                if c.get("type") not in _OUR_ANNOTATIONS and c.get("type") not in _OTHER_TOOLS:
                     out[f"annotation {c.get('type')!r}"] += 1
                 continue
+            if q.endswith("Geometry") or q == "ssd:Graphical":
+                continue                       # where things are drawn: nothing a run uses
             if q not in _UNDERSTOOD:
                 out[q] += 1
                 continue

@@ -325,8 +325,13 @@ def test_unsupported_elements_are_named_in_one_warning(tmp_path):
     spec = load_system(_write(tmp_path / "g.ssd", body))
     lines = [w for w in spec.warnings if "ignored:" in w]
     assert len(lines) == 1
-    for name in ("ssd:ElementGeometry", "ssd:SignalDictionaries", "annotation 'com.vendor'"):
+    for name in ("ssd:SignalDictionaries", "annotation 'com.vendor'"):
         assert name in lines[0]
+    # where things are drawn, and other tools' own annotations, change no result: not named
+    assert "Geometry" not in lines[0]
+    body2 = body.replace('type="com.vendor"', 'type="org.openmodelica"').replace(
+        '<ssd:SignalDictionaries><ssd:SignalDictionary name="d" source="d.ssb"/></ssd:SignalDictionaries>', '')
+    assert not [w for w in load_system(_write(tmp_path / "h.ssd", body2)).warnings if "ignored:" in w]
 
 
 # ----------------------------------------------------------------------------- archives
@@ -510,19 +515,23 @@ def test_linear_transformation_runs_equal_omsimulator(case, ssp):
 @needs_third
 @pytest.mark.fmu
 def test_dcmotor_run_equals_omsimulator_after_the_first_step():
-    """The master runs the Dymola FMUs as CS today (implementation="ModelExchange" is the
-    lead's to honour); OMSimulator integrates them together as ME under CVODE. The coupled
-    CS run (Gauss-Seidel, as `cosim run` defaults to) leaves the default tube only in the
-    electrical start-up transient (L/R = 2 ms: wA and wB at t = 1 ms); from 10 ms on every
-    signal both record is inside it."""
+    """The same system with its Dymola FMUs run as co-simulation FMUs (their own solvers),
+    where the file says ModelExchange (tests/test_thirdparty.py runs it as written):
+    the coupled CS run (Gauss-Seidel) leaves the default tube only in the electrical start-up
+    transient (L/R = 2 ms: wA and wB at t = 1 ms); from 10 ms on every output both record is
+    inside it."""
     from cosim.compare import compare_frames, read_result
     from cosim.master import simulate
-    r = simulate(load_system(str(THIRD / "dcmotor" / "dcmotor.ssp")), stop=10.0, step=1e-3,
-                 algorithm="gauss-seidel")
+    spec = load_system(str(THIRD / "dcmotor" / "dcmotor.ssp"))
+    for c in spec.components:
+        c.implementation = "CoSimulation"
+    r = simulate(spec, stop=10.0, step=1e-3, algorithm="gauss-seidel")
     assert r.status == "ok", r.message
+    assert {v["implementation"] for v in r.components.values()} == {"CoSimulation"}
     test = _frame(r).rename(columns={c: f"DC-Motor.{c}" for c in r.columns if c != "time"})
     ref = read_result(str(THIRD / "dcmotor" / "omsimulator_result.csv"))
-    names = [f"DC-Motor.{c}" for c in r.columns if c != "time"]
+    connectors = {sig.name for sig in spec.signals}
+    names = [f"DC-Motor.{c}" for c in r.columns if c != "time" and c not in connectors]
     assert len(names) == 8
     cmp = compare_frames(test, ref, signals=names, window=(0.01, None))
     assert len(cmp.signals) == 8 and cmp.passed, [s.summary() for s in cmp.failed]
