@@ -23,32 +23,14 @@ and sets through typed groups (``getters`` / ``setters``).
 from __future__ import annotations
 
 import ctypes
-import math
 import os
 import time as _time
 from typing import List, Optional, Sequence, Tuple
 
-from .errors import FmiCallError, _t
+from .errors import FmiCallError
+from .fmicalls import CALLS, FmiCalls, Terminated, _load_reason, failure  # noqa: F401 - CALLS, Terminated: re-exported
 from .fmilog import CapturedStderr
 from .fmitypes import accessor, is_array, is_fmi3, kind_of_type, recorded_outputs, size, to_c, to_python
-
-# The FMI functions an instance calls, by version: one table instead of two code paths.
-CALLS = {
-    False: dict(step="fmi2DoStep", set_real="fmi2SetReal", get_real="fmi2GetReal",
-                get_state="fmi2GetFMUstate", set_state="fmi2SetFMUstate", free_state="fmi2FreeFMUstate",
-                set_input_derivatives="fmi2SetRealInputDerivatives",
-                get_output_derivatives="fmi2GetRealOutputDerivatives",
-                directional_derivative="fmi2GetDirectionalDerivative",
-                exit_initialization="fmi2ExitInitializationMode", terminate="fmi2Terminate",
-                instantiate="fmi2Instantiate"),
-    True: dict(step="fmi3DoStep", set_real="fmi3SetFloat64", get_real="fmi3GetFloat64",
-               get_state="fmi3GetFMUState", set_state="fmi3SetFMUState", free_state="fmi3FreeFMUState",
-               set_input_derivatives="fmi3SetInputDerivatives",
-               get_output_derivatives="fmi3GetOutputDerivatives",
-               directional_derivative="fmi3GetDirectionalDerivative",
-               exit_initialization="fmi3ExitInitializationMode", terminate="fmi3Terminate",
-               instantiate="fmi3InstantiateCoSimulation"),
-}
 
 # Set once a pythonfmu binary was instantiated in this process: its exit-time destructor
 # reads freed memory (docs/reliability.md, "pythonfmu at process exit"); the command line
@@ -56,40 +38,7 @@ CALLS = {
 PYTHONFMU_LOADED = False
 
 
-class Terminated(Exception):
-    """An FMU asked to end the simulation (FMI 2: fmi2DoStep returned fmi2Discard and
-    fmi2GetBooleanStatus(fmi2Terminated) is true; FMI 3: fmi3DoStep set terminateSimulation).
-    Not a failure: the run ends orderly after recording the outputs at ``t_end``."""
-
-    def __init__(self, component: str, t: Optional[float], t_end: Optional[float]):
-        super().__init__(f"component {component!r} requested termination at t="
-                         f"{_t(t_end) if t_end is not None and math.isfinite(t_end) else _t(t)}")
-        self.component, self.t, self.t_end = component, t, t_end
-
-
-def failure(inst: "Instance", function: str, st: int, t: Optional[float] = None) -> Exception:
-    """The one builder of failures for an FMI call that returned ``st``; a doStep that
-    ended because the FMU asks to terminate gives ``Terminated`` instead."""
-    if function.endswith("DoStep") and st == 2:
-        t_end = inst.terminated()
-        if t_end is not None:
-            return Terminated(inst.name, t, t_end)
-    return FmiCallError(inst.name, function, st, t, inst.last_error(), inst.prefix)
-
-
-def _load_reason(exc: Exception) -> str:
-    """dlopen's reason, naming the missing library: 'libblas.so.3: cannot open shared object
-    file: No such file or directory' (fmpy says "Failed to load shared library <path>. " first)."""
-    import re
-    text = str(exc).strip()
-    m = re.match(r"Failed to load shared library (.+?\.(?:so|dll|dylib))\. (.*)", text, re.S)
-    if m:
-        return f"{os.path.basename(m.group(1))} needs {m.group(2).strip()}" if ": cannot open shared object" in m.group(2) \
-            else f"{os.path.basename(m.group(1))}: {m.group(2).strip()}"
-    return text.splitlines()[-1] if text else type(exc).__name__
-
-
-class Instance:
+class Instance(FmiCalls):
     """One FMU instance (FMI 2 or FMI 3); see the module's docstring for its API."""
 
     # defaults (also for instances made without __init__, as the tests' fakes are)
@@ -332,49 +281,6 @@ class Instance:
     def free(self) -> None:
         self.fmu.freeInstance()
 
-    def get_value(self, var):
-        """Any variable's current value (locals, states, parameters too), as Python."""
-        getter, _, ct = accessor(self.fmi3, var.type)
-        n = size(var, self.model.vars) if is_array(var) else 1
-        vr = (ctypes.c_uint * 1)(var.valueReference)
-        arr = (ct * max(1, n))()
-        if self.fmi3:
-            if var.type == "Binary":
-                sizes = (ctypes.c_size_t * max(1, n))()
-                self.call(getter, vr, 1, sizes, arr, n)
-                vals = [to_python("Binary", arr[i], sizes[i]) for i in range(n)]
-            else:
-                self.call(getter, vr, 1, arr, n)
-                vals = [to_python(var.type, arr[i]) for i in range(n)]
-        else:
-            self.call(getter, vr, 1, arr)
-            vals = [to_python(var.type, arr[0])]
-        return tuple(vals) if is_array(var) else vals[0]
-
-    def terminated(self) -> Optional[float]:
-        """The time at which this instance asked to end the simulation, or None.
-
-        FMI 2: fmi2Terminated after an fmi2Discard, unless the FMU logged an error (status
-        fmi2Error or worse: a failure carrying that message) or was generated by pythonfmu:
-        its 0.7.0 binary reports fmi2Terminated true after *every* refused step (a slave's
-        do_step returning False), and a pythonfmu slave has no other way to refuse a step
-        nor any way to ask to terminate, so its Discard is a failure."""
-        if self.fmi3:
-            return self.stop_requested
-        if self.n_errors or (self.model.md.generationTool or "").lower().startswith("pythonfmu"):
-            return None
-        from fmpy.fmi2 import fmi2LastSuccessfulTime, fmi2Terminated
-        flag, t_last = ctypes.c_int(0), ctypes.c_double(float("nan"))
-        f = self.fmu._functions
-        try:
-            if f["fmi2GetBooleanStatus"](self.c, fmi2Terminated, ctypes.byref(flag)) > 1 or not flag.value:
-                return None
-            if f["fmi2GetRealStatus"](self.c, fmi2LastSuccessfulTime, ctypes.byref(t_last)) > 1:
-                t_last.value = float("nan")
-        except Exception:  # noqa: BLE001 - an FMU without the status functions
-            return None
-        return t_last.value
-
     # ------------------------------------------------------------------ the exchange (hot path)
     def set_inputs(self, seq: Sequence["Instance"], t: Optional[float] = None) -> None:
         """Every connected input from the current outputs of ``seq`` (the instances in
@@ -457,46 +363,6 @@ class Instance:
             st = fn(self.c, vr, n, vals)
             if st > 1:
                 raise failure(self, name, st, t)
-
-    def _state_ref(self):
-        return ctypes.c_void_p()
-
-    def get_state(self, t: Optional[float] = None):
-        """Save the FMU's state (fmi2GetFMUstate / fmi3GetFMUState): a handle for set_state."""
-        state = self._state_ref()
-        self.call(self.fn["get_state"], ctypes.byref(state), t=t)
-        return state
-
-    def set_state(self, state, t: Optional[float] = None) -> None:
-        """Restore a saved state (the outputs in ``values`` are not re-read: call read_outputs)."""
-        self.call(self.fn["set_state"], state, t=t)
-
-    def free_state(self, state) -> None:
-        if state is not None and state.value:
-            self.call(self.fn["free_state"], ctypes.byref(state))
-
-    def set_input_derivatives(self, order: int, values: Sequence[float], t: Optional[float] = None) -> None:
-        """The ``order``-th time derivatives of the connected Real inputs at the step's start
-        (fmi2SetRealInputDerivatives / fmi3SetInputDerivatives)."""
-        n = self.n_in
-        orders = (ctypes.c_int * max(1, n))(*([order] * n))
-        vals = (ctypes.c_double * max(1, n))(*values)
-        if self.fmi3:
-            self.call(self.fn["set_input_derivatives"], self.in_vr, n, orders, vals, n, t=t)
-        else:
-            self.call(self.fn["set_input_derivatives"], self.in_vr, n, orders, vals, t=t)
-
-    def get_output_derivatives(self, order: int, t: Optional[float] = None) -> List[float]:
-        """The ``order``-th time derivatives of the Real outputs (fast path) at the end of the
-        last step (fmi2GetRealOutputDerivatives / fmi3GetOutputDerivatives)."""
-        n = self.n_out
-        orders = (ctypes.c_int * max(1, n))(*([order] * n))
-        vals = (ctypes.c_double * max(1, n))()
-        if self.fmi3:
-            self.call(self.fn["get_output_derivatives"], self.out_vr, n, orders, vals, n, t=t)
-        else:
-            self.call(self.fn["get_output_derivatives"], self.out_vr, n, orders, vals, t=t)
-        return vals[:n]
 
     def time_calls(self) -> None:
         """Profile: wrap this instance's own FMI calls with timers (the loop stays the same)."""

@@ -3,10 +3,17 @@ concept each; docs/cosim.md):
 
 ============================  ===============================================================
 ``cosim.fmitypes``            FMI variable types, kinds, accessors, conversions
-``cosim.checking``            reading FMUs, checking a system, overrides
+``cosim.fmumodel``            reading an FMU as tools write it, its capabilities and feedthrough
+``cosim.checking``            checking a system, overrides
 ``cosim.graph``               the feedthrough graph, algebraic loops (SCCs), stepping order
-``cosim.instance``            one FMU instance, FMI 2 and 3 behind one API (exchange, state,
-                              derivatives, capabilities)
+``cosim.instance``            one FMU instance, FMI 2 and 3 behind one API: the exchange
+``cosim.fmicalls``            the FMI names by version, failures, state and derivative calls
+``cosim.approximation``       input approximation (polynomials through the history)
+``cosim.coupling``            implicit coupling (fixed point, Aitken, IQN-ILS, Newton)
+``cosim.adaptive``            error-controlled communication steps
+``cosim.isolation``           FMUs in worker processes
+``cosim.virtual``             components the master computes (CSV tables)
+``cosim.me_members``          Model Exchange FMUs as instances of one integrated group
 ``cosim.algorithms``          the algorithm contract and the registered schemes
 ``cosim.cosimulation``        instantiate, initialize, the run loop (in time), teardown
 ``cosim.recording``           the recorder contract, the in-memory recorder, CSV cells
