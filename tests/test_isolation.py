@@ -142,3 +142,37 @@ def test_the_rows_of_a_run_that_crashed_in_process_are_kept_by_the_next_run(faul
     assert lines[0] == '"time","Fault.y"' and len(lines) > 1000          # the chunks flushed before t = 12 s
     assert float(lines[-1].split(",")[0]) <= 12.0
     assert not [n for n in os.listdir(tmp_path) if n.endswith(".tmp")]
+
+
+def _cli(fmu, tmp_path, *extra):
+    import sys
+    return [sys.executable, "-m", "cosim", "run", str(fmu), "--stop", "1", "--step", "0.01", "--out", "r.csv",
+            *extra]
+
+
+def test_cosim_run_isolate_a_segfault_is_exit_1_with_the_rows(fault_fmu, tmp_path):
+    p = subprocess.run(_cli(fault_fmu, tmp_path, "--isolate", "--set", "Fault.fault=1", "--set", "Fault.fault_time=0.5"),
+                       cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert p.returncode == 1, p.stderr
+    assert ("component 'Fault' crashed in fmi2DoStep at t=0.5: its worker process was killed by signal 11 "
+            "(SIGSEGV)") in p.stderr and "Traceback" not in p.stderr
+    rows = (tmp_path / "r.csv").read_text().splitlines()
+    assert len(rows) == 52 and rows[-1].startswith("0.5,")          # header + t = 0 .. 0.5
+
+
+def test_sigterm_while_an_fmu_hangs_in_isolation_stops_the_run_with_its_rows(fault_fmu, tmp_path):
+    """A C FMU blocked in pause() ignores signals; in isolation the master still answers
+    SIGTERM (it ends the worker) and writes the rows so far."""
+    import signal
+    import time
+    p = subprocess.Popen(_cli(fault_fmu, tmp_path, "--isolate", "--set", "Fault.fault=5", "--set", "Fault.fault_time=0.5"),
+                         cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(10)                                  # the worker is in pause() by now (0.5 s simulated)
+    p.send_signal(signal.SIGTERM)
+    out, err = p.communicate(timeout=60)
+    assert p.returncode == 130, err
+    assert "Traceback" not in err
+    import re
+    t = re.search(r"interrupted at t=([0-9.]+)", err).group(1)
+    assert (tmp_path / "r.csv").read_text().splitlines()[-1].startswith(f"{t},")
+    assert t == "0.5"                               # where it hung (unless the machine was too slow to get there)

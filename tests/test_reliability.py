@@ -454,7 +454,8 @@ def test_concurrent_runs_to_one_name_leave_one_consistent_pair(lab, tmp_path):
     assert run.leftovers() == []
 
 
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM, signal.SIGHUP, signal.SIGQUIT, signal.SIGUSR1],
+                         ids=["SIGINT", "SIGTERM", "SIGHUP", "SIGQUIT", "SIGUSR1"])
 def test_an_interrupt_stops_between_steps_and_writes_the_rows_so_far(lab, tmp_path, sig):
     run = Run(tmp_path)
     p = subprocess.Popen(run.cmd("run", lab["systems"]["walking"], "--stop", "200", "--out", PREV, "--no-plots"),
