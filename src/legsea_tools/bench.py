@@ -15,6 +15,8 @@ What runs (docs/performance.md says how to reproduce each figure):
   master's loop (the loop time, from a full run minus a one-step run, less the FMUs' own time);
 - CSV and Parquet writing per row, start-up of ``cosim run --stop 0.001``, peak memory of a long run;
 - our master against libcosim on the same FMUs, with and without file output;
+- isolation's cost (``cosim bench --only isolation``): the default system in process and
+  with each FMU in a worker process, loop times and start-up;
 - our master against an earlier revision of itself (``cosim bench --only master``): the
   default system run by each in child processes, interleaved, and the ratio of their loop
   times (the algorithm interface must cost nothing: target <= 1.05).
@@ -119,6 +121,7 @@ def main(repeats: int = 5, stop: float = 10.0, step: float = 1e-3) -> int:
     _memory()
     _libcosim(load_system(str(WALKING_SSD)), repeats, stop, step)
     master_against(repeats=repeats, stop=stop, step=step)
+    isolation(repeats=repeats, stop=stop, step=step)
     return 0
 
 
@@ -183,6 +186,39 @@ def master_against(revision: str = MONOLITHIC_MASTER, repeats: int = 5, stop: fl
         print(f"  this / {revision}: {verdict(ratios, 1.05, True)}")
         same = lasts["this"] == lasts[revision]
         print(f"  same rows and last row, bit for bit: {'yes' if same else 'NO'}")
+    return 0
+
+
+def isolation(repeats: int = 5, stop: float = 10.0, step: float = 1e-3) -> int:
+    """The cost of isolation (every FMU in a worker process, cosim.isolation): the default
+    system in process and isolated, interleaved; their loop times, start-up and the ratio;
+    the rows must be the same bit for bit."""
+    from cosim import load_system, simulate
+    from .scenario import WALKING_SSD, ensure_fmus
+    ensure_fmus()
+    spec = load_system(str(WALKING_SSD))
+    print(f"cosim bench --only isolation: the default system ({stop:g} s at {step * 1e3:g} ms) in process and "
+          f"with each FMU in a worker process, {repeats} interleaved repeats; {os.cpu_count()} cores, {_load()}")
+    loops = {"in process": [], "isolated": []}
+    walls = {"in process": [], "isolated": []}
+    rows = {}
+    for _ in range(repeats):
+        for name, iso in (("in process", False), ("isolated", True)):
+            r = simulate(spec, stop=stop, step=step, isolate=iso)
+            if not r.ok:
+                print(f"  {name}: {r.message}")
+                return 1
+            loops[name].append(r.loop_time)
+            walls[name].append(r.wall_time)
+            rows[name] = r.rows[-1]
+    for name in loops:
+        print(f"  {name:<11} loop {_spread(loops[name])} s ({statistics.median(loops[name]) / (stop / step) * 1e6:.1f} "
+              f"us/step), whole run {_spread(walls[name])} s")
+    ratios = [a / b for a, b in zip(loops["isolated"], loops["in process"])]
+    print(f"  isolated / in process (loop): ratio {statistics.median(ratios):.2f} (per-repeat "
+          f"{min(ratios):.2f}-{max(ratios):.2f}); extra start-up "
+          f"{statistics.median([a - b - (c - d) for a, b, c, d in zip(walls['isolated'], loops['isolated'], walls['in process'], loops['in process'])]):.2f} s")
+    print(f"  same last row, bit for bit: {'yes' if rows['isolated'] == rows['in process'] else 'NO'}")
     return 0
 
 

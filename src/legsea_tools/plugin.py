@@ -83,10 +83,11 @@ def add_commands(sub) -> None:
     be.add_argument("--repeats", type=int, default=5)
     be.add_argument("--stop", type=float, default=10.0)
     be.add_argument("--step", type=float, default=1e-3)
-    be.add_argument("--only", choices=("walking", "compare", "recording", "startup", "master"),
+    be.add_argument("--only", choices=("walking", "compare", "recording", "startup", "master", "isolation"),
                     help="run one benchmark (default walking and compare; recording: the CSV and Parquet "
                          "writers alone; startup: cosim run --stop 0.001; master: this master against "
-                         "the one-module master of before the algorithm interface; all three also part of walking)")
+                         "the one-module master of before the algorithm interface; isolation: FMUs in worker "
+                         "processes against in process; all also part of walking)")
     be.add_argument("--sweep", action="store_true",
                     help="instead: 64 walks on 1 and on 2 local Dask workers (parallel efficiency)")
     be.set_defaults(handler=_bench)
@@ -197,6 +198,9 @@ def _bench(a) -> int:
         from .bench import _recording
         _recording(a.repeats)
         return 0
+    if a.only == "isolation":
+        from .bench import isolation
+        return isolation(repeats=a.repeats, stop=a.stop, step=a.step)
     if a.only == "master":
         from .bench import master_against
         return master_against(repeats=a.repeats, stop=a.stop, step=a.step)
