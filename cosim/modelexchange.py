@@ -30,6 +30,7 @@ from .me_fmi import REAL_TYPES, Member, output_dependencies
 DEFAULT_RTOL = 1e-6
 MAX_EVENT_ITERATIONS = 100
 LOOP_MAX_ITERATIONS = 30
+MAX_STEPS_PER_CALL = 100_000       # CVODE's mxstep, counted here since we step one by one
 
 
 def _settable_instantiated(v) -> bool:     # fmpy.simulation's rule, FMI 2.0.4 Table p.111
@@ -414,6 +415,10 @@ class MEGroup:
             raise CosimError(f"MEGroup: event iteration at t={self.time!r} did not end in "
                              f"{MAX_EVENT_ITERATIONS} rounds")
         for m in self.members:
+            if m.next_event is not None and m.next_event < self.time - 1e-12 * max(1.0, abs(self.time)):
+                raise CosimError(f"{m.name}: nextEventTime {m.next_event!r} is before the current "
+                                 f"time {self.time!r} after its event iteration (FMI 2.0.4 §3.2.2: "
+                                 f"it must lie ahead); its time event was missed")
             m.call("enter_ct")
 
     def _next_time_event(self) -> Optional[float]:
@@ -447,7 +452,10 @@ class MEGroup:
             y, _ = self._states()
             cv.reinit(self.time, y)
             self._reinit = False
+        stuck = 0                  # rounds without progress in time (an event loop: Zeno)
+        steps = 0
         while True:
+            t_before = self.time
             te = self._next_time_event()
             tstop = tend
             if te is not None and te <= tend + eps:
@@ -484,6 +492,14 @@ class MEGroup:
                          f"{'time ' if time_event else ''}{'step' if step_event else ''})")
             if tr >= tend - eps:
                 break
+            steps += 1
+            if steps > MAX_STEPS_PER_CALL:
+                raise CosimError(f"MEGroup: more than {MAX_STEPS_PER_CALL} integrator steps "
+                                 f"from t={t!r} to t={tr!r} towards t={tend!r}")
+            stuck = stuck + 1 if tr <= t_before else 0
+            if stuck > MAX_EVENT_ITERATIONS:
+                raise CosimError(f"MEGroup: no progress at t={tr!r}: {stuck} events in a row at "
+                                 f"the same instant (last: {self.events[-1][1] if self.events else 'none'})")
         self.time = tend
         return tend
 

@@ -104,8 +104,9 @@ def test_bouncing_ball_first_impact_from_the_state_event(version, tmp_path):
     g.instantiate()
     g.initialize(0.0, 3.0)
     t = 0.0
-    while not g.events:
+    while not g.events and t < 1.0:
         t = g.do_step(t, 0.01)
+    assert g.events, "no event in the first second"
     t_impact, kind = g.events[0]
     assert kind == "state"
     exact = math.sqrt(2 * 1.0 / 9.81)
@@ -162,14 +163,14 @@ def _run_pair(g, values, stop=5.0, step=0.01, names=("S1", "S2")):
     return rows, stats
 
 
-A, B, K, C2 = 1.0, 2.0, 1.0, 0.5
+A, B, K, C2 = 1.0, 2.0, 0.8, 0.5
 VALUES = {"S1": {"a": A, "x0": 1.0}, "S2": {"a": B, "c": C2, "x0": 0.0}}
 
 
 @pytest.mark.parametrize("listed", ["source-first", "reversed"])
 def test_two_coupled_me_fmus_equal_the_exact_solution(pair, tmp_path, listed):
     """S1: x1' = -x1 + u1, y1 = x1; S2: x2' = -2 x2 + u2, y2 = x2 + 0.5 u2 (feedthrough);
-    u2 = y1, u1 = y2. The exact x(t) = V e^{Λt} V⁻¹ x0 (A = [[-0.5, 1], [1, -2]]); within
+    u2 = 0.8 y1, u1 = y2. The exact x(t) = V e^{Λt} V⁻¹ x0 (A = [[-0.6, 1], [0.8, -2]]); within
     1e-6 on every communication point over 5 s at rtol 1e-8, whichever order the connections
     are listed in: S2's y must be read after its u is set from S1 in every RHS evaluation."""
     conns = [("S1", "y", "S2", "u", K, 0.0), ("S2", "y", "S1", "u", 1.0, 0.0)]
@@ -288,4 +289,27 @@ def test_an_external_input_is_held_over_the_step(pair, tmp_path):
         t = g.do_step(t, 0.1)
     assert abs(g.get("S1", "x") - (2 + (math.exp(-1.0) - 2) * math.exp(-1.0))) < 1e-6
     g.terminate()
+    g.free()
+
+
+@needs_ref
+@pytest.mark.parametrize("version", ["fmi2", "fmi3"])
+def test_time_events_between_communication_points(version, tmp_path):
+    """Stair counts at t = 1, 2, ... (nextEventTime); on a 0.3 s grid CVODE's stop time is
+    set to each event, so the events are handled at exactly 1.0, 2.0, ..., and the step
+    that holds t = 9 (its request to terminate) returns 9.0, not the step's end 9.3."""
+    md, unzip = load(str(REF / version / "Stair.fmu"), str(tmp_path / "stair"))
+    g = MEGroup([("stair", md, unzip)])
+    g.instantiate()
+    g.initialize(0.0, 10.0)
+    t, seen = 0.0, []
+    for k in range(1, 40):
+        tn = g.do_step(t, 0.3)
+        seen.append((round(tn, 9), g.get("stair", "counter")))
+        if g.terminated:
+            break
+        t = round(0.3 * k, 12)
+    assert [te for te, _ in g.events] == [float(i) for i in range(1, 10)]
+    assert g.terminated == {"member": "stair", "time": 9.0} and seen[-1][0] == 9.0
+    assert dict(seen)[1.2] == 2 and dict(seen)[0.9] == 1 and dict(seen)[8.7] == 9
     g.free()
