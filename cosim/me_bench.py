@@ -174,7 +174,7 @@ def coupled_matrix(a, b, k, c2, c1=0.0):
     return np.array([[-a + c2 * k / D, 1.0 / D], [k + k * k * c1 * c2 / D, -b + k * c1 / D]])
 
 
-def coupled_case(folder: str, fmus: Dict[str, str], *, a=1.0, b=2.0, k=1.0, c=0.5,
+def coupled_case(folder: str, fmus: Dict[str, str], *, a=1.0, b=2.0, k=0.8, c=0.5,
                  x0=(1.0, 0.0), step=0.01, stop=5.0, rtol=1e-9, factor_k=None,
                  order=("S1", "S2")):
     members = []
@@ -203,36 +203,80 @@ def coupled_case(folder: str, fmus: Dict[str, str], *, a=1.0, b=2.0, k=1.0, c=0.
     return st, err, err_y, arr
 
 
+def fmpy_me(version: str, model: str, grid, outs, rtol: float):
+    """FMPy's own single-FMU ME run (its CVodeSolver) on ``grid``: an independent
+    implementation to compare with. Array outputs become ``name[i]`` columns."""
+    import pandas as pd
+    from fmpy import simulate_fmu
+    r = simulate_fmu(str(REF / version / f"{model}.fmu"), fmi_type="ModelExchange",
+                     start_time=grid[0], stop_time=grid[-1], output_interval=grid[1] - grid[0],
+                     relative_tolerance=rtol, output=outs)
+    cols = {"time": r["time"]}
+    for n in outs:
+        a = np.asarray(r[n])
+        if a.ndim == 1:
+            cols[n] = a
+        else:
+            for i in range(a.shape[1]):
+                cols[f"{n}[{i + 1}]"] = a[:, i]
+    return pd.DataFrame(cols)
+
+
+def _maxdiff(a, b) -> float:
+    cols = [c for c in b.columns if c != "time" and c in a.columns]
+    t = b["time"].to_numpy()
+    keep = np.concatenate([np.diff(t) > 0, [True]])        # FMPy repeats event times
+    return max(float(np.max(np.abs(np.interp(a["time"].to_numpy(), t[keep],
+                                             b[c].to_numpy(dtype=float)[keep])
+                                   - a[c].to_numpy(dtype=float)))) for c in cols)
+
+
 def main(argv=None) -> int:
+    import math
+    from .compare import Tolerance, compare_files, compare_frames, read_result
     folder = tempfile.mkdtemp(prefix="me_bench_")
     try:
-        from .compare import Tolerance, compare_files
-        print("case | result | wall s | steps | rhs | err/verdict")
+        print("case | wall s | CVODE steps | RHS evals (+ for Jacobians) | events | result")
         for version in ("fmi2", "fmi3"):
             for model in ("BouncingBall", "Dahlquist", "Stair", "VanDerPol", "Feedthrough",
                           "Resource", "StateSpace"):
                 if not (REF / version / f"{model}.fmu").exists():
                     continue
                 st, path, outs = reference_case(version, model, folder)
-                c = compare_files(path, str(REF / f"{model}_out.csv"),
-                                  mapping={n: n for n in outs}, tolerance=Tolerance(),
-                                  signals=None if version == "fmi3" else
-                                  [n for n in outs if n not in ("Binary_output",)])
+                pub = REF / f"{model}_out.csv"
+                ours = read_result(path)
+                published = read_result(str(pub))
+                sigs = [c for c in published.columns if c != "time" and c.split("[")[0] in outs]
+                c = compare_files(path, str(pub), tolerance=Tolerance(),
+                                  signals=None if version == "fmi3" else sigs)   # y[1]: a glob class
+                verdict = f"published: {'pass' if c.passed else 'outside the tube'}"
+                if model in ("BouncingBall", "Dahlquist", "VanDerPol", "StateSpace"):
+                    fm = fmpy_me(version, model, ours["time"].to_numpy(), outs, st["rtol"])
+                    cf = compare_frames(ours, fm, tolerance=Tolerance())
+                    verdict += (f" (max |ME - published| {_maxdiff(ours, published):.3g}: the "
+                                f"published CS run is explicit Euler); FMPy ME: "
+                                f"{'pass' if cf.passed else 'FAIL'}, max diff {_maxdiff(ours, fm):.2g}")
+                if model == "Dahlquist":
+                    verdict += f"; max |x - e^-t| {float(np.max(np.abs(ours['x'] - np.exp(-ours['time'])))):.2g}"
                 first = next((t for t, k in st["events"] if "state" in k), None)
-                print(f"{version}/{model} | {'pass' if c.passed else 'FAIL'} | {st['wall']:.3f} | "
-                      f"{st['steps']} | {st['rhsevals'] + st['linrhsevals']} | "
-                      f"rtol={st['rtol']:g} events={len(st['events'])}"
-                      + (f" first state event t={first!r}" if first is not None else ""))
-        st, path, names = dcmotor_case(folder)
-        c = compare_files(path, str(THIRD / "dcmotorMETest" / "omsimulator_result.csv"),
-                          tolerance=Tolerance())
-        print(f"dcmotorMETest | {'pass' if c.passed else 'FAIL'} ({len(c.signals)} signals) | "
-              f"{st['wall']:.3f} | {st['steps']} | {st['rhsevals'] + st['linrhsevals']} |")
+                if first is not None:
+                    verdict += (f"; first impact t={first!r}, |t - sqrt(2/9.81)| = "
+                                f"{abs(first - math.sqrt(2 / 9.81)):.2g}")
+                print(f"{version}/{model} | {st['wall']:.3f} | {st['steps']} | {st['rhsevals']} "
+                      f"(+{st['linrhsevals']}) | {len(st['events'])} | {verdict}")
+        for step in (1e-3, 1e-2):
+            st, path, names = dcmotor_case(folder, step=step)
+            c = compare_files(path, str(THIRD / "dcmotorMETest" / "omsimulator_result.csv"),
+                              tolerance=Tolerance())
+            print(f"dcmotorMETest (3 FMUs, rtol 1e-4, output every {step:g} s) | {st['wall']:.3f} | "
+                  f"{st['steps']} | {st['rhsevals']} (+{st['linrhsevals']}) | 0 | OMSimulator: "
+                  f"{'pass' if c.passed else 'FAIL'} on {len(c.signals)} signals")
         fmus = {n: build_c_fmu(n, folder) for n in ("S1", "S2")}
         for rtol in (1e-6, 1e-8, 1e-10):
-            st, err, err_y, _ = coupled_case(folder, fmus, rtol=rtol)
-            print(f"coupled S1<->S2 rtol={rtol:g} | max|x-exact|={err:.3g} max|y2-exact|={err_y:.3g}"
-                  f" | {st['wall']:.3f} | {st['steps']} | {st['rhsevals'] + st['linrhsevals']} |")
+            st, err, err_y, _ = coupled_case(folder, fmus, rtol=rtol, k=0.8)
+            print(f"pair S1<->S2 (feedthrough in S2), rtol {rtol:g} | {st['wall']:.3f} | "
+                  f"{st['steps']} | {st['rhsevals']} (+{st['linrhsevals']}) | 0 | "
+                  f"max |x - exact| {err:.2g}, max |y2 - exact| {err_y:.2g}")
     finally:
         shutil.rmtree(folder, ignore_errors=True)
     return 0
