@@ -6,13 +6,12 @@ import math
 import shutil
 
 import numpy as np
-import pandas as pd
 import pytest
 
 from cosim.compare import Tolerance, compare_files, compare_frames, read_result
 from cosim.errors import CosimError
-from cosim.me_bench import (REF, THIRD, build_c_fmu, coupled_exact, dcmotor_case, load,
-                            reference_case, run_grid)
+from cosim.me_bench import (REF, THIRD, build_c_fmu, coupled_exact, dcmotor_case, fmpy_me,
+                            load, reference_case, run_grid)
 from cosim.modelexchange import MEGroup
 
 pytestmark = pytest.mark.fmu
@@ -44,23 +43,6 @@ def test_reference_fmu_without_states_reproduces_its_published_result(version, m
         assert st["terminated"] is None
 
 
-def _fmpy_me(version, model, grid, outs, rtol):
-    """FMPy's own ME simulation (its CVodeSolver, one FMU): an independent implementation."""
-    from fmpy import simulate_fmu
-    r = simulate_fmu(str(REF / version / f"{model}.fmu"), fmi_type="ModelExchange",
-                     start_time=grid[0], stop_time=grid[-1], output_interval=grid[1] - grid[0],
-                     relative_tolerance=rtol, output=outs)
-    cols = {"time": r["time"]}
-    for n in outs:
-        a = np.asarray(r[n])
-        if a.ndim == 1:
-            cols[n] = a
-        else:
-            for i in range(a.shape[1]):
-                cols[f"{n}[{i + 1}]"] = a[:, i]
-    return pd.DataFrame(cols)
-
-
 @needs_ref
 @pytest.mark.parametrize("version, model", CONTINUOUS, ids=[f"{v}-{m}" for v, m in CONTINUOUS])
 def test_reference_fmu_with_states_equals_fmpys_cvode_run(version, model, tmp_path):
@@ -72,7 +54,7 @@ def test_reference_fmu_with_states_equals_fmpys_cvode_run(version, model, tmp_pa
     st, path, outs = reference_case(version, model, str(tmp_path))
     ours = read_result(path)
     grid = ours["time"].to_numpy()
-    theirs = _fmpy_me(version, model, grid, outs, st["rtol"])
+    theirs = fmpy_me(version, model, grid, outs, st["rtol"])
     c = compare_frames(ours, theirs, tolerance=Tolerance())
     assert c.passed, [(s.name, s.reason) for s in c.failed]
     assert len(c.signals) >= 1 and st["steps"] > 0
@@ -312,4 +294,34 @@ def test_time_events_between_communication_points(version, tmp_path):
     assert [te for te, _ in g.events] == [float(i) for i in range(1, 10)]
     assert g.terminated == {"member": "stair", "time": 9.0} and seen[-1][0] == 9.0
     assert dict(seen)[1.2] == 2 and dict(seen)[0.9] == 1 and dict(seen)[8.7] == 9
+    g.free()
+
+
+def test_a_step_event_resets_the_state(tmp_path):
+    """S3 (S1 with a step event): x' = -x + 2 from x = 0 reaches xmax = 1 at ln 2; the first
+    accepted step that ends above 1 makes fmi2CompletedIntegratorStep ask for Event Mode, the
+    event iteration resets x to 0 and CVODE restarts: x = 2 (1 - e^{-(t - t_e)}) after it."""
+    if shutil.which("cc") is None:
+        pytest.skip("no C compiler")
+    md, unzip = load(build_c_fmu("S3", str(tmp_path)), str(tmp_path / "s3"))
+    assert md.modelExchange.needsCompletedIntegratorStep
+    g = MEGroup([("S3", md, unzip)], rtol=1e-8)
+    g.instantiate()
+    g.initialize(0.0, 3.0, {"S3": {"u": 2.0, "xmax": 1.0}})
+    t, rows = 0.0, []
+    for k in range(1, 31):
+        g.do_step(t, 0.1)
+        t = round(0.1 * k, 12)
+        rows.append((t, g.get("S3", "x")))
+    kinds = [kind for _, kind in g.events]
+    assert kinds and set(kinds) == {"step"} and g.stats()["step_events"] == len(kinds)
+    te = g.events[0][0]
+    assert math.log(2) < te < math.log(2) + 0.1      # after the crossing, within one step
+    te2 = g.events[1][0] if len(g.events) > 1 else math.inf
+    for tk, x in rows:
+        if tk < math.log(2):
+            assert abs(x - 2 * (1 - math.exp(-tk))) < 1e-6
+        elif te < tk < te2 - 1e-9:
+            assert abs(x - 2 * (1 - math.exp(-(tk - te)))) < 1e-6
+    g.terminate()
     g.free()

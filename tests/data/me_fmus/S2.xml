@@ -14,6 +14,7 @@
     <ScalarVariable name="a" valueReference="4" causality="parameter" variability="fixed" initial="exact"><Real start="1"/></ScalarVariable>
     <ScalarVariable name="c" valueReference="5" causality="parameter" variability="fixed" initial="exact"><Real start="0"/></ScalarVariable>
     <ScalarVariable name="x0" valueReference="6" causality="parameter" variability="fixed" initial="exact"><Real start="0"/></ScalarVariable>
+    <ScalarVariable name="xmax" valueReference="7" causality="parameter" variability="fixed" initial="exact"><Real start="0"/></ScalarVariable>
   </ModelVariables>
   <ModelStructure>
     <Outputs>

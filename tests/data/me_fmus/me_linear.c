@@ -3,7 +3,10 @@
  *
  *     x' = -a x + u,      y = x + c u          (a direct feedthrough when c != 0)
  *
- * with x(t0) = x0. Value references: 0 x, 1 der(x), 2 u, 3 y, 4 a, 5 c, 6 x0. The two
+ * with x(t0) = x0. Value references: 0 x, 1 der(x), 2 u, 3 y, 4 a, 5 c, 6 x0, 7 xmax.
+ * A step event: when xmax > 0 and an accepted integrator step ends with x > xmax,
+ * fmi2CompletedIntegratorStep asks for Event Mode and fmi2NewDiscreteStates resets x to 0
+ * (valuesOfContinuousStatesChanged); S3.xml declares it (completedIntegratorStep needed). The two
  * modelDescriptions built from this file (S1.xml: y depends on x only, c fixed at 0 by the
  * test; S2.xml: y depends on x and u) declare the output dependencies the group orders
  * connections by. FMI 2.0.4 §3 (Model Exchange) for the calling sequence; FMU states
@@ -15,7 +18,7 @@
 #include "fmi2Functions.h"
 
 typedef struct {
-    fmi2Real time, x, u, a, c, x0;
+    fmi2Real time, x, u, a, c, x0, xmax;
     int mode;              /* 0 instantiated, 1 initialization, 2 event, 3 continuous */
     fmi2CallbackFunctions cb;
     char name[64];
@@ -68,6 +71,7 @@ static fmi2Real value(Model *m, fmi2ValueReference vr, int *ok) {
     case 4: return m->a;
     case 5: return m->c;
     case 6: return m->x0;
+    case 7: return m->xmax;
     }
     *ok = 0;
     return 0.0;
@@ -87,6 +91,7 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n,
         case 4: M->a = v[i]; break;
         case 5: M->c = v[i]; break;
         case 6: M->x0 = v[i]; break;
+        case 7: M->xmax = v[i]; break;
         default: return unsupported(c, "fmi2SetReal of this value reference");
         }
     }
@@ -139,11 +144,12 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReferenc
 /* Model Exchange */
 fmi2Status fmi2EnterEventMode(fmi2Component c) { M->mode = 2; return fmi2OK; }
 fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *e) {
-    (void)c;
+    int reset = M->xmax > 0 && M->x > M->xmax;
+    if (reset) M->x = 0.0;
     e->newDiscreteStatesNeeded = fmi2False;
     e->terminateSimulation = fmi2False;
     e->nominalsOfContinuousStatesChanged = fmi2False;
-    e->valuesOfContinuousStatesChanged = fmi2False;
+    e->valuesOfContinuousStatesChanged = reset ? fmi2True : fmi2False;
     e->nextEventTimeDefined = fmi2False;
     e->nextEventTime = 0.0;
     return fmi2OK;
@@ -151,7 +157,10 @@ fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *e) {
 fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c) { M->mode = 3; return fmi2OK; }
 fmi2Status fmi2CompletedIntegratorStep(fmi2Component c, fmi2Boolean noSet, fmi2Boolean *enter,
                                        fmi2Boolean *term) {
-    (void)c; (void)noSet; *enter = fmi2False; *term = fmi2False; return fmi2OK;
+    (void)noSet;
+    *enter = (M->xmax > 0 && M->x > M->xmax) ? fmi2True : fmi2False;
+    *term = fmi2False;
+    return fmi2OK;
 }
 fmi2Status fmi2SetTime(fmi2Component c, fmi2Real t) { M->time = t; return fmi2OK; }
 fmi2Status fmi2SetContinuousStates(fmi2Component c, const fmi2Real x[], size_t n) {
