@@ -17,7 +17,7 @@ on g(t, y) (event indicators) is CVODE's: sign changes are located by a modified
 from __future__ import annotations
 
 from ctypes import POINTER, byref, c_int, c_long, c_void_p
-from typing import Callable, Dict
+from typing import Callable, Dict, Optional
 
 import numpy as np
 
@@ -65,7 +65,7 @@ class Cvode:
     def __init__(self, n: int, nroots: int, f: Callable, g: Callable, t0: float,
                  y0: np.ndarray, rtol: float, atol: np.ndarray, max_step: float,
                  max_num_steps: int = 100_000):
-        self.n, self.nroots = n, nroots
+        self.n, self.nroots, self.rtol = n, nroots, rtol
         self._f, self._g = f, g
         self.ctx = SUNContext()
         if SUNContext_Create(SUN_COMM_NULL, byref(self.ctx)) != 0:
@@ -141,12 +141,17 @@ class Cvode:
             fn(self.mem, byref(v))
             self.totals[k] += v.value
 
-    def reinit(self, t: float, y: np.ndarray):
+    def reinit(self, t: float, y: np.ndarray, atol: Optional[np.ndarray] = None):
         """Restart at (t, y) -- after an event or a restored state: BDF history is discarded
-        and the order drops to 1 (CVodeReInit resets the counters: they are summed first)."""
+        and the order drops to 1 (CVodeReInit resets the counters: they are summed first).
+        ``atol``: new absolute tolerances (the nominals may have changed at the event)."""
         self._accumulate()
         self.yv[:] = y
         self._check(CVodeReInit(self.mem, t, self.y), "CVodeReInit")
+        if atol is not None:
+            np.ctypeslib.as_array(NV_DATA_S(self.ytmp_atol), (self.n,))[:] = atol
+            self._check(CVodeSVtolerances(self.mem, self.rtol, self.ytmp_atol),
+                        "CVodeSVtolerances")
         self.totals["reinits"] += 1
 
     def stats(self) -> Dict[str, int]:

@@ -87,10 +87,7 @@ class Member:
 
     def instantiate(self, logging_on: bool):
         try:
-            if self.v3:
-                self.fmu.instantiate(loggingOn=logging_on)
-            else:
-                self.fmu.instantiate(loggingOn=logging_on)
+            self.fmu.instantiate(loggingOn=logging_on)
         except Exception as e:
             raise CosimError(f"{self.name}: {'fmi3InstantiateModelExchange' if self.v3 else 'fmi2Instantiate'}"
                              f" failed ({e})") from None

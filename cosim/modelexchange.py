@@ -394,14 +394,14 @@ class MEGroup:
             m.set(v, value)
         self._pending = []
         self._resolve()
-        self.values_changed = False
+        self.nominals_changed = False
         for k in range(MAX_EVENT_ITERATIONS):
             self.counts["event_iterations"] += 1
             need = False
             for m in self.members:
                 n, term, nom, val = m.update_discrete()
                 need |= n
-                self.values_changed |= val or nom
+                self.nominals_changed |= nom
                 if term and not self.terminated:
                     self.terminated = {"member": m.name, "time": self.time}
             if self.terminated:
@@ -487,7 +487,7 @@ class MEGroup:
                 if self.terminated:
                     return tr
                 y, atol = self._states()
-                cv.reinit(tr, y)
+                cv.reinit(tr, y, atol if self.nominals_changed else None)
                 self.log(f"event at t={tr!r} ({'state ' if state_event else ''}"
                          f"{'time ' if time_event else ''}{'step' if step_event else ''})")
             if tr >= tend - eps:
