@@ -6,13 +6,12 @@ import math
 import shutil
 
 import numpy as np
-import pandas as pd
 import pytest
 
 from cosim.compare import Tolerance, compare_files, compare_frames, read_result
 from cosim.errors import CosimError
-from cosim.me_bench import (REF, THIRD, build_c_fmu, coupled_exact, dcmotor_case, load,
-                            reference_case, run_grid)
+from cosim.me_bench import (REF, THIRD, build_c_fmu, coupled_exact, dcmotor_case, fmpy_me,
+                            load, reference_case, run_grid)
 from cosim.modelexchange import MEGroup
 
 pytestmark = pytest.mark.fmu
@@ -44,23 +43,6 @@ def test_reference_fmu_without_states_reproduces_its_published_result(version, m
         assert st["terminated"] is None
 
 
-def _fmpy_me(version, model, grid, outs, rtol):
-    """FMPy's own ME simulation (its CVodeSolver, one FMU): an independent implementation."""
-    from fmpy import simulate_fmu
-    r = simulate_fmu(str(REF / version / f"{model}.fmu"), fmi_type="ModelExchange",
-                     start_time=grid[0], stop_time=grid[-1], output_interval=grid[1] - grid[0],
-                     relative_tolerance=rtol, output=outs)
-    cols = {"time": r["time"]}
-    for n in outs:
-        a = np.asarray(r[n])
-        if a.ndim == 1:
-            cols[n] = a
-        else:
-            for i in range(a.shape[1]):
-                cols[f"{n}[{i + 1}]"] = a[:, i]
-    return pd.DataFrame(cols)
-
-
 @needs_ref
 @pytest.mark.parametrize("version, model", CONTINUOUS, ids=[f"{v}-{m}" for v, m in CONTINUOUS])
 def test_reference_fmu_with_states_equals_fmpys_cvode_run(version, model, tmp_path):
@@ -72,7 +54,7 @@ def test_reference_fmu_with_states_equals_fmpys_cvode_run(version, model, tmp_pa
     st, path, outs = reference_case(version, model, str(tmp_path))
     ours = read_result(path)
     grid = ours["time"].to_numpy()
-    theirs = _fmpy_me(version, model, grid, outs, st["rtol"])
+    theirs = fmpy_me(version, model, grid, outs, st["rtol"])
     c = compare_frames(ours, theirs, tolerance=Tolerance())
     assert c.passed, [(s.name, s.reason) for s in c.failed]
     assert len(c.signals) >= 1 and st["steps"] > 0
@@ -104,8 +86,9 @@ def test_bouncing_ball_first_impact_from_the_state_event(version, tmp_path):
     g.instantiate()
     g.initialize(0.0, 3.0)
     t = 0.0
-    while not g.events:
+    while not g.events and t < 1.0:
         t = g.do_step(t, 0.01)
+    assert g.events, "no event in the first second"
     t_impact, kind = g.events[0]
     assert kind == "state"
     exact = math.sqrt(2 * 1.0 / 9.81)
@@ -162,14 +145,14 @@ def _run_pair(g, values, stop=5.0, step=0.01, names=("S1", "S2")):
     return rows, stats
 
 
-A, B, K, C2 = 1.0, 2.0, 1.0, 0.5
+A, B, K, C2 = 1.0, 2.0, 0.8, 0.5
 VALUES = {"S1": {"a": A, "x0": 1.0}, "S2": {"a": B, "c": C2, "x0": 0.0}}
 
 
 @pytest.mark.parametrize("listed", ["source-first", "reversed"])
 def test_two_coupled_me_fmus_equal_the_exact_solution(pair, tmp_path, listed):
     """S1: x1' = -x1 + u1, y1 = x1; S2: x2' = -2 x2 + u2, y2 = x2 + 0.5 u2 (feedthrough);
-    u2 = y1, u1 = y2. The exact x(t) = V e^{Λt} V⁻¹ x0 (A = [[-0.5, 1], [1, -2]]); within
+    u2 = 0.8 y1, u1 = y2. The exact x(t) = V e^{Λt} V⁻¹ x0 (A = [[-0.6, 1], [0.8, -2]]); within
     1e-6 on every communication point over 5 s at rtol 1e-8, whichever order the connections
     are listed in: S2's y must be read after its u is set from S1 in every RHS evaluation."""
     conns = [("S1", "y", "S2", "u", K, 0.0), ("S2", "y", "S1", "u", 1.0, 0.0)]
@@ -287,5 +270,58 @@ def test_an_external_input_is_held_over_the_step(pair, tmp_path):
     for _ in range(10):
         t = g.do_step(t, 0.1)
     assert abs(g.get("S1", "x") - (2 + (math.exp(-1.0) - 2) * math.exp(-1.0))) < 1e-6
+    g.terminate()
+    g.free()
+
+
+@needs_ref
+@pytest.mark.parametrize("version", ["fmi2", "fmi3"])
+def test_time_events_between_communication_points(version, tmp_path):
+    """Stair counts at t = 1, 2, ... (nextEventTime); on a 0.3 s grid CVODE's stop time is
+    set to each event, so the events are handled at exactly 1.0, 2.0, ..., and the step
+    that holds t = 9 (its request to terminate) returns 9.0, not the step's end 9.3."""
+    md, unzip = load(str(REF / version / "Stair.fmu"), str(tmp_path / "stair"))
+    g = MEGroup([("stair", md, unzip)])
+    g.instantiate()
+    g.initialize(0.0, 10.0)
+    t, seen = 0.0, []
+    for k in range(1, 40):
+        tn = g.do_step(t, 0.3)
+        seen.append((round(tn, 9), g.get("stair", "counter")))
+        if g.terminated:
+            break
+        t = round(0.3 * k, 12)
+    assert [te for te, _ in g.events] == [float(i) for i in range(1, 10)]
+    assert g.terminated == {"member": "stair", "time": 9.0} and seen[-1][0] == 9.0
+    assert dict(seen)[1.2] == 2 and dict(seen)[0.9] == 1 and dict(seen)[8.7] == 9
+    g.free()
+
+
+def test_a_step_event_resets_the_state(tmp_path):
+    """S3 (S1 with a step event): x' = -x + 2 from x = 0 reaches xmax = 1 at ln 2; the first
+    accepted step that ends above 1 makes fmi2CompletedIntegratorStep ask for Event Mode, the
+    event iteration resets x to 0 and CVODE restarts: x = 2 (1 - e^{-(t - t_e)}) after it."""
+    if shutil.which("cc") is None:
+        pytest.skip("no C compiler")
+    md, unzip = load(build_c_fmu("S3", str(tmp_path)), str(tmp_path / "s3"))
+    assert md.modelExchange.needsCompletedIntegratorStep
+    g = MEGroup([("S3", md, unzip)], rtol=1e-8)
+    g.instantiate()
+    g.initialize(0.0, 3.0, {"S3": {"u": 2.0, "xmax": 1.0}})
+    t, rows = 0.0, []
+    for k in range(1, 31):
+        g.do_step(t, 0.1)
+        t = round(0.1 * k, 12)
+        rows.append((t, g.get("S3", "x")))
+    kinds = [kind for _, kind in g.events]
+    assert kinds and set(kinds) == {"step"} and g.stats()["step_events"] == len(kinds)
+    te = g.events[0][0]
+    assert math.log(2) < te < math.log(2) + 0.1      # after the crossing, within one step
+    te2 = g.events[1][0] if len(g.events) > 1 else math.inf
+    for tk, x in rows:
+        if tk < math.log(2):
+            assert abs(x - 2 * (1 - math.exp(-tk))) < 1e-6
+        elif te < tk < te2 - 1e-9:
+            assert abs(x - 2 * (1 - math.exp(-(tk - te)))) < 1e-6
     g.terminate()
     g.free()
