@@ -6,7 +6,7 @@ sequence follows FMI 2.0.4 §3.2.3 (state machine of Model Exchange) and FMI 3.0
 (Model Exchange: Initialization, Event, Continuous-Time mode)."""
 from __future__ import annotations
 
-from ctypes import byref, c_double, c_size_t
+from ctypes import c_double, c_size_t
 from typing import Any, Dict, List, Optional
 
 import numpy as np

@@ -18,7 +18,6 @@ ME system does).
 from __future__ import annotations
 
 import math
-import time as _time
 from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
