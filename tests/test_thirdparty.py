@@ -85,3 +85,18 @@ def test_dcmotor_me_test_three_uncoupled_fmus_under_cvode(tmp_path):
                                          tolerance=1e-4, allow_unconnected=True)
     bad = [s.name for s in cmp.signals if not s.passed]
     assert n == total and not bad, (n, total, bad)
+
+
+@pytest.mark.parametrize("case, ssp, me", [("LinearTransformation1", "LinearTransformation1/LinearTransformation.ssp", False),
+                                          ("LinearTransformation2", "LinearTransformation1/LinearTransformation.ssp", True),
+                                          ("LinearTransformation3", "LinearTransformation3/LinearTransformation3.ssp", False)])
+def test_linear_transformations_equal_omsimulator_on_every_signal(case, ssp, me):
+    """OpenModelica 1.24 FMUs in SSP 2.0 files that OMSimulator 3 wrote: transformations on
+    connections (1), the same system with the FMUs as Model Exchange (2, as its script sets a
+    CVODE solver), transformations inside an .ssv and an .ssm (3); inputs and outputs alike."""
+    spec = load_system(str(THIRD / ssp))
+    if me:
+        for c in spec.components:
+            c.implementation = "ModelExchange"
+    cmp, n, total = _against_omsimulator(case, spec, prefix="default.", step=1e-3, allow_unconnected=True)
+    assert n == total == 5 and cmp.passed, [s.summary() for s in cmp.failed]
