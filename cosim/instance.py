@@ -132,8 +132,15 @@ class Instance(FmiCalls):
             from fmpy.fmi3 import FMU3Slave as Slave
         else:
             from fmpy.fmi2 import FMU2Slave as Slave
-        self.fmu = Slave(guid=md.guid, unzipDirectory=self.unzipdir,
-                         modelIdentifier=md.coSimulation.modelIdentifier, instanceName=self.name)
+        # fmpy changes into the binary's folder to load it and does not change back when the
+        # load fails: the process would be left in a folder that is deleted with the FMU
+        cwd = os.getcwd()
+        try:
+            self.fmu = Slave(guid=md.guid, unzipDirectory=self.unzipdir,
+                             modelIdentifier=md.coSimulation.modelIdentifier, instanceName=self.name)
+        finally:
+            if os.getcwd() != cwd:
+                os.chdir(cwd)
 
     def instantiate(self, callbacks) -> None:
         global PYTHONFMU_LOADED

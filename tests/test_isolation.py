@@ -176,3 +176,18 @@ def test_sigterm_while_an_fmu_hangs_in_isolation_stops_the_run_with_its_rows(fau
     t = re.search(r"interrupted at t=([0-9.]+)", err).group(1)
     assert (tmp_path / "r.csv").read_text().splitlines()[-1].startswith(f"{t},")
     assert t == "0.5"                               # where it hung (unless the machine was too slow to get there)
+
+
+def test_a_binary_that_does_not_load_leaves_the_working_directory_alone(fault_fmu, tmp_path):
+    """fmpy changes into the binary's folder to load it and stays there when the load fails;
+    that folder is deleted with the unzipped FMU, and every relative path after it would break."""
+    import os
+    fmu = tmp_path / "Garbage.fmu"
+    from fmpy import platform
+    with zipfile.ZipFile(fmu, "w") as zf:
+        zf.write(HERE / "modelDescription.xml", "modelDescription.xml")
+        zf.writestr(f"binaries/{platform}/fault.so", b"\x7fELF not really")
+    before = os.getcwd()
+    r = simulate(load_system(str(fmu)), stop=0.1, step=0.01)
+    assert r.status == "failed" and "cannot load its binary" in r.message
+    assert os.getcwd() == before
