@@ -35,7 +35,9 @@ def report(df, csv_path: str, plots: bool = True, transient: float = 2.0, log=pr
     from . import analysis
     missing = analysis.missing_columns(df)
     if missing:
-        # name every missing column: after --record the user can add exactly these
+        if set(missing) >= set(analysis.REQUIRED) - {"time"}:   # not a walking loop at all: nothing to say
+            return {}
+        # part of a walking loop (after --record): name every missing column, the user can add them
         log(f"(no walking metrics, plots or burst check: they need the columns "
             f"{', '.join(analysis.REQUIRED)}; this result has no {', '.join(missing)})")
         return {}
