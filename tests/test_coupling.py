@@ -104,3 +104,20 @@ def test_gauss_seidel_conserves_the_springs_energy(folder):
 def test_a_discarded_step_is_retried_smaller_and_the_run_completes(folder):
     r = _run(folder, "discard", "adaptive", 0.0125, options={"order": 1, "rtol": 1e-4})
     assert r.error < 1e-2
+
+
+def test_implicit_coupling_holds_the_papers_10_ms_step_on_the_walking_loop(walking_ssd):
+    """Gauss-Seidel diverges above 7 ms (the plant leaves the SEA's working range at 0.13 s);
+    the plant-controller loop iterated to its fixed point each step holds 10 ms, the paper's
+    sampling time, with the tracking of the 1 ms run."""
+    from cosim.master import simulate
+    from cosim.ssp import load_system
+    spec = load_system(str(walking_ssd))
+    gs = simulate(spec, stop=3.0, step=0.01)
+    assert gs.status == "failed" and "left the SEA's working range" in gs.message
+    im = simulate(spec, stop=3.0, step=0.01, algorithm="implicit")
+    assert im.ok, im.message
+    assert im.algorithm["loops"] == [["plant", "controller"]]
+    c = im.columns
+    e1 = [abs(r[c.index("plant.phi")] - r[c.index("controller.xm1")]) for r in im.rows if r[0] >= 2.0]
+    assert max(e1) < 0.02                                   # 0.0151 rad at 1 ms (README)
