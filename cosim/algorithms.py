@@ -114,9 +114,10 @@ class _Approximating(Algorithm):
 
     def validate(self) -> None:
         _check_order(self)
-        r = self.opts.get("refresh", False)
-        if not isinstance(r, bool):
-            raise ConfigError([f"algorithm {self.name!r}: option `refresh` must be true or false, got {r!r}"])
+        for key in ("refresh", "hermite"):
+            r = self.opts.get(key, False)
+            if not isinstance(r, bool):
+                raise ConfigError([f"algorithm {self.name!r}: option `{key}` must be true or false, got {r!r}"])
 
     def setup(self, system) -> None:
         super().setup(system)
@@ -222,13 +223,18 @@ class Jacobi(_Approximating):
     passes as there are such FMUs), so that what is handed on at t + h is consistent at t + h:
     the textbook Jacobi (Kübler & Schiehlen 2000). Off, an output with direct feedthrough is
     read after the step from the inputs of the step's start and lags one step, as in libcosim's
-    and FMPy's Jacobi (which our default matches)."""
+    and FMPy's Jacobi (which our default matches).
+
+    ``hermite`` (default off; with ``order`` >= 1): the inputs' derivatives come from the
+    sources' own output derivatives (``maxOutputDerivativeOrder``) at t instead of the history,
+    exact from the first step (no implicit first step is needed)."""
     name = "jacobi"
-    options = {"order": 0, "refresh": False}
+    options = {"order": 0, "refresh": False, "hermite": False}
 
     def setup(self, system) -> None:
         super().setup(system)
         self.refresh = bool(self.opts["refresh"])
+        self.hermite = bool(self.opts["hermite"]) and self.order > 0
         self.through = [i for i in self.seq if getattr(i, "model", None) is not None and any(i.model.feedthrough.values())] \
             if self.refresh else []
 
@@ -241,9 +247,14 @@ class Jacobi(_Approximating):
 
     def step(self, t: float, h: float) -> float:
         seq = self.seq
-        if self.order == 2 and len(self.hist.times) == 1 and self._implicit_first_step(t, h):
+        if self.order == 2 and not self.hermite and len(self.hist.times) == 1 and self._implicit_first_step(t, h):
             return h
-        if self.order:
+        if self.hermite:
+            from .approximation import output_derivatives, set_hermite_inputs
+            ders = output_derivatives(seq, self.order, t)
+            for inst in seq:
+                set_hermite_inputs(inst, seq, ders, self.hist, t, self.order)
+        elif self.order:
             from .approximation import set_approximated_inputs
             for inst in seq:
                 set_approximated_inputs(inst, seq, self.hist, t, self.order, 0, h=h)

@@ -129,3 +129,61 @@ def set_approximated_inputs(inst, seq, hist: "History", t: float, order: int, po
     inst.set_real_inputs(d[0], t)
     for i in range(1, q + 1):
         inst.set_input_derivatives(i, d[i], t)
+
+
+def output_derivatives(seq, order: int, t: float):
+    """For every instance of ``seq`` that declares ``maxOutputDerivativeOrder`` >= 1 and has Real
+    outputs on the fast path: its outputs' derivatives 1..min(order, max) at t (fmi2GetReal-
+    OutputDerivatives / fmi3GetOutputDerivatives), else None. An output with direct
+    feedthrough changes with the inputs: such an FMU first gets its inputs' derivatives from
+    its sources' (the chain rule), so its own are asked for after theirs."""
+    n = len(seq)
+    ders: list = [None] * n
+    done: set = set()
+    for _ in range(n + 1):
+        for i, inst in enumerate(seq):
+            if i in done:
+                continue
+            caps = getattr(inst, "capabilities", None)
+            q = min(order, caps.max_output_derivative_order) if caps is not None else 0
+            if q < 1 or not inst.n_out:
+                done.add(i)
+                continue
+            model = getattr(inst, "model", None)
+            feed = inst.n_in and model is not None and any(model.feedthrough.values()) and caps.can_interpolate_inputs
+            if feed:
+                if any(si not in done for si, so, f, o in inst.inputs):
+                    continue
+                for d in range(1, q + 1):
+                    inst.set_input_derivatives(d, [f * ders[si][d - 1][so] if ders[si] is not None and d <= len(ders[si])
+                                                   else 0.0 for si, so, f, o in inst.inputs], t)
+            ders[i] = [inst.get_output_derivatives(d, t) for d in range(1, q + 1)]
+            done.add(i)
+    return ders
+
+
+def set_hermite_inputs(inst, seq, ders, hist: "History", t: float, order: int) -> None:
+    """Jacobi with the sources' own output derivatives (Hermite data) instead of the history:
+    an FMU that interpolates inputs gets its inputs' value and derivatives 1..order at t, each
+    derivative ``factor * d^k y_source`` where the source gives it, else from the history's
+    polynomial (cosim.approximation.taylor_at); other FMUs get the value at t."""
+    caps = inst.capabilities
+    if not inst.n_in or order < 1 or caps is None or not caps.can_interpolate_inputs:
+        inst.set_inputs(seq, t)
+        return
+    k = len(hist.times)
+    q = min(order, k - 1)
+    fallback = taylor_at(*hist.inputs(inst, list(range(k - q - 1, k))), t, q) if q > 0 else None
+    values = inst.input_values(seq)
+    inst.set_real_inputs(values, t)
+    for d in range(1, order + 1):
+        row = []
+        for j, (si, so, f, o) in enumerate(inst.inputs):
+            src = ders[si]
+            if src is not None and d <= len(src):
+                row.append(f * src[d - 1][so])
+            elif fallback is not None and d <= q:
+                row.append(fallback[d][j])
+            else:
+                row.append(0.0)
+        inst.set_input_derivatives(d, row, t)

@@ -121,3 +121,16 @@ def test_implicit_coupling_holds_the_papers_10_ms_step_on_the_walking_loop(walki
     c = im.columns
     e1 = [abs(r[c.index("plant.phi")] - r[c.index("controller.xm1")]) for r in im.rows if r[0] >= 2.0]
     assert max(e1) < 0.02                                   # 0.0151 rad at 1 ms (README)
+
+
+@pytest.mark.parametrize("order, bound, rate", [(1, 3.2e-4, 2.0), (2, 6.4e-6, 3.0)])
+def test_jacobi_with_the_sources_output_derivatives(folder, order, bound, rate):
+    """Hermite data: the inputs' derivatives from the sources' fmi2GetRealOutputDerivatives (the
+    feedthrough FMU given its inputs' derivatives first, the chain rule), exact from the first
+    step: the same orders as the history's polynomials, 2.6x / 7x smaller errors."""
+    steps = [H, H / 2, H / 4]
+    rs = [_run(folder, "dualmass", "jacobi", h, options={"order": order, "refresh": True, "hermite": True})
+          for h in steps]
+    errs = [r.error_positions for r in rs]
+    assert errs[0] <= bound
+    assert S.observed_orders(steps, errs) == pytest.approx([rate, rate], abs=0.05), errs

@@ -281,7 +281,7 @@ def test_an_unknown_algorithm_or_option_is_one_clear_error():
     from cosim.algorithms import make
     with pytest.raises(ConfigError, match="`algorithm` must be one of gauss-seidel, jacobi.*got 'newton-raphson'"):
         make("newton-raphson")
-    with pytest.raises(ConfigError, match="algorithm 'jacobi' has no option 'tol' \\(its options: order, refresh\\)"):
+    with pytest.raises(ConfigError, match="algorithm 'jacobi' has no option 'tol' \\(its options: order, refresh, hermite\\)"):
         make("jacobi", {"tol": 1})
     with pytest.raises(ConfigError, match="option `order` \\(input approximation\\) must be 0, 1 or 2, got 3"):
         make("gauss-seidel", {"order": 3})
