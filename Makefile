@@ -5,7 +5,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 
-.PHONY: setup build run test test-fast lint coupling-table mutants stability bench study longwalk scenarios figure figures references clean
+.PHONY: setup build run test test-fast lint coupling-table thirdparty-fmus mutants stability bench study longwalk scenarios figure figures references clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -36,6 +36,13 @@ lint: $(STAMP)
 test-fast: $(STAMP)
 	@$(BIN)/python -m pytest -q -m "not fmu"; s=$$?; \
 	if [ $$s -eq 5 ]; then echo "make test-fast: pytest collected no tests" >&2; exit 1; fi; exit $$s
+
+# OpenModelica's Gain and Add FMUs from the shared third-party cases, for scenarios/thirdparty/walking_om_sensor.ssd
+thirdparty-fmus: $(STAMP)
+	mkdir -p fmus/thirdparty
+	$(BIN)/python -c "import zipfile; zipfile.ZipFile('../shared/third-party/LinearTransformation1/LinearTransformation.ssp').extractall('fmus/thirdparty/.ssp')"
+	cp fmus/thirdparty/.ssp/resources/Gain.fmu fmus/thirdparty/.ssp/resources/Add.fmu fmus/thirdparty/
+	rm -rf fmus/thirdparty/.ssp
 
 # the coupling schemes on the benchmark FMUs with analytic solutions: the table in docs/cosim.md
 coupling-table: $(STAMP)

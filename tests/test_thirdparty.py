@@ -109,3 +109,27 @@ def test_linear_transformations_equal_omsimulator_on_every_signal(case, ssp, me)
             c.implementation = "ModelExchange"
     cmp, n, total = _against_omsimulator(case, spec, prefix="default.", step=1e-3, allow_unconnected=True)
     assert n == total == 5 and cmp.passed, [s.summary() for s in cmp.failed]
+
+
+def test_an_openmodelica_fmu_in_our_walking_loop(built_fmus, tmp_path):
+    """scenarios/thirdparty/walking_om_sensor.ssd: OpenModelica's Gain FMU (k = 1) between the
+    plant's angle and the controller: a C FMU of another tool in the loop, and, Gauss-Seidel
+    stepping it right after the plant, the run equals walking.ssd bit for bit."""
+    import zipfile
+    with zipfile.ZipFile(THIRD / "LinearTransformation1" / "LinearTransformation.ssp") as zf:
+        zf.extract("resources/Gain.fmu", tmp_path)
+    text = (ROOT / "scenarios" / "thirdparty" / "walking_om_sensor.ssd").read_text()
+    text = text.replace('source="../../fmus/thirdparty/Gain.fmu"', f'source="{tmp_path}/resources/Gain.fmu"')
+    text = text.replace('source="../../fmus/', f'source="{built_fmus}/')
+    ssd = tmp_path / "walking_om_sensor.ssd"
+    ssd.write_text(text)
+    walk = (ROOT / "scenarios" / "walking.ssd").read_text().replace('source="../fmus/', f'source="{built_fmus}/')
+    (tmp_path / "walking.ssd").write_text(walk)
+    swapped = simulate(load_system(str(ssd)), stop=0.5)
+    ours = simulate(load_system(str(tmp_path / "walking.ssd")), stop=0.5)
+    assert swapped.ok and ours.ok, swapped.message
+    assert swapped.settings["order"] == ["reference", "disturbance", "plant", "sensor", "controller"]
+    assert swapped.components["sensor"]["generationTool"].startswith("OpenModelica")
+    cols = [c for c in ours.columns]
+    pick = [swapped.columns.index(c) for c in cols]
+    assert [tuple(r[i] for i in pick) for r in swapped.rows] == list(ours.rows)
