@@ -334,6 +334,16 @@ class CoSimulation:
             self.steps_done = done
         return done
 
+    def nonfinite_outputs(self) -> List[str]:
+        """'inst.var' of every Real output whose last value is NaN or infinite (the values are
+        kept after close)."""
+        out = []
+        for inst in self.col_inst if hasattr(self, "col_inst") else ():
+            for v, x in zip(inst.outputs, inst.values):
+                if type(x) is float and not math.isfinite(x):
+                    out.append(f"{inst.name}.{v.name}")
+        return out
+
     def next_event(self, t: float) -> float:
         """The earliest time event after t that an instance announces (math.inf if none)."""
         nxt = math.inf

@@ -360,6 +360,11 @@ def simulate(spec: SystemSpec, *, start: Optional[float] = None, stop: Optional[
                 f"real time: {pacer.overruns} of {len(pacer.late)} steps overran (started more than "
                 f"{pacer.tol * 1e3:.3g} ms late); the first at step {k} (t={_t(start + k * step)}), "
                 f"{x * 1e3:.3f} ms late; max lateness {max(pacer.late) * 1e3:.3f} ms")
+    nonfinite = sim.nonfinite_outputs()
+    if nonfinite:
+        result.warnings.append(f"{len(nonfinite)} output{'s' if len(nonfinite) > 1 else ''} ended not finite: "
+                               + ", ".join(nonfinite[:5]) + (", ..." if len(nonfinite) > 5 else "")
+                               + " (NaN or infinite values are recorded as they are)")
     if profile and out.steps:
         result.step_cost = {n: sim.costs.get(n, 0.0) / out.steps for n in names}
     return result

@@ -191,3 +191,10 @@ def test_a_binary_that_does_not_load_leaves_the_working_directory_alone(fault_fm
     r = simulate(load_system(str(fmu)), stop=0.1, step=0.01)
     assert r.status == "failed" and "cannot load its binary" in r.message
     assert os.getcwd() == before
+
+
+def test_an_fmu_that_returns_nan_is_recorded_and_warned_about(fault_fmu):
+    r = _run(fault_fmu, 7)
+    assert r.ok
+    assert any(x != x for x in (row[1] for row in r.rows[-10:]))
+    assert "1 output ended not finite: Fault.y (NaN or infinite values are recorded as they are)" in r.warnings
