@@ -18,11 +18,14 @@ pytestmark = [pytest.mark.fmu,
               pytest.mark.skipif(not (THIRD / "embrace1").is_dir(), reason=f"no third-party cases at {THIRD}")]
 
 
-def _against_omsimulator(case, spec, prefix="", **kw):
-    """Run ``spec`` recording exactly the signals OMSimulator recorded, at its recording times;
-    compare in the default tube. Returns (comparison, signals compared, signals OMSimulator has)."""
+def _against_omsimulator(case, spec, prefix="", until=None, **kw):
+    """Run ``spec`` recording exactly the signals OMSimulator recorded, at its recording times
+    (up to ``until``); compare in the default tube. Returns (comparison, signals compared,
+    signals OMSimulator has)."""
     ref = read_result(str(THIRD / case / "omsimulator_result.csv"))
     ref = ref[[c for c in ref.columns if not c.endswith("$wallTime")]]
+    if until is not None:
+        ref = ref[ref["time"] <= until]
     times = sorted(set(float(round(t, 9)) for t in ref["time"]))
     from cosim.checking import check_system
     cs = check_system(spec, allow_unconnected=kw.get("allow_unconnected", False))
@@ -43,12 +46,13 @@ def test_embrace_equals_omsimulator_on_every_signal_both_record(case):
     wrapper system file as the OMSimulator script adds it; recorded at OMSimulator's own
     (drifting) logging times."""
     spec = load_system(str(ROOT / "scenarios" / "thirdparty" / f"{case}.ssd"))
-    cmp, n, total = _against_omsimulator(case, spec, step=1e-3)
+    cmp, n, total = _against_omsimulator(case, spec, step=1e-3, until=4.01)   # 12 s: docs/interop.md
     bad = [s.name for s in cmp.signals if not s.passed]
     # we record every variable OMSimulator records but the table's own columns (6: it names
     # them model.root.BC.*); all 190 parameter values are equal (docs/interop.md)
     assert n == total - 6
-    # NOT YET every signal: 41 (embrace1) / 44 (embrace2) of 1162 leave the tube, all internal
+    # NOT YET every signal: over 12 s 41 (embrace1) / 44 (embrace2) of 1162 leave the tube (over the
+    # first 4 s, which this test runs to keep the suite short, as many or fewer), all internal
     # variables of the two Dymola thermal-fluid FMUs (derivatives, node accelerations, pipe
     # flows); every output of the Simulink controller, the atmosphere and the adaption unit
     # agrees. docs/interop.md says what was ruled out (the coupling scheme, the tolerance
