@@ -120,3 +120,133 @@ def test_filtered_mode_low_passes_the_difference():
     s = ctl.latch(ctl.initial_state(cc.params), [0, 0, 0, 0.0, 0.0, 0, 0])
     ev = ctl.evaluate(cc, s, [0, 0, 0, 0.0, 0.02, 0, 0], 1e-3)
     assert ev.x2dot == pytest.approx(0.2 * 20.0, rel=1e-12)  # a = h / (tau + h) = 0.2, previous filter state 0
+
+
+# ---------------------------------------------------------------- issue 19: a tiny last step
+
+N_TINY = 120          # 1 ms samples before the remnant step
+TINY = 1e-13          # the remnant a host's accumulated time leaves (OMSimulator does)
+
+
+def _drive(set_inputs, get_u, do_step, n=N_TINY, h=1e-3, last_x2_error=0.0):
+    """Gauss-Seidel-like loop of a controller (through its FMI-style calls) on the in-process plant,
+    then one step of TINY. Returns (inputs fed, U_eq after each sample, U after the tiny step,
+    U at the sample after it)."""
+    pc = PlantParams().derived()
+    ref = ReferenceParams()
+    x = pl.initial_state(pc, 0.25, 0.0, 0.3, 0.0)
+    fed, us = [], []
+    t = 0.0
+
+    def sample(t, err=0.0):
+        y = pl.outputs(x, pc)
+        u = list(fourier(ref, t)) + [y.phi, y.phi_dot + err, y.tau_sea, y.tau_sea_dot]
+        set_inputs(u)
+        fed.append(u)
+        return get_u()
+
+    for k in range(n + 1):
+        t = k * h
+        U = sample(t)
+        us.append(U)
+        step = h if k < n else TINY
+        x = pl.advance(x, (U, 0.0), pc, t, step, 1e-3)
+        do_step(t, step)
+    after_step = get_u()          # outputs served after the tiny step, before new inputs
+    after_sample = sample(n * h + TINY, last_x2_error)
+    return fed, us, after_step, after_sample
+
+
+def _law_with_x2dot(cc, s, u, x2dot):
+    """U_eq of Eq. (58) at state s and inputs u with phi'' = x2dot, built by hand: a previous sample
+    1 ms back whose backward difference is exactly x2dot (up to rounding)."""
+    s1 = list(s)
+    s1[ctl.MEM_X2], s1[ctl.MEM_VALID], s1[ctl.DT] = u[ctl.X2] - x2dot * 1e-3, 1.0, 1e-3
+    return ctl.evaluate(cc, s1, u, 1e-3).out.U_eq
+
+
+def _python_slave(reals=(), strings=()):
+    from conftest import load_slave
+    mod = load_slave("src/controller_fmu/legsea_mrac_slave.py")
+    s = mod.MracBacksteppingController(instance_name="tiny", resources=".")
+    vr = {v.name: v.value_reference for v in s.vars.values()}
+    s.setup_experiment(0.0, None, None)
+    for name, value in reals:
+        s.set_real([vr[name]], [value])
+    for name, value in strings:
+        s.set_string([vr[name]], [value])
+    s.exit_initialization_mode()
+    names = [vr[n] for n in ctl.INPUT_NAMES[:7]]
+    return s, (lambda u: s.set_real(names, u)), (lambda: s.get_real([vr["U_eq"]])[0]), s.do_step
+
+
+@pytest.mark.parametrize("mode", ["difference", "filtered"])
+def test_a_tiny_last_step_holds_the_previous_derivative_python(mode):
+    # issue 19: dividing by the 1e-13 s step gave U_eq ~ 1e9; the guard (derivative_min_step) holds
+    # the estimate of the last 1 ms sample and the divisor is the interval the two samples span
+    slave, set_inputs, get_u, do_step = _python_slave(strings=[("derivative_mode", mode)])
+    fed, us, after_step, after_sample = _drive(set_inputs, get_u, do_step)
+    cc = ctl.constants(ControllerParams(derivative_mode=mode))
+    s_end = slave.state                                   # after the tiny step, latched at the new sample
+    held = s_end[ctl.FILT_X2DOT]
+    # the held estimate is the one of the last 1 ms sample: for 'difference' by hand from the inputs fed
+    if mode == "difference":
+        assert held == pytest.approx((fed[-2][ctl.X2] - fed[-3][ctl.X2]) / 1e-3, rel=1e-9)
+    want = _law_with_x2dot(cc, s_end, fed[-1], held)
+    assert after_sample == pytest.approx(want, rel=1e-9, abs=1e-9)
+    assert after_step == pytest.approx(_law_with_x2dot(cc, s_end, fed[-2], held), rel=1e-6, abs=1e-6)
+    bound = 2.0 * max(abs(u) for u in us)                 # bounded: of the run's own size
+    assert abs(after_step) < bound and abs(after_sample) < bound, (after_step, after_sample, bound)
+
+
+@pytest.mark.parametrize("min_step", [1e-9, 0.0])
+def test_the_guard_keeps_a_measurement_error_at_the_remnant_sample_from_being_divided_by_it(min_step):
+    # with an exact plant the difference over 1e-13 s is still phi'' to rounding; a measurement error
+    # of 1e-9 rad/s at that sample (a solver's tolerance, sensor noise) would be amplified 1e13 times
+    slave, set_inputs, get_u, do_step = _python_slave(reals=[("derivative_min_step", min_step)])
+    _, us, _, after_sample = _drive(set_inputs, get_u, do_step, last_x2_error=1e-9)
+    bound = 2.0 * max(abs(u) for u in us)
+    if min_step > 0.0:
+        assert abs(after_sample) < bound
+    else:
+        assert abs(after_sample) > 100.0 * bound
+
+
+def test_min_step_must_be_non_negative():
+    from legsea_core.errors import ParameterError
+    with pytest.raises(ParameterError, match="`derivative_min_step` must be non-negative"):
+        ControllerParams(derivative_min_step=-1e-9)
+
+
+@pytest.mark.fmu
+def test_a_tiny_last_step_holds_the_previous_derivative_c(built_fmus):
+    # the C controller FMU through fmpy, the same loop: the same law with the held estimate
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+    path = str(built_fmus / "MracBacksteppingControllerNative.fmu")
+    md = read_model_description(path)
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    f = FMU2Slave(guid=md.guid, unzipDirectory=extract(path), modelIdentifier=md.coSimulation.modelIdentifier,
+                  instanceName="tiny")
+    f.instantiate()
+    try:
+        f.setupExperiment(startTime=0.0)
+        f.enterInitializationMode()
+        f.exitInitializationMode()
+        names = [vr[n] for n in ctl.INPUT_NAMES[:7]]
+        fed, us, after_step, after_sample = _drive(lambda u: f.setReal(names, u),
+                                                    lambda: f.getReal([vr["U_eq"]])[0],
+                                                    lambda t, h: f.doStep(t, h))
+    finally:
+        f.terminate()
+        f.freeInstance()
+    # the Python slave fed the same inputs gives the state; its law at the held estimate is the expected U
+    slave, set_inputs, get_u, do_step = _python_slave()
+    for k, u in enumerate(fed[:-1]):
+        set_inputs(u)
+        do_step(k * 1e-3, 1e-3 if k < N_TINY else TINY)
+    set_inputs(fed[-1])
+    cc = ctl.constants(ControllerParams())
+    s_end = slave.state
+    assert after_sample == pytest.approx(_law_with_x2dot(cc, s_end, fed[-1], s_end[ctl.FILT_X2DOT]), rel=1e-9, abs=1e-9)
+    assert abs(after_step) < 2.0 * max(abs(u) for u in us)

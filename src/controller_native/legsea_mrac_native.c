@@ -32,7 +32,7 @@ enum { U_R, U_RD, U_RDD, U_X1, U_X2, U_Z1, U_Z2, U_R3, N_IN };
 typedef struct {
     consts_t c;                                  /* the nominal plant */
     double gx11, gx12, gx21, gx22, gr, gt11, gt12, gt21, gt22, k1, k2;
-    double a11, a12, a21, a22, b1, b2, PB0, PB1, Lam, dtau;
+    double a11, a12, a21, a22, b1, b2, PB0, PB1, Lam, dtau, hmin;
     int eq30, mode;                              /* mode: 0 model, 1 difference, 2 filtered */
     int robust, leaks, project, track;
     double sigma, nu, g0, lo[5], hi[5], theta0[5];
@@ -134,9 +134,10 @@ static const char *model_configure(const double *v, char str[][STRLEN], model_t 
     m->gx11 = v[VR_gamma_x11]; m->gx12 = v[VR_gamma_x12]; m->gx21 = v[VR_gamma_x21]; m->gx22 = v[VR_gamma_x22];
     m->gt11 = v[VR_gamma_theta11]; m->gt12 = v[VR_gamma_theta12]; m->gt21 = v[VR_gamma_theta21]; m->gt22 = v[VR_gamma_theta22];
     m->gr = v[VR_gamma_r]; m->k1 = v[VR_k1]; m->k2 = v[VR_k2]; m->dtau = v[VR_derivative_tau];
+    m->hmin = v[VR_derivative_min_step];
     /* robust adaptation (legsea_core.adaptation.from_params) */
-    static const int mods[] = {VR_sigma_mod, VR_e_mod, VR_dead_zone};
-    for (int i = 0; i < 3; i++)
+    static const int mods[] = {VR_sigma_mod, VR_e_mod, VR_dead_zone, VR_derivative_min_step};
+    for (int i = 0; i < 4; i++)
         if (v[mods[i]] < 0) { snprintf(err, n, "`%s` must be non-negative, got %.17g", names[mods[i]], v[mods[i]]); return err; }
     if (strcmp(pj, "off") && strcmp(pj, "box")) { snprintf(err, n, "`projection` must be one of ('off', 'box'), got '%s'", pj); return err; }
     static const int los[] = {VR_proj_Kx1_min, VR_proj_Kx2_min, VR_proj_Kr_min, VR_proj_Theta1_min, VR_proj_Theta2_min};
@@ -194,8 +195,10 @@ static void gamma_times(const model_t *m, const double *x, double *out) {
 static void mrac_evaluate(const model_t *m, const double *s, const double *u, double h, double *y, double *ds, double *x2dot_out) {
     const consts_t *c = &m->c;
     double r = u[U_R], rd = u[U_RD], rdd = u[U_RDD], x1 = u[U_X1], x2 = u[U_X2], z1 = u[U_Z1], z2 = u[U_Z2];
+    if (s[DT] > 0.0) h = s[DT];      /* the differences span the last step (issue 19) */
+    int hold = h < m->hmin;          /* a remnant step: hold the last estimate */
     if (m->track) {
-        double r4 = (s[MEM_VALID] > 0.5 && h > 0.0) ? (u[U_R3] - s[MEM_R3]) / h : 0.0;
+        double r4 = (s[MEM_VALID] > 0.5 && h > 0.0 && !hold) ? (u[U_R3] - s[MEM_R3]) / h : 0.0;
         double a0 = m->ta0, a1 = m->ta1, b = m->tb, r3 = u[U_R3];
         double rc = (rdd + a1 * rd + a0 * r) / b, rcd = (r3 + a1 * rdd + a0 * rd) / b, rcdd = (r4 + a1 * r3 + a0 * rdd) / b;
         r = rc; rd = rcd; rdd = rcdd;
@@ -206,7 +209,9 @@ static void mrac_evaluate(const model_t *m, const double *s, const double *u, do
     double sx = sin(x1), cx = cos(x1);
     double mgd = c->m * c->g * c->d3;
     double x2dot = (-c->D * x2 - mgd * sx + z1) / c->J;
-    if (m->mode != 0 && s[MEM_VALID] > 0.5 && h > 0.0) {
+    if (m->mode != 0 && s[MEM_VALID] > 0.5 && h > 0.0 && hold) {
+        if (s[DT] > 0.0) x2dot = s[FILT_PENDING];
+    } else if (m->mode != 0 && s[MEM_VALID] > 0.5 && h > 0.0) {
         double raw = (x2 - s[MEM_X2]) / h;
         if (m->mode == 1) x2dot = raw;
         else { double f = s[FILT_X2DOT]; x2dot = f + h / (m->dtau + h) * (raw - f); }

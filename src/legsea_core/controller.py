@@ -100,16 +100,24 @@ class _Eval(NamedTuple):
 def evaluate(cc: ControllerConstants, s: Sequence[float], u: Sequence[float], h: float) -> _Eval:
     """Outputs and state derivatives at the current sample.
 
-    ``h`` is the sample interval for the difference estimate of phi''
-    (ignored in ``model`` mode and while no previous sample exists).
+    ``h`` is the sample interval for the difference estimate of phi'' before
+    the first step; after it the interval is the last step (state ``dt``), the
+    time between the two samples differenced. An interval below
+    ``derivative_min_step`` holds the last estimate (issue 19). Ignored in
+    ``model`` mode and while no previous sample exists.
     Written out scalar by scalar: this is the hot path of the co-simulation.
     """
     p = cc.params
     c = cc.nominal
     r, rd, rdd, x1, x2, z1, z2 = u[0], u[1], u[2], u[3], u[4], u[5], u[6]
+    # the backward differences span the last step (state dt), not the step about to be taken;
+    # ``h`` only before the first step (docs/model.md, "Tiny steps", issue 19)
+    if s[DT] > 0.0:
+        h = s[DT]
+    hold = h < p.derivative_min_step   # a remnant step: hold the last estimate, never divide by it
     # ---- tracking-mode hook (legsea_core.prefilter): from here on r is the command r_c ----
     if cc.track is not None:
-        r4 = (u[R_DDDOT] - s[MEM_R3]) / h if (s[MEM_VALID] > 0.5 and h > 0.0) else 0.0
+        r4 = (u[R_DDDOT] - s[MEM_R3]) / h if (s[MEM_VALID] > 0.5 and h > 0.0 and not hold) else 0.0
         r, rd, rdd = prefilter.command(cc.track, r, rd, rdd, u[R_DDDOT], r4)
     # ---- end of the tracking-mode hook ----
     xm1, xm2 = s[XM1], s[XM2]
@@ -122,7 +130,10 @@ def evaluate(cc: ControllerConstants, s: Sequence[float], u: Sequence[float], h:
     # phi'' from the nominal model, Eq. (28) with tau_D = 0, or from the measured x2
     x2dot = (-c.D * x2 - mgd * sx + z1) / c.J
     mode = p.derivative_mode
-    if mode != "model" and s[MEM_VALID] > 0.5 and h > 0.0:
+    if mode != "model" and s[MEM_VALID] > 0.5 and h > 0.0 and hold:
+        if s[DT] > 0.0:            # the estimate of the last step (equal to the filter state after latch)
+            x2dot = s[FILT_PENDING]
+    elif mode != "model" and s[MEM_VALID] > 0.5 and h > 0.0:
         raw = (x2 - s[MEM_X2]) / h
         if mode == "difference":
             x2dot = raw

@@ -263,6 +263,11 @@ class ControllerParams(_Validated):
     tracking: str = field(default="off", metadata=_meta(
         "", "tracking mode: 'off' (reference model driven by r, the paper) or 'prefilter' (driven by "
         "r_c = (r'' + a1 r' + a0 r)/b so that x_m reproduces r; needs the r_dddot input)"))
+    # issue 19: a sample interval below this holds the last phi'' estimate instead of dividing by it
+    derivative_min_step: float = field(default=1e-9, metadata=_meta(
+        "s", "shortest sample interval the backward differences divide by (phi'' in 'difference' and "
+        "'filtered' mode, the 4th derivative of r in tracking mode); below it the last estimate is "
+        "held; 0 = never hold"))
 
     def __post_init__(self):
         for name in ("gamma_x", "gamma_theta", "Am", "Q"):
@@ -293,7 +298,7 @@ class ControllerParams(_Validated):
             object.__setattr__(self, "P", _check_matrix("P", self.P))
             _check_spd("P", self.P)
         # robust adaptation and tracking mode (fields added for issue 10)
-        for name in ("sigma_mod", "e_mod", "dead_zone"):
+        for name in ("sigma_mod", "e_mod", "dead_zone", "derivative_min_step"):
             object.__setattr__(self, name, _check_number(name, getattr(self, name), nonnegative=True))
         from .adaptation import GAINS, PROJECTIONS
         from .prefilter import TRACKING_MODES, coefficients
