@@ -250,3 +250,101 @@ def test_a_tiny_last_step_holds_the_previous_derivative_c(built_fmus):
     s_end = slave.state
     assert after_sample == pytest.approx(_law_with_x2dot(cc, s_end, fed[-1], s_end[ctl.FILT_X2DOT]), rel=1e-9, abs=1e-9)
     assert abs(after_step) < 2.0 * max(abs(u) for u in us)
+
+
+# ---------------------------------------------------------------- non-adaptive back-stepping (issue 18 §5)
+
+def test_ideal_gains_by_hand():
+    # Table I: J = m d3^2 = 2 * 0.0525^2 = 0.0055125; A_m = [[0, 1], [-6, -4]], B_m = [0, 6]
+    th = ctl.ideal_gains(PlantParams().derived(), ((0.0, 1.0), (-6.0, -4.0)), (0.0, 6.0))
+    J = 0.0055125
+    assert th == pytest.approx((-6 * J, 0.5 - 4 * J, 6 * J, 2 * 9.81 * 0.0525, 0.0), rel=1e-12, abs=1e-15)
+    with pytest.raises(ValueError):
+        ctl.ideal_gains(PlantParams().derived(), ((-1.0, 1.0), (-6.0, -4.0)), (0.0, 6.0))
+
+
+def test_adaptation_scale_zero_freezes_the_gains_and_drops_their_derivatives():
+    th = (0.3, -0.2, 0.4, 0.9, 0.05)
+    p = ControllerParams(adaptation_scale=0.0, Kx0=th[:2], Kr0=th[2], Theta0=th[3:], derivative_mode="model")
+    cc = ctl.constants(p)
+    s = ctl.initial_state(p)
+    r, rd, x1, x2, z1 = 0.4, 0.7, 0.25, 0.3, 0.2
+    ev = ctl.evaluate(cc, s, [r, rd, -1.0, x1, x2, z1, 0.1], 1e-3)
+    assert ev.dstate[2:] == (0.0,) * 5
+    # by hand, without gain derivatives: v_x = theta . psi, v_x' = Kx1 x2 + Kx2 x2' + Kr r' + Theta1 cos(x1) x2
+    c = p.nominal.derived()
+    x2dot = (-c.D * x2 - c.m * c.g * c.d3 * math.sin(x1) + z1) / c.J
+    v_x = th[0] * x1 + th[1] * x2 + th[2] * r + th[3] * math.sin(x1) + th[4]
+    v_x_d = th[0] * x2 + th[1] * x2dot + th[2] * rd + th[3] * math.cos(x1) * x2
+    sig = 0.25 * x1 + 3 / 16 * x2                   # e^T P B with X_m = 0
+    assert ev.out.v_x == pytest.approx(v_x, rel=1e-12)
+    assert ev.v_x_dot == pytest.approx(v_x_d, rel=1e-12)
+    assert ev.out.v_1 == pytest.approx(v_x_d - 2 * sig / c.J - 30.0 * (z1 - v_x), rel=1e-12)
+    # and v_1' (Eq. 54 differentiated), r'' = -1, z2 = 0.1: v_x'' = Kx1 x2' + Kx2 x2'' + Kr r'' + Theta1 (cos x1 x2)'
+    z2, rdd = 0.1, -1.0
+    x2ddot = (-c.D * x2dot - c.m * c.g * c.d3 * math.cos(x1) * x2 + z2) / c.J
+    v_x_dd = th[0] * x2dot + th[1] * x2ddot + th[2] * rdd + th[3] * (-math.sin(x1) * x2 * x2 + math.cos(x1) * x2dot)
+    sig_d = 0.25 * x2 + 3 / 16 * (x2dot - 6.0 * r)
+    assert ev.v_1_dot == pytest.approx(v_x_dd - 2 * sig_d / c.J - 30.0 * (z2 - v_x_d), rel=1e-12)
+    s1 = ctl.step(cc, s, [r, rd, -1.0, x1, x2, z1, 0.1], 1e-3)
+    assert s1[ctl.KX1:ctl.TH2 + 1] == list(th)
+    # a half scale halves every law
+    half = ctl.evaluate(ctl.constants(ControllerParams(adaptation_scale=0.5)), s, [r, rd, -1.0, x1, x2, z1, 0.1], 1e-3)
+    full = ctl.evaluate(ctl.constants(ControllerParams()), s, [r, rd, -1.0, x1, x2, z1, 0.1], 1e-3)
+    assert half.dstate[2:] == pytest.approx([0.5 * d for d in full.dstate[2:]], rel=1e-12)
+
+
+def test_ideal_back_stepping_follows_the_model_up_to_a_first_order_sampling_error():
+    # nominal plant = the controller's model, tau_D = 0, phi'' from the model: in continuous time the
+    # matching gains make e -> 0; what is left after the start is the zero-order hold's, O(h)
+    from legsea_core import closed_loop as cl
+    p0 = ControllerParams()
+    th = ctl.ideal_gains(p0.nominal.derived(), p0.Am, p0.Bm)
+    p = ControllerParams(adaptation_scale=0.0, Kx0=th[:2], Kr0=th[2], Theta0=th[3:], xm0=(0.2, 0.0),
+                         derivative_mode="model")
+    late = []
+    for h in (1e-3, 5e-4):
+        r = cl.simulate(control=p, stop=6.0, step=h)
+        t = r["time"]
+        late.append(max(abs(a - b) for tt, a, b in zip(t, r["plant.phi"], r["controller.xm1"]) if tt >= 5.0))
+    assert late[0] < 2e-3                                     # 1.1e-3 rad measured
+    assert late[0] / late[1] == pytest.approx(2.0, rel=0.1)   # first order in h
+
+
+@pytest.mark.fmu
+@pytest.mark.parametrize("scale", [0.0, 0.5])
+def test_c_controller_scales_the_laws_as_the_python_core(built_fmus, tmp_path, scale):
+    # the C controller's test hook (legsea_mrac_evaluate/step) against legsea_core, random states, to 1e-12
+    import ctypes
+    import random
+    import zipfile
+    from legsea_core.component import values_of
+    from legsea_core.components import MRAC
+    with zipfile.ZipFile(built_fmus / "MracBacksteppingControllerNative.fmu") as zf:
+        zf.extractall(tmp_path)
+    lib = ctypes.CDLL(str(tmp_path / "binaries" / "linux64" / "MracBacksteppingControllerNative.so"))
+    DP = ctypes.POINTER(ctypes.c_double)
+    lib.legsea_mrac_evaluate.argtypes = [DP, ctypes.POINTER(ctypes.c_char_p), DP, DP, ctypes.c_double, DP,
+                                         ctypes.c_char_p, ctypes.c_size_t]
+    arr = lambda v: (ctypes.c_double * len(v))(*v)   # noqa: E731
+    rng = random.Random(5)
+    th = ctl.ideal_gains(PlantParams().derived(), ((0.0, 1.0), (-6.0, -4.0)), (0.0, 6.0))
+    p = ControllerParams(adaptation_scale=scale, Kx0=th[:2], Kr0=th[2], Theta0=th[3:], sigma_mod=0.1)
+    vals = values_of((p,), MRAC.variables())
+    vars_ = [0.0 if v.kind == "String" else (math.nan if vals[v.path] is None else float(vals[v.path]))
+             for v in MRAC.variables()] + [0.0] * (len(MRAC.inputs) + len(MRAC.outputs))
+    modes = (ctypes.c_char_p * 4)(b"eq30", b"difference", b"off", b"off")
+    cc = ctl.constants(p)
+    for _ in range(20):
+        s = ctl.initial_state(p)
+        s[ctl.XM1:ctl.TH2 + 1] = [rng.uniform(-0.4, 0.4) for _ in range(7)]
+        s[ctl.MEM_X2], s[ctl.MEM_VALID], s[ctl.DT] = rng.uniform(-2, 2), 1.0, 1e-3
+        u = [rng.uniform(-0.3, 0.6), rng.uniform(-2, 2), rng.uniform(-20, 20), rng.uniform(-0.3, 0.8),
+             rng.uniform(-3, 3), rng.uniform(-3, 3), rng.uniform(-30, 30), 0.0]
+        ev = ctl.evaluate(cc, s, u, 1e-3)
+        want = list(ev.out) + list(ev.dstate) + [ev.x2dot]
+        out, err = (ctypes.c_double * 20)(), ctypes.create_string_buffer(512)
+        assert lib.legsea_mrac_evaluate(arr(vars_), modes, arr(s), arr(u), 1e-3, out, err, 512) == 0, err.value
+        assert all(abs(a - b) <= 1e-12 * max(1.0, abs(b)) for a, b in zip(out, want)), (list(out), want)
+        if scale == 0.0:
+            assert list(out)[14:19] == [0.0] * 5          # the gains' derivatives

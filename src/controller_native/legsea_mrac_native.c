@@ -32,7 +32,7 @@ enum { U_R, U_RD, U_RDD, U_X1, U_X2, U_Z1, U_Z2, U_R3, N_IN };
 typedef struct {
     consts_t c;                                  /* the nominal plant */
     double gx11, gx12, gx21, gx22, gr, gt11, gt12, gt21, gt22, k1, k2;
-    double a11, a12, a21, a22, b1, b2, PB0, PB1, Lam, dtau, hmin;
+    double a11, a12, a21, a22, b1, b2, PB0, PB1, Lam, dtau, hmin, ascale;
     int eq30, mode;                              /* mode: 0 model, 1 difference, 2 filtered */
     int robust, leaks, project, track;
     double sigma, nu, g0, lo[5], hi[5], theta0[5];
@@ -135,9 +135,10 @@ static const char *model_configure(const double *v, char str[][STRLEN], model_t 
     m->gt11 = v[VR_gamma_theta11]; m->gt12 = v[VR_gamma_theta12]; m->gt21 = v[VR_gamma_theta21]; m->gt22 = v[VR_gamma_theta22];
     m->gr = v[VR_gamma_r]; m->k1 = v[VR_k1]; m->k2 = v[VR_k2]; m->dtau = v[VR_derivative_tau];
     m->hmin = v[VR_derivative_min_step];
+    m->ascale = v[VR_adaptation_scale];
     /* robust adaptation (legsea_core.adaptation.from_params) */
-    static const int mods[] = {VR_sigma_mod, VR_e_mod, VR_dead_zone, VR_derivative_min_step};
-    for (int i = 0; i < 4; i++)
+    static const int mods[] = {VR_sigma_mod, VR_e_mod, VR_dead_zone, VR_derivative_min_step, VR_adaptation_scale};
+    for (int i = 0; i < 5; i++)
         if (v[mods[i]] < 0) { snprintf(err, n, "`%s` must be non-negative, got %.17g", names[mods[i]], v[mods[i]]); return err; }
     if (strcmp(pj, "off") && strcmp(pj, "box")) { snprintf(err, n, "`projection` must be one of ('off', 'box'), got '%s'", pj); return err; }
     static const int los[] = {VR_proj_Kx1_min, VR_proj_Kx2_min, VR_proj_Kr_min, VR_proj_Theta1_min, VR_proj_Theta2_min};
@@ -259,6 +260,8 @@ static void mrac_evaluate(const model_t *m, const double *s, const double *u, do
             for (int i = 0; i < 5; i++)
                 if ((theta[i] >= m->hi[i] && d[i] > 0.0) || (theta[i] <= m->lo[i] && d[i] < 0.0)) { d[i] = 0.0; dd[i] = 0.0; }
     }
+    if (m->ascale != 1.0)       /* 0: non-adaptive back-stepping (fixed gains) */
+        for (int i = 0; i < 5; i++) { d[i] = m->ascale * d[i]; dd[i] = m->ascale * dd[i]; }
     double kx1_d = d[0], kx2_d = d[1], kr_d = d[2], t1_d = d[3], t2_d = d[4];
     double kx1_dd = dd[0], kx2_dd = dd[1], kr_dd = dd[2], t1_dd = dd[3], t2_dd = dd[4];
     double p4d = cx * x2;

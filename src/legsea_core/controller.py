@@ -68,6 +68,19 @@ def constants(p: ControllerParams) -> ControllerConstants:
                                track=prefilter.coefficients(p.Am, p.Bm) if p.tracking != "off" else None)
 
 
+def ideal_gains(nominal: PlantConstants, Am: Matrix2, Bm: Tuple[float, float]) -> Tuple[float, ...]:
+    """theta* = (Kx1*, Kx2*, Kr*, Theta1*, Theta2*): the gains with which the torque v_x of Eq. (35)
+    makes the nominal link, Eq. (28) with tau_SEA = v_x and tau_D = 0, J x2' = -D x2 - m g d3 sin x1 + v_x,
+    equal to the reference model's second row, Eq. (34), x2' = a21 x1 + a22 x2 + b2 r (matching
+    conditions, Ioannou & Sun 1996 Sec. 6.3): Kx1 = J a21, Kx2 = D + J a22, Kr = J b2, Theta1 = m g d3,
+    Theta2 = 0. Needs Am's first row (0, 1) and b1 = 0 (x1' = x2, as the plant's)."""
+    (a11, a12), (a21, a22) = Am
+    if (a11, a12, Bm[0]) != (0.0, 1.0, 0.0):
+        raise ValueError("ideal gains need A_m = [[0, 1], [a21, a22]] and B_m = [0, b2]")
+    J = nominal.J
+    return (J * a21, nominal.D + J * a22, J * Bm[1], nominal.m * nominal.g * nominal.d3, 0.0)
+
+
 def initial_state(p: ControllerParams) -> List[float]:
     return [p.xm0[0], p.xm0[1], p.Kx0[0], p.Kx0[1], p.Kr0, p.Theta0[0], p.Theta0[1],
             0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
@@ -183,6 +196,10 @@ def evaluate(cc: ControllerConstants, s: Sequence[float], u: Sequence[float], h:
             rb, (kx1, kx2, kr, t1, t2), (kx1_d, kx2_d, kr_d, t1_d, t2_d),
             (kx1_dd, kx2_dd, kr_dd, t1_dd, t2_dd), sa, sa_d)
     # ---- end of hook 2 ----
+    a = p.adaptation_scale   # 1: the laws as above; 0: non-adaptive back-stepping (fixed gains, issue 18 §5)
+    if a != 1.0:
+        kx1_d, kx2_d, kr_d, t1_d, t2_d = a * kx1_d, a * kx2_d, a * kr_d, a * t1_d, a * t2_d
+        kx1_dd, kx2_dd, kr_dd, t1_dd, t2_dd = a * kx1_dd, a * kx2_dd, a * kr_dd, a * t1_dd, a * t2_dd
 
     # MRAC law, Eq. (35): v_x = theta . psi, and its first two time derivatives
     p4d = cx * x2

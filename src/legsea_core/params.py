@@ -268,6 +268,10 @@ class ControllerParams(_Validated):
         "s", "shortest sample interval the backward differences divide by (phi'' in 'difference' and "
         "'filtered' mode, the 4th derivative of r in tracking mode); below it the last estimate is "
         "held; 0 = never hold"))
+    # issue 18 §5: the non-adaptive back-stepping beside MRAC (0 with Kx0, Kr0, Theta0 = ideal_gains())
+    adaptation_scale: float = field(default=1.0, metadata=_meta(
+        "1", "factor on every adaptive law (Eq. 45 and its robust modifications): 1 = the paper's MRAC, "
+        "0 = non-adaptive back-stepping with the gains fixed at Kx0, Kr0, Theta0"))
 
     def __post_init__(self):
         for name in ("gamma_x", "gamma_theta", "Am", "Q"):
@@ -298,7 +302,7 @@ class ControllerParams(_Validated):
             object.__setattr__(self, "P", _check_matrix("P", self.P))
             _check_spd("P", self.P)
         # robust adaptation and tracking mode (fields added for issue 10)
-        for name in ("sigma_mod", "e_mod", "dead_zone", "derivative_min_step"):
+        for name in ("sigma_mod", "e_mod", "dead_zone", "derivative_min_step", "adaptation_scale"):
             object.__setattr__(self, name, _check_number(name, getattr(self, name), nonnegative=True))
         from .adaptation import GAINS, PROJECTIONS
         from .prefilter import TRACKING_MODES, coefficients
