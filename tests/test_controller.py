@@ -348,3 +348,14 @@ def test_c_controller_scales_the_laws_as_the_python_core(built_fmus, tmp_path, s
         assert all(abs(a - b) <= 1e-12 * max(1.0, abs(b)) for a, b in zip(out, want)), (list(out), want)
         if scale == 0.0:
             assert list(out)[14:19] == [0.0] * 5          # the gains' derivatives
+
+
+def test_the_study_runs_the_back_stepping_at_the_ideal_gains_without_adaptation():
+    from legsea_tools.study import COMPARISON, controller_kwargs
+    assert COMPARISON == ("mrac", "bs", "pid")
+    kw = controller_kwargs("bs", {"plant": {"D": 1.0}})
+    th = ctl.ideal_gains(PlantParams().derived(), ((0.0, 1.0), (-6.0, -4.0)), (0.0, 6.0))   # the nominal model's
+    assert kw["controller"] == "mrac" and kw["parameters"]["plant"] == {"D": 1.0}
+    assert kw["parameters"]["controller"] == {"adaptation_scale": 0.0, "Kx0_1": th[0], "Kx0_2": th[1],
+                                              "Kr0": th[2], "Theta0_1": th[3], "Theta0_2": th[4]}
+    assert controller_kwargs("pid") == {"controller": "pid", "parameters": {}}

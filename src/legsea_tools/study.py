@@ -1,6 +1,9 @@
 """MRAC against PID in a set of scenarios (``cosim study``): tables and overlay plots.
 
-Each scenario runs both controllers through the FMUs in the master (1 ms, 10 s):
+``cosim study`` compares three controllers (COMPARISON): the paper's MRAC back-stepping, the same
+back-stepping without adaptation at the ideal gains theta* (``bs``: adaptation_scale = 0, Kx0, Kr0,
+Theta0 = legsea_core.controller.ideal_gains of the nominal model; issue 18 §5) and the cascade PID.
+Each scenario runs them through the FMUs in the master (1 ms, 10 s):
 
 - ``nominal``: the plant is the controllers' nominal model;
 - ``mismatch``: the plant's damping D x2 and mass m x1.2, the controllers keep
@@ -29,6 +32,26 @@ SCENARIOS = {
     "periodic": dict(disturbance={"amplitude": 0.2, "frequency": 2.0}),
 }
 CONTROLLERS = ("mrac", "pid")
+# what `cosim study` compares: the paper's MRAC, the same back-stepping without adaptation at the ideal
+# gains (legsea_core.controller.ideal_gains, of the controller's nominal model), and the PID
+COMPARISON = ("mrac", "bs", "pid")
+NAMES = {"mrac": "MRAC", "bs": "BS", "pid": "PID"}
+COLORS = {"mrac": "C0", "bs": "C2", "pid": "C3"}
+
+
+def controller_kwargs(ctl: str, parameters=None) -> Dict[str, object]:
+    """walking_ssd keyword arguments of a compared controller: ``bs`` is the MRAC FMU with
+    adaptation_scale = 0 and its gains fixed at theta* of the nominal model (Table I)."""
+    params = {k: dict(v) for k, v in (parameters or {}).items()}
+    if ctl != "bs":
+        return {"controller": ctl, "parameters": params}
+    from legsea_core.controller import ideal_gains
+    from legsea_core.params import ControllerParams
+    p = ControllerParams()
+    th = ideal_gains(p.nominal.derived(), p.Am, p.Bm)
+    params.setdefault("controller", {}).update(
+        {"adaptation_scale": 0.0, "Kx0_1": th[0], "Kx0_2": th[1], "Kr0": th[2], "Theta0_1": th[3], "Theta0_2": th[4]})
+    return {"controller": "mrac", "parameters": params}
 
 
 def metrics(df, transient: float = 2.0) -> Dict[str, float]:
@@ -59,8 +82,9 @@ SPECS = {"max_abs_x1_minus_r": "max_abs:plant.phi-reference.r@2:", "rms_x1_minus
 
 
 def run(out: str = "results/study", stop: float = 10.0, step: float = 1e-3, log=print,
-        workers=None, scheduler=None, cluster=None) -> List[Dict[str, object]]:
-    """The 8 runs as one sweep on the engine (Dask; resumed from ``out``), their series kept for the plots."""
+        workers=None, scheduler=None, cluster=None, controllers=CONTROLLERS) -> List[Dict[str, object]]:
+    """The runs (scenarios × ``controllers``) as one sweep on the engine (Dask; resumed from ``out``),
+    their series kept for the plots."""
     import pandas as pd
     from cosim import load_system
     from .scenario import ensure_fmus
@@ -72,10 +96,11 @@ def run(out: str = "results/study", stop: float = 10.0, step: float = 1e-3, log=
     specs, cases = {}, []
     metrics = list(SPECS.values())
     for scen, kw in SCENARIOS.items():
-        for ctl in CONTROLLERS:
+        for ctl in controllers:
             path = out_dir / "ssd" / f"{scen}_{ctl}.ssd"
-            path.write_text(walking_ssd(controller=ctl, fmu_dir=str(ROOT / "fmus"), stop=stop, step=step,
-                                        name=f"{scen}_{ctl}", **kw))
+            other = {k: v for k, v in kw.items() if k != "parameters"}
+            path.write_text(walking_ssd(fmu_dir=str(ROOT / "fmus"), stop=stop, step=step, name=f"{scen}_{ctl}",
+                                        **controller_kwargs(ctl, kw.get("parameters")), **other))
             name = f"{scen}_{ctl}"
             specs[name] = load_system(str(path))
             cases += build_cases(specs[name], [{}], {}, {"stop": stop, "step": step}, metrics, 2.0, series=True,
@@ -95,7 +120,7 @@ def run(out: str = "results/study", stop: float = 10.0, step: float = 1e-3, log=
         rows.append(row)
         log(f"  {scen:<9} {ctl:<5} {t['status']}" + ("" if t["status"] == "ok" else f": {t['message']}"))
     _write_tables(rows, out_dir)
-    _plots(runs, out_dir)
+    _plots(runs, out_dir, controllers)
     return rows
 
 
@@ -106,11 +131,11 @@ def _write_tables(rows, out_dir: Path) -> None:
              "|---|---|" + "---|" * len(HEADERS)]
     for r in rows:
         cells = [f"{r[c]:.4g}" if c in r else "failed" for c in COLUMNS]
-        lines.append(f"| {r['scenario']} | {r['controller'].upper()} | " + " | ".join(cells) + " |")
+        lines.append(f"| {r['scenario']} | {NAMES[r['controller']]} | " + " | ".join(cells) + " |")
     (out_dir / "study.md").write_text("\n".join(lines) + "\n")
 
 
-def _plots(runs, out_dir: Path) -> None:
+def _plots(runs, out_dir: Path, controllers=CONTROLLERS) -> None:
     """Per scenario: angle, model-following error, SEA torque and control effort of both
     controllers; the disturbance's start marked; legends outside the curves."""
     import matplotlib
@@ -118,7 +143,7 @@ def _plots(runs, out_dir: Path) -> None:
     import matplotlib.pyplot as plt
     from .analysis import label, qlabel
     for scen in SCENARIOS:
-        if not all((scen, c) in runs for c in CONTROLLERS):
+        if not all((scen, c) in runs for c in controllers):
             continue
         fig, axes = plt.subplots(4, 1, figsize=(10, 9), sharex=True)
         a1, a2, a3, a4 = axes
@@ -126,12 +151,12 @@ def _plots(runs, out_dir: Path) -> None:
         t = ref["time"].to_numpy()
         a1.plot(t, ref["reference.r"], "k--", lw=1, label="desired $r$")
         a1.plot(t, ref["controller.xm1"], color="0.5", lw=1, label="reference model $x_{m1}$")
-        for ctl, color in zip(CONTROLLERS, ("C0", "C3")):
-            df = runs[(scen, ctl)]
-            a1.plot(t, df["plant.phi"], color=color, lw=1.2, label=f"$x_1$ {ctl.upper()}")
-            a2.plot(t, df["plant.phi"] - df["controller.xm1"], color=color, lw=1, label=ctl.upper())
-            a3.plot(t, df["plant.tau_sea"], color=color, lw=1, label=ctl.upper())
-            a4.plot(t, df["controller.U_eq"], color=color, lw=1, label=ctl.upper())
+        for ctl in controllers:
+            df, color, name = runs[(scen, ctl)], COLORS[ctl], NAMES[ctl]
+            a1.plot(t, df["plant.phi"], color=color, lw=1.2, label=f"$x_1$ {name}")
+            a2.plot(t, df["plant.phi"] - df["controller.xm1"], color=color, lw=1, label=name)
+            a3.plot(t, df["plant.tau_sea"], color=color, lw=1, label=name)
+            a4.plot(t, df["controller.U_eq"], color=color, lw=1, label=name)
         dist = SCENARIOS[scen].get("disturbance") or {}
         what = ""
         if dist.get("step_height"):
@@ -145,7 +170,8 @@ def _plots(runs, out_dir: Path) -> None:
         elif SCENARIOS[scen].get("parameters"):
             what = "plant: " + ", ".join(f"{k} = {v:g}" for k, v in SCENARIOS[scen]["parameters"]["plant"].items())
         a1.set(ylabel=label("plant.phi", "hip angle"),
-               title=f"scenario {scen}: MRAC back-stepping vs cascade PID" + (f"\n{what}" if what else ""))
+               title=f"scenario {scen}: " + " vs ".join(NAMES[c] for c in controllers)
+               + " (BS: back-stepping, ideal gains, no adaptation)" * ("bs" in controllers) + (f"\n{what}" if what else ""))
         a2.set(ylabel=label("controller.e1", "error $x_1 - x_{m1}$"))
         a2.set_ylim(-0.1, 0.1)
         a3.set(ylabel=qlabel("plant.tau_sea"))
@@ -160,7 +186,7 @@ def _plots(runs, out_dir: Path) -> None:
 
 
 def main(out: str = "results/study", stop: float = 10.0, workers=None, scheduler=None) -> int:
-    rows = run(out, stop, workers=workers, scheduler=scheduler)
+    rows = run(out, stop, workers=workers, scheduler=scheduler, controllers=COMPARISON)
     print((Path(out) / "study.md").read_text())
     print(f"wrote {os.path.join(out, 'study.csv')}, {os.path.join(out, 'study.md')} and "
           f"{', '.join(s + '.png' for s in SCENARIOS)}")
