@@ -225,3 +225,45 @@ def test_the_table_on_a_hand_made_study():
     assert rows["19"]["verdict"] == "differs (17.5 % exceed)"
     assert rows["20"]["verdict"] == "refuted (bursts from t = 18.9 s)"
     assert ct.id_of(list(rows.values()), "10 ms") == "18"
+
+
+# ---------------------------------------------------------------- the torque explained (issue 18 §2)
+
+def test_steady_reference_model_against_an_integration_of_eq34():
+    # independent: RK4 of X_m' = A_m X_m + B_m r for 12 s (transient e^-2t: 4e-11), then the last second
+    from legsea_core.params import ReferenceParams
+    from legsea_core.reference import fourier
+    from legsea_tools import torque_explained as te
+    ref = ReferenceParams(period=1.0)
+    Am, Bm = ((0.0, 1.0), (-6.0, -4.0)), (0.0, 6.0)
+
+    def f(t, x):
+        r = fourier(ref, t)[0]
+        return np.array([Am[0][0] * x[0] + Am[0][1] * x[1] + Bm[0] * r, Am[1][0] * x[0] + Am[1][1] * x[1] + Bm[1] * r])
+    h, x, t = 1e-3, np.zeros(2), 0.0
+    ts, xs = [], []
+    while t < 12.0 - 1e-9:
+        k1 = f(t, x); k2 = f(t + h / 2, x + h / 2 * k1); k3 = f(t + h / 2, x + h / 2 * k2); k4 = f(t + h, x + h * k3)  # noqa: E702
+        x, t = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4), t + h
+        if t >= 11.0:
+            ts.append(t)
+            xs.append(x.copy())
+    ts, xs = np.array(ts), np.array(xs)
+    xm, xmd, xmdd = te.steady_xm(ref, Am, Bm, ts)
+    np.testing.assert_allclose(xm, xs[:, 0], atol=1e-9)
+    np.testing.assert_allclose(xmd, xs[:, 1], atol=1e-8)
+    r = np.array([fourier(ref, float(tt))[0] for tt in ts])
+    np.testing.assert_allclose(xmdd, Am[1][0] * xs[:, 0] + Am[1][1] * xs[:, 1] + Bm[1] * r, atol=1e-7)
+
+
+def test_inverse_dynamics_terms_by_hand():
+    from legsea_core.params import PlantParams
+    from legsea_tools import torque_explained as te
+    c = PlantParams().derived()
+    t = np.linspace(0.0, 1.0, 101)
+    phi, phid, phidd = 0.3 * np.sin(2 * np.pi * t), 0.6 * np.pi * np.cos(2 * np.pi * t), -1.2 * np.pi ** 2 * np.sin(2 * np.pi * t)
+    terms = te.inverse_dynamics(c, phi, phid, phidd)
+    np.testing.assert_allclose(terms["inertia J phi''"], 2 * 0.0525 ** 2 * phidd, rtol=1e-12)
+    np.testing.assert_allclose(terms["damping D phi'"], 0.5 * phid, rtol=1e-12)
+    np.testing.assert_allclose(terms["gravity m g d3 sin phi"], 2 * 9.81 * 0.0525 * np.sin(phi), rtol=1e-12)
+    np.testing.assert_allclose(terms["total"], sum(terms[k] for k in terms if k != "total"), rtol=1e-12)

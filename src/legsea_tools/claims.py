@@ -476,10 +476,9 @@ def search_lines(R) -> List[str]:
         out += ["", "Reading: with everything else as stated, the peak grows steeply with the initial "
                 "model-following error x1(0) − xm1(0) = x1(0) (xm(0) = 0): " + ", ".join(
                     f"{r['plant.phi0']:g} rad → {r['peak_abs_tau_sea']:.2f} N·m" for _, r in phi.iterrows())
-                + ", while the steady-state torque stays put. The paper's picture (≈ 9 N·m at the start, "
-                "±1.5 N·m later, small error) is what this loop gives for an initial error of about 1.1–1.2 rad, "
-                "or for a gait about 3× larger, not for the stated x1(0) = 0.2 rad; the initial adaptive gains and "
-                "the gait period move the peak little."]
+                + " (4 s runs), while the steady-state torque stays put: a start peak near 9 N·m needs an initial "
+                "error far above the stated x1(0) = 0.2 rad. (A gait 3× larger also gives it over 4 s, but over "
+                "10 s that loop bursts: issue 18 §2; it is not an explanation.)"]
     nom = R["nominal"].table.iloc[0]
     out += ["", "Other signals that a figure of 'torque' might show, nominal run: peak \\|F_SEA\\| "
             f"{nom['max_abs:plant.F_sea']:.2f} N, peak \\|U_eq\\| {nom['max_abs:controller.U_eq']:.2f} m/s². "
