@@ -34,8 +34,8 @@ typedef struct {
     double gx11, gx12, gx21, gx22, gr, gt11, gt12, gt21, gt22, k1, k2;
     double a11, a12, a21, a22, b1, b2, PB0, PB1, Lam, dtau, hmin, ascale;
     int eq30, mode;                              /* mode: 0 model, 1 difference, 2 filtered */
-    int robust, leaks, project, track;
-    double sigma, nu, g0, lo[5], hi[5], theta0[5];
+    int robust, leaks, project, smooth, track;
+    double sigma, nu, g0, lo[5], hi[5], theta0[5], sigma_s, M0, eps;
     double ta0, ta1, tb;                         /* tracking: a0, a1, b */
     double s[N_STATE];
 } model_t;
@@ -137,35 +137,42 @@ static const char *model_configure(const double *v, char str[][STRLEN], model_t 
     m->hmin = v[VR_derivative_min_step];
     m->ascale = v[VR_adaptation_scale];
     /* robust adaptation (legsea_core.adaptation.from_params) */
-    static const int mods[] = {VR_sigma_mod, VR_e_mod, VR_dead_zone, VR_derivative_min_step, VR_adaptation_scale};
-    for (int i = 0; i < 5; i++)
+    static const int mods[] = {VR_sigma_mod, VR_e_mod, VR_dead_zone, VR_derivative_min_step, VR_adaptation_scale,
+                               VR_sigma_switch};
+    for (int i = 0; i < 6; i++)
         if (v[mods[i]] < 0) { snprintf(err, n, "`%s` must be non-negative, got %.17g", names[mods[i]], v[mods[i]]); return err; }
-    if (strcmp(pj, "off") && strcmp(pj, "box")) { snprintf(err, n, "`projection` must be one of ('off', 'box'), got '%s'", pj); return err; }
+    if (strcmp(pj, "off") && strcmp(pj, "box") && strcmp(pj, "smooth")) { snprintf(err, n, "`projection` must be one of ('off', 'box', 'smooth'), got '%s'", pj); return err; }
+    static const int pos2[] = {VR_sigma_switch_M0, VR_proj_epsilon};
+    for (int i = 0; i < 2; i++)
+        if (!(v[pos2[i]] > 0)) { snprintf(err, n, "`%s` must be positive, got %.17g", names[pos2[i]], v[pos2[i]]); return err; }
+    static const int priors[] = {VR_prior_Kx1, VR_prior_Kx2, VR_prior_Kr, VR_prior_Theta1, VR_prior_Theta2};
     static const int los[] = {VR_proj_Kx1_min, VR_proj_Kx2_min, VR_proj_Kr_min, VR_proj_Theta1_min, VR_proj_Theta2_min};
     static const int his[] = {VR_proj_Kx1_max, VR_proj_Kx2_max, VR_proj_Kr_max, VR_proj_Theta1_max, VR_proj_Theta2_max};
     static const char *gains[] = {"Kx1", "Kx2", "Kr", "Theta1", "Theta2"};
     const double th0[5] = {v[VR_Kx0_1], v[VR_Kx0_2], v[VR_Kr0], v[VR_Theta0_1], v[VR_Theta0_2]};
     for (int i = 0; i < 5; i++) {
-        m->lo[i] = v[los[i]]; m->hi[i] = v[his[i]]; m->theta0[i] = th0[i];
+        m->lo[i] = v[los[i]]; m->hi[i] = v[his[i]]; m->theta0[i] = isnan(v[priors[i]]) ? th0[i] : v[priors[i]];
         if (!(m->lo[i] < m->hi[i])) {
             snprintf(err, n, "`proj_%s_min` must be less than `proj_%s_max`, got %.17g >= %.17g", gains[i], gains[i], m->lo[i], m->hi[i]);
             return err;
         }
     }
-    m->project = !strcmp(pj, "box");
+    m->project = strcmp(pj, "off") != 0;
+    m->smooth = !strcmp(pj, "smooth");
     if (m->project) {
         if (m->gx12 != 0.0 || m->gx21 != 0.0 || m->gt12 != 0.0 || m->gt21 != 0.0) {
-            snprintf(err, n, "projection='box' needs a diagonal `gamma_x` and `gamma_theta` (the box is the Gamma-metric projection only then)");
+            snprintf(err, n, "projection='%s' needs a diagonal `gamma_x` and `gamma_theta` (the box is the Gamma-metric projection only then)", pj);
             return err;
         }
         for (int i = 0; i < 5; i++)
             if (!(m->lo[i] <= th0[i] && th0[i] <= m->hi[i])) {
-                snprintf(err, n, "projection='box': the initial %s = %.17g must lie in [proj_%s_min, proj_%s_max]", gains[i], th0[i], gains[i], gains[i]);
+                snprintf(err, n, "projection='%s': the initial %s = %.17g must lie in [proj_%s_min, proj_%s_max]", pj, gains[i], th0[i], gains[i], gains[i]);
                 return err;
             }
     }
+    m->sigma_s = v[VR_sigma_switch]; m->M0 = v[VR_sigma_switch_M0]; m->eps = v[VR_proj_epsilon];
     m->sigma = v[VR_sigma_mod]; m->nu = v[VR_e_mod]; m->g0 = v[VR_dead_zone];
-    m->leaks = m->sigma > 0.0 || m->nu > 0.0;
+    m->leaks = m->sigma > 0.0 || m->nu > 0.0 || m->sigma_s > 0.0;
     m->robust = m->leaks || m->g0 > 0.0 || m->project;
     /* tracking mode (legsea_core.prefilter.coefficients) */
     if (strcmp(tr, "off") && strcmp(tr, "prefilter")) { snprintf(err, n, "`tracking` must be one of ('off', 'prefilter'), got '%s'", tr); return err; }
@@ -190,6 +197,18 @@ static void model_initial_state(model_t *m, const double *v, double t0) {
 static void gamma_times(const model_t *m, const double *x, double *out) {
     out[0] = m->gx11 * x[0] + m->gx12 * x[1]; out[1] = m->gx21 * x[0] + m->gx22 * x[1]; out[2] = m->gr * x[2];
     out[3] = m->gt11 * x[3] + m->gt12 * x[4]; out[4] = m->gt21 * x[3] + m->gt22 * x[4];
+}
+
+/* legsea_core.adaptation._projected_rate: theta'_i after the smooth or box projection of the law y */
+static double projected_rate(const model_t *m, const double *theta, int i, double y) {
+    if (m->smooth) {
+        double c = 0.5 * (m->lo[i] + m->hi[i]), hw = 0.5 * (m->hi[i] - m->lo[i]);
+        double f = ((1.0 + m->eps) * (theta[i] - c) * (theta[i] - c) - hw * hw) / (m->eps * hw * hw);
+        double fp = 2.0 * (1.0 + m->eps) * (theta[i] - c) / (m->eps * hw * hw);
+        return (f > 0.0 && y * fp > 0.0) ? y * (1.0 - f) : y;
+    }
+    if ((theta[i] >= m->hi[i] && y > 0.0) || (theta[i] <= m->lo[i] && y < 0.0)) return 0.0;
+    return y;
 }
 
 /* legsea_core.controller.evaluate: y = the 12 outputs, ds = derivatives of xm1..Theta2, *x2dot_out */
@@ -246,17 +265,39 @@ static void mrac_evaluate(const model_t *m, const double *s, const double *u, do
     if (m->robust) {     /* legsea_core.adaptation.modify */
         const double theta[5] = {kx1, kx2, kr, t1, t2};
         if (m->leaks) {
-            double w = m->sigma + m->nu * fabs(sa);
+            double dev[5], tmp[5], leak[5], nn = 0.0;
+            for (int i = 0; i < 5; i++) { dev[i] = theta[i] - m->theta0[i]; nn += dev[i] * dev[i]; }
+            nn = sqrt(nn);
+            double ws = 0.0;     /* legsea_core.adaptation.switching_sigma */
+            if (m->sigma_s > 0.0) ws = nn <= m->M0 ? 0.0 : nn <= 2.0 * m->M0 ? m->sigma_s * (nn / m->M0 - 1.0) : m->sigma_s;
+            double w = m->sigma + m->nu * fabs(sa) + ws;
             double w_d = m->nu * sa_d * (sa > 0.0 ? 1.0 : sa < 0.0 ? -1.0 : 0.0);
-            double dev[5], tmp[5], leak[5];
-            for (int i = 0; i < 5; i++) { dev[i] = theta[i] - m->theta0[i]; tmp[i] = w * dev[i]; }
+            for (int i = 0; i < 5; i++) tmp[i] = w * dev[i];
             gamma_times(m, tmp, leak);
             for (int i = 0; i < 5; i++) d[i] = d[i] - leak[i];
-            for (int i = 0; i < 5; i++) tmp[i] = w_d * dev[i] + w * d[i];
+            double th_d[5];      /* dev' = theta', the rate after the projection (adaptation._projected_rate) */
+            for (int i = 0; i < 5; i++) th_d[i] = m->project ? projected_rate(m, theta, i, d[i]) : d[i];
+            if (m->sigma_s > 0.0 && m->M0 < nn && nn <= 2.0 * m->M0) {
+                double acc = 0.0;
+                for (int i = 0; i < 5; i++) acc += dev[i] * th_d[i];
+                w_d += m->sigma_s / m->M0 * acc / nn;
+            }
+            for (int i = 0; i < 5; i++) tmp[i] = w_d * dev[i] + w * th_d[i];
             gamma_times(m, tmp, leak);
             for (int i = 0; i < 5; i++) dd[i] = dd[i] - leak[i];
         }
-        if (m->project)
+        if (m->smooth)       /* legsea_core.adaptation.smooth_projection */
+            for (int i = 0; i < 5; i++) {
+                double c = 0.5 * (m->lo[i] + m->hi[i]), hw = 0.5 * (m->hi[i] - m->lo[i]);
+                double f = ((1.0 + m->eps) * (theta[i] - c) * (theta[i] - c) - hw * hw) / (m->eps * hw * hw);
+                double fp = 2.0 * (1.0 + m->eps) * (theta[i] - c) / (m->eps * hw * hw);
+                if (f > 0.0 && d[i] * fp > 0.0) {
+                    double y = d[i];
+                    d[i] = y * (1.0 - f);
+                    dd[i] = dd[i] * (1.0 - f) - y * fp * d[i];
+                }
+            }
+        else if (m->project)
             for (int i = 0; i < 5; i++)
                 if ((theta[i] >= m->hi[i] && d[i] > 0.0) || (theta[i] <= m->lo[i] && d[i] < 0.0)) { d[i] = 0.0; dd[i] = 0.0; }
     }

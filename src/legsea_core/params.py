@@ -272,6 +272,24 @@ class ControllerParams(_Validated):
     adaptation_scale: float = field(default=1.0, metadata=_meta(
         "1", "factor on every adaptive law (Eq. 45 and its robust modifications): 1 = the paper's MRAC, "
         "0 = non-adaptive back-stepping with the gains fixed at Kx0, Kr0, Theta0"))
+    # issue 18 §4: robust laws that keep their precision (legsea_core.adaptation)
+    sigma_switch: float = field(default=0.0, metadata=_meta(
+        "1/s", "switching-sigma leakage sigma0 (Ioannou & Sun 8.5.2): none while |theta - prior| <= "
+        "sigma_switch_M0, sigma0 beyond 2 M0, linear between; 0 = off"))
+    sigma_switch_M0: float = field(default=1.0, metadata=_meta(
+        "1", "switching-sigma: radius M0 of the ball around the prior (Euclidean, over the five gains)"))
+    prior_Kx1: Optional[float] = field(default=None, metadata=_meta(
+        "1", "leakage target (prior) of Kx1", derived="the initial Kx1"))
+    prior_Kx2: Optional[float] = field(default=None, metadata=_meta(
+        "1", "leakage target (prior) of Kx2", derived="the initial Kx2"))
+    prior_Kr: Optional[float] = field(default=None, metadata=_meta(
+        "1", "leakage target (prior) of Kr", derived="the initial Kr"))
+    prior_Theta1: Optional[float] = field(default=None, metadata=_meta(
+        "1", "leakage target (prior) of Theta1", derived="the initial Theta1"))
+    prior_Theta2: Optional[float] = field(default=None, metadata=_meta(
+        "1", "leakage target (prior) of Theta2", derived="the initial Theta2"))
+    proj_epsilon: float = field(default=0.1, metadata=_meta(
+        "1", "smooth projection (projection='smooth'): boundary-layer tolerance epsilon (Lavretsky & Wise)"))
 
     def __post_init__(self):
         for name in ("gamma_x", "gamma_theta", "Am", "Q"):
@@ -302,7 +320,7 @@ class ControllerParams(_Validated):
             object.__setattr__(self, "P", _check_matrix("P", self.P))
             _check_spd("P", self.P)
         # robust adaptation and tracking mode (fields added for issue 10)
-        for name in ("sigma_mod", "e_mod", "dead_zone", "derivative_min_step", "adaptation_scale"):
+        for name in ("sigma_mod", "e_mod", "dead_zone", "derivative_min_step", "adaptation_scale", "sigma_switch"):
             object.__setattr__(self, name, _check_number(name, getattr(self, name), nonnegative=True))
         from .adaptation import GAINS, PROJECTIONS
         from .prefilter import TRACKING_MODES, coefficients
@@ -315,16 +333,21 @@ class ControllerParams(_Validated):
             object.__setattr__(self, f"proj_{g}_max", hi)
             if not lo < hi:
                 raise ParameterError(f"`proj_{g}_min` must be less than `proj_{g}_max`, got {lo!r} >= {hi!r}")
-        if self.projection == "box":
+        for name in ("sigma_switch_M0", "proj_epsilon"):
+            object.__setattr__(self, name, _check_number(name, getattr(self, name), positive=True))
+        for g in GAINS:
+            if getattr(self, f"prior_{g}") is not None:
+                object.__setattr__(self, f"prior_{g}", _check_number(f"prior_{g}", getattr(self, f"prior_{g}")))
+        if self.projection != "off":
             for name in ("gamma_x", "gamma_theta"):
                 m = getattr(self, name)
                 if m[0][1] != 0.0 or m[1][0] != 0.0:
-                    raise ParameterError(f"projection='box' needs a diagonal `{name}` (the box is the "
+                    raise ParameterError(f"projection={self.projection!r} needs a diagonal `{name}` (the box is the "
                                          f"Gamma-metric projection only then), got {m!r}")
             g0 = (self.Kx0[0], self.Kx0[1], self.Kr0, self.Theta0[0], self.Theta0[1])
             for g, v in zip(GAINS, g0):
                 if not getattr(self, f"proj_{g}_min") <= v <= getattr(self, f"proj_{g}_max"):
-                    raise ParameterError(f"projection='box': the initial {g} = {v!r} must lie in "
+                    raise ParameterError(f"projection={self.projection!r}: the initial {g} = {v!r} must lie in "
                                          f"[proj_{g}_min, proj_{g}_max]")
         if self.tracking not in TRACKING_MODES:
             raise ParameterError(f"`tracking` must be one of {TRACKING_MODES}, got {self.tracking!r}")
