@@ -51,6 +51,17 @@ def fmu_parameters(kw: Dict[str, object]) -> Dict[str, object]:
     return out
 
 
+def _ideal_prior() -> Dict[str, float]:
+    """prior_<gain> = theta* of the nominal model (legsea_core.controller.ideal_gains)."""
+    from legsea_core.controller import ideal_gains
+    from legsea_core.params import ControllerParams
+    p = ControllerParams()
+    return dict(zip(("prior_Kx1", "prior_Kx2", "prior_Kr", "prior_Theta1", "prior_Theta2"),
+                    ideal_gains(p.nominal.derived(), p.Am, p.Bm)))
+
+
+PRIOR_IDEAL = _ideal_prior()
+
 # law name -> ControllerParams fields ("pid": the cascade PID of legsea_core.pid)
 LAWS = {
     "paper (Eq. 45)": {},
@@ -58,6 +69,10 @@ LAWS = {
     "e-mod 1.0": {"e_mod": 1.0},
     "dead zone 1e-3": {"dead_zone": 1e-3},
     "projection Kx2<=0.35": {"projection": "box", "proj_Kx2_max": 0.35},
+    # issue 18 §4: laws that leak or project around the ideal gains theta* instead of biasing toward 0
+    "sigma-mod 1e-3 to theta*": dict(sigma_mod=1e-3, **PRIOR_IDEAL),
+    "switching-sigma 0.1 M0 0.3 to theta*": dict(sigma_switch=0.1, sigma_switch_M0=0.3, **PRIOR_IDEAL),
+    "smooth projection 0 <= Kx2 <= 0.6": {"projection": "smooth", "proj_Kx2_min": 0.0, "proj_Kx2_max": 0.6},
     "tracking (sigma-mod, prefilter)": TRACKING,
     "PID": "pid",
 }
@@ -116,7 +131,8 @@ def table(rows: Sequence[Dict[str, object]]) -> str:
     cols = [("law", "law"), ("plant", "plant"), ("algorithm", "algorithm"), ("burst", "burst"),
             ("burst_time_s", "first burst [s]"), ("burst_cycles", "burst cycles"),
             ("cycle_peak_tau_sea_max_ratio", "max cycle peak tau / first"),
-            ("max_abs_e1_after", "max abs(x1-xm1) [rad]"), ("max_abs_x1_minus_r_after", "max abs(x1-r) [rad]"),
+            ("max_abs_e1_after", "max abs(x1-xm1) [rad]"), ("cycle_max_e1_last", "last-cycle max abs(x1-xm1) [rad]"),
+            ("max_abs_x1_minus_r_after", "max abs(x1-r) [rad]"),
             ("drift_Kx1_per_s", "Kx1 drift [1/s]"), ("drift_Kr_per_s", "Kr drift [1/s]"),
             ("max_abs_Kx1", "max abs Kx1"), ("max_abs_Kx2", "max abs Kx2")]
     out = ["| " + " | ".join(h for _, h in cols) + " |", "|" + "---|" * len(cols)]
@@ -144,12 +160,12 @@ def fingerprint(law: str, plant: str) -> str:
     return h.hexdigest()
 
 
-def cases(laws: Sequence[str], stop: float):
+def cases(laws: Sequence[str], stop: float, plants: Sequence[str] = tuple(PLANTS), schemes: Sequence[str] = SCHEMES):
     """One sweep case per (plant, algorithm, law), in the table's order."""
     from .sweep import Case, case_key
     out = []
-    for plant in PLANTS:
-        for scheme in SCHEMES:
+    for plant in plants:
+        for scheme in schemes:
             for law in laws:
                 params = {"law": law, "plant": plant, "algorithm": scheme}
                 settings = {"stop": float(stop), "step": 1e-3, "algorithm": scheme}
@@ -176,7 +192,16 @@ def main(argv: Optional[List[str]] = None) -> int:
                     "its workers need the project installed (docs/studies.md)")
     ap.add_argument("--out", default=str(ROOT / "results" / "longwalk"), help="output folder")
     ap.add_argument("--laws", help="comma-separated subset of: " + ", ".join(LAWS))
+    ap.add_argument("--plants", help="comma-separated subset of: " + ", ".join(PLANTS))
+    ap.add_argument("--algorithms", help="comma-separated subset of: " + ", ".join(SCHEMES))
     a = ap.parse_args(argv)
+    plants = [x.strip() for x in a.plants.split(",")] if a.plants else list(PLANTS)
+    schemes = [x.strip() for x in a.algorithms.split(",")] if a.algorithms else list(SCHEMES)
+    for what, got, known in (("plant", plants, PLANTS), ("algorithm", schemes, SCHEMES)):
+        bad = [x for x in got if x not in known]
+        if bad:
+            print(f"cosim longwalk: error: unknown {what}(s) {bad!r}; known: {', '.join(known)}", file=sys.stderr)
+            return 2
     if not a.stop > 4.0:
         print(f"cosim longwalk: error: --stop must be more than 4 s (the transient and a cycle), got {a.stop!r}",
               file=sys.stderr)
@@ -196,7 +221,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     from .sweep import FunctionRunner, SweepError, run_sweep
-    todo = cases(laws, a.stop)
+    todo = cases(laws, a.stop, plants, schemes)
     t0 = time.perf_counter()
     try:
         res = run_sweep(todo, FunctionRunner(walk, "longwalk"), metrics=(), transient=2.0, out=out / "runs",
@@ -225,8 +250,8 @@ def main(argv: Optional[List[str]] = None) -> int:
           f"{time.perf_counter() - t0:.0f} s wall {where}.\n\n" + table(rows) + "\n")
     (out / "longwalk.md").write_text(md)
     print(f"wrote {out / 'longwalk.csv'} and {out / 'longwalk.md'}")
-    for plant in PLANTS:
-        for scheme in SCHEMES:
+    for plant in plants:
+        for scheme in schemes:
             cycles = {law: results[(law, plant, scheme)][1] for law in laws}
             name = f"cycles_{'nominal' if plant == 'nominal' else 'off'}_{scheme}.png"
             p = longwalk.plot_cycles(cycles, str(out / name), title=f"per gait cycle: plant {plant}, {scheme}")
