@@ -98,6 +98,7 @@ def test_trend_rule():
     assert V.trend(g, [0.1, 0.2, 0.3, 0.4], -1).verdict == "refuted (the opposite trend)"
     assert V.trend(g, [0.100, 0.102, 0.104, 0.105], -1).verdict == "not seen (changes by 5 %)"
     assert V.trend(g, [0.1, 0.4, 0.1, 0.4], -1).verdict == "not seen (no monotonic trend)"
+    assert V.trend(g, [0.2, 0.2, 0.2, 0.2], -1).verdict == "not seen (changes by 0 %)"   # the fixed initial error
 
 
 def test_trend_by_window_counts_the_windows():

@@ -187,11 +187,13 @@ def trend(gain: Sequence[float], metric: Sequence[float], sign: int, min_rho: fl
     m = np.asarray(metric, float)
     rho = spearman(gain, m)
     m = m[np.isfinite(m)]
-    if not math.isfinite(rho) or not m.size:
+    if not m.size:
         return Verdict("no data", rule)
     span = float((np.max(m) - np.min(m)) / max(np.median(np.abs(m)), 1e-300))
-    if span < min_span:
+    if span < min_span:                      # a constant metric included (its rank correlation is undefined)
         return Verdict(f"not seen (changes by {100 * span:.0f} %)", rule)
+    if not math.isfinite(rho):
+        return Verdict("no data", rule)
     if rho * sign > min_rho:
         return Verdict("holds", rule)
     if rho * sign < -min_rho:
