@@ -477,8 +477,8 @@ def search_lines(R) -> List[str]:
                 "model-following error x1(0) − xm1(0) = x1(0) (xm(0) = 0): " + ", ".join(
                     f"{r['plant.phi0']:g} rad → {r['peak_abs_tau_sea']:.2f} N·m" for _, r in phi.iterrows())
                 + " (4 s runs), while the steady-state torque stays put: a start peak near 9 N·m needs an initial "
-                "error far above the stated x1(0) = 0.2 rad. (A gait 3× larger also gives it over 4 s, but over "
-                "10 s that loop bursts: issue 18 §2; it is not an explanation.)"]
+                "error far above the stated x1(0) = 0.2 rad. A larger gait (reference.scale above) raises the "
+                "steady torque with the peak; docs/model.md, \"The torque, explained\", says where ±1.5 N·m comes from."]
     nom = R["nominal"].table.iloc[0]
     out += ["", "Other signals that a figure of 'torque' might show, nominal run: peak \\|F_SEA\\| "
             f"{nom['max_abs:plant.F_sea']:.2f} N, peak \\|U_eq\\| {nom['max_abs:controller.U_eq']:.2f} m/s². "
