@@ -61,6 +61,8 @@ def _ideal_prior() -> Dict[str, float]:
 
 
 PRIOR_IDEAL = _ideal_prior()
+IDEAL_GAINS = dict(Kx0=(PRIOR_IDEAL["prior_Kx1"], PRIOR_IDEAL["prior_Kx2"]), Kr0=PRIOR_IDEAL["prior_Kr"],
+                   Theta0=(PRIOR_IDEAL["prior_Theta1"], PRIOR_IDEAL["prior_Theta2"]))
 
 # law name -> ControllerParams fields ("pid": the cascade PID of legsea_core.pid)
 LAWS = {
@@ -73,6 +75,7 @@ LAWS = {
     "sigma-mod 1e-3 to theta*": dict(sigma_mod=1e-3, **PRIOR_IDEAL),
     "switching-sigma 0.1 M0 0.3 to theta*": dict(sigma_switch=0.1, sigma_switch_M0=0.3, **PRIOR_IDEAL),
     "smooth projection 0 <= Kx2 <= 0.6": {"projection": "smooth", "proj_Kx2_min": 0.0, "proj_Kx2_max": 0.6},
+    "back-stepping at theta* (no adaptation)": dict(adaptation_scale=0.0, **IDEAL_GAINS),
     "tracking (sigma-mod, prefilter)": TRACKING,
     "PID": "pid",
 }
