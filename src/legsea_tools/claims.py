@@ -1,6 +1,10 @@
 """The studies the paper could not do, and its Section 4 claims one by one (``make studies``).
 
     python -m legsea_tools.claims [--mc 500] [--workers N] [--scheduler ADDR] [--out results/studies]
+    python -m legsea_tools.claims --claims-only --mc 40 --workers 1    # docs/paper_claims.md alone
+
+The claims' rows and verdicts are computed by legsea_tools.claim_table with the rules of
+legsea_tools.verdicts (each row states its rule and thresholds).
 
 Every figure in the two documents it writes comes from runs made here, on the sweep
 engine (legsea_tools.sweep), resumed from ``--out``:
