@@ -190,4 +190,9 @@ def main(out: str = "results/study", stop: float = 10.0, workers=None, scheduler
     print((Path(out) / "study.md").read_text())
     print(f"wrote {os.path.join(out, 'study.csv')}, {os.path.join(out, 'study.md')} and "
           f"{', '.join(s + '.png' for s in SCENARIOS)}")
-    return 0 if all(r["status"] == "ok" for r in rows) else 1
+    # a failed BS run is a finding (the fixed gains do not survive a mismatched plant), not a failed study
+    for r in rows:
+        if r["status"] != "ok" and r["controller"] == "bs":
+            print(f"note: {NAMES['bs']} (back-stepping, ideal gains, no adaptation) failed in scenario "
+                  f"{r['scenario']}: {r.get('message', '')}")
+    return 0 if all(r["status"] == "ok" for r in rows if r["controller"] != "bs") else 1
