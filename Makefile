@@ -46,6 +46,12 @@ study: $(STAMP)
 longwalk: $(STAMP)
 	$(BIN)/python -m legsea_tools.longwalk_study
 
+# the bursting map (docs/robust.md): step x phi'' mode x algorithm x adaptation, 600 s each, one worker;
+# 48 walks, expensive: a subset with e.g. `python -m legsea_tools.burst_map --steps 1`; results/burst_map
+.PHONY: burstmap
+burstmap: $(STAMP)
+	nice $(BIN)/python -m legsea_tools.burst_map --jobs 1
+
 # Monte Carlo over the plant, the gain scans and the paper's claims on the sweep engine (Dask):
 # rewrites docs/studies.md (generated part), docs/paper_claims.md and docs/img/studies_*.png;
 # ~1100 ten-second runs, minutes on 2 cores; resumed from results/studies

@@ -143,3 +143,19 @@ def test_c_controller_implements_the_new_laws_as_the_python_core(built_fmus, tmp
             out, err = (ctypes.c_double * 20)(), ctypes.create_string_buffer(512)
             assert lib.legsea_mrac_evaluate(arr(vars_), modes, arr(s), arr(u), 1e-3, out, err, 512) == 0, err.value
             assert all(abs(a - b) <= 1e-11 * max(1.0, abs(b)) for a, b in zip(out, want)), (kw, list(out), want)
+
+
+def test_burst_map_runs_its_cells_and_refuses_bad_input(tmp_path, capsys):
+    import pandas as pd
+    from legsea_tools import burst_map
+    out = tmp_path / "bm"
+    assert burst_map.main(["--stop", "5", "--steps", "1,10", "--modes", "difference", "--algorithms", "gauss-seidel",
+                           "--out", str(out)]) == 0
+    rows = pd.read_csv(out / "burst_map.csv")
+    assert len(rows) == 4 and list(rows["adaptation"]) == ["on", "off", "on", "off"]
+    ok = rows[rows["step_ms"] == 1.0]
+    assert set(ok["status"]) == {"ok"} and set(ok["burst"]) == {0.0}
+    assert set(rows[rows["step_ms"] == 10.0]["status"]) == {"failed"}      # 10 ms diverges (claim 18)
+    assert "| 1 | difference | gauss-seidel | on | no |" in (out / "burst_map.md").read_text()
+    assert burst_map.main(["--modes", "spline", "--out", str(out)]) == 2
+    assert "unknown mode ['spline']" in capsys.readouterr().err
