@@ -68,6 +68,19 @@ def constants(p: ControllerParams) -> ControllerConstants:
                                track=prefilter.coefficients(p.Am, p.Bm) if p.tracking != "off" else None)
 
 
+def ideal_gains(nominal: PlantConstants, Am: Matrix2, Bm: Tuple[float, float]) -> Tuple[float, ...]:
+    """theta* = (Kx1*, Kx2*, Kr*, Theta1*, Theta2*): the gains with which the torque v_x of Eq. (35)
+    makes the nominal link, Eq. (28) with tau_SEA = v_x and tau_D = 0, J x2' = -D x2 - m g d3 sin x1 + v_x,
+    equal to the reference model's second row, Eq. (34), x2' = a21 x1 + a22 x2 + b2 r (matching
+    conditions, Ioannou & Sun 1996 Sec. 6.3): Kx1 = J a21, Kx2 = D + J a22, Kr = J b2, Theta1 = m g d3,
+    Theta2 = 0. Needs Am's first row (0, 1) and b1 = 0 (x1' = x2, as the plant's)."""
+    (a11, a12), (a21, a22) = Am
+    if (a11, a12, Bm[0]) != (0.0, 1.0, 0.0):
+        raise ValueError("ideal gains need A_m = [[0, 1], [a21, a22]] and B_m = [0, b2]")
+    J = nominal.J
+    return (J * a21, nominal.D + J * a22, J * Bm[1], nominal.m * nominal.g * nominal.d3, 0.0)
+
+
 def initial_state(p: ControllerParams) -> List[float]:
     return [p.xm0[0], p.xm0[1], p.Kx0[0], p.Kx0[1], p.Kr0, p.Theta0[0], p.Theta0[1],
             0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
@@ -100,16 +113,24 @@ class _Eval(NamedTuple):
 def evaluate(cc: ControllerConstants, s: Sequence[float], u: Sequence[float], h: float) -> _Eval:
     """Outputs and state derivatives at the current sample.
 
-    ``h`` is the sample interval for the difference estimate of phi''
-    (ignored in ``model`` mode and while no previous sample exists).
+    ``h`` is the sample interval for the difference estimate of phi'' before
+    the first step; after it the interval is the last step (state ``dt``), the
+    time between the two samples differenced. An interval below
+    ``derivative_min_step`` holds the last estimate (issue 19). Ignored in
+    ``model`` mode and while no previous sample exists.
     Written out scalar by scalar: this is the hot path of the co-simulation.
     """
     p = cc.params
     c = cc.nominal
     r, rd, rdd, x1, x2, z1, z2 = u[0], u[1], u[2], u[3], u[4], u[5], u[6]
+    # the backward differences span the last step (state dt), not the step about to be taken;
+    # ``h`` only before the first step (docs/model.md, "Tiny steps", issue 19)
+    if s[DT] > 0.0:
+        h = s[DT]
+    hold = h < p.derivative_min_step   # a remnant step: hold the last estimate, never divide by it
     # ---- tracking-mode hook (legsea_core.prefilter): from here on r is the command r_c ----
     if cc.track is not None:
-        r4 = (u[R_DDDOT] - s[MEM_R3]) / h if (s[MEM_VALID] > 0.5 and h > 0.0) else 0.0
+        r4 = (u[R_DDDOT] - s[MEM_R3]) / h if (s[MEM_VALID] > 0.5 and h > 0.0 and not hold) else 0.0
         r, rd, rdd = prefilter.command(cc.track, r, rd, rdd, u[R_DDDOT], r4)
     # ---- end of the tracking-mode hook ----
     xm1, xm2 = s[XM1], s[XM2]
@@ -122,7 +143,10 @@ def evaluate(cc: ControllerConstants, s: Sequence[float], u: Sequence[float], h:
     # phi'' from the nominal model, Eq. (28) with tau_D = 0, or from the measured x2
     x2dot = (-c.D * x2 - mgd * sx + z1) / c.J
     mode = p.derivative_mode
-    if mode != "model" and s[MEM_VALID] > 0.5 and h > 0.0:
+    if mode != "model" and s[MEM_VALID] > 0.5 and h > 0.0 and hold:
+        if s[DT] > 0.0:            # the estimate of the last step (equal to the filter state after latch)
+            x2dot = s[FILT_PENDING]
+    elif mode != "model" and s[MEM_VALID] > 0.5 and h > 0.0:
         raw = (x2 - s[MEM_X2]) / h
         if mode == "difference":
             x2dot = raw
@@ -172,6 +196,10 @@ def evaluate(cc: ControllerConstants, s: Sequence[float], u: Sequence[float], h:
             rb, (kx1, kx2, kr, t1, t2), (kx1_d, kx2_d, kr_d, t1_d, t2_d),
             (kx1_dd, kx2_dd, kr_dd, t1_dd, t2_dd), sa, sa_d)
     # ---- end of hook 2 ----
+    a = p.adaptation_scale   # 1: the laws as above; 0: non-adaptive back-stepping (fixed gains, issue 18 §5)
+    if a != 1.0:
+        kx1_d, kx2_d, kr_d, t1_d, t2_d = a * kx1_d, a * kx2_d, a * kr_d, a * t1_d, a * t2_d
+        kx1_dd, kx2_dd, kr_dd, t1_dd, t2_dd = a * kx1_dd, a * kx2_dd, a * kr_dd, a * t1_dd, a * t2_dd
 
     # MRAC law, Eq. (35): v_x = theta . psi, and its first two time derivatives
     p4d = cx * x2
