@@ -7,7 +7,6 @@ verdict is reached, with its thresholds) and ``verdict``.
 """
 from __future__ import annotations
 
-import cmath
 import math
 from dataclasses import dataclass
 from typing import Callable, Dict, List, Sequence
