@@ -62,6 +62,11 @@ def _env(work: Path, tmp: Path) -> dict:
     env["LEGSEA_COSIM_HOME"] = str(tmp / "home")
     env["PYTHONDONTWRITEBYTECODE"] = "1"     # a mutant of the same size and second must not hit a stale .pyc
     env.pop("COSIM_DEBUG", None)
+    # the shared data beside the real checkout (the copy has none beside it): tests that need
+    # the Reference FMUs or the third-party cases run instead of skipping
+    shared = ROOT.parent / "shared"
+    env.setdefault("COSIM_REFERENCE_FMUS", str(shared / "reference-fmus"))
+    env.setdefault("COSIM_THIRD_PARTY", str(shared / "third-party"))
     return env
 
 
