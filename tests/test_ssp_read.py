@@ -547,8 +547,8 @@ def test_ssv_files_are_schema_checked_and_a_missing_schema_is_one_warning(tmp_pa
             '</ssd:Elements></ssd:System>')
     with pytest.raises(ConfigError, match=r"SSP 1.0 schema: .*bad.ssv:1: .*'name' is required"):
         load_system(_write(tmp_path / "v.ssd", body, "1.0"))
-    import cosim.ssp
-    monkeypatch.setattr(cosim.ssp, "_ssp2_schema_path", lambda name="": None)
+    import cosim.ssp_xml                   # where the schemas are looked up (cosim.ssp re-exports the reader)
+    monkeypatch.setattr(cosim.ssp_xml, "_ssp2_schema_path", lambda name="": None)
     spec = load_system(_write(tmp_path / "w.ssd", '<ssd:System name="top"><ssd:Elements/></ssd:System>'))
     assert [w for w in spec.warnings if "not schema-checked" in w] == [
         f"{tmp_path / 'w.ssd'}: SSP 2.0 file not schema-checked (no SSP 2.0 schema installed: "
