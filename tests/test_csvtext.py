@@ -13,7 +13,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from cosim import csvtext, results
+from cosim import csvtext, results, results_csv
 from cosim.master import Columns
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -204,7 +204,7 @@ def _rows(n=4099):
 @pytest.mark.parametrize("chunk", [results.CHUNK, 5])
 def test_recorder_and_write_csv_files_are_identical_with_and_without_the_fast_path(tmp_path, monkeypatch,
                                                                                   chunk):
-    monkeypatch.setattr(results, "CHUNK", chunk)
+    monkeypatch.setattr(results_csv, "CHUNK", chunk)    # where the recorder and write_csv read it
     cols = ["time"] + [f"c.v{i}" for i in range(W - 1)]
     rows = _rows()
     want = (",".join(f'"{c}"' for c in cols) + "\n").encode() + reference(rows)

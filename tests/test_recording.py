@@ -31,7 +31,8 @@ def test_parquet_streams_row_groups_and_reads_back_bit_for_bit(native, tmp_path,
     import pyarrow.parquet as pq
     from cosim import results
     from cosim.compare import read_result
-    monkeypatch.setattr(results, "PARQUET_CHUNK", 64)
+    from cosim import results_parquet
+    monkeypatch.setattr(results_parquet, "PARQUET_CHUNK", 64)   # where the recorder reads it
     rec = results.recorder_for(str(tmp_path / "run.parquet"))
     assert isinstance(rec, results.ParquetRecorder)
     r = simulate(native, stop=0.5, recorder=rec)
@@ -82,12 +83,13 @@ def test_compare_finds_the_tube_indices_once_with_the_same_verdicts():
     ref = pd.DataFrame({"time": t, "a.x": np.sin(t), "a.y": np.cos(3 * t)})
     test = pd.DataFrame({"time": t, "a.x": np.sin(t) + 1e-4, "a.y": np.cos(3 * t) + 5e-3})
     calls = []
-    orig = compare._interp_index
-    compare._interp_index = lambda *a: calls.append(1) or orig(*a)
+    from cosim import compare_tube          # where envelope looks _interp_index up
+    orig = compare_tube._interp_index
+    compare_tube._interp_index = lambda *a: calls.append(1) or orig(*a)
     try:
         c = compare.compare_frames(test, ref)
     finally:
-        compare._interp_index = orig
+        compare_tube._interp_index = orig
     assert len(calls) == 2          # once per side for both signals, not per signal
     alone = [compare.compare_signal(n, t, test[n].to_numpy(), t, ref[n].to_numpy()) for n in ("a.x", "a.y")]
     assert [s.summary() for s in c.signals] == [s.summary() for s in alone]
