@@ -44,11 +44,11 @@ import weakref
 from typing import List, Optional
 
 from .errors import ConfigError
-from .ssp_flatten import _flatten, _Leaf, _resolve_connections, _type_fits  # noqa: F401 - _type_fits: tests
+from .ssp_flatten import _flatten, _Leaf, _resolve_connections
 from .ssp_parse import _file_units, _parse_system
 from .ssp_spec import ComponentSpec, ConnectionSpec, ConnectorSignal, SystemSpec, Value
 from .ssp_xml import (ANNOTATION_TYPE, CSV_TYPE, FMU_TYPE, IMPLEMENTATIONS, LEGACY_ANNOTATION_TYPES, NS,
-                      OSP_ANNOTATION_TYPE, OSP_NS, SSP_TYPES, _float_attr, _Loader)
+                      OSP_ANNOTATION_TYPE, OSP_NS, SSP_TYPES, _float_attr, _Loader, _type_fits)  # noqa: F401
 
 __all__ = ["load_system", "system_from_fmu", "SystemSpec", "ComponentSpec", "ConnectionSpec", "ConnectorSignal",
            "Value", "NS", "ANNOTATION_TYPE", "LEGACY_ANNOTATION_TYPES", "OSP_ANNOTATION_TYPE", "OSP_NS",

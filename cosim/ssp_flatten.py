@@ -15,7 +15,7 @@ from typing import Dict, List, Optional, Tuple
 from . import ssp_units as units
 from .ssp_spec import ComponentSpec, ConnectionSpec, ConnectorSignal, Value
 from .ssp_parse import _Node, _PV
-from .ssp_xml import _Loader, _type_class
+from .ssp_xml import _Loader, _type_fits
 
 
 @dataclass
@@ -71,19 +71,6 @@ def _typed(ld: _Loader, pv: _PV, leaf: _Leaf, var_name: str) -> Optional[Value]:
                            f"to Real values only, not to {pv.type}")
         return None
     return v
-
-
-def _type_fits(value_type: str, var_type: str) -> bool:
-    """Whether an SSV value of ``value_type`` may set an FMU variable of ``var_type``
-    (an Integer value may set a Real; an Enumeration literal or Integer an Enumeration)."""
-    var = _type_class(var_type)
-    if value_type == "Real":
-        return var == "Real"
-    if value_type == "Integer":
-        return var in ("Integer", "Real", "Enumeration")
-    if value_type == "Enumeration":
-        return var in ("Enumeration", "Integer")
-    return var == value_type
 
 
 def _behind_connector(ld: _Loader, start: tuple) -> List[Tuple[tuple, Tuple[float, float]]]:

@@ -1,6 +1,7 @@
 """The SSP files as XML: namespaces and the type names of SSP, the schemas (SSP 1.0 as
 shipped with fmpy, SSP 2.0 from pyssp-standard) and validation against them, what a file
-holds that the reader does not use (its one "ignored: ..." line), number attributes, and the
+holds that the reader does not use (its one "ignored: ..." line), number attributes, the
+type classes of SSP and FMI type names (which value may set which variable), and the
 loader (:class:`_Loader`): the state of one load (problems, warnings, the connections
 collected while flattening) and the opening of SSD, SSV and SSM files, on disk or inside an
 ``.ssp`` archive (:mod:`cosim.ssp_files`), parsed without network or entity expansion.
@@ -171,6 +172,19 @@ def _type_class(t: Optional[str]) -> Optional[str]:
     if t in _INT_TAGS:
         return "Integer"
     return t
+
+
+def _type_fits(value_type: str, var_type: str) -> bool:
+    """Whether an SSV value of ``value_type`` may set an FMU variable of ``var_type``
+    (an Integer value may set a Real; an Enumeration literal or Integer an Enumeration)."""
+    var = _type_class(var_type)
+    if value_type == "Real":
+        return var == "Real"
+    if value_type == "Integer":
+        return var in ("Integer", "Real", "Enumeration")
+    if value_type == "Enumeration":
+        return var in ("Enumeration", "Integer")
+    return var == value_type
 
 
 class _Loc:
