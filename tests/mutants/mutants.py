@@ -35,8 +35,9 @@ LYA = "src/legsea_core/lyapunov.py"
 COMPS = "src/legsea_core/components.py"
 ADA = "src/legsea_core/adaptation.py"
 PRE = "src/legsea_core/prefilter.py"
-CMP = "cosim/compare.py"
-CLI = "cosim/cli.py"
+CMP = "cosim/compare_tube.py"         # the tube, a signal's comparison
+CMPREAD = "cosim/compare_read.py"     # reading result files
+CLI = "cosim/cli_commands.py"         # cosim compare's options
 INST = "cosim/instance.py"            # the instance: the one exchange path, step, read
 ALG = "cosim/algorithms.py"           # the algorithms
 LOOP = "cosim/cosimulation.py"        # instantiate, initialize, the run loop
@@ -148,7 +149,7 @@ MUTANTS = [
     _m("params.validate.k2", PAR, '_check_number("k2", self.k2, positive=True)', '_check_number("k2", self.k2)', "core"),
     _m("ref.table.strictly_increasing", REF, "if i and not times[i] > times[i - 1]:", "if i and times[i] < times[i - 1]:", "core"),
     _m("ref.table.finite_values", REF, "if not (math.isfinite(times[i]) and math.isfinite(values[i])):", "if not math.isfinite(times[i]):", "core"),
-    _m("cmp.reader.first_column", CMP, 'if first_col.lower() != "time":', "if False:", "compare"),
+    _m("cmp.reader.first_column", CMPREAD, 'if first_col.lower() != "time":', "if False:", "compare"),
     # ------------------------------------------------------------------ slaves (legsea_fmi and the slave modules)
     # ------------------------------------------------------------------ robust laws and tracking mode (docs/robust.md)
     _m("ada.sigma.sign", ADA, "d = [d[i] - leak[i] for i in range(5)]", "d = [d[i] + leak[i] for i in range(5)]", "robust"),
@@ -201,12 +202,12 @@ MUTANTS = [
     _m("cmp.integrated.half", CMP, "np.sum(0.5 * (err[1:] + err[:-1])", "np.sum((err[1:] + err[:-1])", "compare"),
     _m("cmp.per_signal.first_wins", CMP, "            tol = t\n", "            tol = t\n            break\n", "compare"),
     _m("cmp.nominals.ignored", CMP, "max(tol.nominal, abs(nominals[name]))", "tol.nominal", "compare"),
-    _m("cmp.reader.separator", CMP, 'sep = ";" if head.count(";") > head.count(",") else ","', 'sep = ","', "compare"),
-    _m("cmp.reader.libcosim_stamp", CMP, r'r"_\d{8}_\d{6}_\d+$"', r'r"_\d{9}_\d{6}_\d+$"', "compare"),
-    _m("cmp.reader.libcosim_strings", CMP, "df = df[[c for c in df.columns if pd.api.types.is_numeric_dtype(df[c])]]", "pass", "compare"),
-    _m("cmp.reader.rename_ignored", CMP, "    df = df.rename(columns=dict(mapping))\n", "    df = df\n", "compare"),
-    _m("cmp.reader.folder_time_check", CMP, "rtol=0, atol=1e-9)", "rtol=0, atol=1e9)", "compare"),
-    _m("cmp.reader.time_decreasing", CMP, "if np.any(np.diff(t) < 0):", "if False:", "compare"),
+    _m("cmp.reader.separator", CMPREAD, 'sep = ";" if head.count(";") > head.count(",") else ","', 'sep = ","', "compare"),
+    _m("cmp.reader.libcosim_stamp", CMPREAD, r'r"_\d{8}_\d{6}_\d+$"', r'r"_\d{9}_\d{6}_\d+$"', "compare"),
+    _m("cmp.reader.libcosim_strings", CMPREAD, "df = df[[c for c in df.columns if pd.api.types.is_numeric_dtype(df[c])]]", "pass", "compare"),
+    _m("cmp.reader.rename_ignored", CMPREAD, "    df = df.rename(columns=dict(mapping))\n", "    df = df\n", "compare"),
+    _m("cmp.reader.folder_time_check", CMPREAD, "rtol=0, atol=1e-9)", "rtol=0, atol=1e9)", "compare"),
+    _m("cmp.reader.time_decreasing", CMPREAD, "if np.any(np.diff(t) < 0):", "if False:", "compare"),
     _m("cmp.cli.map_direction", CLI, "mapping[k.strip()] = v.strip()", "mapping[v.strip()] = k.strip()", "compare"),
     _m("cmp.cli.exit_fail", CLI, "return 0 if c.passed else 1", "return 0", "compare"),
     _m("cmp.cli.window_upper", CLI, "float(hi) if hi.strip() else None)", "None)", "compare"),
