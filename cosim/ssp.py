@@ -49,6 +49,14 @@ from .ssp_parse import _file_units, _parse_system
 from .ssp_spec import ComponentSpec, ConnectionSpec, ConnectorSignal, SystemSpec, Value
 from .ssp_xml import (ANNOTATION_TYPE, CSV_TYPE, FMU_TYPE, IMPLEMENTATIONS, LEGACY_ANNOTATION_TYPES, NS,
                       OSP_ANNOTATION_TYPE, OSP_NS, SSP_TYPES, _float_attr, _Loader, _type_fits)  # noqa: F401
+# the parts' private names too, importable from here as before the split (code that imported them)
+from .ssp_flatten import (_apply, _behind_connector, _collect_edges, _endpoint, _name, _settable,  # noqa: F401
+                          _system_connector, _typed, _unit_step)
+from .ssp_parse import (_check_connectors, _Conn, _connections, _connectors, _Node, _parse_bindings,  # noqa: F401
+                        _parse_component, _parse_mapping, _parse_parameter_set, _PV, _value)
+from .ssp_xml import (_INT_TAGS, _OTHER_TOOLS, _OUR_ANNOTATIONS, _PREFIX, _REAL_TAGS, _SCHEMAS,  # noqa: F401
+                      _TYPE_TAGS, _UNDERSTOOD, _ignored_elements, _ignored_elements_in, _ignored_line, _Loc, _q,
+                      _schema_for, _schema_problems, _ssp1_schema_path, _ssp2_schema_path, _type_class, _validate)
 
 __all__ = ["load_system", "system_from_fmu", "SystemSpec", "ComponentSpec", "ConnectionSpec", "ConnectorSignal",
            "Value", "NS", "ANNOTATION_TYPE", "LEGACY_ANNOTATION_TYPES", "OSP_ANNOTATION_TYPE", "OSP_NS",
