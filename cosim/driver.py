@@ -269,66 +269,38 @@ def simulate(spec: SystemSpec, *, start: Optional[float] = None, stop: Optional[
     integrator (default: the ME FMUs' DefaultExperiment, else 1e-6) and the one handed to every
     FMU's own solver (setupExperiment / enterInitializationMode; default: not defined).
     """
-    if tolerance is not None and (isinstance(tolerance, bool) or not isinstance(tolerance, (int, float))
-                                  or not math.isfinite(tolerance) or not 0 < tolerance < 1):
-        raise ConfigError([f"`tolerance` must be a relative tolerance in (0, 1), got {tolerance!r}"])
-    if step_timeout is not None and (isinstance(step_timeout, bool) or not isinstance(step_timeout, (int, float))
-                                     or not math.isfinite(step_timeout) or not step_timeout > 0):
-        raise ConfigError([f"`step_timeout` must be a positive number of seconds, got {step_timeout!r}"])
+    _check_numbers(tolerance, step_timeout)
     pacer = RealTime(realtime, overrun, overrun_tolerance) if realtime is not None else None
     start, stop, step, name, every, n_steps = _resolve_settings(
         spec, start, stop, step, algorithm, output_interval)
     alg = algorithm if isinstance(algorithm, Algorithm) else make(name, algorithm_options)
     cs = check_system(spec, overrides, allow_unconnected, algorithm=alg)
     order_names = stepping_order(cs, order or spec.order)
-    names = [c.name for c in spec.components]
     recorder = recorder if recorder is not None else MemoryRecorder()
-
     settings = dict(system=os.path.abspath(spec.path), start=start, stop=stop, step=step,
                     algorithm=name, output_interval=step * every, order=order_names,
                     overrides={k: v for k, v in (overrides or {}).items()},
                     allow_unconnected=allow_unconnected)
-    if alg.opts:
-        settings["algorithm_options"] = dict(alg.opts)
-    if isolate or step_timeout:
-        settings.update(isolate=True, step_timeout=step_timeout)
-    if tolerance is not None:
-        settings["tolerance"] = tolerance
-    if pacer is not None:
-        settings.update(realtime=pacer.factor, overrun=pacer.policy, overrun_tolerance=overrun_tolerance)
-    components = _component_records(spec, cs)
-
-    own = handle_signals is True
-    signals = Signals(on_abort) if own else (handle_signals or None)
+    _more_settings(settings, alg, isolate, step_timeout, tolerance, pacer, overrun_tolerance, record)
     if output_times is not None:
-        bad = [x for x in output_times if isinstance(x, bool) or not isinstance(x, (int, float))
-               or not math.isfinite(x) or not start <= x <= stop
-               or abs((x - start) / step - round((x - start) / step)) > 1e-6]
-        if bad or not alg.fixed_step:
-            raise ConfigError([f"`output_times` must lie in [start, stop] on the step grid (and need a fixed-step "
-                               f"algorithm); {len(bad)} do not, e.g. {bad[0]!r}" if bad else
-                               f"`output_times` need a fixed-step algorithm, not {name!r}"])
+        _check_output_times(output_times, start, stop, step, alg, name)
         settings["output_times"] = len(set(output_times))
     variable_rows = not alg.fixed_step and output_interval is None
     if variable_rows:
         settings["output_interval"] = None          # a row at every accepted step
+
+    own = handle_signals is True
+    signals = Signals(on_abort) if own else (handle_signals or None)
     sim = CoSimulation(cs, order_names, alg, start, stop, step, profile=profile,
-                       output_interval=None if variable_rows else step * every, isolate=isolate, step_timeout=step_timeout,
-                       stop_flag=signals.flag if signals is not None else (), record=record,
-                       output_times=output_times, me_rtol=tolerance, tolerance=tolerance)
+                       output_interval=None if variable_rows else step * every, isolate=isolate,
+                       step_timeout=step_timeout, stop_flag=signals.flag if signals is not None else (),
+                       record=record, output_times=output_times, me_rtol=tolerance, tolerance=tolerance)
     columns, pick = _record_filter(sim.columns, record)
     cs.warnings.extend(sim.notes)
-    if record is not None:
-        settings["record"] = list(record)
     _check_budget(recorder, max_values, (len(set(output_times)) + 1) if output_times is not None
                   else n_steps // every + 1, len(columns))
+    cs.warnings.extend(_stale_folders_note())
 
-    from .cosimulation import clean_stale_folders
-    stale = clean_stale_folders()
-    if stale:
-        cs.warnings.append(f"removed {len(stale)} unzipped-FMU folder{'s' if len(stale) > 1 else ''} that "
-                           f"crashed runs left in the temp folder ({', '.join(os.path.basename(p) for p in stale[:3])}"
-                           f"{', ...' if len(stale) > 3 else ''})")
     t_wall0 = _time.perf_counter()
     out = _Outcome()
     if signals is not None:
@@ -345,13 +317,63 @@ def simulate(spec: SystemSpec, *, start: Optional[float] = None, stop: Optional[
         out.status, out.failed_in = Status.FAILED, Phase.OUTPUT
         out.message = f"cannot write the results: {exc}"
     wall = _time.perf_counter() - t_wall0
-    terminated = {}
-    if sim.terminated is not None and out.status == Status.OK:
-        terminated = {"component": sim.terminated.component, "time": sim.terminated.t_end}
-        out.message = str(sim.terminated)
-    result = Result(columns, recorder.rows, out.status, out.message, settings, components, cs.warnings,
-                    wall, out.steps, failed_in=out.failed_in, loop_time=loop_time, terminated=terminated,
+    result = Result(columns, recorder.rows, out.status, out.message, settings, _component_records(spec, cs),
+                    cs.warnings, wall, out.steps, failed_in=out.failed_in, loop_time=loop_time,
                     algorithm=alg.stats() if getattr(alg, "system", None) is not None else {})
+    _finish(result, sim, pacer, out, profile, start, step, [c.name for c in spec.components])
+    return result
+
+
+def _check_numbers(tolerance, step_timeout) -> None:
+    def bad(v):
+        return isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v)
+    if tolerance is not None and (bad(tolerance) or not 0 < tolerance < 1):
+        raise ConfigError([f"`tolerance` must be a relative tolerance in (0, 1), got {tolerance!r}"])
+    if step_timeout is not None and (bad(step_timeout) or not step_timeout > 0):
+        raise ConfigError([f"`step_timeout` must be a positive number of seconds, got {step_timeout!r}"])
+
+
+def _more_settings(settings, alg, isolate, step_timeout, tolerance, pacer, overrun_tolerance, record) -> None:
+    """The settings a run records beyond the grid's, where they are used."""
+    if alg.opts:
+        settings["algorithm_options"] = dict(alg.opts)
+    if isolate or step_timeout:
+        settings.update(isolate=True, step_timeout=step_timeout)
+    if tolerance is not None:
+        settings["tolerance"] = tolerance
+    if pacer is not None:
+        settings.update(realtime=pacer.factor, overrun=pacer.policy, overrun_tolerance=overrun_tolerance)
+    if record is not None:
+        settings["record"] = list(record)
+
+
+def _check_output_times(output_times, start, stop, step, alg, name) -> None:
+    bad = [x for x in output_times if isinstance(x, bool) or not isinstance(x, (int, float))
+           or not math.isfinite(x) or not start <= x <= stop
+           or abs((x - start) / step - round((x - start) / step)) > 1e-6]
+    if bad or not alg.fixed_step:
+        raise ConfigError([f"`output_times` must lie in [start, stop] on the step grid (and need a fixed-step "
+                           f"algorithm); {len(bad)} do not, e.g. {bad[0]!r}" if bad else
+                           f"`output_times` need a fixed-step algorithm, not {name!r}"])
+
+
+def _stale_folders_note() -> List[str]:
+    from .cosimulation import clean_stale_folders
+    stale = clean_stale_folders()
+    if not stale:
+        return []
+    return [f"removed {len(stale)} unzipped-FMU folder{'s' if len(stale) > 1 else ''} that "
+            f"crashed runs left in the temp folder ({', '.join(os.path.basename(p) for p in stale[:3])}"
+            f"{', ...' if len(stale) > 3 else ''})"]
+
+
+def _finish(result: Result, sim, pacer, out: _Outcome, profile: bool, start: float, step: float,
+            names: List[str]) -> None:
+    """What a result says after the run: a termination request, real-time pacing, outputs that
+    ended not finite, the profile."""
+    if sim.terminated is not None and out.status == Status.OK:
+        result.terminated = {"component": sim.terminated.component, "time": sim.terminated.t_end}
+        result.message = str(sim.terminated)
     if pacer is not None:
         result.realtime = pacer.summary()
         if pacer.overruns and pacer.policy == "warn":
@@ -367,4 +389,3 @@ def simulate(spec: SystemSpec, *, start: Optional[float] = None, stop: Optional[
                                + " (NaN or infinite values are recorded as they are)")
     if profile and out.steps:
         result.step_cost = {n: sim.costs.get(n, 0.0) / out.steps for n in names}
-    return result

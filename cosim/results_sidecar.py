@@ -81,6 +81,8 @@ def sidecar(result: Result) -> Dict[str, object]:
         "rows": len(result.rows),
         "wall_time_s": result.wall_time,
         **({"realtime": result.realtime} if getattr(result, "realtime", None) else {}),
+        # the algorithm's counters: steps taken and rejected (and why), iterations, doStep calls
+        **({"algorithm": result.algorithm} if getattr(result, "algorithm", None) else {}),
         "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
         "versions": versions(),
     }

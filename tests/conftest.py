@@ -240,3 +240,27 @@ def fmpy_like_the_c_host(fmu, inputs, step, stop, sets):
     f.terminate()
     f.freeInstance()
     return pd.DataFrame(rows, columns=["time"] + [v.name for v in outs])
+
+
+# pythonfmu 0.7.0's binary reads freed memory while the process that loaded it exits
+# (docs/reliability.md, "pythonfmu 0.7.0 at process exit"): glibc then aborts the process
+# ("corrupted double-linked list", exit 134) after every test passed, once in a while. The
+# command line leaves with os._exit once its results are written; the test session does the
+# same, after pytest has reported and with pytest's own exit status.
+def pytest_sessionfinish(session, exitstatus):
+    session.config._cosim_exitstatus = int(exitstatus)
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_unconfigure(config):
+    status = getattr(config, "_cosim_exitstatus", None)
+    if status is None or "cosim.instance" not in sys.modules:
+        return
+    if not sys.modules["cosim.instance"].PYTHONFMU_LOADED:
+        return
+    import os
+    try:
+        sys.stdout.flush()
+        sys.stderr.flush()
+    finally:
+        os._exit(status)
