@@ -204,6 +204,11 @@ def read_model(comp: ComponentSpec, problems: List[str], warnings: Optional[List
         problems.append(f"{where}: implementation {impl!r}, expected 'CoSimulation' or 'ModelExchange'")
         return None
     if impl is None:            # the master decides: co-simulation where the FMU offers it
+        if md.coSimulation is None and md.modelExchange is None:
+            has = [k for k in ("scheduledExecution",) if getattr(md, k, None) is not None]
+            problems.append(f"{where}: {comp.source!r} does not support co-simulation nor Model Exchange"
+                            + (f" (it has {', '.join(has)} only)" if has else ""))
+            return None
         impl = "CoSimulation" if md.coSimulation is not None else "ModelExchange"
     if impl == "CoSimulation" and md.coSimulation is None:
         problems.append(f"{where}: {comp.source!r} has no co-simulation interface"

@@ -119,7 +119,8 @@ def test_outputs_of_every_type_are_written_as_fmpy_writes_them(tmp_path):
 
 
 def test_clocks_and_roberts_are_refused_or_run_as_far_as_meaningful(tmp_path):
-    with pytest.raises(ConfigError, match="does not support co-simulation"):
+    with pytest.raises(ConfigError, match="does not support co-simulation nor Model Exchange "
+                                          r"\(it has scheduledExecution only\)"):
         simulate(load_system(str(REF / "fmi3" / "Clocks.fmu")))
     # Roberts: its published CSV is BouncingBall's, and its default experiment (1e-5 .. 1e8 s)
     # would take a fixed-step run hours: run a short window and check that it stays finite
