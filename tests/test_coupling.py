@@ -60,13 +60,14 @@ def test_implicit_coupling_with_order_2_inputs(folder, method, evaluations):
 
 
 def test_implicit_coupling_is_stable_where_jacobi_is_not(folder):
-    """H = 0.5 over 30 s: order-1 Jacobi diverges (already from H = 0.3); implicit coupling
-    with order-2 inputs stays bounded."""
+    """H = 0.5 over 30 s: order-1 Jacobi diverges (already from H = 0.3); implicit coupling with
+    the inputs linear between t and the iterate at t + h stays within 0.1 (order-2 inputs, a
+    quadratic through the history at half the fast mode's period, give 0.17)."""
     for h in (0.3, 0.5):
         bad = S.run("dualmass", "jacobi", h, stop=30.0, options={"order": 1, "refresh": True}, folder=folder)
         assert bad.error > 1e3
-    ok = _run(folder, "dualmass", "implicit", 0.5, stop=30.0, options={"method": "newton", "order": 2})
-    assert ok.error_positions < 0.2                 # bounded: the oscillator's amplitude is 0.5
+    ok = _run(folder, "dualmass", "implicit", 0.5, stop=30.0, options={"method": "newton", "order": 1})
+    assert ok.error_positions <= 0.1                # the issue's bound (0.081: inputs linear over the step)
 
 
 def test_an_algebraic_loop_of_gain_minus_1_5(folder):

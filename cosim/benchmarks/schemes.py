@@ -28,6 +28,7 @@ ROWS: Sequence[Tuple[str, str, str, Mapping[str, object], Sequence[float], Mappi
     ("dualmass", "implicit, fixed-point, order 2", "implicit", {"method": "fixed-point", "order": 2}, (H,), {}),
     ("dualmass", "implicit, Newton, order 2", "implicit", {"method": "newton", "order": 2}, (H,), {}),
     ("dualmass", "Jacobi, refresh, order 1, 30 s", "jacobi", {"refresh": True, "order": 1}, (0.3, 0.5), {"stop": 30.0}),
+    ("dualmass", "implicit, Newton, order 1, 30 s", "implicit", {"method": "newton", "order": 1}, (0.3, 0.5), {"stop": 30.0}),
     ("dualmass", "implicit, Newton, order 2, 30 s", "implicit", {"method": "newton", "order": 2}, (0.3, 0.5), {"stop": 30.0}),
     ("loop", "Jacobi", "jacobi", {}, (0.01,), {}),
     ("loop", "implicit, Newton", "implicit", {"method": "newton"}, (0.01,), {}),
