@@ -1,7 +1,8 @@
 """Error-controlled communication steps.
 
-``adaptive`` steps a base scheme (Jacobi or Gauss-Seidel, inputs approximated to
-``order``) with a step size chosen from an error estimate:
+``adaptive`` steps a base scheme (Jacobi or Gauss-Seidel, inputs approximated to ``order``, or
+``implicit``: each attempt an implicit Newton step whose iteration, when it does not converge,
+rejects the step and halves it) with a step size chosen from an error estimate:
 
 - ``estimator="doubling"`` (Richardson): one step of h and two of h/2 from the same saved
   state; err = ‖y_h/2 − y_h‖ / (2^p − 1) with p = order + 1 the base scheme's order, in the
@@ -41,8 +42,9 @@ class Adaptive(Algorithm):
     def validate(self) -> None:
         o = self.opts
         problems = []
-        if o["base"] not in ("jacobi", "gauss-seidel"):
-            problems.append(f"algorithm 'adaptive': option `base` must be jacobi or gauss-seidel, got {o['base']!r}")
+        if o["base"] not in ("jacobi", "gauss-seidel", "implicit"):
+            problems.append(f"algorithm 'adaptive': option `base` must be jacobi, gauss-seidel or implicit, "
+                            f"got {o['base']!r}")
         if o["estimator"] not in ("doubling", "defect"):
             problems.append(f"algorithm 'adaptive': option `estimator` must be doubling or defect, got {o['estimator']!r}")
         for k in ("rtol", "atol", "h_min", "safety", "fac_min", "fac_max"):
@@ -68,8 +70,8 @@ class Adaptive(Algorithm):
         self.h_max = float(o["h_max"] or (system.stop - system.start))
         self.h_next = float(o["h0"] or system.h)
         self.err_prev = 1.0
-        self.counters = dict(accepted=0, rejected_tolerance=0, rejected_discard=0, do_steps=0,
-                             h_smallest=math.inf, h_largest=0.0)
+        self.counters = dict(accepted=0, rejected_tolerance=0, rejected_discard=0, rejected_iteration=0,
+                             do_steps=0, h_smallest=math.inf, h_largest=0.0)
         self.rejections: List[Dict[str, object]] = []
         self.continuous = [[i for i, v in enumerate(getattr(inst, "outputs", None) or [None] * len(inst.values))
                             if getattr(v, "variability", "continuous") == "continuous"
@@ -77,13 +79,26 @@ class Adaptive(Algorithm):
                            for inst in self.seq]
         self.through = [i for i in self.seq if getattr(i, "model", None) is not None
                         and any(i.model.feedthrough.values())] if o["refresh"] else []
+        self.inner = None
+        if o["base"] == "implicit":       # each attempt an implicit step (its loops iterated, Newton)
+            from .coupling import Implicit
+            self.inner = Implicit(method="newton", order=self.order)
+            self.inner.setup(system)
 
     def initialize(self, t0: float) -> None:
+        if self.inner is not None:
+            self.inner.initialize(t0)
         self.hist.push(t0, self.seq)
 
     # -- one step of the base scheme
     def _base(self, t: float, h: float) -> None:
         seq = self.seq
+        if self.inner is not None:
+            before = self.inner.counters["do_steps"]
+            self.inner.step(t, h)
+            self.counters["do_steps"] += self.inner.counters["do_steps"] - before
+            self.hist.push(t + h, seq)
+            return
         gs = self.opts["base"] == "gauss-seidel"
         for pos, inst in enumerate(seq):
             set_approximated_inputs(inst, seq, self.hist, t, self.order, pos if gs else 0, h=h)
@@ -146,13 +161,18 @@ class Adaptive(Algorithm):
         for inst in self.seq:
             inst.set_state(saved[inst.name], t)
             inst.read_outputs(t)
-        self.hist.restore(snap)
+        self.hist.restore(snap[0])
+        if self.inner is not None:
+            self.inner.hist.restore(snap[1])
+
+    def _snapshot(self):
+        return self.hist.snapshot(), (self.inner.hist.snapshot() if self.inner is not None else None)
 
     def step(self, t: float, h_max: float) -> float:
         o = self.opts
         h = min(self.h_next, self.h_max, h_max)
         saved = {inst.name: inst.get_state(t) for inst in self.seq}
-        snap = self.hist.snapshot()
+        snap = self._snapshot()
         try:
             while True:
                 if h < float(o["h_min"]):
@@ -164,6 +184,12 @@ class Adaptive(Algorithm):
                     if not exc.discarded:
                         raise
                     self._reject(t, h, f"{exc.component} discarded the step", saved, snap, "rejected_discard")
+                    h *= 0.5
+                    continue
+                except RunAborted as exc:        # the implicit base's iteration did not converge
+                    if self.inner is None:
+                        raise
+                    self._reject(t, h, str(exc).split(" (iteration")[0], saved, snap, "rejected_iteration")
                     h *= 0.5
                     continue
                 if not math.isfinite(err):

@@ -278,3 +278,40 @@ def test_implicit_iterates_only_the_loops_and_steps_what_feeds_them_once():
     st = alg.stats()
     assert src.steps == 20 and s1.steps > 20 and s2.steps == s1.steps
     assert st["loops"] == [["S2", "S1"]]
+
+
+def test_adaptive_on_implicit_halves_a_step_whose_iteration_does_not_converge():
+    """base=implicit: an attempt whose coupling iteration does not converge (here: max_iter
+    forced to 1 by a loop the first Newton update cannot close) is rejected and halved, and
+    the run goes on; the algebraic loop of gain -1.5 is solved on every accepted step."""
+    a, b = -1.0, 1.5
+    s1, s2 = _loop(a, b)
+    alg = make("adaptive", {"base": "implicit", "order": 0, "rtol": 1e-3, "atol": 1e-6, "h0": 0.05})
+    _run(alg, [s1, s2], 0.05, 1.0)
+    exact = math.exp((-1 + b / (1 - a * b)) * 1.0)
+    assert abs(s1.x - exact) < 5e-3
+    st = alg.stats()
+    assert st["accepted"] > 0 and st["base"] == "implicit"
+    # an inner iteration that cannot converge in one update is a rejection, not the end
+    from cosim.errors import RunAborted
+    calls = []
+    inner_step = alg.inner.step
+
+    def flaky(t, h):
+        if h > 0.03 and not calls:
+            calls.append(h)
+            raise RunAborted("algorithm 'implicit' (newton): the coupling iteration did not converge "
+                             "at t=0.0 in the loop of S1, S2 (iteration 30; largest residuals ...)")
+        return inner_step(t, h)
+    s1, s2 = _loop(a, b)
+    alg = make("adaptive", {"base": "implicit", "order": 0, "rtol": 1e-3, "atol": 1e-6, "h0": 0.05})
+    alg.setup(_system(s1, s2, h=0.05))
+    alg.inner.step = flaky
+    for i in (s1, s2):
+        i.set_inputs([s1, s2])
+        i.read_outputs()
+    alg.initialize(0.0)
+    h = alg.step(0.0, 0.05)
+    st = alg.stats()
+    assert calls and st["rejected_iteration"] == 1 and h <= 0.025
+    assert st["rejections"][0]["why"].endswith("in the loop of S1, S2")
