@@ -382,7 +382,7 @@ def _finish(result: Result, sim, pacer, out: _Outcome, profile: bool, start: flo
                 f"real time: {pacer.overruns} of {len(pacer.late)} steps overran (started more than "
                 f"{pacer.tol * 1e3:.3g} ms late); the first at step {k} (t={_t(start + k * step)}), "
                 f"{x * 1e3:.3f} ms late; max lateness {max(pacer.late) * 1e3:.3f} ms")
-    nonfinite = sim.nonfinite_outputs()
+    nonfinite = sim.nonfinite_outputs() if out.status == Status.OK else []   # a failure says why itself
     if nonfinite:
         result.warnings.append(f"{len(nonfinite)} output{'s' if len(nonfinite) > 1 else ''} ended not finite: "
                                + ", ".join(nonfinite[:5]) + (", ..." if len(nonfinite) > 5 else "")
