@@ -1,22 +1,7 @@
 """Compare CSV results with a tube (csv-compare / funnel style), on numpy and pandas.
 
-Generic analysis (layer 4): it reads result files and knows nothing of the
-master or of SEAs. Algorithm (docs/compare.md), for reference samples
-(t_k, r_k) with piecewise-linear interpolant r(t), duplicate times marking
-events:
-
-- dt = max(atol_t, rtol_t (t_N - t_0))
-- dy = max(atol_y, rtol_y max(r_max - r_min, |r_min|, nominal))
-- U(t) = max r(s) over s in [t - dt, t + dt] n [t_0, t_N], plus dy; L(t) the min, minus dy
-- error at a test sample: max(0, y - U(t)) + max(0, L(t) - y)
-
-A signal passes when every test sample in the overlap of the two time
-ranges has zero error. A missing signal, a NaN, or a test that does not
-cover the reference's time range fails, with the reason. Defaults are those
-of csv-compare 2.1.1: relative tolerance 0.002 in time and value, floor
-(nominal) 0.001. The envelope is exact for the piecewise-linear reference:
-the extremum over a window is at its ends or at a knot inside, found with a
-sparse table in O(1) per sample, all vectorised.
+Generic analysis (layer 4): it reads result files and knows nothing of the master or of SEAs.
+The tube's algorithm is in :mod:`cosim.compare_tube` (and docs/compare.md).
 
 The comparison's parts, one concept a module (this one re-exports their public names):
 :mod:`cosim.compare_read` (reading result files), :mod:`cosim.compare_tube` (the tube, a

@@ -20,19 +20,10 @@ from .fmitypes import is_array, kind, recorded_variables
 from .instance import Instance, Terminated
 from .recording import Columns
 from .signals import Interrupted
+from .util import pid_alive
 
 
 FOLDER_PREFIX = "cosim_fmu_"
-
-
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
 
 
 def clean_stale_folders(tmp: Optional[str] = None) -> List[str]:
@@ -49,7 +40,7 @@ def clean_stale_folders(tmp: Optional[str] = None) -> List[str]:
         return gone
     for n in names:
         m = re.match(re.escape(FOLDER_PREFIX) + r"(\d+)_", n)
-        if m and int(m.group(1)) != os.getpid() and not _alive(int(m.group(1))):
+        if m and int(m.group(1)) != os.getpid() and not pid_alive(int(m.group(1))):
             p = os.path.join(tmp, n)
             shutil.rmtree(p, ignore_errors=True)
             gone.append(p)

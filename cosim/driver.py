@@ -18,6 +18,7 @@ from .realtime import RealTime
 from .recording import Columns, MemoryRecorder, Recorder
 from .signals import Interrupted, Signals
 from .ssp import ANNOTATION_TYPE, SystemSpec
+from .util import sha256_file
 
 
 @dataclass
@@ -80,10 +81,7 @@ def _sha256(path: str) -> str:
                 h.update(os.path.relpath(p, path).encode("utf-8") + b"\0")
                 h.update(bytes.fromhex(_sha256(p)))
         return h.hexdigest()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
+    return sha256_file(path).hexdigest()
 
 
 def _resolve_settings(spec: SystemSpec, start, stop, step, algorithm, output_interval):

@@ -23,6 +23,7 @@ from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
 import numpy as np
 
 from .errors import CosimError
+from .graph import strongly_connected
 from .me_cvode import CV_ROOT_RETURN, Cvode
 from .me_fmi import REAL_TYPES, Member, output_dependencies
 
@@ -65,48 +66,6 @@ class Link:
         self.dst.set(self.dv, value)
         self.value = value
         return changed
-
-
-def _strongly_connected(n: int, succ: List[List[int]]) -> List[List[int]]:
-    """Tarjan's algorithm (Tarjan 1972), iterative; components in topological order."""
-    index, low, on, stack, out = {}, {}, set(), [], []
-    counter = [0]
-    for root in range(n):
-        if root in index:
-            continue
-        work = [(root, 0)]
-        while work:
-            v, i = work.pop()
-            if i == 0:
-                index[v] = low[v] = counter[0]
-                counter[0] += 1
-                stack.append(v)
-                on.add(v)
-            recurse = False
-            for j in range(i, len(succ[v])):
-                w = succ[v][j]
-                if w not in index:
-                    work.append((v, j + 1))
-                    work.append((w, 0))
-                    recurse = True
-                    break
-                if w in on:
-                    low[v] = min(low[v], index[w])
-            if recurse:
-                continue
-            if low[v] == index[v]:
-                comp = []
-                while True:
-                    w = stack.pop()
-                    on.discard(w)
-                    comp.append(w)
-                    if w == v:
-                        break
-                out.append(comp)
-            if work:
-                u = work[-1][0]
-                low[u] = min(low[u], low[v])
-    return out[::-1]
 
 
 class MEGroup:
@@ -211,7 +170,9 @@ class MEGroup:
                 if d is None or la.dv.name in d:
                     succ[a].append(b)
         stages = []
-        for comp in _strongly_connected(n, succ):
+        # the links' strongly connected components, in topological order (cosim.graph's Tarjan
+        # gives them sinks first)
+        for comp in reversed(strongly_connected({i: succ[i] for i in range(n)})):
             loop = len(comp) > 1 or comp[0] in succ[comp[0]]
             stages.append(([self.links[i] for i in sorted(comp)], loop))
         return stages

@@ -14,6 +14,7 @@ from datetime import datetime, timezone
 from typing import Dict, List, Optional, Tuple
 
 from .errors import OutputError
+from .util import pid_alive
 
 
 def sidecar_path(data_path: str) -> str:
@@ -135,15 +136,7 @@ def _rescue_dirs() -> List[str]:
     return dirs
 
 
-def _pid_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
-
+_pid_alive = pid_alive    # (its name here before cosim.util)
 
 def _recover_crashed(folder: str, base: str) -> List[Tuple[str, str]]:
     """The rows a crashed run left in its hidden temporary file next to ``base`` (its process

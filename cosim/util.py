@@ -28,6 +28,17 @@ def sha256_file(path: Union[str, os.PathLike], chunk: int = 1 << 20) -> "hashlib
     return h
 
 
+def pid_alive(pid: int) -> bool:
+    """Whether a process of this pid exists (signal 0; one we may not signal exists too)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
 def extra_message(module: str, what: str) -> str:
     """The one line that says which extra installs ``module`` for ``what``."""
     root = module.split(".")[0]
