@@ -74,3 +74,18 @@ def test_outputs_and_initial_state_are_inverse():
     assert y.tau_sea_dot == pytest.approx(4.0, rel=1e-12)
     assert y.F_sea == pytest.approx(-c.k * x[pl.DELTA], rel=1e-12)
     assert y.L_sea == pytest.approx(geo.L_sea(c, 0.3), rel=1e-12)
+
+
+def test_a_damping_too_large_for_the_substep_names_the_parameter_and_the_bound():
+    """--set plant.D=1e308 used to end in a bare 'math domain error' (math.sin of an infinite
+    angle): the step now says which parameter makes the dynamics too fast and what substep
+    they would need (RK4 is stable for |lambda h| < 2.785)."""
+    from legsea_core.errors import ParameterError
+    c = PlantParams(D=1e308).derived()
+    with pytest.raises(ParameterError, match=r"damping D/J = inf 1/s \(D = 1e\+308, J = m d3\^2 = 0\.00551 kg m\^2\)"):
+        pl.advance([0.2, 0.0, 0.0, 0.0], (0.0, 0.0), c, 0.0, 1e-3, 1e-3)
+    c = PlantParams(D=40.0).derived()          # stiff: D/J = 7260 1/s, unstable at 1 ms, finite for a while
+    with pytest.raises(ParameterError, match=r"need a substep below about 0\.000384 s; max_internal_step is 0\.001 s"):
+        x = [0.2, 1.0, 0.0, 0.0]
+        for k in range(2000):
+            x = pl.advance(x, (0.0, 0.0), c, k * 1e-3, 1e-3, 1e-3)

@@ -125,3 +125,13 @@ def test_gait_source_checks_the_experiment_against_its_table(tmp_path):
     check_experiment(source(ReferenceParams(), TableSource()), 0.0, 1e6)   # the Fourier fit has no end
     with pytest.raises(ParameterError, match="`extrapolation` must be one of"):
         TableSource(table_file=str(f), extrapolation="")
+
+
+def test_a_binary_gait_table_is_one_error_naming_the_file(tmp_path):
+    from legsea_core.errors import ParameterError
+    from legsea_core.reference import Table
+    p = tmp_path / "gait.csv"
+    p.write_bytes(b"time,angle\n0,0.1\n\xff\xfe\x00\x01binary\n")
+    with pytest.raises(ParameterError, match=r"reference file '.*gait\.csv' is not a text CSV of time \[s\], "
+                                             r"angle \[rad\] \(byte \d+ is not UTF-8\)"):
+        Table.from_csv(str(p))

@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 from typing import NamedTuple, Sequence, Tuple
 
+from .errors import ParameterError
 from .geometry import G_derivatives, kernel
 from .params import PlantConstants
 
@@ -90,7 +91,17 @@ def advance(x: Sequence[float], u: Sequence[float], c: PlantConstants, t: float,
     n = substeps(step, max_internal_step)
     h = step / n
     for i in range(n):
-        x = rk4_step(x, u, c, t + i * h, h)
+        try:
+            x = rk4_step(x, u, c, t + i * h, h)
+        except (ValueError, OverflowError, ZeroDivisionError) as exc:
+            # the state left the floats (math.sin(inf) is 'math domain error'): name what makes
+            # the dynamics too fast for the substep, RK4 being stable for |lambda h| < 2.785
+            raise ParameterError(
+                f"the plant's state is not finite in the substep from t={t + i * h:.6g} s ({exc}): the link's "
+                f"damping D/J = {c.D / c.J:.3g} 1/s (D = {c.D:g}, J = m d3^2 = {c.J:.3g} kg m^2) and its "
+                f"spring k/m_C = {c.k / c.m_C:.3g} 1/s^2 need a substep below about "
+                f"{min(2.785 * c.J / c.D if c.D > 0 else math.inf, 2.8 / math.sqrt(c.k / c.m_C) if c.k > 0 else math.inf):.3g} s; "
+                f"max_internal_step is {max_internal_step:g} s") from None
     return x
 
 

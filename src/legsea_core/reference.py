@@ -142,6 +142,11 @@ class Table:
                     values.append(y)
         except OSError as exc:
             raise ParameterError(f"reference file {path!r} cannot be read: {exc.strerror}") from None
+        except UnicodeDecodeError as exc:
+            raise ParameterError(f"reference file {path!r} is not a text CSV of time [s], angle [rad] "
+                                 f"(byte {exc.start} is not UTF-8)") from None
+        except csv.Error as exc:
+            raise ParameterError(f"reference file {path!r} is not a CSV of time [s], angle [rad]: {exc}") from None
         return cls(times, values, source=path, extrapolation=extrapolation)
 
 
