@@ -91,3 +91,17 @@ def test_a_field_added_to_ControllerParams_appears_in_the_fmu_with_no_slave_edit
     units = {sv.get("name"): (sv.find("Real").get("unit") if sv.find("Real") is not None else None)
              for sv in root.find("ModelVariables")}
     assert units["sigma_mod"] == "1/s"
+
+
+def test_a_nested_parameter_error_names_the_parameter_as_the_fmu_does():
+    """--set controller.nominal.k=0 said "`k` must be positive" (which k?): the nested group's
+    message carries its prefix."""
+    import pytest
+    from legsea_core.component import assemble, flatten
+    from legsea_core.errors import ParameterError
+    from legsea_core.params import ControllerParams
+    variables = flatten(ControllerParams)
+    values = {v.path: v.start for v in variables}
+    values[("nominal", "k")] = 0.0
+    with pytest.raises(ParameterError, match=r"^`nominal\.k` must be positive, got 0\.0$"):
+        assemble(ControllerParams, values)

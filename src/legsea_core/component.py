@@ -167,7 +167,15 @@ def assemble(cls, values: Mapping[Path, Any], prefix: str = ""):
                 raise ParameterError(f"`{prefix}{name}`: set all of its elements, or none (NaN = derived); "
                                      f"got {value!r}")
         kwargs[name] = value
-    return cls(**kwargs)
+    try:
+        return cls(**kwargs)
+    except ParameterError as exc:
+        if not prefix:
+            raise
+        # a nested group's check names its own field (`k`): name it as the FMU does (`nominal.k`)
+        import re
+        raise ParameterError(re.sub(r"`([A-Za-z_][\w.]*)`", lambda m: f"`{prefix}{m.group(1)}`",
+                                    str(exc), count=1)) from None
 
 
 def values_of(params, variables: Sequence[Variable]) -> Dict[Path, Any]:
