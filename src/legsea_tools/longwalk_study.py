@@ -226,9 +226,13 @@ def main(argv: Optional[List[str]] = None) -> int:
     from .sweep import FunctionRunner, SweepError, run_sweep
     todo = cases(laws, a.stop, plants, schemes)
     t0 = time.perf_counter()
+    # minutes of work: say what runs, and show progress (a bar on a terminal, else a line every ~10 %)
+    print(f"cosim longwalk: {len(todo)} walks of {a.stop:g} s ({len(laws)} laws x {len(plants)} plants x "
+          f"{len(schemes)} algorithms) on {a.jobs} worker(s); finished runs in {out / 'runs'} are reused",
+          file=sys.stderr)
     try:
         res = run_sweep(todo, FunctionRunner(walk, "longwalk"), metrics=(), transient=2.0, out=out / "runs",
-                        workers=a.jobs, scheduler=a.scheduler, progress=False)
+                        workers=a.jobs, scheduler=a.scheduler, progress=True)
     except SweepError as exc:
         print(f"cosim longwalk: error: {exc}", file=sys.stderr)
         return 2
