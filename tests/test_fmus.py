@@ -124,3 +124,18 @@ def test_a_plain_pythonfmu_fmu_runs_in_the_master(built_fmus, tmp_path):
     df = r.df
     assert r.settings["order"] == ["ref", "gain"]
     assert np.allclose(df["gain.y"].to_numpy()[1:], 3.0 * df["ref.r"].to_numpy()[1:], rtol=0, atol=1e-15)
+
+
+@pytest.mark.parametrize("fmu", ["LegSeaPlant.fmu", "fmi3/LegSeaPlant.fmu"])
+def test_the_plants_initial_outputs_depend_on_its_parameters_not_its_inputs(built_fmus, fmu):
+    """InitialUnknowns with their dependencies (the parameters, no input): a host that reads
+    them (OMSimulator for FMI 2) sees no algebraic loop between plant and controller at start-up;
+    the controller keeps the FMI default (every known), its outputs do depend on its inputs."""
+    from fmpy import read_model_description
+    md = read_model_description(str(built_fmus / fmu))
+    params = {v.name for v in md.modelVariables if v.causality == "parameter"}
+    assert md.initialUnknowns and all(u.dependencies is not None for u in md.initialUnknowns)
+    for u in md.initialUnknowns:
+        assert {d.name for d in u.dependencies} == params
+    ctl = read_model_description(str(built_fmus / fmu.replace("LegSeaPlant", "MracBacksteppingController")))
+    assert all(u.dependencies is None for u in ctl.initialUnknowns)

@@ -248,6 +248,9 @@ class Component:
     step_uses_evaluation: bool = False
     sample_interval: Callable = _no_interval
     check_experiment: Optional[Callable] = None
+    # which inputs each output depends on during initialization (the knowns of FMI's
+    # InitialUnknowns besides the parameters); None: unknown, every input (FMI's default)
+    initial_feedthrough: Optional[Mapping[str, Tuple[str, ...]]] = None
 
     def __post_init__(self):
         ins, outs = self.input_names(), self.output_names()

@@ -74,7 +74,10 @@ PLANT = Component(
     inputs=PLANT_INPUTS, outputs=PLANT_OUTPUTS,
     feedthrough={},   # outputs are functions of the state
     constants=_plant_constants, initial_state=_plant_initial, evaluate=_plant_evaluate, step=_plant_step,
-    check_experiment=lambda k, start, stop: _plant.check_experiment(k[1].max_internal_step, start, stop))
+    check_experiment=lambda k, start, stop: _plant.check_experiment(k[1].max_internal_step, start, stop),
+    # at initialization too: the outputs are the initial state's (phi0, ..., the parameters),
+    # whatever U_eq and tau_D are (a host then sees no algebraic loop at start-up)
+    initial_feedthrough={})
 
 # ------------------------------------------------------------------------------ controllers
 

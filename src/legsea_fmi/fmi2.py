@@ -107,8 +107,15 @@ class ComponentSlave(ComponentInstance, Fmi2Slave):
                 SubElement(o, "Unknown", {"index": str(index[n]), "dependencies": " ".join(map(str, d)),
                                           "dependenciesKind": " ".join("dependent" for _ in d)})
             iu = SubElement(ms, "InitialUnknowns")
+            init = self.component.initial_feedthrough
+            params = sorted(index[v.name] for v in self.vars.values() if v.causality.name == "parameter")
             for n in outs:
-                SubElement(iu, "Unknown", {"index": str(index[n])})
+                attrs = {"index": str(index[n])}
+                if init is not None:     # declared: the parameters and the inputs it names
+                    d = sorted(params + [index[i] for i in init.get(n, ())])
+                    attrs.update(dependencies=" ".join(map(str, d)),
+                                 dependenciesKind=" ".join("dependent" for _ in d))
+                SubElement(iu, "Unknown", attrs)
         return root
 
     # ------------------------------------------------------------------ ComponentInstance's hooks

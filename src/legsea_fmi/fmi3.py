@@ -85,8 +85,15 @@ class ComponentSlave3(ComponentInstance, Fmi3Slave):
             d = sorted(vr[i] for i in self._dependencies.get(n, ()))
             SubElement(ms, "Output", {"valueReference": str(vr[n]), "dependencies": " ".join(map(str, d)),
                                       "dependenciesKind": " ".join("dependent" for _ in d)})
+        init = self.component.initial_feedthrough
+        params = sorted(vr[v.name] for v in self.vars.values() if v.causality.name == "parameter")
         for n in outs:
-            SubElement(ms, "InitialUnknown", {"valueReference": str(vr[n])})
+            attrs = {"valueReference": str(vr[n])}
+            if init is not None:         # declared: the parameters and the inputs it names
+                d = sorted(params + [vr[i] for i in init.get(n, ())])
+                attrs.update(dependencies=" ".join(map(str, d)),
+                             dependenciesKind=" ".join("dependent" for _ in d))
+            SubElement(ms, "InitialUnknown", attrs)
         return root
 
     # ------------------------------------------------------------------ ComponentInstance's hooks
