@@ -32,9 +32,9 @@ lint: $(STAMP)
 	$(BIN)/ruff check .
 
 # the pure layers only (core maths, master with fake instances, comparison, settings): no FMU
-# is built or run; under a minute
+# is built or run, no study or long walk (the `slow` marker); under a minute
 test-fast: $(STAMP)
-	@$(BIN)/python -m pytest -q -m "not fmu"; s=$$?; \
+	@$(BIN)/python -m pytest -q -m "not fmu and not slow"; s=$$?; \
 	if [ $$s -eq 5 ]; then echo "make test-fast: pytest collected no tests" >&2; exit 1; fi; exit $$s
 
 # OpenModelica's Gain and Add FMUs from the shared third-party cases, for scenarios/thirdparty/walking_om_sensor.ssd

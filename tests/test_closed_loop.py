@@ -26,6 +26,7 @@ def test_default_scenario_meets_the_papers_error(default_run):
     assert all(math.isfinite(v) for k, col in d.items() if k != "status" for v in col)
 
 
+@pytest.mark.slow
 def test_adaptive_gains_settle_and_stay_bounded():
     # over 120 s every gain stays bounded and its drift between 30 s windows shrinks
     # (measured: Theta2 -0.151, -0.171, -0.190, ... -> -0.199 at 300 s; docs/model.md)

@@ -179,6 +179,7 @@ def test_tracking_mode_follows_the_gait():
 
 # ---------------------------------------------------------------- metrics and the detector
 
+@pytest.mark.slow
 def test_detector_flags_the_paper_laws_within_60_s(paper_60s):
     m = analysis.metrics(paper_60s, 2.0)
     assert m["period_s"] == pytest.approx(1.0, abs=2e-3)        # estimated from reference.r
@@ -189,6 +190,7 @@ def test_detector_flags_the_paper_laws_within_60_s(paper_60s):
     assert "burst" in w and f"{m['burst_time_s']:.2f} s" in w
 
 
+@pytest.mark.slow
 def test_detector_is_quiet_for_the_robust_setting(robust_60s):
     m = analysis.metrics(robust_60s, 2.0)
     assert m["burst"] == 0.0 and math.isnan(m["burst_time_s"])
@@ -249,6 +251,7 @@ def test_shipped_long_walks_equal_the_in_process_loop(scenario_ssd, name, kw):
         assert float(np.max(np.abs(a - b)) / (1.0 + np.max(np.abs(a)))) < 1e-11, c
 
 
+@pytest.mark.slow
 def test_longwalk_study_writes_its_table_and_plots(tmp_path, capsys):
     from legsea_tools import longwalk_study
     out = tmp_path / "lw"
