@@ -216,12 +216,15 @@ def _exact_pair(t):
     return (V @ np.diag(np.exp(w * t)) @ np.linalg.solve(V, [1.0, 0.0])).real
 
 
+@pytest.mark.parametrize("scheme", ["jacobi", "gauss-seidel"])
 @pytest.mark.parametrize("order, rate", [(0, 1.0), (1, 2.0), (2, 3.0)])
-def test_jacobi_with_extrapolation_of_order_p_converges_with_order_p_plus_1(order, rate):
+def test_inputs_approximated_to_order_p_converge_with_order_p_plus_1(scheme, order, rate):
+    """Jacobi extrapolates, Gauss-Seidel interpolates (the upstream FMU's new output); order 2
+    needs its implicit first step in both."""
     errs = []
     for h in (0.04, 0.02, 0.01):
         s1, s2 = _dahlquist_pair()
-        _run(make("jacobi", {"order": order}), [s1, s2], h, 2.0)
+        _run(make(scheme, {"order": order}), [s1, s2], h, 2.0)
         errs.append(abs(s1.x - _exact_pair(2.0)[0]))
     observed = [math.log2(errs[i] / errs[i + 1]) for i in range(2)]
     assert observed[-1] == pytest.approx(rate, abs=0.15), (errs, observed)

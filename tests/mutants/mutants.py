@@ -220,7 +220,7 @@ MUTANTS = [
     _m("master.gauss_seidel_is_jacobi", DRIVER, "make(name, algorithm_options)", "make('jacobi', algorithm_options)", "master"),
     _m("master.jacobi_steps_before_exchange", ALG, "            for inst in seq:\n                inst.set_inputs(seq, t)\n        for inst in seq:\n            inst.step(t, h)",
        "            for inst in seq:\n                inst.step(t, h)\n        for inst in seq:\n            inst.set_inputs(seq, t)", "master"),
-    _m("master.record_every", LOOP, "if done % every == 0:", "if done % every == 1:", "master"),
+    _m("master.record_every", LOOP, "(done % every == 0)", "(done % every == 1)", "master"),
     _m("master.record_time", LOOP, "self.t = start + done * h", "self.t = start + k * h", "master"),
     _m("master.step_counter", LOOP, "                done = k + 1\n", "                done = k\n", "master"),
     _m("master.variable_step_overshoots", LOOP, "h_max = target - t", "h_max = target - t + 0.1", "master"),
