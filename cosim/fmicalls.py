@@ -47,7 +47,7 @@ def failure(inst, function: str, st: int, t: Optional[float] = None) -> Exceptio
     """The one builder of failures for an FMI call that returned ``st``; a doStep that
     ended because the FMU asks to terminate gives ``Terminated`` instead."""
     if function.endswith("DoStep") and st == 2:
-        t_end = inst.terminated()
+        t_end = inst.termination_time()
         if t_end is not None:
             return Terminated(inst.name, t, t_end)
     return FmiCallError(inst.name, function, st, t, inst.last_error(), inst.prefix)
@@ -88,7 +88,7 @@ class FmiCalls:
             vals = [to_python(var.type, arr[0])]
         return tuple(vals) if is_array(var) else vals[0]
 
-    def terminated(self) -> Optional[float]:
+    def termination_time(self) -> Optional[float]:
         """The time at which this instance asked to end the simulation, or None.
 
         FMI 2: fmi2Terminated after an fmi2Discard, unless the FMU logged an error (status

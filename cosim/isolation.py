@@ -229,7 +229,7 @@ class ProxyInstance(Instance):
     def call(self, function: str, *args, t: Optional[float] = None) -> int:
         raise NotImplementedError("raw FMI calls are made in the worker process")
 
-    def terminated(self) -> Optional[float]:
+    def termination_time(self) -> Optional[float]:
         return self._rpc("fmi2GetBooleanStatus", None, "terminated")
 
     def time_calls(self) -> None:
@@ -375,7 +375,7 @@ def _worker(rfd: int, wfd: int) -> None:
             elif cmd == "get_value":
                 out = inst.get_value(inst.model.vars[args[0]])
             elif cmd == "terminated":
-                out = inst.terminated()
+                out = inst.termination_time()
             elif cmd == "terminate":
                 inst.terminate()
                 out = None

@@ -133,7 +133,7 @@ class MEMember(Instance):
             self.driver.group.free()
         self.c = None
 
-    def terminated(self) -> Optional[float]:
+    def termination_time(self) -> Optional[float]:
         return None
 
     def call(self, function: str, *args, t: Optional[float] = None) -> int:

@@ -57,7 +57,7 @@ class VirtualInstance(Instance):
     def free(self) -> None:
         self.c = None
 
-    def terminated(self) -> Optional[float]:
+    def termination_time(self) -> Optional[float]:
         return None
 
     def set_inputs(self, seq, t: Optional[float] = None) -> None:

@@ -64,7 +64,7 @@ class Linear(Instance):
         self.discard_above = discard_above
         self.steps = 0
 
-    def terminated(self):
+    def termination_time(self):
         return None
 
     def _set_real(self, c, vr, n, vals):

@@ -196,7 +196,7 @@ class FakeInstance(Instance):
         self.statuses = statuses or {}
         self.setters, self.getters = [], []
 
-    def terminated(self):
+    def termination_time(self):
         return None
 
     def _set_real(self, c, vr, n, vals):
