@@ -49,7 +49,9 @@ def _fmt(x: float) -> str:
 
 def table(folder: Optional[str] = None) -> List[str]:
     """The markdown table, one row per (benchmark, scheme, H)."""
-    folder = folder or tempfile.mkdtemp(prefix="cosim_schemes_")
+    if folder is None:                 # the FMUs and systems of this table only: removed after
+        with tempfile.TemporaryDirectory(prefix="cosim_schemes_") as tmp:
+            return table(tmp)
     lines = ["| benchmark | scheme | H [s] | error (all) | error (positions) | doStep calls | notes |",
              "|---|---|---|---|---|---|---|"]
     for name, label, alg, opts, steps, kw in ROWS:

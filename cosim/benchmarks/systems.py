@@ -191,7 +191,10 @@ _FOLDER: Dict[str, str] = {}
 
 def _default_folder() -> str:
     if "d" not in _FOLDER:
+        import atexit
+        import shutil
         _FOLDER["d"] = tempfile.mkdtemp(prefix="cosim_benchmarks_")
+        atexit.register(shutil.rmtree, _FOLDER["d"], True)     # the process's folder, not left behind
     return _FOLDER["d"]
 
 
