@@ -111,15 +111,19 @@ class CsvRecorder(Recorder):
             self.good += len(data)
         self.sha.update(data)
 
-    def _rescue(self, data: bytes, exc: OSError) -> None:
-        """A write failed: continue in a fallback file that starts with the good bytes."""
-        first_error = f"cannot write {self.tmp!r}: {exc.strerror or exc}"
+    def _rescue_files(self):
+        """(descriptor, path) of a new fallback file in each rescue folder that takes one."""
         for d in _rescue_dirs():
             cand = os.path.join(d, f"cosim-rescued-{self.run_id}{self.SUFFIX}")
             try:
-                fd = os.open(cand, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+                yield os.open(cand, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644), cand
             except OSError:
                 continue
+
+    def _rescue(self, data: bytes, exc: OSError) -> None:
+        """A write failed: continue in a fallback file that starts with the good bytes."""
+        first_error = f"cannot write {self.tmp!r}: {exc.strerror or exc}"
+        for fd, cand in self._rescue_files():
             try:
                 _copy_fd(self.hold, fd, self.good)
                 _write_all(fd, data)
@@ -204,12 +208,7 @@ class CsvRecorder(Recorder):
         from the open descriptor, not from the temporary file's name, which is gone with its
         folder when the output folder was deleted mid-run (issue 19 item 8)."""
         size = os.fstat(self.hold).st_size if self.hold is not None else 0
-        for d in _rescue_dirs():
-            cand = os.path.join(d, f"cosim-rescued-{self.run_id}{self.SUFFIX}")
-            try:
-                fd = os.open(cand, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
-            except OSError:
-                continue
+        for fd, cand in self._rescue_files():
             try:
                 try:
                     _copy_fd(self.hold, fd, size)
