@@ -119,3 +119,38 @@ def test_a_co_simulation_fmu_drives_an_me_fmu_at_the_communication_points(pair, 
         x = u + (x - u) * math.exp(-A * h)
         worst = max(worst, abs(row[r.columns.index("S1.x")] - x))
     assert worst < 1e-7
+
+
+def test_the_group_takes_every_members_outside_inputs_when_it_steps(pair, tmp_path):
+    """Two ME members in one group, the second fed by a CS FMU stepped before the group: the
+    group steps when its first member (S1) is stepped, and takes S2's input from the source's
+    new value then (u = t_{k+1}), not the one S2 was handed a step before (t_k)."""
+    import math
+    import subprocess
+    import zipfile
+    from pathlib import Path
+    from fmpy import platform
+    from cosim.chost import fmi_headers
+    here = Path(__file__).resolve().parent / "data" / "fault_fmu"
+    so = tmp_path / "fault.so"
+    subprocess.run([shutil.which("cc"), "-shared", "-fPIC", "-I", str(fmi_headers()), str(here / "fault.c"),
+                    "-o", str(so)], check=True, capture_output=True)
+    src = tmp_path / "Clock.fmu"
+    with zipfile.ZipFile(src, "w") as zf:
+        zf.write(here / "modelDescription.xml", "modelDescription.xml")
+        zf.write(so, f"binaries/{platform}/fault.so")
+    ssd = _ssd(tmp_path, [f'<ssd:Component name="clock" source="{src}"/>',
+                          _comp("S1", pair["S1"], {"a": A, "x0": 1.0}),
+                          _comp("S2", pair["S1"], {"a": A, "x0": 1.0})],
+               [("clock", "y", "S2", "u", 1.0)], name="group")
+    h = 0.05
+    r = simulate(load_system(str(ssd)), stop=1.0, step=h, tolerance=1e-10, record=["S2.x"],
+                 allow_unconnected=True)
+    assert r.ok, r.message
+    assert r.settings["order"] == ["clock", "S1", "S2"]
+    x, worst = 1.0, 0.0
+    for k, row in enumerate(r.rows[1:], 1):
+        u = k * h
+        x = u + (x - u) * math.exp(-A * h)
+        worst = max(worst, abs(row[r.columns.index("S2.x")] - x))
+    assert worst < 1e-7
