@@ -26,7 +26,7 @@ import math
 from typing import Dict, List
 
 from .algorithms import Algorithm, _check_order, register
-from .approximation import History, taylor_at
+from .approximation import History, set_approximated_inputs, taylor_at
 from .errors import ConfigError, RunAborted, _t
 
 METHODS = ("fixed-point", "aitken", "iqn-ils", "newton")
@@ -125,19 +125,11 @@ class Implicit(Algorithm):
         return vals
 
     def _set(self, inst, u_i, t, h, stepping: bool) -> None:
-        if not inst.n_in:
-            return
-        caps = inst.capabilities
-        if stepping and self.order and caps is not None and caps.can_interpolate_inputs and self.hist.times:
-            k = len(self.hist.times)
-            q = min(self.order, k)
-            ts, ys = self.hist.inputs(inst, list(range(k - q, k)))
-            d = taylor_at(ts + [t + h], ys + [list(u_i)], t, q)
-            inst.set_real_inputs(d[0], t)
-            for i in range(1, q + 1):
-                inst.set_input_derivatives(i, d[i], t)
-        else:
-            inst.set_real_inputs(u_i, t)
+        """The iterate as the inputs over the step: interpolated between the history and u_i at
+        t + h for an FMU that interpolates inputs (cosim.approximation), else u_i held."""
+        if inst.n_in:
+            set_approximated_inputs(inst, self.seq, self.hist, t, self.order if stepping else 0, 0,
+                                    end=list(u_i), h=h)
 
     def _evaluate(self, grp, u, t, h, saved) -> List[float]:
         """g(u) on a group: restore (when ``saved``), set the inputs, step (when h), read.
