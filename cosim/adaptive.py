@@ -25,7 +25,7 @@ from __future__ import annotations
 import math
 from typing import Dict, List
 
-from .algorithms import Algorithm, _check_order, register
+from .algorithms import Algorithm, _check_order, feedthrough_instances, refresh, register
 from .approximation import History, set_approximated_inputs, taylor_at
 from .errors import ConfigError, FmiCallError, RunAborted, _t
 
@@ -77,8 +77,7 @@ class Adaptive(Algorithm):
                             if getattr(v, "variability", "continuous") == "continuous"
                             and getattr(v, "type", "Real") in ("Real", "Float64", "Float32")]
                            for inst in self.seq]
-        self.through = [i for i in self.seq if getattr(i, "model", None) is not None
-                        and any(i.model.feedthrough.values())] if o["refresh"] else []
+        self.through = feedthrough_instances(self.seq) if o["refresh"] else []
         self.inner = None
         if o["base"] == "implicit":       # each attempt an implicit step (its loops iterated, Newton)
             from .coupling import Implicit
@@ -110,10 +109,7 @@ class Adaptive(Algorithm):
                 inst.step(t, h)
             for inst in seq:
                 inst.read_outputs(t)
-        for _ in range(len(self.through)):      # feedthrough outputs consistent at t + h (Jacobi's refresh)
-            for inst in self.through:
-                inst.set_inputs(seq, t + h)
-                inst.read_outputs(t + h)
+        refresh(self.through, seq, t + h)     # feedthrough outputs consistent at t + h (Jacobi's refresh)
         self.counters["do_steps"] += len(seq)
         self.hist.push(t + h, seq)
 

@@ -99,6 +99,20 @@ def make(name: str, options: Mapping[str, object] = None) -> Algorithm:
     return cls(**dict(options or {}))
 
 
+def feedthrough_instances(seq) -> list:
+    """The instances with a declared direct feedthrough (an output that depends on an input)."""
+    return [i for i in seq if getattr(i, "model", None) is not None and any(i.model.feedthrough.values())]
+
+
+def refresh(through, seq, t: float) -> None:
+    """Make outputs with direct feedthrough consistent at t: their inputs set from the current
+    outputs and their outputs read again, as many passes as there are such instances."""
+    for _ in range(len(through)):
+        for inst in through:
+            inst.set_inputs(seq, t)
+            inst.read_outputs(t)
+
+
 def _check_order(alg) -> None:
     o = alg.opts.get("order")
     if isinstance(o, bool) or not isinstance(o, int) or o not in (0, 1, 2):
@@ -235,15 +249,7 @@ class Jacobi(_Approximating):
         super().setup(system)
         self.refresh = bool(self.opts["refresh"])
         self.hermite = bool(self.opts["hermite"]) and self.order > 0
-        self.through = [i for i in self.seq if getattr(i, "model", None) is not None and any(i.model.feedthrough.values())] \
-            if self.refresh else []
-
-    def _refresh(self, t: float) -> None:
-        seq = self.seq
-        for _ in range(len(self.through)):
-            for inst in self.through:
-                inst.set_inputs(seq, t)
-                inst.read_outputs(t)
+        self.through = feedthrough_instances(self.seq) if self.refresh else []
 
     def step(self, t: float, h: float) -> float:
         seq = self.seq
@@ -266,7 +272,7 @@ class Jacobi(_Approximating):
         for inst in seq:
             inst.read_outputs(t)
         if self.through:
-            self._refresh(t + h)
+            refresh(self.through, seq, t + h)
         if self.order:
             self.hist.push(t + h, seq)
         return h
