@@ -71,6 +71,10 @@ def _parser(plugins: List[Any]) -> argparse.ArgumentParser:
     r.add_argument("--tolerance", type=float, default=None, metavar="RTOL",
                    help="relative tolerance of the Model Exchange integrator (default: the ME FMUs' "
                         "DefaultExperiment, else 1e-6), also handed to every FMU's own solver")
+    r.add_argument("--event-mode", choices=("auto", "off"), default="auto",
+                   help="FMI 3 Co-Simulation FMUs that declare hasEventMode run in Event Mode: their "
+                        "events handled by the master, their next time event landed on by variable-step "
+                        "algorithms (default auto; off: none)")
     r.add_argument("--step-timeout", type=float, default=None, metavar="SECONDS",
                    help="a call into an FMU that takes longer fails the run (exit 1, rows kept); "
                         "implies --isolate")

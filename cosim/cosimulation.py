@@ -59,7 +59,8 @@ class CoSimulation:
                  output_interval: Optional[float] = None, isolate: bool = False,
                  step_timeout: Optional[float] = None, stop_flag: Sequence = (),
                  record: Optional[Sequence[str]] = None, me_rtol: Optional[float] = None,
-                 output_times: Optional[Sequence[float]] = None, tolerance: Optional[float] = None):
+                 output_times: Optional[Sequence[float]] = None, tolerance: Optional[float] = None,
+                 event_mode: str = "auto"):
         self.trace = trace or (lambda what: None)
         self.cs = checked
         self.order = list(order)
@@ -75,6 +76,7 @@ class CoSimulation:
         self.me = None                      # the Model Exchange group (cosim.me_members), if any
         self.output_times = None if output_times is None else sorted(set(output_times))
         self.tolerance = tolerance
+        self.event_mode = event_mode        # FMI 3 CS event mode: "auto" (where declared) or "off" (cosim.events)
         self.me_rtol = me_rtol
         self.seq: List[Instance] = []
         self.dirs: List[str] = []
@@ -187,7 +189,9 @@ class CoSimulation:
             cb = LOG.callbacks(inst)
             self.keep_alive.append(cb)
             self.trace(f"instantiate {inst.name}")
+            inst.use_event_mode = self.event_mode
             inst.instantiate(cb)
+            self.cs.warnings.extend(getattr(inst, "notes", ()))
             if self.profile:
                 inst.time_calls()
             if self.tolerance is not None:

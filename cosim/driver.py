@@ -14,6 +14,7 @@ from .checking import check_system
 from .graph import stepping_order
 from .cosimulation import CoSimulation
 from .errors import ConfigError, FmiCallError, Phase, RunAborted, Status, _t
+from .events import EVENT_MODES
 from .realtime import RealTime
 from .recording import Columns, MemoryRecorder, Recorder
 from .signals import Interrupted, Signals
@@ -234,7 +235,8 @@ def simulate(spec: SystemSpec, *, start: Optional[float] = None, stop: Optional[
              record: Optional[Sequence[str]] = None, realtime: Optional[float] = None,
              overrun: str = "warn", overrun_tolerance: Optional[float] = None,
              isolate: bool = False, step_timeout: Optional[float] = None,
-             output_times: Optional[Sequence[float]] = None, tolerance: Optional[float] = None) -> Result:
+             output_times: Optional[Sequence[float]] = None, tolerance: Optional[float] = None,
+             event_mode: str = "auto") -> Result:
     """Check and run ``spec``.
 
     Misuse raises ConfigError (nothing is run). An FMU failing mid-run returns a Result with
@@ -266,8 +268,13 @@ def simulate(spec: SystemSpec, *, start: Optional[float] = None, stop: Optional[
     of every ``output_interval``. ``tolerance``: the relative tolerance of the Model Exchange
     integrator (default: the ME FMUs' DefaultExperiment, else 1e-6) and the one handed to every
     FMU's own solver (setupExperiment / enterInitializationMode; default: not defined).
+    ``event_mode``: ``"auto"`` runs every FMI 3 CS FMU that declares ``hasEventMode`` in Event
+    Mode (its events handled by the master, its next time event landed on by variable-step
+    algorithms; :mod:`cosim.events`), ``"off"`` none.
     """
     _check_numbers(tolerance, step_timeout)
+    if event_mode not in EVENT_MODES:
+        raise ConfigError([f"`event_mode` must be one of {', '.join(EVENT_MODES)}, got {event_mode!r}"])
     pacer = RealTime(realtime, overrun, overrun_tolerance) if realtime is not None else None
     start, stop, step, name, every, n_steps = _resolve_settings(
         spec, start, stop, step, algorithm, output_interval)
@@ -280,6 +287,8 @@ def simulate(spec: SystemSpec, *, start: Optional[float] = None, stop: Optional[
                     overrides={k: v for k, v in (overrides or {}).items()},
                     allow_unconnected=allow_unconnected)
     _more_settings(settings, alg, isolate, step_timeout, tolerance, pacer, overrun_tolerance, record)
+    if event_mode != "auto":
+        settings["event_mode"] = event_mode
     if output_times is not None:
         _check_output_times(output_times, start, stop, step, alg, name)
         settings["output_times"] = len(set(output_times))
@@ -292,7 +301,8 @@ def simulate(spec: SystemSpec, *, start: Optional[float] = None, stop: Optional[
     sim = CoSimulation(cs, order_names, alg, start, stop, step, profile=profile,
                        output_interval=None if variable_rows else step * every, isolate=isolate,
                        step_timeout=step_timeout, stop_flag=signals.flag if signals is not None else (),
-                       record=record, output_times=output_times, me_rtol=tolerance, tolerance=tolerance)
+                       record=record, output_times=output_times, me_rtol=tolerance, tolerance=tolerance,
+                       event_mode=event_mode)
     columns, pick = _record_filter(sim.columns, record)
     cs.warnings.extend(sim.notes)
     _check_budget(recorder, max_values, (len(set(output_times)) + 1) if output_times is not None

@@ -28,6 +28,7 @@ import time as _time
 from typing import List, Optional, Sequence, Tuple
 
 from .errors import FmiCallError
+from .events import EventMode
 from .fmicalls import CALLS, FmiCalls, Terminated, _load_reason, failure  # noqa: F401 - CALLS, Terminated: re-exported
 from .fmilog import CapturedStderr
 from .fmitypes import accessor, is_array, is_fmi3, kind_of_type, recorded_outputs, size, to_c, to_python
@@ -38,7 +39,7 @@ from .fmitypes import accessor, is_array, is_fmi3, kind_of_type, recorded_output
 PYTHONFMU_LOADED = False
 
 
-class Instance(FmiCalls):
+class Instance(EventMode, FmiCalls):
     """One FMU instance (FMI 2 or FMI 3); see the module's docstring for its API."""
 
     # defaults (also for instances made without __init__, as the tests' fakes are)
@@ -59,6 +60,7 @@ class Instance(FmiCalls):
         self.fmu = None              # the fmpy slave, made (its binary loaded) by instantiate
         self.c = None
         self.logs: List[Tuple[int, str]] = []
+        self.notes: List[str] = []     # warnings for the run (cosim.events: an event mode refused)
         # what is read after each step: the outputs, and variables recorded besides (cosim.fmitypes.recorded_variables)
         self.outputs = list(recorded) if recorded is not None else recorded_outputs(md)
         self.out_index = {v.name: i for i, v in enumerate(self.outputs)}
@@ -172,22 +174,6 @@ class Instance(FmiCalls):
         self.c = self.fmu.component
         self._bind(self.fmu._functions)
 
-    def _instantiate3(self, env) -> None:
-        """fmi3InstantiateCoSimulation with the router's instanceEnvironment token and logger
-        (fmpy's FMU3Slave.instantiate passes no environment); no event mode, no early return."""
-        from fmpy.fmi3 import fmi3IntermediateUpdateCallback
-        token, logger = env
-        self.fmu.logMessage = logger
-        self.fmu.intermediateUpdate = fmi3IntermediateUpdateCallback()
-        md = self.model.md
-        res = os.path.join(self.fmu.unzipDirectory, "resources") + os.path.sep
-        self.fmu.component = self.fmu.fmi3InstantiateCoSimulation(
-            self.name.encode("utf-8"), (md.guid or "").encode("utf-8"), res.encode("utf-8"),
-            False, True, False, False, (ctypes.c_uint * 0)(), 0, ctypes.c_void_p(token),
-            logger, self.fmu.intermediateUpdate)
-        if not self.fmu.component:
-            raise RuntimeError("NULL instance")
-
     def _bind(self, f) -> None:
         """The raw functions of the hot path with FMI 2's call shapes, and the typed groups."""
         if self.fmi3:
@@ -225,6 +211,10 @@ class Instance(FmiCalls):
                 return 2
             if early.value and st <= 1:
                 me.returned_early = last.value
+            if ev.value and st <= 1 and me.event_mode:
+                me.handle_event(last.value if early.value else t + h)
+                if me.stop_requested is not None:
+                    return 2
             return st
         self._do_step = do_step
         self._get_real = lambda c, vr, n, vals: raw_get(c, vr, n, vals, n)
@@ -271,15 +261,13 @@ class Instance(FmiCalls):
         """setupExperiment (FMI 2) and enter initialization mode, stop time defined, and the
         relative tolerance for the FMU's own solver when the run defines one."""
         tol = self.tolerance
+        self.start_time = start
         on, value = (tol is not None), (float(tol) if tol is not None else 0.0)
         if self.fmi3:
             self.call("fmi3EnterInitializationMode", on, value, start, True, stop)
         else:
             self.call("fmi2SetupExperiment", 1 if on else 0, value, start, 1, stop)
             self.call("fmi2EnterInitializationMode")
-
-    def exit_initialization(self) -> None:
-        self.call(self.fn["exit_initialization"])
 
     def terminate(self) -> None:
         """fmi2Terminate / fmi3Terminate, status not checked (on the way out)."""

@@ -183,7 +183,8 @@ class ProxyInstance(Instance):
         self._start()
         spec = dataclasses.asdict(self.model.spec)
         self._rpc(self.fn["instantiate"], None, "open", self.name, spec, self.unzipdir, self.input_names,
-                  self.sources, [v.name for v in self.outputs], timeout=max(120.0, self.step_timeout or 0))
+                  self.sources, [v.name for v in self.outputs], self.use_event_mode,
+                  timeout=max(120.0, self.step_timeout or 0))
         self.c = True               # an instance exists (for the teardown)
 
     def _bind(self, f) -> None:     # nothing is called in this process
@@ -197,7 +198,7 @@ class ProxyInstance(Instance):
         self._rpc(CALLS[self.fmi3]["set_real"], None, "set_value", var.name, value)
 
     def exit_initialization(self) -> None:
-        self.values = self._rpc(self.fn["exit_initialization"], None, "exit_init")
+        self.values, self.next_event = self._rpc(self.fn["exit_initialization"], None, "exit_init")
         self.fresh = True
 
     def terminate(self) -> None:
@@ -256,14 +257,14 @@ class ProxyInstance(Instance):
 
     def step(self, t: float, h: float) -> None:
         pending, self.pending = self.pending, None
-        self.values = self._rpc(self.fn["step"], t, "step", pending, t, h, self.no_set_prior)
+        self.values, self.next_event = self._rpc(self.fn["step"], t, "step", pending, t, h, self.no_set_prior)
         self.fresh = True
 
     def read_outputs(self, t: Optional[float] = None) -> None:
         if self.fresh and self.pending is None:
             return
         pending, self.pending = self.pending, None
-        self.values = self._rpc(self.fn["get_real"], t, "read", pending)
+        self.values, self.next_event = self._rpc(self.fn["get_real"], t, "read", pending)
         self.fresh = True
 
     # -- what algorithms add
@@ -316,12 +317,13 @@ def _worker(rfd: int, wfd: int) -> None:
         cmd, args = msg[0], msg[1:]
         try:
             if cmd == "open":
-                name, spec, unzipdir, in_names, sources, recorded = args
+                name, spec, unzipdir, in_names, sources, recorded, use_event_mode = args
                 problems: List[str] = []
                 model = read_model(ComponentSpec(**spec), problems)
                 if model is None:
                     raise RuntimeError("; ".join(problems))
                 inst = Instance(name, model, unzipdir, [model.vars[n] for n in recorded])
+                inst.use_event_mode = use_event_mode
                 inst.wire(in_names, [tuple(s) for s in sources])
                 cb = LOG.callbacks(inst)
                 keep = [cb]       # noqa: F841 - the callbacks must outlive the instance
@@ -337,12 +339,12 @@ def _worker(rfd: int, wfd: int) -> None:
             elif cmd == "exit_init":
                 inst.exit_initialization()
                 inst.read_outputs()
-                out = list(inst.values)
+                out = (list(inst.values), inst.next_event)
             elif cmd == "read":
                 if args[0] is not None:
                     inst.set_input_values(args[0])
                 inst.read_outputs()
-                out = list(inst.values)
+                out = (list(inst.values), inst.next_event)
             elif cmd == "set_inputs":
                 inst.set_input_values(args[0])
                 out = None
@@ -353,7 +355,7 @@ def _worker(rfd: int, wfd: int) -> None:
                 inst.no_set_prior = nsp
                 inst.step(t, h)
                 inst.read_outputs(t)
-                out = list(inst.values)
+                out = (list(inst.values), inst.next_event)
             elif cmd == "get_state":
                 s = inst.get_state()
                 key = len(states) + 1
