@@ -458,7 +458,7 @@ def test_springs_gauss_seidel_conserves_the_total_energy(folder):
     print(f"springs H=0.01 T=10: Gauss-Seidel energy drift {drift:.3g} J ({drift / E0:.3g} relative), "
           f"error {r.error:.3g}; Jacobi drift over 1 s {systems.energy_drift(rj):.3g} J")
     assert r.columns["s1.E1"][0] + r.columns["s2.E2"][0] == pytest.approx(E0, rel=1e-14)
-    assert drift / E0 < 1e-11
+    assert drift <= 1e-13
     assert systems.energy_drift(rj) > 1e-3
 
 

@@ -96,10 +96,14 @@ def test_the_adaptive_step_beats_the_best_fixed_step_on_the_quarter_car(folder):
     assert ad.error_positions <= 2.6e-4 and ad.do_steps <= 830, (ad.error_positions, ad.do_steps)
 
 
-def test_gauss_seidel_conserves_the_springs_energy(folder):
-    r = _run(folder, "springs", "gauss-seidel", 0.01)
+@pytest.mark.parametrize("h", [0.01, 0.001])
+def test_gauss_seidel_conserves_the_springs_energy(folder, h):
+    """The issue's bound, 1e-13 (J, absolute: 1e-15 of E = 10 pi^2) over 10 s, 1000 and 10000
+    steps: each step is an exact flow with the other position frozen, so only round-off is
+    left (the FMUs step in long double; in double their expm alone drifted 8e-11 J)."""
+    r = _run(folder, "springs", "gauss-seidel", h)
     e = r.columns["s1.E1"] + r.columns["s2.E2"]
-    assert abs(e - e[0]).max() <= 1e-9 * abs(e[0])
+    assert abs(e - e[0]).max() <= 1e-13
 
 
 def test_a_discarded_step_is_retried_smaller_and_the_run_completes(folder):

@@ -40,6 +40,14 @@
 #include "fmi2Functions.h"
 #include "model.h"
 
+/* The state, the input polynomials and every step's arithmetic in long double (x86-64: the
+ * 64-bit-mantissa extended format; aarch64: quad): a step's round-off is then ~1e-19
+ * relative, so that what a benchmark measures is the coupling, not this FMU's arithmetic
+ * (two masses, three springs: Gauss-Seidel conserves the energy exactly in exact arithmetic,
+ * and in double the expm's round-off alone drifted it by 8e-11 J over 1000 steps). The
+ * interface (fmi2GetReal / fmi2SetReal) stays double. */
+typedef long double lreal;
+
 #define NXa (NX > 0 ? NX : 1)
 #define NUa (NU > 0 ? NU : 1)
 #define NYa (NY > 0 ? NY : 1)
@@ -63,8 +71,8 @@ enum { MODE_INSTANTIATED, MODE_INIT, MODE_STEP, MODE_TERMINATED, MODE_ERROR };
 typedef struct {
     unsigned magic;
     double p[NP];
-    double x[NXa];
-    double u[NUa][3];            /* value, first and second time derivative */
+    lreal x[NXa];
+    lreal u[NUa][3];            /* value, first and second time derivative */
     double t;
     int mode;
     /* matrices, row major, from the parameters */
@@ -128,28 +136,28 @@ static fmi2Status check_configuration(comp_t *c) {
 
 /* ------------------------------------------------------------------ the linear algebra */
 
-static void matmul(int n, const double *a, const double *b, double *out) {
-    double tmp[NM * NM];
+static void matmul(int n, const lreal *a, const lreal *b, lreal *out) {
+    lreal tmp[NM * NM];
     for (int i = 0; i < n; i++)
         for (int j = 0; j < n; j++) {
-            double acc = 0.0;
+            lreal acc = 0.0;
             for (int k = 0; k < n; k++) acc += a[i * n + k] * b[k * n + j];
             tmp[i * n + j] = acc;
         }
-    memcpy(out, tmp, sizeof(double) * n * n);
+    memcpy(out, tmp, sizeof(lreal) * n * n);
 }
 
 /* E = expm(M): scaling and squaring with a Taylor series (Moler & Van Loan 2003, method 3) */
-static void expm(int n, const double *M, double *E) {
-    double norm = 0.0, S[NM * NM], term[NM * NM];
+static void expm(int n, const lreal *M, lreal *E) {
+    lreal norm = 0.0, S[NM * NM], term[NM * NM];
     for (int j = 0; j < n; j++) {
-        double col = 0.0;
-        for (int i = 0; i < n; i++) col += fabs(M[i * n + j]);
+        lreal col = 0.0;
+        for (int i = 0; i < n; i++) col += fabsl(M[i * n + j]);
         if (col > norm) norm = col;
     }
     int s = 0;
     while (norm > 0.5 && s < 200) { norm *= 0.5; s++; }
-    double scale = ldexp(1.0, -s);
+    lreal scale = ldexpl(1.0L, -s);
     for (int i = 0; i < n * n; i++) { S[i] = M[i] * scale; E[i] = 0.0; term[i] = 0.0; }
     for (int i = 0; i < n; i++) { E[i * n + i] = 1.0; term[i * n + i] = 1.0; }
     for (int k = 1; k <= 24; k++) {
@@ -160,15 +168,15 @@ static void expm(int n, const double *M, double *E) {
 }
 
 /* x' = A x + B u + b0 and x'' = A x' + B u' at the current point */
-static void state_derivatives(const state_t *s, double *dx, double *ddx) {
+static void state_derivatives(const state_t *s, lreal *dx, lreal *ddx) {
     for (int i = 0; i < NX; i++) {
-        double acc = s->b0[i];
+        lreal acc = s->b0[i];
         for (int j = 0; j < NX; j++) acc += s->A[i * NXa + j] * s->x[j];
         for (int j = 0; j < NU; j++) acc += s->B[i * NUa + j] * s->u[j][0];
         dx[i] = acc;
     }
     for (int i = 0; i < NX; i++) {
-        double acc = 0.0;
+        lreal acc = 0.0;
         for (int j = 0; j < NX; j++) acc += s->A[i * NXa + j] * dx[j];
         for (int j = 0; j < NU; j++) acc += s->B[i * NUa + j] * s->u[j][1];
         ddx[i] = acc;
@@ -177,7 +185,7 @@ static void state_derivatives(const state_t *s, double *dx, double *ddx) {
 
 /* the value (order 0) or a time derivative (order 1, 2) of the Real with value reference vr */
 static int real_value(const state_t *s, fmi2ValueReference vr, int order, double *out) {
-    double dx[NXa + 1], ddx[NXa + 1];
+    lreal dx[NXa + 1], ddx[NXa + 1];
     if (vr >= N_VR) return 0;
     if (order == 0 && vr >= VR_P) { *out = s->p[vr - VR_P]; return 1; }
     if (vr >= VR_U && vr < VR_DX) { *out = s->u[vr - VR_U][order]; return 1; }
@@ -194,7 +202,7 @@ static int real_value(const state_t *s, fmi2ValueReference vr, int order, double
     }
     if (vr < VR_Q) {                           /* a linear output */
         int i = vr - VR_Y;
-        double acc = order == 0 ? s->d0[i] : 0.0;
+        lreal acc = order == 0 ? s->d0[i] : 0.0;
         for (int j = 0; j < NX; j++)
             acc += s->C[i * NXa + j] * (order == 0 ? s->x[j] : order == 1 ? dx[j] : ddx[j]);
         for (int j = 0; j < NU; j++) acc += s->D[i * NUa + j] * s->u[j][order];
@@ -203,10 +211,10 @@ static int real_value(const state_t *s, fmi2ValueReference vr, int order, double
     }
     if (vr < VR_U) {                           /* a quadratic output */
         const double *Q = s->Q + (vr - VR_Q) * NZa * NZa;
-        double z[NZa], z1[NZa], z2[NZa];
+        lreal z[NZa], z1[NZa], z2[NZa];
         for (int j = 0; j < NX; j++) { z[j] = s->x[j]; z1[j] = dx[j]; z2[j] = ddx[j]; }
         for (int j = 0; j < NU; j++) { z[NX + j] = s->u[j][0]; z1[NX + j] = s->u[j][1]; z2[NX + j] = s->u[j][2]; }
-        double acc = 0.0;
+        lreal acc = 0.0;
         for (int i = 0; i < NZ; i++)
             for (int j = 0; j < NZ; j++) {
                 double q = Q[i * NZa + j];
@@ -239,7 +247,7 @@ static int partial(const state_t *s, fmi2ValueReference unknown, fmi2ValueRefere
     if (unknown >= VR_Q && unknown < VR_U) {
         const double *Q = s->Q + (unknown - VR_Q) * NZa * NZa;
         int k = kx >= 0 ? kx : NX + ku;
-        double acc = 0.0;
+        lreal acc = 0.0;
         for (int j = 0; j < NX; j++) acc += Q[k * NZa + j] * s->x[j];
         for (int j = 0; j < NU; j++) acc += Q[k * NZa + NX + j] * s->u[j][0];
         *out = acc;
@@ -334,7 +342,7 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
     for (size_t i = 0; i < nvr; i++) {
         fmi2ValueReference r = vr[i];
         if (r >= VR_U && r < VR_DX) {
-            double *u = k->s.u[r - VR_U];
+            lreal *u = k->s.u[r - VR_U];
             u[0] = value[i];
             u[1] = u[2] = 0.0;       /* derivatives apply to the value they came with */
         } else if (r >= VR_P && r < N_VR) {
@@ -478,13 +486,13 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSet
         return fail(k, fmi2Discard, "step of %.17g s at t=%.17g is longer than h_max_accepted=%.17g s: "
                     "discarded, state unchanged", h, t, s->p[VR_H_MAX - VR_P]);
 #endif
-    double M[NM * NM], E[NM * NM], z[NM], z1[NM];
+    lreal M[NM * NM], E[NM * NM], z[NM], z1[NM];
     memset(M, 0, sizeof M);
     const int iu = NX, iu1 = NX + NU, iu2 = NX + 2 * NU, ione = NX + 3 * NU;
     for (int i = 0; i < NX; i++) {
-        for (int j = 0; j < NX; j++) M[i * NM + j] = s->A[i * NXa + j] * h;
-        for (int j = 0; j < NU; j++) M[i * NM + iu + j] = s->B[i * NUa + j] * h;
-        M[i * NM + ione] = s->b0[i] * h;
+        for (int j = 0; j < NX; j++) M[i * NM + j] = (lreal)s->A[i * NXa + j] * h;
+        for (int j = 0; j < NU; j++) M[i * NM + iu + j] = (lreal)s->B[i * NUa + j] * h;
+        M[i * NM + ione] = (lreal)s->b0[i] * h;
     }
     for (int j = 0; j < NU; j++) {
         M[(iu + j) * NM + iu1 + j] = h;
@@ -495,17 +503,17 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSet
     for (int j = 0; j < NU; j++) { z[iu + j] = s->u[j][0]; z[iu1 + j] = s->u[j][1]; z[iu2 + j] = s->u[j][2]; }
     z[ione] = 1.0;
     for (int i = 0; i < NM; i++) {
-        double acc = 0.0;
+        lreal acc = 0.0;
         for (int j = 0; j < NM; j++) acc += E[i * NM + j] * z[j];
         z1[i] = acc;
     }
     for (int i = 0; i < NX; i++) {
-        if (!isfinite(z1[i]))
+        if (!isfinite((double)z1[i]))
             return fail(k, fmi2Discard, "state %d is not finite after the step at t=%g; state unchanged", i, t);
     }
     for (int i = 0; i < NX; i++) s->x[i] = z1[i];
     for (int j = 0; j < NU; j++) {         /* the input polynomials at t + h */
-        s->u[j][0] = s->u[j][0] + h * (s->u[j][1] + 0.5 * h * s->u[j][2]);
+        s->u[j][0] = s->u[j][0] + h * (s->u[j][1] + 0.5L * h * s->u[j][2]);
         s->u[j][1] = s->u[j][1] + h * s->u[j][2];
     }
     s->t = t + h;
