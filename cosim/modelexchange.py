@@ -23,13 +23,12 @@ from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
 import numpy as np
 
 from .errors import CosimError
-from .graph import strongly_connected
 from .me_cvode import CV_ROOT_RETURN, Cvode
-from .me_fmi import REAL_TYPES, Member, output_dependencies
+from .me_fmi import REAL_TYPES, Member
+from .me_links import Connections, Link
 
 DEFAULT_RTOL = 1e-6
 MAX_EVENT_ITERATIONS = 100
-LOOP_MAX_ITERATIONS = 30
 MAX_STEPS_PER_CALL = 100_000       # CVODE's mxstep, counted here since we step one by one
 
 
@@ -42,33 +41,7 @@ def _settable_init(v) -> bool:
             or (v.variability != "constant" and v.initial == "exact"))
 
 
-class Link:
-    """A connection u_dst := factor · y_src + offset."""
-
-    def __init__(self, src: Member, sv, dst: Member, dv, factor: float, offset: float):
-        self.src, self.sv, self.dst, self.dv = src, sv, dst, dv
-        self.factor, self.offset = float(factor), float(offset)
-        self.real = sv.type in REAL_TYPES and dv.type in REAL_TYPES
-        self.value: Any = None              # last value set on dst
-        self.label = f"{src.name}.{sv.name} -> {dst.name}.{dv.name}"
-
-    def source(self):
-        y = self.src.get(self.sv)
-        if self.real:
-            return self.factor * y + self.offset
-        if self.factor != 1.0 or self.offset != 0.0:
-            return type(y)(self.factor * y + self.offset) if not isinstance(y, (bool, str)) else y
-        return y
-
-    def push(self, value) -> bool:
-        """Set ``value`` on the destination; True if it differs from the last one set."""
-        changed = self.value is None or value != self.value
-        self.dst.set(self.dv, value)
-        self.value = value
-        return changed
-
-
-class MEGroup:
+class MEGroup(Connections):
     """All ME FMUs of a system integrated by one CVODE instance (BDF, Newton, dense).
 
     ``members``: ``(name, model_description, unzip_dir)`` (fmpy ``ModelDescription`` read with
@@ -150,32 +123,6 @@ class MEGroup:
             raise CosimError(f"MEGroup: no member {name!r} (members: "
                              f"{', '.join(self.by_name)})")
         return m
-
-    def _plan(self) -> List[Tuple[List[Link], bool]]:
-        """Order the connections so that each is evaluated after every connection whose
-        destination its source depends on (direct feedthrough, from the outputs'
-        ``dependencies``; undeclared: on every input). Strongly connected sets of two or more
-        connections (or one feeding itself) are algebraic loops, solved together."""
-        deps = {m.name: output_dependencies(m.md) for m in self.members}
-        n = len(self.links)
-        succ: List[List[int]] = [[] for _ in range(n)]
-        for a, la in enumerate(self.links):
-            for b, lb in enumerate(self.links):
-                if la.dst is not lb.src:
-                    continue
-                d = deps[lb.src.name].get(lb.sv.name, [])
-                # a state or local read as a "source" depends on no input
-                if lb.sv.causality != "output":
-                    d = []
-                if d is None or la.dv.name in d:
-                    succ[a].append(b)
-        stages = []
-        # the links' strongly connected components, in topological order (cosim.graph's Tarjan
-        # gives them sinks first)
-        for comp in reversed(strongly_connected({i: succ[i] for i in range(n)})):
-            loop = len(comp) > 1 or comp[0] in succ[comp[0]]
-            stages.append(([self.links[i] for i in sorted(comp)], loop))
-        return stages
 
     # -- life cycle ---------------------------------------------------------------------------
     def instantiate(self):
@@ -266,82 +213,6 @@ class MEGroup:
                 m.get_z(gout[m.offset_z:m.offset_z + m.nz])
         return 0
 
-    def _resolve(self) -> bool:
-        """Push every connection in dependency order; True if some destination changed."""
-        changed = False
-        for links, loop in self.stages:
-            if loop:
-                changed |= self._solve_loop(links)
-            else:
-                ln = links[0]
-                changed |= ln.push(ln.source())
-        return changed
-
-    def _solve_loop(self, links: List[Link]) -> bool:
-        """Solve u = g(u), g(u)_i = factor_i · y_src_i(u) + offset_i, for the destinations u of
-        an algebraic loop: fixed point first (it is exact at once when the loop is not a real
-        one), then Newton's method with a forward-difference Jacobian (Kelley, "Solving
-        Nonlinear Equations with Newton's Method", SIAM 2003, §1.2, §2.3)."""
-        self.counts["loop_solves"] += 1
-        if not all(ln.real for ln in links):        # discrete loop: fixed point only
-            for _ in range(LOOP_MAX_ITERATIONS):
-                if not any([ln.push(ln.source()) for ln in links]):
-                    return False
-            raise CosimError(f"algebraic loop {', '.join(ln.label for ln in links)} at "
-                             f"t={self.time!r}: the discrete values did not settle in "
-                             f"{LOOP_MAX_ITERATIONS} iterations")
-        old = [ln.value for ln in links]
-        u = np.array([0.0 if v is None else float(v) for v in old])
-
-        def g(u):
-            for ln, ui in zip(links, u):
-                ln.dst.set(ln.dv, float(ui))
-                ln.value = float(ui)
-            return np.array([ln.source() for ln in links])
-
-        tol = 1e-3 * self.rtol
-        gu = g(u)
-        r = gu - u
-        it = 0
-        for it in range(1, LOOP_MAX_ITERATIONS + 1):
-            scale = tol * (1.0 + np.abs(u))
-            if np.all(np.abs(r) <= scale):
-                break
-            # the residual after a plain substitution tells whether the loop is real
-            u1 = gu
-            g1 = g(u1)
-            r1 = g1 - u1
-            if np.all(np.abs(r1) <= tol * (1.0 + np.abs(u1))):
-                u, gu, r = u1, g1, r1
-                break
-            n = len(u1)
-            J = np.empty((n, n))
-            for j in range(n):
-                du = 1e-7 * max(1.0, abs(u1[j]))
-                up = u1.copy()
-                up[j] += du
-                J[:, j] = (g(up) - g1) / du
-            J -= np.eye(n)
-            try:
-                step = np.linalg.solve(J, -r1)
-            except np.linalg.LinAlgError:
-                raise CosimError(f"algebraic loop {', '.join(ln.label for ln in links)} at "
-                                 f"t={self.time!r}: singular Jacobian (I - dg/du)") from None
-            u = u1 + step
-            gu = g(u)
-            r = gu - u
-        else:
-            raise CosimError(f"algebraic loop {', '.join(ln.label for ln in links)} at "
-                             f"t={self.time!r}: Newton did not converge in "
-                             f"{LOOP_MAX_ITERATIONS} iterations (residual "
-                             f"{float(np.max(np.abs(r))):.3g})")
-        self.counts["loop_iterations"] += it
-        # leave the FMUs at the solution
-        for ln, ui in zip(links, u):
-            ln.dst.set(ln.dv, float(ui))
-            ln.value = float(ui)
-        return any(o is None or abs(float(o) - float(ui)) > 0 for o, ui in zip(old, u))
-
     # -- events -------------------------------------------------------------------------------
     def _event_iteration(self, entered: bool = False):
         """Event Mode for every member: push the pending discrete inputs, then
@@ -425,31 +296,8 @@ class MEGroup:
             else:                      # a time event at the current instant
                 flag, tr = 0, self.time
             self._set(tr, cv.yv)
-            step_event = False
-            for m in self.members:
-                if m.needs_completed:
-                    e, term = m.completed_step()
-                    step_event |= e
-                    if term and not self.terminated:
-                        self.terminated = {"member": m.name, "time": tr}
-            if self.terminated:
-                self.log(f"{self.terminated['member']} requested termination at t={tr!r}")
+            if self._events_after_step(tr, flag == CV_ROOT_RETURN, te is not None and tr >= te - eps):
                 return tr
-            state_event = flag == CV_ROOT_RETURN
-            time_event = te is not None and tr >= te - eps
-            if state_event or time_event or step_event:
-                self.counts["state_events"] += state_event
-                self.counts["time_events"] += time_event
-                self.counts["step_events"] += step_event
-                self.events.append((tr, " ".join(k for k, on in (("state", state_event),
-                                    ("time", time_event), ("step", step_event)) if on)))
-                self._event_iteration()
-                if self.terminated:
-                    return tr
-                y, atol = self._states()
-                cv.reinit(tr, y, atol if self.nominals_changed else None)
-                self.log(f"event at t={tr!r} ({'state ' if state_event else ''}"
-                         f"{'time ' if time_event else ''}{'step' if step_event else ''})")
             if tr >= tend - eps:
                 break
             steps += 1
@@ -462,6 +310,37 @@ class MEGroup:
                                  f"the same instant (last: {self.events[-1][1] if self.events else 'none'})")
         self.time = tend
         return tend
+
+    def _events_after_step(self, tr: float, state_event: bool, time_event: bool) -> bool:
+        """After an integrator step to ``tr``: completedIntegratorStep for the members that
+        need it (step events, termination requests), then the event iteration if any event
+        happened and CVODE's restart from the new states. True if a member asked to
+        terminate."""
+        step_event = False
+        for m in self.members:
+            if m.needs_completed:
+                e, term = m.completed_step()
+                step_event |= e
+                if term and not self.terminated:
+                    self.terminated = {"member": m.name, "time": tr}
+        if self.terminated:
+            self.log(f"{self.terminated['member']} requested termination at t={tr!r}")
+            return True
+        if not (state_event or time_event or step_event):
+            return False
+        self.counts["state_events"] += state_event
+        self.counts["time_events"] += time_event
+        self.counts["step_events"] += step_event
+        self.events.append((tr, " ".join(k for k, on in (("state", state_event),
+                            ("time", time_event), ("step", step_event)) if on)))
+        self._event_iteration()
+        if self.terminated:
+            return True
+        y, atol = self._states()
+        self.cvode.reinit(tr, y, atol if self.nominals_changed else None)
+        self.log(f"event at t={tr!r} ({'state ' if state_event else ''}"
+                 f"{'time ' if time_event else ''}{'step' if step_event else ''})")
+        return False
 
     # -- values -------------------------------------------------------------------------------
     def set_input(self, member: str, var: str, value):
