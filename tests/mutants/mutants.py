@@ -15,7 +15,7 @@ GROUPS = {
     "slaves": ["tests/test_slave_samples.py", "tests/test_slaves.py"],
     "compare": ["tests/test_compare.py"],
     "master": ["tests/test_master_loop.py", "tests/test_master.py", "tests/test_algorithms.py",
-               "tests/test_fmi3_values.py", "tests/test_coupling.py"],
+               "tests/test_fmi3_values.py", "tests/test_coupling.py", "tests/test_events.py"],
     "hil": ["tests/test_realtime.py", "tests/test_hil.py", "tests/test_interop.py"],
     "fmi3": ["tests/test_fmi3_builds.py", "tests/test_fmi3_chost.py"],
     "delay": ["tests/test_delay.py"],
@@ -39,6 +39,7 @@ CMP = "cosim/compare_tube.py"         # the tube, a signal's comparison
 CMPREAD = "cosim/compare_read.py"     # reading result files
 CLI = "cosim/cli_commands.py"         # cosim compare's options
 INST = "cosim/instance.py"            # the instance: the one exchange path, step, read
+EVENTS = "cosim/events.py"            # FMI 3 Event Mode
 ALG = "cosim/algorithms.py"           # the algorithms
 LOOP = "cosim/cosimulation.py"        # instantiate, initialize, the run loop
 DRIVER = "cosim/driver.py"            # simulate
@@ -266,6 +267,10 @@ MUTANTS = [
        "delay"),
     _m("delay.init_inputs_stale_ignored", COMMON, "(self._ev_inputs_stale and not self._initialized)", "(False)",
        "delay"),
+    # ------------------------------------------------------------------ FMI 3 Event Mode (tests/test_events.py)
+    _m("events.not_handled_after_step", INST, "if ev.value and st <= 1 and me.event_mode:", "if False:", "master"),
+    _m("events.next_event_not_restored", EVENTS, "            self.next_event = state.next_event", "            pass", "master"),
+    _m("events.next_event_not_announced", EVENTS, "return te if te is not None and te > t else None", "return None", "master"),
     # ------------------------------------------------------------------ coupling benchmarks (docs/benchmarks.md)
     _m("bench.s1_spring_sign", BENCH, '(v, x): f"-{k}/{m}"', '(v, x): f"{k}/{m}"', "benchmarks"),
     _m("bench.s2_feedthrough_not_declared", BENCHGEN, "known = set(o.C) | set(o.D)", "known = set(o.C)", "benchmarks"),
@@ -273,7 +278,7 @@ MUTANTS = [
        "benchmarks"),
     _m("bench.springs_coupling_energy", BENCH, '(f"u{j}", f"u{j}"): "k12"', '(f"u{j}", f"u{j}"): "0.5*k12"', "benchmarks"),
     _m("bench.taylor_coefficient", LTI, "term[i] /= k;", "term[i] /= k + 1;", "benchmarks"),
-    _m("bench.input_polynomial_half", LTI, "h * (s->u[j][1] + 0.5 * h * s->u[j][2])", "h * (s->u[j][1] + h * s->u[j][2])",
+    _m("bench.input_polynomial_half", LTI, "h * (s->u[j][1] + 0.5L * h * s->u[j][2])", "h * (s->u[j][1] + h * s->u[j][2])",
        "benchmarks"),
     _m("bench.input_chain", LTI, "M[(iu1 + j) * NM + iu2 + j] = h;", "M[(iu1 + j) * NM + iu2 + j] = 0.5 * h;", "benchmarks"),
     _m("bench.energy_second_derivative", LTI, "acc += z1[i] * q * z1[j] + z[i] * q * z2[j];", "acc += z[i] * q * z2[j];",
