@@ -55,6 +55,11 @@ NATIVES: Dict[str, Native] = {
         "Test signal (offset + step + sine; the disturbance of the walking systems), in C: the same variables "
         "as the pythonfmu FMU SignalSource. No Python needed."),
 }
+# the C FMUs whose fmi2GetDirectionalDerivative gives the outputs' derivatives with respect to the
+# inputs (exact: zero for the plant, complex step for the controller; docs/interop.md)
+DIRECTIONAL = ("LegSeaPlantNative", "MracBacksteppingControllerNative")
+# headers a C FMU includes besides COMMON (shipped in its sources/, part of its digest)
+EXTRA = {"MracBacksteppingControllerNative": ("src/controller_fmu/legsea_mrac_eval.h",)}
 COMMON = ("src/native_common/legsea_sea_kernel.h", "src/native_common/legsea_native_fmi.h")
 
 # the plant's names, kept for callers of the first version
@@ -168,6 +173,8 @@ def model_description(python_md: bytes, guid: str, name: str = NAME) -> bytes:
     cs.set("canGetAndSetFMUstate", "true")
     cs.set("canSerializeFMUstate", "true")
     cs.set("canNotUseMemoryManagementFunctions", "true")
+    if name in DIRECTIONAL:
+        cs.set("providesDirectionalDerivative", "true")
     return etree.tostring(root, xml_declaration=True, encoding="UTF-8", pretty_print=True)
 
 
@@ -223,14 +230,15 @@ def build(python_fmu: Path, dest: Path, digest: str, name: str = NAME) -> Path:
     if key(declared) != key(in_md):
         raise NativeBuildError(f"{nat.base}.fmu's variables differ from the declaration; rebuild it")
     hdr = header(declared, guid, nat.base, nat.generic)
-    return compile_and_zip(name, md, nat.header, hdr, source, [source, *common], [common[0].parent],
+    extra = [resources.source(x) for x in EXTRA.get(name, ())]
+    return compile_and_zip(name, md, nat.header, hdr, source, [source, *extra, *common], [common[0].parent],
                            "linux64", dest)
 
 
 def source_digest(python_digest: str, name: str = NAME) -> str:
     h = hashlib.sha256(python_digest.encode())
     h.update(resources.source(NATIVES[name].source).read_bytes())
-    for c in COMMON:
+    for c in (*EXTRA.get(name, ()), *COMMON):
         h.update(resources.source(c).read_bytes())
     h.update(Path(__file__).read_bytes())
     return h.hexdigest()

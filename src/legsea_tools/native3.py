@@ -36,6 +36,8 @@ def model_description3(python_md: bytes, token: str, name: str = NAME) -> bytes:
     cs.set("needsExecutionTool", "false")
     cs.set("canGetAndSetFMUState", "true")
     cs.set("canSerializeFMUState", "true")
+    if name in native.DIRECTIONAL:
+        cs.set("providesDirectionalDerivatives", "true")
     return etree.tostring(root, xml_declaration=True, encoding="UTF-8", pretty_print=True)
 
 

@@ -260,11 +260,43 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size
     return fmi2OK;
 }
 
+/* dz = (d unknowns / d knowns) . dv: unknowns are outputs, knowns inputs (the Outputs' and the
+ * InitialUnknowns' dependencies on inputs in the modelDescription); exact, from the model's
+ * model_directional (MODEL_DIRECTIONAL), at the current state, inputs and sample interval */
 fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference u[], size_t nu,
                                         const fmi2ValueReference z[], size_t nz, const fmi2Real dv[], fmi2Real dz[]) {
+    comp_t *cc = c;
+#ifdef MODEL_DIRECTIONAL
+    state_t *s = &cc->s;
+    if (s->params_changed) refresh(cc);
+    if (s->failed) { logf_(cc, fmi2Error, "%s: no directional derivatives with bad parameters", cc->name); return fmi2Error; }
+    double seed[N_VARS] = {0.0}, dy[N_OUTPUTS > 0 ? N_OUTPUTS : 1];
+    for (size_t j = 0; j < nz; j++) {
+        if (z[j] >= N_VARS || is_parameter(z[j]) || IS_OUTPUT[z[j]] || IS_STRING[z[j]]) {
+            logf_(cc, fmi2Error, "%s: directional derivatives are with respect to inputs; value reference %u is not an input",
+                  cc->name, z[j]);
+            return fmi2Error;
+        }
+        seed[z[j]] += dv[j];
+    }
+    for (size_t i = 0; i < nu; i++) {
+        int k = -1;
+        for (int o = 0; o < N_OUTPUTS; o++) if (u[i] == OUTPUT_VRS[o]) k = o;
+        if (k < 0) {
+            logf_(cc, fmi2Error, "%s: directional derivatives are of outputs; value reference %u is not an output",
+                  cc->name, u[i]);
+            return fmi2Error;
+        }
+    }
+    model_directional(&s->m, s->v, seed, dy);
+    for (size_t i = 0; i < nu; i++)
+        for (int o = 0; o < N_OUTPUTS; o++) if (u[i] == OUTPUT_VRS[o]) dz[i] = dy[o];
+    return fmi2OK;
+#else
     (void)u; (void)nu; (void)z; (void)nz; (void)dv; (void)dz;
-    logf_(c, fmi2Error, "%s: directional derivatives are not provided", ((comp_t *)c)->name);
+    logf_(cc, fmi2Error, "%s: directional derivatives are not provided", cc->name);
     return fmi2Error;
+#endif
 }
 fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n,
                                        const fmi2Integer order[], const fmi2Real v[]) {

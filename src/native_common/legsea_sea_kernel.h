@@ -64,21 +64,26 @@ static const char *plant_constants(const double *p, const char *prefix, consts_t
 
 /* The geometry kernel, the one C mirror of legsea_core.geometry.kernel (same operations, same order):
  * order 0 fills k[0..1] = L (Eq. 10), sin delta; order 2 fills k[0..7] =
- * L, L', L'', sin delta, cos delta, G, G', G'' (Eq. 24 and its phi-derivatives). */
-static void sea_kernel(const consts_t *c, double phi, int order, double *k) {
-    double b = c->alpha + phi, sb = sin(b), cb = cos(b);
-    double L = sqrt(c->d4 * c->d4 + c->d5 * c->d5 + c->d6 * c->d6 + 2.0 * c->d6 * (c->d4 * sb - c->d5 * cb));
-    double d = phi + c->alpha + 0.5 * M_PI - c->sigma, sd = sin(d);
-    k[0] = L; k[1] = sd;
-    if (order == 0) return;
-    double qd = cos(d);
-    double L1 = c->d6 * (c->d4 * cb + c->d5 * sb) / L;
-    double L2 = (c->d6 * (c->d5 * cb - c->d4 * sb) - L1 * L1) / L;
-    double kappa = -1.0 / (c->k * c->d6 * c->d7);
-    double nn = L1 * sd - L * qd;
-    k[0] = L; k[1] = L1; k[2] = L2; k[3] = sd; k[4] = qd;
-    k[5] = kappa * L / sd;
-    k[6] = kappa * nn / (sd * sd);
-    k[7] = kappa * ((L2 + L) * sd * sd - 2.0 * qd * nn) / (sd * sd * sd);
+ * L, L', L'', sin delta, cos delta, G, G', G'' (Eq. 24 and its phi-derivatives).
+ * Written once as LEGSEA_SEA_KERNEL(name, number type, sin, cos, sqrt): sea_kernel is the double
+ * one; a file that needs the complex-step twin (exact directional derivatives, the C controller)
+ * defines it with double complex, csin, ccos, csqrt. */
+#define LEGSEA_SEA_KERNEL(NAME, NUM, SIN, COS, SQRT) \
+static void NAME(const consts_t *c, NUM phi, int order, NUM *k) { \
+    NUM b = c->alpha + phi, sb = SIN(b), cb = COS(b); \
+    NUM L = SQRT(c->d4 * c->d4 + c->d5 * c->d5 + c->d6 * c->d6 + 2.0 * c->d6 * (c->d4 * sb - c->d5 * cb)); \
+    NUM d = phi + c->alpha + 0.5 * M_PI - c->sigma, sd = SIN(d); \
+    k[0] = L; k[1] = sd; \
+    if (order == 0) return; \
+    NUM qd = COS(d); \
+    NUM L1 = c->d6 * (c->d4 * cb + c->d5 * sb) / L; \
+    NUM L2 = (c->d6 * (c->d5 * cb - c->d4 * sb) - L1 * L1) / L; \
+    double kappa = -1.0 / (c->k * c->d6 * c->d7); \
+    NUM nn = L1 * sd - L * qd; \
+    k[0] = L; k[1] = L1; k[2] = L2; k[3] = sd; k[4] = qd; \
+    k[5] = kappa * L / sd; \
+    k[6] = kappa * nn / (sd * sd); \
+    k[7] = kappa * ((L2 + L) * sd * sd - 2.0 * qd * nn) / (sd * sd * sd); \
 }
+LEGSEA_SEA_KERNEL(sea_kernel, double, sin, cos, sqrt)
 #endif

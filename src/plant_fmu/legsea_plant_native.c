@@ -141,6 +141,14 @@ static void model_latch(model_t *m, const double *v) { (void)m; (void)v; }   /* 
 
 static double model_sample_interval(const model_t *m) { (void)m; return 0.0; }   /* outputs need none */
 
+/* the outputs are functions of the state alone (Eqs. (7), (10), (24), (25)): their derivatives with
+ * respect to the inputs U_eq and tau_D are exactly zero, before and after initialization */
+#define MODEL_DIRECTIONAL 1
+static void model_directional(const model_t *m, const double *v, const double *seed, double *dy) {
+    (void)m; (void)v; (void)seed;
+    for (int i = 0; i < N_OUTPUTS; i++) dy[i] = 0.0;
+}
+
 #include "legsea_native_fmi.h"
 
 /* ------------------------------------------------------------------ test hooks */

@@ -230,11 +230,22 @@ fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte bytes[]
                                                (fmi2FMUstate *)state));
 }
 
+/* the FMI 2.0 layer's directional derivatives (outputs with respect to inputs: exactly zero, the
+ * plant has no feedthrough), value references shifted by one (0 is `time` here) */
 fmi3Status fmi3GetDirectionalDerivative(fmi3Instance instance, const fmi3ValueReference u[], size_t nu,
                                         const fmi3ValueReference k[], size_t nk, const fmi3Float64 seed[], size_t ns,
                                         fmi3Float64 sens[], size_t nsens) {
-    (void)u; (void)nu; (void)k; (void)nk; (void)seed; (void)ns; (void)sens; (void)nsens;
-    return unsupported(instance, "fmi3GetDirectionalDerivative");
+    inst3_t *w = instance;
+    if (ns != nk || nsens != nu) {
+        log3(w, fmi3Error, "%s: fmi3GetDirectionalDerivative: %zu seeds for %zu knowns, %zu sensitivities for %zu unknowns",
+             w->name, ns, nk, nsens, nu);
+        return fmi3Error;
+    }
+    fmi2ValueReference uu[N_VARS + 1], kk[N_VARS + 1];
+    if (nu > N_VARS || nk > N_VARS) { log3(w, fmi3Error, "%s: fmi3GetDirectionalDerivative: too many variables", w->name); return fmi3Error; }
+    for (size_t i = 0; i < nu; i++) uu[i] = u[i] == VR_TIME ? (fmi2ValueReference)N_VARS : u[i] - 1;
+    for (size_t i = 0; i < nk; i++) kk[i] = k[i] == VR_TIME ? (fmi2ValueReference)N_VARS : k[i] - 1;
+    return st3(fmi2GetDirectionalDerivative(w->inner, uu, nu, kk, nk, seed, sens));
 }
 fmi3Status fmi3GetAdjointDerivative(fmi3Instance instance, const fmi3ValueReference u[], size_t nu,
                                     const fmi3ValueReference k[], size_t nk, const fmi3Float64 seed[], size_t ns,
