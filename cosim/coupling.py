@@ -14,7 +14,13 @@ step solves r(u) = g(u) − u = 0 by
 - ``iqn-ils``: interface quasi-Newton with an inverse Jacobian from least squares over the
   iteration's differences (Degroote, Bathe & Vierendeels 2009);
 - ``newton``: u ← u − J⁻¹ r with J = ∂g/∂u − I by forward differences (one rollback and step
-  per input), reused across steps while the iteration contracts fast enough.
+  per input), reused across steps while the iteration contracts fast enough. With
+  ``jacobian="directional"`` ∂g/∂u is assembled instead from the FMUs' directional derivatives
+  of their outputs with respect to their inputs (every FMU of the loop must provide them), by
+  the chain rule along the sweep, at the point of the last evaluation: no extra step. That is
+  the feedthrough part of ∂g/∂u: exact at initialization and wherever the outputs at t + h
+  depend on the inputs at t + h only directly; it leaves out how the inputs held over the step
+  move the states (O(h)), so during steps Newton becomes a chord iteration (docs/interop.md).
 
 Converged when ‖r‖∞ ≤ tol · (1 + ‖u‖∞). Divergence (a non-finite or growing residual) or
 no convergence within ``max_iter`` ends the run with one line naming the loop's signals, the
@@ -41,7 +47,7 @@ class Implicit(Algorithm):
     """Implicit (iterative) coupling with rollback; see the module's docstring."""
     name = "implicit"
     options = {"method": "newton", "tol": 1e-10, "max_iter": 30, "order": 0, "jacobian_reuse": True,
-               "relaxation": 0.5, "sweep": "gauss-seidel"}
+               "relaxation": 0.5, "sweep": "gauss-seidel", "jacobian": "differences"}
     requires = ("can_get_and_set_state",)
     solves_loops = True
 
@@ -60,6 +66,12 @@ class Implicit(Algorithm):
             problems.append(f"algorithm 'implicit': option `relaxation` must be in (0, 1], got {r!r}")
         if o["sweep"] not in ("gauss-seidel", "jacobi"):
             problems.append(f"algorithm 'implicit': option `sweep` must be gauss-seidel or jacobi, got {o['sweep']!r}")
+        if o["jacobian"] not in ("differences", "directional"):
+            problems.append(f"algorithm 'implicit': option `jacobian` must be differences or directional, "
+                            f"got {o['jacobian']!r}")
+        elif o["jacobian"] == "directional" and o["method"] != "newton":
+            problems.append("algorithm 'implicit': option `jacobian` is for method newton, "
+                            f"got method {o['method']!r}")
         if problems:
             raise ConfigError(problems)
         _check_order(self)
@@ -104,9 +116,16 @@ class Implicit(Algorithm):
             self.groups.append(dict(members=members, cyclic=cyclic, internal=internal, n=k, labels=labels,
                                     J=None, J_key=None, fresh=fresh))
         self.n = sum(g["n"] for g in self.groups)
+        if self.opts["jacobian"] == "directional":
+            lacking = [i.name for g in self.groups if g["cyclic"] for i in g["members"]
+                       if not (i.capabilities and i.capabilities.provides_directional_derivatives)]
+            if lacking:
+                raise ConfigError([f"algorithm 'implicit': option jacobian=directional needs directional derivatives "
+                                   f"from every FMU of a loop; {', '.join(lacking)} do(es) not provide them "
+                                   "(providesDirectionalDerivative)"])
         self.system_instances = {inst.name: inst for inst in seq}
         self.counters = dict(steps=0, iterations=0, max_iterations=0, evaluations=0, do_steps=0,
-                             jacobians=0, loops=[[i.name for i in g["members"]] for g in self.groups if g["cyclic"]])
+                             jacobians=0, directional_calls=0, loops=[[i.name for i in g["members"]] for g in self.groups if g["cyclic"]])
 
     # -- the map g on one group
     def _g(self, grp) -> List[float]:
@@ -179,6 +198,41 @@ class Implicit(Algorithm):
         self.counters["jacobians"] += 1
         return J - np.eye(n)
 
+    def _jacobian_directional(self, grp, t, h):
+        """∂g/∂u − I from the members' directional derivatives at their current point, by the
+        chain rule along the sweep (an input fed by a member stepped before it in a Gauss–Seidel
+        sweep carries that member's derivatives; an input fed from the iterate, a unit row)."""
+        import numpy as np
+        n, seq = grp["n"], self.seq
+        jacobi = self.opts["sweep"] == "jacobi" or h == 0      # at h = 0 every member takes the iterate
+        pos = {inst.name: m for m, inst in enumerate(grp["members"])}
+        dY: Dict = {}      # (member, output index) -> d y / d u (a row of n)
+        for m, (inst, own, fresh) in enumerate(zip(grp["members"], grp["internal"], grp["fresh"])):
+            T = np.zeros((inst.n_in, n))
+            for j, k in own:
+                si, so, f, o = inst.inputs[j]
+                if j in fresh and not jacobi:
+                    T[j] = f * dY[(pos[seq[si].name], so)]
+                else:
+                    T[j, k] = 1.0
+            wanted = sorted({so for i2 in grp["members"] for si, so, f, o in i2.inputs
+                             if seq[si] is inst})
+            cols = [j for j in range(inst.n_in) if T[j].any()]
+            D = np.zeros((len(wanted), inst.n_in))
+            for j in cols:
+                D[:, j] = inst.directional_derivative(wanted, [j], [1.0], t=t)
+                self.counters["directional_calls"] += 1
+            rows = D @ T
+            for a, so in enumerate(wanted):
+                dY[(m, so)] = rows[a]
+        J = np.zeros((n, n))
+        for inst, own in zip(grp["members"], grp["internal"]):
+            for j, k in own:
+                si, so, f, o = inst.inputs[j]
+                J[k] = f * dY[(pos[seq[si].name], so)]
+        self.counters["jacobians"] += 1
+        return J - np.eye(n)
+
     def _solve(self, grp, u, t: float, h: float, saved) -> List[float]:
         import numpy as np
         o = self.opts
@@ -229,7 +283,8 @@ class Implicit(Algorithm):
                 if grp["J"] is None or not o["jacobian_reuse"] or grp["J_key"] != key or \
                         (prev is not None and nr > 0.5 * _norm(prev) and not fresh_j):
                     grp["J_key"] = key
-                    grp["J"] = self._jacobian(grp, u, g, t, h, saved)
+                    grp["J"] = self._jacobian_directional(grp, t + h, h) if o["jacobian"] == "directional" \
+                        else self._jacobian(grp, u, g, t, h, saved)
                     fresh_j = True
                 du = np.linalg.solve(grp["J"], -np.asarray(r))
                 u = list(np.asarray(u) + du)

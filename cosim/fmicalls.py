@@ -140,6 +140,22 @@ class FmiCalls:
         else:
             self.call(self.fn["set_input_derivatives"], self.in_vr, n, orders, vals, t=t)
 
+    def directional_derivative(self, outputs: Sequence[int], inputs: Sequence[int], seed: Sequence[float],
+                               t: Optional[float] = None) -> List[float]:
+        """The derivatives of the Real outputs ``outputs`` (indices into ``self.outputs``) along
+        ``seed`` on the connected inputs ``inputs`` (indices into ``input_names``), at the FMU's
+        current point (fmi2GetDirectionalDerivative / fmi3GetDirectionalDerivative)."""
+        nz, nk = len(outputs), len(inputs)
+        unknowns = (ctypes.c_uint * max(1, nz))(*[self.out_vr[i] for i in outputs])
+        knowns = (ctypes.c_uint * max(1, nk))(*[self.in_vr[j] for j in inputs])
+        dv = (ctypes.c_double * max(1, nk))(*seed)
+        dz = (ctypes.c_double * max(1, nz))()
+        if self.fmi3:
+            self.call(self.fn["directional_derivative"], unknowns, nz, knowns, nk, dv, nk, dz, nz, t=t)
+        else:
+            self.call(self.fn["directional_derivative"], unknowns, nz, knowns, nk, dv, dz, t=t)
+        return dz[:nz]
+
     def get_output_derivatives(self, order: int, t: Optional[float] = None) -> List[float]:
         """The ``order``-th time derivatives of the Real outputs (fast path) at the end of the
         last step (fmi2GetRealOutputDerivatives / fmi3GetOutputDerivatives)."""

@@ -10,6 +10,8 @@ import shutil
 
 import pytest
 
+from cosim.master import simulate
+
 
 INPUTS = ("r", "r_dot", "r_ddot", "x1", "x2", "z1", "z2", "r_dddot")
 
@@ -144,3 +146,70 @@ def test_c_plant_fmi3_forwards_its_derivatives(built_fmus):
     finally:
         s.freeInstance()
         shutil.rmtree(tmp, ignore_errors=True)
+
+
+# ------------------------------------------------------------------ the implicit coupling's Jacobian
+
+
+def _bench(tmp_path, name, step, params, jac):
+    from cosim.benchmarks import systems as S
+    from cosim.ssp import load_system
+    b = S.benchmark(name)
+    ssd = S.write_ssd(name, tmp_path, None, step=step, stop=b.stop, algorithm="implicit", params=params)
+    r = simulate(load_system(str(ssd)), algorithm="implicit", step=step, stop=b.stop,
+                 algorithm_options={"jacobian": jac})
+    assert r.ok, r.message
+    return r
+
+
+@pytest.mark.fmu
+def test_the_directional_jacobian_solves_a_linear_loop_without_the_difference_steps(tmp_path):
+    """The benchmark's linear algebraic loop (two pure-feedthrough FMUs): the Jacobian
+    from the FMUs' directional derivatives is exact, so Newton needs no more iterations than with
+    differences and none of their extra evaluations (one rollback and step per input)."""
+    fd = _bench(tmp_path, "linloop", 0.1, {"a": {"a0": 2.0}}, "differences")
+    dd = _bench(tmp_path, "linloop", 0.1, {"a": {"a0": 2.0}}, "directional")
+    a, b = fd.algorithm, dd.algorithm
+    assert b["directional_calls"] > 0 and a["directional_calls"] == 0
+    assert b["iterations"] <= a["iterations"] and b["evaluations"] < a["evaluations"], (a, b)
+    assert b["evaluations"] == b["iterations"] + 1
+    from cosim.benchmarks import analytic
+    exact = analytic.linloop({"a0": 2.0})
+    for name in ("a.y", "b.y"):
+        assert dd.rows[-1][dd.columns.index(name)] == pytest.approx(exact[name], abs=1e-12)
+
+
+@pytest.mark.fmu
+def test_the_directional_jacobian_on_the_loop_of_gain_minus_1_5(tmp_path):
+    """Newton with the FMUs' derivatives (the feedthrough part: a chord iteration during steps)
+    still converges on the loop every explicit scheme diverges on, within the differences' error."""
+    from cosim.benchmarks import systems as S
+    r = S.run("loop", "implicit", 0.01, options={"method": "newton", "jacobian": "directional"}, folder=tmp_path)
+    assert r.status == "ok" and r.error <= 1.2e-3, (r.status, r.error)
+
+
+def test_the_directional_jacobian_needs_every_fmu_of_the_loop_to_provide_it(walking_ssd):
+    from cosim.errors import ConfigError
+    from cosim.ssp import load_system
+    with pytest.raises(ConfigError) as e:
+        simulate(load_system(str(walking_ssd)), stop=0.01, step=0.01, algorithm="implicit",
+                 algorithm_options={"jacobian": "directional"})
+    assert "controller" in str(e.value) and "plant" in str(e.value)
+    with pytest.raises(ConfigError) as e:
+        simulate(load_system(str(walking_ssd)), stop=0.01, step=0.01, algorithm="implicit",
+                 algorithm_options={"jacobian": "directional", "method": "aitken"})
+    assert "for method newton" in str(e.value)
+
+
+def test_the_c_walking_loop_at_10_ms_with_the_directional_jacobian(scenario_ssd):
+    """The plant-controller loop of the all-C system: the same solution as with differences (both
+    converge to tol 1e-10), and every Jacobian from directional derivatives (no doStep for it)."""
+    from cosim.ssp import load_system
+    spec = load_system(str(scenario_ssd("walking_native")))
+    fd = simulate(spec, stop=0.5, step=0.01, algorithm="implicit")
+    dd = simulate(load_system(str(scenario_ssd("walking_native"))), stop=0.5, step=0.01, algorithm="implicit",
+                  algorithm_options={"jacobian": "directional", "sweep": "jacobi"})
+    assert fd.ok and dd.ok, (fd.message, dd.message)
+    assert dd.algorithm["directional_calls"] > 0 and dd.algorithm["jacobians"] > 0
+    i = fd.columns.index("plant.phi")
+    assert max(abs(a[i] - b[i]) for a, b in zip(fd.rows, dd.rows)) < 1e-8
