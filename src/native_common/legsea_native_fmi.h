@@ -11,7 +11,10 @@
  *   - the whole instance state (values, strings, model state, flags) is one struct: FMU state
  *     get/set/serialize copy it byte for byte.
  * The including file defines, before including this header, model_t and:
- *   model_configure, model_initial_state, model_outputs, model_step, model_latch, model_sample_interval.
+ *   model_configure, model_initial_state, model_outputs, model_step, model_latch, model_sample_interval;
+ *   and, to provide directional derivatives (fmi2GetDirectionalDerivative; declared in the
+ *   modelDescription by legsea_tools.native.DIRECTIONAL), MODEL_DIRECTIONAL and
+ *   model_directional(m, v, seed, dy): dy = d(outputs)/d(inputs) . seed, seed by value reference.
  */
 #ifndef LEGSEA_NATIVE_FMI_H
 #define LEGSEA_NATIVE_FMI_H
