@@ -37,7 +37,7 @@ static void MRAC_NAME(mrac_evaluate)(const model_t *m, const double *s, const MR
                                      MRAC_NUM *x2dot_out) {
     const consts_t *c = &m->c;
     MRAC_NUM r = u[U_R], rd = u[U_RD], rdd = u[U_RDD], x1 = u[U_X1], x2 = u[U_X2], z1 = u[U_Z1], z2 = u[U_Z2];
-    if (s[DT] > 0.0) h = s[DT];      /* the differences span the last step (issue 19) */
+    if (s[DT] > 0.0) h = s[DT];      /* the differences span the last step */
     int hold = h < m->hmin;          /* a remnant step: hold the last estimate */
     if (m->track) {
         MRAC_NUM r4 = (s[MEM_VALID] > 0.5 && h > 0.0 && !hold) ? (u[U_R3] - s[MEM_R3]) / h : 0.0;
