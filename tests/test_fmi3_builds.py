@@ -185,3 +185,30 @@ def test_without_a_stop_time_a_short_gait_table_fails_when_the_run_leaves_it(sce
     assert r.status == "failed" and r.failed_in == "step", r.message
     assert "t = 1.001 s is outside the reference table's time range [0.0, 1.0] s" in r.message
     assert len(r.rows) == 1001
+
+
+ONE_PROCESS = r"""
+import sys
+sys.meta_path[:] = [f for f in sys.meta_path if "Editable" not in getattr(f, "__name__", "")]
+sys.path[:] = [p for p in sys.path if p.rstrip("/") != sys.argv[1] and not p.startswith(sys.argv[1] + "/src")]
+from fmpy import simulate_fmu
+kw = dict(stop_time=0.1, output_interval=1e-3, fmi_type="CoSimulation")
+r2 = simulate_fmu(sys.argv[2], **kw)
+r3 = simulate_fmu(sys.argv[3], **kw)
+assert (r2 == r3).all()
+print(sys.modules["legsea_fmi.fmi2"].__file__)
+print(sys.modules["legsea_fmi.fmi3"].__file__)
+"""
+
+
+def test_an_fmi3_build_after_an_fmi2_build_in_one_process_imports_its_own_bundle(built_fmus, tmp_path):
+    """fmpy deletes an FMU's folder after its run, but the first FMU's copy of legsea_fmi stays
+    imported: the FMI 3 slave's legsea_fmi.fmi3 comes from its own resources/ all the same (not
+    from a checkout or an installed package: both are hidden here, as where neither exists)."""
+    p = subprocess.run([sys.executable, "-c", ONE_PROCESS, str(ROOT), str(built_fmus / "LegSeaPlant.fmu"),
+                        _fmu3(built_fmus, "LegSeaPlant")], cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr[-2000:]
+    fmi2, fmi3 = p.stdout.split()
+    for f in (fmi2, fmi3):
+        assert f.endswith("/resources/legsea_fmi/" + Path(f).name) and not f.startswith(str(ROOT)), f
+    assert Path(fmi2).parents[2] != Path(fmi3).parents[2]   # each from its own FMU's folder

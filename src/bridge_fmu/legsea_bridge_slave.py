@@ -9,12 +9,16 @@ as the outputs. A reply
 that does not arrive within ``timeout``: ``policy=hold`` keeps the last sample and
 counts it in ``lost_packets``; ``policy=fail`` fails the step (fmi2Discard, logged).
 """
-from legsea_core import bridge as _bridge
-from legsea_core.bridge import BRIDGE
-from legsea_fmi import ComponentSlave
-from pythonfmu.enums import Fmi2Status
+import legsea_fmi
 
-import legsea_bridge_link as _link
+legsea_fmi.use_bundle(__file__)   # this FMU's own copies, even after another FMU's (legsea_fmi)
+
+from legsea_core import bridge as _bridge  # noqa: E402
+from legsea_core.bridge import BRIDGE  # noqa: E402
+from legsea_fmi import ComponentSlave  # noqa: E402
+from pythonfmu.enums import Fmi2Status  # noqa: E402
+
+import legsea_bridge_link as _link  # noqa: E402
 
 
 class NetworkBridge(ComponentSlave):

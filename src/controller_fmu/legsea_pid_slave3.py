@@ -2,8 +2,12 @@
 through legsea_fmi.fmi3.ComponentSlave3. No physics and no FMI code here."""
 from pythonfmu3 import Fmi3Slave
 
-from legsea_core.components import PID
-from legsea_fmi.fmi3 import ComponentSlave3
+import legsea_fmi
+
+legsea_fmi.use_bundle(__file__)   # this FMU's own copies, even after another FMU's (legsea_fmi)
+
+from legsea_core.components import PID  # noqa: E402
+from legsea_fmi.fmi3 import ComponentSlave3  # noqa: E402
 
 
 class PidController(ComponentSlave3, Fmi3Slave):

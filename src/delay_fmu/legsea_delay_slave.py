@@ -4,8 +4,12 @@ Stepped right after the plant (walking_delayed.ssd's order), its outputs after d
 the plant's at t_k, as the NetworkBridge's behind `cosim rig`; declared in
 legsea_core.components.DELAY.
 """
-from legsea_core.components import DELAY
-from legsea_fmi import ComponentSlave
+import legsea_fmi
+
+legsea_fmi.use_bundle(__file__)   # this FMU's own copies, even after another FMU's (legsea_fmi)
+
+from legsea_core.components import DELAY  # noqa: E402
+from legsea_fmi import ComponentSlave  # noqa: E402
 
 
 class SampleDelay(ComponentSlave):

@@ -10,12 +10,35 @@
 An FMU bundles this whole package but imports only its own FMI version's module (an FMI 3
 FMU has no pythonfmu, an FMI 2 one no pythonfmu3), so nothing is imported here: the names
 below are looked up when first asked for (``from legsea_fmi import ComponentSlave``).
+
+Several of the project's FMUs in one process share these packages: the first FMU to import
+``legsea_core`` or ``legsea_fmi`` puts its ``resources/`` copy in ``sys.modules``, and a host
+(fmpy, cosim) may delete that FMU's folder while the process lives on. A later FMU's submodule
+(an FMI 3 slave's ``legsea_fmi.fmi3`` after an FMI 2 FMU) would then be looked for in the deleted
+folder only, and not be found (or, in an editable install, be found in the checkout instead of
+the FMU). Each slave therefore calls :func:`use_bundle` first; it is defined here, not in a
+submodule, so that it is callable on whichever copy of the package was imported first.
 """
 
 _WHERE = {"ComponentSlave": "fmi2", "ComponentSlave3": "fmi3", "ComponentInstance": "common",
           "VariableTypes": "common", "check_declaration": "common", "add_unit_definitions": "common"}
 
-__all__ = sorted(_WHERE)
+__all__ = sorted(_WHERE) + ["use_bundle"]
+
+
+def use_bundle(slave_file: str) -> None:
+    """Look for submodules of ``legsea_core`` and ``legsea_fmi`` not imported yet in the
+    FMU's own ``resources/`` (the folder of ``slave_file``) first, if another copy of the
+    packages was imported first (see the module docstring); no change when this FMU's copy is
+    the one imported."""
+    import os
+    import sys
+    resources = os.path.dirname(os.path.abspath(slave_file))
+    for name in ("legsea_core", "legsea_fmi"):
+        module = sys.modules.get(name)
+        folder = os.path.join(resources, name)
+        if module is not None and os.path.isdir(folder) and folder not in module.__path__:
+            module.__path__.insert(0, folder)
 
 
 def __getattr__(name):

@@ -6,8 +6,12 @@ split into the fewest equal substeps not larger than it, so any
 communication step size works. No physics and no FMI code here: see
 legsea_core.plant and legsea_fmi.ComponentSlave.
 """
-from legsea_core.components import PLANT
-from legsea_fmi import ComponentSlave
+import legsea_fmi
+
+legsea_fmi.use_bundle(__file__)   # this FMU's own copies, even after another FMU's (legsea_fmi)
+
+from legsea_core.components import PLANT  # noqa: E402
+from legsea_fmi import ComponentSlave  # noqa: E402
 
 
 class LegSeaPlant(ComponentSlave):

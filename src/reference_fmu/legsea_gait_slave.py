@@ -6,8 +6,12 @@ CSV file (time [s], angle [rad]; relative paths are taken from the host
 process's working directory), that table is used instead, through a natural
 cubic spline, scaled and offset the same way.
 """
-from legsea_core.components import GAIT
-from legsea_fmi import ComponentSlave
+import legsea_fmi
+
+legsea_fmi.use_bundle(__file__)   # this FMU's own copies, even after another FMU's (legsea_fmi)
+
+from legsea_core.components import GAIT  # noqa: E402
+from legsea_fmi import ComponentSlave  # noqa: E402
 
 
 class GaitReference(ComponentSlave):

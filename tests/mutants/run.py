@@ -13,6 +13,11 @@ unmutated, then for each mutant writes the mutated file, runs
 pointing at the copy (so that imports, slave scripts and FMU builds all see
 the mutant; no bytecode is written), and restores the file.
 
+The FMUs a test builds carry the copy's mutated packages in ``resources/``; their slaves call
+``legsea_fmi.use_bundle`` so that they run that bundle even when an earlier FMU of the session
+imported the packages first from a folder since deleted (without it, a submodule such as
+``legsea_fmi.fmi3`` was found through the editable install, i.e. in the unmutated checkout).
+
 Verdicts: *killed* (the tests fail), *survived* (they pass: a missing test),
 *not found* (the pattern is not in the file any more: the list needs updating
 after a refactor; neither a kill nor a survivor). The score is
