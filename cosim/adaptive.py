@@ -132,7 +132,7 @@ class Adaptive(Algorithm):
         q = min(self.order, k - 1)
         e, y = [], []
         for inst in self.seq:
-            if not inst.n_in:
+            if not inst.fast_in:
                 continue
             ts, ys = self.hist.inputs(inst, list(range(k - q - 1, k)))
             pred = taylor_at(ts, ys, t + h, 0)[0]

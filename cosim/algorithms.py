@@ -22,7 +22,7 @@ The contract (in the spirit of libcosim's ``algorithm`` and scipy's ``OdeSolver`
    nominal step on the grid t_k = start + k*h (t passed exactly as start + k*h). A
    variable-step algorithm is given h_max up to the next communication point, time event or
    the stop time; it may take less (retrying internally after a rollback). A failing FMI
-   call raises :class:`FmiCallError`; an FMU asking to end the run raises ``Terminated``.
+   call raises :class:`FmiCallError`; an FMU asking to end the run raises ``TerminationRequest``.
 6. **stats()** returns the counters that go into the sidecar under ``algorithm``: steps
    taken, rejected (and why), iterations, doStep calls.
 """
@@ -158,7 +158,7 @@ class _Approximating(Algorithm):
         seq = self.seq
         if not all(i.capabilities is not None and i.capabilities.can_get_and_set_state for i in seq):
             return False
-        interp = [i.n_in > 0 and i.capabilities.can_interpolate_inputs for i in seq]
+        interp = [i.fast_in and i.capabilities.can_interpolate_inputs for i in seq]
         if not any(interp):       # nobody would see the interpolation
             return False
         saved = {i.name: i.get_state(t) for i in seq}
@@ -171,7 +171,7 @@ class _Approximating(Algorithm):
                     if ip:
                         set_approximated_inputs(inst, seq, self.hist, t, 1, 0, end=ui, h=h)
                     else:                 # the value at the step's start, from the history
-                        inst.set_real_inputs(self.hist.inputs(inst, [0])[1][0], t) if inst.n_in else None
+                        inst.set_real_inputs(self.hist.inputs(inst, [0])[1][0], t) if inst.fast_in else None
                 for inst in seq:
                     inst.step(t, h)
                 for inst in seq:

@@ -89,7 +89,7 @@ def set_approximated_inputs(inst, seq, hist: "History", t: float, order: int, po
     ``end``) held over the step."""
     caps = inst.capabilities
     interp = order > 0 and caps is not None and caps.can_interpolate_inputs
-    if not inst.n_in:
+    if not inst.fast_in:
         inst.set_inputs(seq, t)
         return
     if not interp:
@@ -146,11 +146,11 @@ def output_derivatives(seq, order: int, t: float):
                 continue
             caps = getattr(inst, "capabilities", None)
             q = min(order, caps.max_output_derivative_order) if caps is not None else 0
-            if q < 1 or not inst.n_out:
+            if q < 1 or not inst.fast_out:
                 done.add(i)
                 continue
             model = getattr(inst, "model", None)
-            feed = inst.n_in and model is not None and any(model.feedthrough.values()) and caps.can_interpolate_inputs
+            feed = inst.fast_in and model is not None and any(model.feedthrough.values()) and caps.can_interpolate_inputs
             if feed:
                 if any(si not in done for si, so, f, o in inst.inputs):
                     continue
@@ -168,7 +168,7 @@ def set_hermite_inputs(inst, seq, ders, hist: "History", t: float, order: int) -
     derivative ``factor * d^k y_source`` where the source gives it, else from the history's
     polynomial (cosim.approximation.taylor_at); other FMUs get the value at t."""
     caps = inst.capabilities
-    if not inst.n_in or order < 1 or caps is None or not caps.can_interpolate_inputs:
+    if not inst.fast_in or order < 1 or caps is None or not caps.can_interpolate_inputs:
         inst.set_inputs(seq, t)
         return
     k = len(hist.times)

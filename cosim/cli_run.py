@@ -206,7 +206,7 @@ def _finish_run(a, plugins, result, rec, out):
     if note is not None:
         print(f"cosim run: error: {note}; the results were saved to {csv} instead", file=sys.stderr)
         return 1, None
-    if result.ok and getattr(result, "terminated", None):
+    if result.ok and getattr(result, "ended_by", None):
         print(f"{result.message}: the run ended there (not a failure)")
     if result.status == "interrupted":
         print(f"cosim run: {result.message}; the rows so far are written", file=sys.stderr)

@@ -17,7 +17,7 @@ from .algorithms import Algorithm, make
 from .errors import FmiCallError
 from .fmilog import LOG
 from .fmitypes import is_array, kind, recorded_variables
-from .instance import Instance, Terminated
+from .instance import Instance, TerminationRequest
 from .recording import Columns
 from .signals import Interrupted
 from .util import pid_alive
@@ -106,7 +106,7 @@ class CoSimulation:
             self.signals.append((sig.component, pos, sig.factor, sig.offset))
             self.columns.append(sig.name)
             self.columns.kinds.append("Real")
-        self.terminated: Optional[Terminated] = None
+        self.termination_request: Optional[TerminationRequest] = None   # the one that ended the run
 
     # -- setup
     def __enter__(self) -> "CoSimulation":
@@ -260,7 +260,7 @@ class CoSimulation:
                     pace(t)
                 try:
                     advance(t, h)
-                except Terminated as term:
+                except TerminationRequest as term:
                     self._terminate(term, t, h, record)
                     done = k + 1
                     return done
@@ -302,7 +302,7 @@ class CoSimulation:
                 h_max = target - t
                 try:
                     h = alg.step(t, h_max)
-                except Terminated as term:
+                except TerminationRequest as term:
                     self._terminate(term, t, h_max, record)
                     return done + 1
                 done += 1
@@ -346,7 +346,7 @@ class CoSimulation:
                     nxt = v
         return nxt
 
-    def _terminate(self, term: Terminated, t: float, h: float, record) -> None:
+    def _terminate(self, term: TerminationRequest, t: float, h: float, record) -> None:
         """An FMU asked to end the simulation in the step [t, t + h]: read every output once
         more and record a last row at the time it reached (its last successful time where
         it gives one inside the step, else t + h), as FMPy does; then the run ends."""
@@ -354,12 +354,12 @@ class CoSimulation:
         if t_end is None or not math.isfinite(t_end) or not (t < t_end <= t + h * (1 + 1e-12)):
             t_end = t + h
         term.t_end = t_end
-        self.terminated = term
+        self.termination_request = term
         for inst in self.seq:
             if inst.c is not None:
                 try:
                     inst.read_outputs(t)
-                except (FmiCallError, Terminated):
+                except (FmiCallError, TerminationRequest):
                     pass
         record(self.row(t_end))
 

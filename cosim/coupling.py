@@ -127,7 +127,7 @@ class Implicit(Algorithm):
     def _set(self, inst, u_i, t, h, stepping: bool) -> None:
         """The iterate as the inputs over the step: interpolated between the history and u_i at
         t + h for an FMU that interpolates inputs (cosim.approximation), else u_i held."""
-        if inst.n_in:
+        if inst.fast_in:
             set_approximated_inputs(inst, self.seq, self.hist, t, self.order if stepping else 0, 0,
                                     end=list(u_i), h=h)
 
@@ -292,7 +292,7 @@ class Implicit(Algorithm):
                 self._solve(grp, self._predict(grp, t, h), t, h, saved)
                 # the group is at t + h, stepped with the solution; its inputs at t + h from the outputs
                 for inst, own in zip(grp["members"], grp["internal"]):
-                    if inst.n_in:
+                    if inst.fast_in:
                         inst.set_real_inputs(inst.input_values(seq), t + h)
                 for inst in grp["members"]:
                     inst.read_outputs(t + h)

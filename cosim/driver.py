@@ -43,10 +43,17 @@ class Result:
     step_cost: Dict[str, float] = field(default_factory=dict)  # seconds per step in each FMU's own calls (profile)
     failed_in: Phase = Phase.NONE
     loop_time: float = 0.0      # seconds spent stepping (the loop alone: no setup, initialization, teardown)
-    # an FMU asked to end the run (status stays 'ok'): {"component": name, "time": t}
-    terminated: Dict[str, object] = field(default_factory=dict)
+    # an FMU asked to end the run (status stays 'ok'): {"component": name, "time": t}; the sidecar's "terminated"
+    ended_by: Dict[str, object] = field(default_factory=dict)
     realtime: Dict[str, object] = field(default_factory=dict)  # achieved timing of a paced run (RealTime.summary)
     algorithm: Dict[str, object] = field(default_factory=dict)  # the algorithm's counters (Algorithm.stats)
+
+    @property
+    def terminated(self) -> Dict[str, object]:
+        """Deprecated name of :attr:`ended_by`."""
+        import warnings
+        warnings.warn("cosim: Result.terminated is deprecated, use Result.ended_by", DeprecationWarning, stacklevel=2)
+        return self.ended_by
 
     @property
     def df(self):
@@ -369,9 +376,10 @@ def _finish(result: Result, sim, pacer, out: _Outcome, profile: bool, start: flo
             names: List[str]) -> None:
     """What a result says after the run: a termination request, real-time pacing, outputs that
     ended not finite, the profile."""
-    if sim.terminated is not None and out.status == Status.OK:
-        result.terminated = {"component": sim.terminated.component, "time": sim.terminated.t_end}
-        result.message = str(sim.terminated)
+    request = sim.termination_request
+    if request is not None and out.status == Status.OK:
+        result.ended_by = {"component": request.component, "time": request.t_end}
+        result.message = str(request)
     if pacer is not None:
         result.realtime = pacer.summary()
         if pacer.overruns and pacer.policy == "warn":

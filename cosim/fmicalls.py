@@ -32,7 +32,7 @@ CALLS = {
 
 
 
-class Terminated(Exception):
+class TerminationRequest(Exception):
     """An FMU asked to end the simulation (FMI 2: fmi2DoStep returned fmi2Discard and
     fmi2GetBooleanStatus(fmi2Terminated) is true; FMI 3: fmi3DoStep set terminateSimulation).
     Not a failure: the run ends orderly after recording the outputs at ``t_end``."""
@@ -43,13 +43,18 @@ class Terminated(Exception):
         self.component, self.t, self.t_end = component, t, t_end
 
 
+# the name before TerminationRequest, still accepted (deprecated): "terminated" also named an
+# instance's state and a result's record, so the request got a name of its own
+Terminated = TerminationRequest
+
+
 def failure(inst, function: str, st: int, t: Optional[float] = None) -> Exception:
     """The one builder of failures for an FMI call that returned ``st``; a doStep that
-    ended because the FMU asks to terminate gives ``Terminated`` instead."""
+    ended because the FMU asks to terminate gives ``TerminationRequest`` instead."""
     if function.endswith("DoStep") and st == 2:
         t_end = inst.termination_time()
         if t_end is not None:
-            return Terminated(inst.name, t, t_end)
+            return TerminationRequest(inst.name, t, t_end)
     return FmiCallError(inst.name, function, st, t, inst.last_error(), inst.prefix)
 
 

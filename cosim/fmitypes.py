@@ -15,15 +15,18 @@ KINDS = {"Real": "Real", "Float64": "Real", "Float32": "Real",
          "String": "String", "Binary": "Binary", "Clock": "Clock"}
 
 
-def kind_of_type(type_: str) -> str:
-    """'Real', 'Integer', 'Enumeration', 'Boolean', 'String', 'Binary' or 'Clock' for a
-    declared type name (an unknown name is its own kind)."""
+def kind(var_or_type) -> str:
+    """'Real', 'Integer', 'Enumeration', 'Boolean', 'String', 'Binary' or 'Clock': the kind of a
+    model variable, or of a declared type name ("Float64"); an unknown name is its own kind."""
+    type_ = var_or_type if isinstance(var_or_type, str) else var_or_type.type
     return KINDS.get(type_, type_)
 
 
-def kind(var) -> str:
-    """The kind of a model variable (:func:`kind_of_type` of its type)."""
-    return KINDS.get(var.type, var.type)
+def kind_of_type(type_: str) -> str:
+    """Deprecated: :func:`kind` takes a type name too."""
+    import warnings
+    warnings.warn("cosim: kind_of_type(t) is deprecated, use kind(t)", DeprecationWarning, stacklevel=2)
+    return kind(type_)
 
 
 def is_fmi3(md) -> bool:

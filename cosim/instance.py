@@ -13,12 +13,12 @@ and the rest of what algorithms need: ``get_state``/``set_state``/``free_state``
 ``input_values`` (what ``set_inputs`` would set). Every call that fails raises
 :class:`FmiCallError` naming the component, the function (with the FMU's FMI version:
 ``fmi3SetFloat64``, not ``fmi2SetReal``), the status and the time; a doStep that ends because
-the FMU asks to terminate raises :class:`Terminated` instead.
+the FMU asks to terminate raises :class:`TerminationRequest` instead.
 
 An instance whose outputs are all scalar Real (Float64) and whose connected inputs are all
-Real takes the fast path: one Get/SetReal per step into prepared ctypes arrays (``n_out`` /
-``n_in`` count them; ``plain_out`` says which path the outputs take). Any other instance reads
-and sets through typed groups (``getters`` / ``setters``).
+Real takes the fast path: one Get/SetReal per step into prepared ctypes arrays (``fast_out`` /
+``fast_in`` say whether the outputs / the inputs take it; ``n_out`` / ``n_in`` count them either
+way). Any other instance reads and sets through typed groups (``getters`` / ``setters``).
 """
 from __future__ import annotations
 
@@ -28,9 +28,9 @@ import time as _time
 from typing import List, Optional, Sequence, Tuple
 
 from .errors import FmiCallError
-from .fmicalls import CALLS, FmiCalls, Terminated, _load_reason, failure  # noqa: F401 - CALLS, Terminated: re-exported
+from .fmicalls import CALLS, FmiCalls, Terminated, TerminationRequest, _load_reason, failure  # noqa: F401 - re-exported
 from .fmilog import CapturedStderr
-from .fmitypes import accessor, is_array, is_fmi3, kind_of_type, recorded_outputs, size, to_c, to_python
+from .fmitypes import accessor, is_array, is_fmi3, kind, recorded_outputs, size, to_c, to_python
 
 # Set once a pythonfmu binary was instantiated in this process: its exit-time destructor
 # reads freed memory (docs/reliability.md, "pythonfmu at process exit"); the command line
@@ -64,19 +64,21 @@ class Instance(FmiCalls):
         self.out_index = {v.name: i for i, v in enumerate(self.outputs)}
         self.sizes = [size(v, model.vars) for v in self.outputs]
         real = "Float64" if self.fmi3 else "Real"
-        self.plain_out = all(v.type == real and not is_array(v) for v in self.outputs)
         n = len(self.outputs)
-        self.n_out = n if self.plain_out else 0
+        self.n_out = n
+        # one GetReal into out_vals: every output a scalar Real (an instance with none reads nothing)
+        self.fast_out = n > 0 and all(v.type == real and not is_array(v) for v in self.outputs)
         self.out_vr = (ctypes.c_uint * max(1, n))(*[v.valueReference for v in self.outputs])
         self.out_vals = (ctypes.c_double * max(1, n))()
         self.values: list = [0.0] * n
-        self.getters = []        # typed read groups (not plain_out)
+        self.getters = []        # typed read groups (not fast_out)
         self.inputs: List[Tuple[int, int, float, float]] = []   # (src position in seq, src output, factor, offset)
         self.input_names: List[str] = []
         self.setters = []        # typed write groups (an input that is not Real)
         self.in_vr = None
         self.in_vals = None
-        self.n_in = 0
+        self.n_in = 0            # connected inputs (wire)
+        self.fast_in = False     # one SetReal from in_vals: every connected input Real (and one at least)
         self.initialized = False
         self.cost = 0.0
         self.stop_requested: Optional[float] = None   # FMI 3: terminateSimulation (its time)
@@ -107,9 +109,10 @@ class Instance(FmiCalls):
         vars_ = [self.model.vars[n] for n in in_names]
         self.input_names = list(in_names)
         self.sources = list(sources)
-        self.input_real = [kind_of_type(v.type) == "Real" for v in vars_]
-        if all(v.type == real for v in vars_):
-            self.n_in = len(in_names)
+        self.input_real = [kind(v) == "Real" for v in vars_]
+        self.n_in = len(in_names)
+        self.fast_in = bool(vars_) and all(v.type == real for v in vars_)
+        if self.fast_in or not vars_:
             self.in_vr = (ctypes.c_uint * max(1, self.n_in))(*[v.valueReference for v in vars_])
             self.in_vals = (ctypes.c_double * max(1, self.n_in))()
             self.inputs = sources
@@ -194,7 +197,7 @@ class Instance(FmiCalls):
             self._bind3(f)
         else:
             self._do_step, self._get_real, self._set_real = f["fmi2DoStep"], f["fmi2GetReal"], f["fmi2SetReal"]
-        if not self.plain_out:
+        if not self.fast_out:
             groups = {}
             for pos, (v, n) in enumerate(zip(self.outputs, self.sizes)):
                 groups.setdefault(v.type, []).append((v, pos, n))
@@ -292,7 +295,7 @@ class Instance(FmiCalls):
     def set_inputs(self, seq: Sequence["Instance"], t: Optional[float] = None) -> None:
         """Every connected input from the current outputs of ``seq`` (the instances in
         stepping order): ``factor * value + offset`` for Real, other kinds copied."""
-        if self.n_in:
+        if self.fast_in:
             vals = self.in_vals
             j = 0
             for si, so, f, o in self.inputs:
@@ -303,7 +306,7 @@ class Instance(FmiCalls):
                 raise failure(self, self.fn["set_real"], st, t)
             return
         for fn, type_, vr, vals, n, srcs, name, _ in self.setters:
-            real = kind_of_type(type_) == "Real"
+            real = kind(type_) == "Real"
             for j, (si, so, f, o) in enumerate(srcs):
                 v = seq[si].values[so]
                 vals[j] = to_c(type_, f * v + o if real else v)
@@ -319,7 +322,7 @@ class Instance(FmiCalls):
 
     def read_outputs(self, t: Optional[float] = None) -> None:
         """The recorded outputs into ``values``."""
-        if self.n_out:
+        if self.fast_out:
             st = self._get_real(self.c, self.out_vr, self.n_out, self.out_vals)
             if st > 1:
                 raise failure(self, self.fn["get_real"], st, t)
@@ -343,7 +346,7 @@ class Instance(FmiCalls):
     # ------------------------------------------------------------------ what algorithms add
     def input_values(self, seq: Sequence["Instance"]) -> List[float]:
         """The Real inputs ``set_inputs`` would set now (fast path only; [] otherwise)."""
-        return [f * seq[si].values[so] + o for si, so, f, o in self.inputs] if self.n_in else []
+        return [f * seq[si].values[so] + o for si, so, f, o in self.inputs] if self.fast_in else []
 
     def set_real_inputs(self, values: Sequence[float], t: Optional[float] = None) -> None:
         """Set the connected Real inputs (in ``input_names`` order) to ``values``."""
@@ -361,7 +364,7 @@ class Instance(FmiCalls):
 
     def set_input_values(self, values: Sequence[object], t: Optional[float] = None) -> None:
         """Set every connected input (``input_names`` order) to ``values`` (any kind)."""
-        if self.n_in:
+        if self.fast_in:
             self.set_real_inputs(values, t)
             return
         for fn, type_, vr, vals, n, srcs, name, idx in self.setters:

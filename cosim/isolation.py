@@ -36,7 +36,7 @@ import time
 from typing import List, Optional, Sequence
 
 from .errors import FmiCallError, _t
-from .instance import CALLS, Instance, Terminated
+from .instance import CALLS, Instance, TerminationRequest
 from .signals import Interrupted
 
 _HEAD = struct.Struct("<I")
@@ -127,7 +127,7 @@ class ProxyInstance(Instance):
 
     def _rpc(self, function: str, t: Optional[float], *msg, timeout: Optional[float] = None):
         """Send a request, wait for the reply (in slices, watching the stop flag and the
-        watchdog); turn the worker's errors back into FmiCallError / Terminated."""
+        watchdog); turn the worker's errors back into FmiCallError / TerminationRequest."""
         at = f" at t={_t(t)}" if t is not None else ""
         if self.dead:
             raise FmiCallError(self.name, function, None, t, prefix=self.prefix,
@@ -169,8 +169,8 @@ class ProxyInstance(Instance):
             return payload
         if tag == "fmierror":
             raise FmiCallError(**payload)
-        if tag == "terminated":
-            raise Terminated(*payload)
+        if tag == "termination_request":
+            raise TerminationRequest(*payload)
         raise FmiCallError(self.name, function, None, t, prefix=self.prefix,
                            message=f"component {self.name!r}: its worker failed in {function}{at}: {payload}")
 
@@ -230,7 +230,7 @@ class ProxyInstance(Instance):
         raise NotImplementedError("raw FMI calls are made in the worker process")
 
     def termination_time(self) -> Optional[float]:
-        return self._rpc("fmi2GetBooleanStatus", None, "terminated")
+        return self._rpc("fmi2GetBooleanStatus", None, "termination_time")
 
     def time_calls(self) -> None:
         rpc = self._rpc
@@ -374,7 +374,7 @@ def _worker(rfd: int, wfd: int) -> None:
                 out = list(inst.get_output_derivatives(args[0]))
             elif cmd == "get_value":
                 out = inst.get_value(inst.model.vars[args[0]])
-            elif cmd == "terminated":
+            elif cmd == "termination_time":
                 out = inst.termination_time()
             elif cmd == "terminate":
                 inst.terminate()
@@ -391,8 +391,8 @@ def _worker(rfd: int, wfd: int) -> None:
         except FmiCallError as exc:
             _send(wfd, ("fmierror", dict(component=exc.component, function=exc.function, status=exc.status,
                                          time=exc.time, detail=exc.detail, message=str(exc)), new_logs()))
-        except Terminated as exc:
-            _send(wfd, ("terminated", (exc.component, exc.t, exc.t_end), new_logs()))
+        except TerminationRequest as exc:
+            _send(wfd, ("termination_request", (exc.component, exc.t, exc.t_end), new_logs()))
         except Exception as exc:  # noqa: BLE001 - reported to the master as this component's failure
             _send(wfd, ("exception", f"{type(exc).__name__}: {exc}", new_logs()))
     sys.stdout.flush()

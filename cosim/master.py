@@ -40,7 +40,7 @@ from .fmilog import LogRouter as _LogRouter
 from .fmitypes import (KINDS, accessor as _accessor, is_array, is_fmi3 as _fmi3, kind, kind_of_type,
                        recorded_outputs, size, to_c as _to_c, to_python as _to_python)
 from .graph import _algebraic_loop, algebraic_loops, feedthrough_graph, stepping_order, strongly_connected
-from .instance import CALLS, Instance, Terminated, _Instance, failure
+from .instance import CALLS, Instance, Terminated, TerminationRequest, _Instance, failure
 from .probe import _probe_child, probe
 from .realtime import RealTime
 from .recording import Columns, MemoryRecorder, Recorder, cell
@@ -60,5 +60,5 @@ __all__ = ["ALGORITHMS", "Algorithm", "GaussSeidel", "Jacobi", "make_algorithm",
            "zip_problems", "CoSimulation", "Result", "simulate", "FmiCallError", "Phase", "RunAborted", "Status",
            "StepFailure", "STATUS", "KINDS", "is_array", "kind", "kind_of_type", "recorded_outputs", "size",
            "algebraic_loops", "feedthrough_graph", "stepping_order", "strongly_connected", "CALLS", "Instance",
-           "Terminated", "failure", "probe", "RealTime", "Columns", "MemoryRecorder", "Recorder", "cell",
+           "TerminationRequest", "Terminated", "failure", "probe", "RealTime", "Columns", "MemoryRecorder", "Recorder", "cell",
            "Interrupted", "Signals"]

@@ -51,7 +51,7 @@ def run_grid(group: MEGroup, grid: Sequence[float], record: Dict[str, Sequence[s
     t = grid[0]
     for tn in grid[1:]:
         t = group.do_step(t, tn - t)
-        if group.terminated:
+        if group.ended_by:
             rows.append(row(t))
             break
         t = tn                       # the grid's own value, not an accumulated sum
@@ -84,7 +84,7 @@ def reference_case(version: str, model: str, folder: str, rtol: Optional[float] 
     rows = run_grid(g, grid, {model: outs})
     wall = time.perf_counter() - t0
     st = g.stats()
-    st.update(wall=wall, terminated=g.terminated, rtol=g.rtol, events=list(g.events))
+    st.update(wall=wall, ended_by=g.ended_by, rtol=g.rtol, events=list(g.events))
     g.terminate()
     g.free()
     path = write_csv(os.path.join(folder, f"{version}_{model}.csv"), outs, rows)

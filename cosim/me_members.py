@@ -86,10 +86,10 @@ class MEDriver:
             m.push_inputs(t)
         self._guard(self.group.do_step, "fmi2DoStep", t, t, h)
         self.stepped_to = t + h
-        if self.group.terminated:
-            from .instance import Terminated
-            who = self.group.terminated.get("member", self.members[0].name)
-            raise Terminated(who, t, self.group.terminated.get("time"))
+        if self.group.ended_by:
+            from .instance import TerminationRequest
+            who = self.group.ended_by.get("member", self.members[0].name)
+            raise TerminationRequest(who, t, self.group.ended_by.get("time"))
 
 
 class MEMember(Instance):

@@ -100,7 +100,7 @@ class MEGroup:
         self.log = log or (lambda msg: None)
         self.stages = self._plan()
         self.cvode: Optional[Cvode] = None
-        self.terminated: Optional[Dict[str, Any]] = None
+        self.ended_by: Optional[Dict[str, Any]] = None
         self.counts = {"time_events": 0, "state_events": 0, "step_events": 0,
                        "event_iterations": 0, "loop_solves": 0, "loop_iterations": 0,
                        "rhs_calls": 0}
@@ -224,7 +224,7 @@ class MEGroup:
         self.n = max(self.nx, 1)       # CVODE needs one state: a dummy y' = 0 if none
         # after fmi2/3ExitInitializationMode an ME FMU is in Event Mode
         self._event_iteration(entered=True)
-        if self.terminated:
+        if self.ended_by:
             return
         y0, atol = self._states()
         self.cvode = Cvode(self.n, self.nz, self._rhs, self._roots, self.time, y0, self.rtol,
@@ -362,10 +362,10 @@ class MEGroup:
                 n, term, nom, val = m.update_discrete()
                 need |= n
                 self.nominals_changed |= nom
-                if term and not self.terminated:
-                    self.terminated = {"member": m.name, "time": self.time}
-            if self.terminated:
-                self.log(f"{self.terminated['member']} requested termination at "
+                if term and not self.ended_by:
+                    self.ended_by = {"member": m.name, "time": self.time}
+            if self.ended_by:
+                self.log(f"{self.ended_by['member']} requested termination at "
                          f"t={self.time!r}")
                 return
             changed = self._resolve()
@@ -391,10 +391,10 @@ class MEGroup:
         never past it), handling every event on the way; events at ``t + h`` are handled
         before returning, so values read afterwards are those after the event. Returns the
         time reached: ``t + h``, or the time at which a member requested termination
-        (``self.terminated`` then says who)."""
-        if self.cvode is None and not self.terminated:
+        (``self.ended_by`` then says who)."""
+        if self.cvode is None and not self.ended_by:
             raise CosimError("MEGroup: do_step() before initialize()")
-        if self.terminated:
+        if self.ended_by:
             return self.time
         if not h > 0:
             raise CosimError(f"MEGroup: step size must be positive, got {h!r}")
@@ -405,7 +405,7 @@ class MEGroup:
         cv = self.cvode
         if self._pending:
             self._event_iteration()
-            if self.terminated:
+            if self.ended_by:
                 return self.time
             self._reinit = True
         if self._reinit:
@@ -430,10 +430,10 @@ class MEGroup:
                 if m.needs_completed:
                     e, term = m.completed_step()
                     step_event |= e
-                    if term and not self.terminated:
-                        self.terminated = {"member": m.name, "time": tr}
-            if self.terminated:
-                self.log(f"{self.terminated['member']} requested termination at t={tr!r}")
+                    if term and not self.ended_by:
+                        self.ended_by = {"member": m.name, "time": tr}
+            if self.ended_by:
+                self.log(f"{self.ended_by['member']} requested termination at t={tr!r}")
                 return tr
             state_event = flag == CV_ROOT_RETURN
             time_event = te is not None and tr >= te - eps
@@ -444,7 +444,7 @@ class MEGroup:
                 self.events.append((tr, " ".join(k for k, on in (("state", state_event),
                                     ("time", time_event), ("step", step_event)) if on)))
                 self._event_iteration()
-                if self.terminated:
+                if self.ended_by:
                     return tr
                 y, atol = self._states()
                 cv.reinit(tr, y, atol if self.nominals_changed else None)
@@ -507,7 +507,7 @@ class MEGroup:
         s = {"fmu": {m.name: m.get_state() for m in self.members}, "time": self.time,
              "pending": list(self._pending), "links": [ln.value for ln in self.links],
              "next": {m.name: m.next_event for m in self.members},
-             "terminated": self.terminated}
+             "ended_by": self.ended_by}
         self._reinit = True
         return s
 
@@ -520,7 +520,7 @@ class MEGroup:
             ln.value = v
         for m in self.members:
             m.next_event = s["next"][m.name]
-        self.terminated = s["terminated"]
+        self.ended_by = s["ended_by"]
         self._reinit = True
 
     def free_state(self, s):

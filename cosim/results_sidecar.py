@@ -77,7 +77,7 @@ def sidecar(result: Result) -> Dict[str, object]:
         "columns": columns(result),
         "warnings": result.warnings,
         "steps": result.steps,
-        **({"terminated": result.terminated} if getattr(result, "terminated", None) else {}),
+        **({"terminated": result.ended_by} if getattr(result, "ended_by", None) else {}),   # the file's key, kept
         "rows": len(result.rows),
         "wall_time_s": result.wall_time,
         **({"realtime": result.realtime} if getattr(result, "realtime", None) else {}),

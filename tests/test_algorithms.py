@@ -56,6 +56,7 @@ class Linear(Instance):
         self.in_vr, self.in_vals = [0] * self.n_in, [0.0] * max(1, self.n_in)
         self.input_names = [f"u{i}" for i in range(self.n_in)]
         self.n_out, self.out_vr, self.out_vals = 1, [0], [0.0]
+        self.fast_in, self.fast_out = self.n_in > 0, True
         self.values = [0.0]
         self.setters, self.getters = [], []
         self.capabilities = Capabilities(True, False, interp, 0, True, False)

@@ -188,6 +188,7 @@ class FakeInstance(Instance):
         self.in_vr = list(range(self.n_in))
         self.in_vals = [0.0] * max(1, self.n_in)
         self.n_out = n_out
+        self.fast_in, self.fast_out = self.n_in > 0, n_out > 0
         self.out_vr = list(range(n_out))
         self.out_vals = [0.0] * n_out
         self.values = [0.0] * n_out
@@ -449,3 +450,21 @@ def test_the_call_funnel_checks_every_status(status, raises):
         inst.set_value(var, 0.5)
     c, (vr, n, vals) = calls[-1]
     assert c == "handle" and list(vr) == [7] and n == 1 and list(vals) == [0.5]
+
+
+def test_the_names_before_the_renames_are_still_accepted():
+    """TerminationRequest (was Terminated), Result.ended_by (was .terminated), kind() of a type name
+    (was kind_of_type()): the old names give the same things, the latter two with a DeprecationWarning."""
+    from types import SimpleNamespace
+
+    from cosim import master
+    from cosim.driver import Result
+    assert master.Terminated is master.TerminationRequest
+    assert [master.kind(t) for t in ("Float64", "Int32", "Enumeration", "Foo")] == ["Real", "Integer", "Enumeration", "Foo"]
+    assert master.kind(SimpleNamespace(type="UInt8")) == "Integer"
+    with pytest.warns(DeprecationWarning, match="kind_of_type"):
+        assert master.kind_of_type("Float32") == "Real"
+    r = Result(columns=[], rows=[], status=master.Status.OK, message="", settings={}, components={}, warnings=[],
+               wall_time=0.0, steps=0, ended_by={"component": "Stair", "time": 9.0})
+    with pytest.warns(DeprecationWarning, match="ended_by"):
+        assert r.terminated == {"component": "Stair", "time": 9.0}

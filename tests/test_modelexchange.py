@@ -36,11 +36,11 @@ def test_reference_fmu_without_states_reproduces_its_published_result(version, m
                       signals=None if version == "fmi3" else signals, tolerance=Tolerance())
     assert c.passed, [(s.name, s.reason) for s in c.failed]
     if model == "Stair":     # time events every second; asks to terminate at its 10th count
-        assert st["terminated"] == {"member": "Stair", "time": 9.0}
+        assert st["ended_by"] == {"member": "Stair", "time": 9.0}
         assert [t for t, _ in st["events"]] == [float(k) for k in range(1, 10)]
         assert all(k == "time" for _, k in st["events"])
     else:
-        assert st["terminated"] is None
+        assert st["ended_by"] is None
 
 
 @needs_ref
@@ -288,11 +288,11 @@ def test_time_events_between_communication_points(version, tmp_path):
     for k in range(1, 40):
         tn = g.do_step(t, 0.3)
         seen.append((round(tn, 9), g.get("stair", "counter")))
-        if g.terminated:
+        if g.ended_by:
             break
         t = round(0.3 * k, 12)
     assert [te for te, _ in g.events] == [float(i) for i in range(1, 10)]
-    assert g.terminated == {"member": "stair", "time": 9.0} and seen[-1][0] == 9.0
+    assert g.ended_by == {"member": "stair", "time": 9.0} and seen[-1][0] == 9.0
     assert dict(seen)[1.2] == 2 and dict(seen)[0.9] == 1 and dict(seen)[8.7] == 9
     g.free()
 

@@ -64,12 +64,12 @@ def test_reference_fmu_reproduces_its_published_result(version, model, tmp_path)
     assert {s.name for s in c.signals} == set(signals)
     side = json.loads(out.with_suffix(".json").read_text())
     if model == "Stair":   # asks to terminate when its counter reaches 10, at t = 9
-        assert result.terminated == {"component": "Stair", "time": 9.0}
+        assert result.ended_by == {"component": "Stair", "time": 9.0}
         assert side["terminated"] == {"component": "Stair", "time": 9.0}
         assert "requested termination at t=9.0" in result.message
         assert result.rows[-1] == (9.0, 10) and len(result.rows) == 46
     else:
-        assert not result.terminated and "terminated" not in side
+        assert not result.ended_by and "terminated" not in side
 
 
 def test_the_tube_catches_a_wrong_value(tmp_path):
@@ -199,7 +199,7 @@ def test_a_termination_request_inside_a_system_ends_it_orderly(tmp_path):
     ssd = _ssd(tmp_path, [("stair", REF / "fmi3" / "Stair.fmu"), ("f", REF / "fmi2" / "Feedthrough.fmu")],
                [("stair", "counter", "f", "Int32_input")])
     r = simulate(load_system(str(ssd)), stop=10.0, step=0.2, allow_unconnected=True)
-    assert r.ok and r.terminated == {"component": "stair", "time": 9.0}
+    assert r.ok and r.ended_by == {"component": "stair", "time": 9.0}
     assert r.rows[-1][0] == 9.0
     df = r.df
     assert df["stair.counter"].iloc[-1] == 10
