@@ -55,7 +55,7 @@ def test_time_grid_rows_and_what_the_reference_was_asked_for(walking_ssd):
     t = r.df["time"].to_numpy()
     assert len(t) == 11
     assert t == pytest.approx([0.2 + 5 * i * H for i in range(11)], abs=1e-12)
-    # the reference FMU evaluates r at the time the master says the step ends
+    # the GaitReference FMU evaluates r at the time the master says the step ends
     ref = ReferenceParams(period=1.0)
     assert r.df["reference.r"].to_numpy() == pytest.approx([fourier(ref, ti)[0] for ti in t], rel=1e-12, abs=1e-15)
     assert r.df["reference.r_dot"].to_numpy() == pytest.approx([fourier(ref, ti)[1] for ti in t], rel=1e-12)
