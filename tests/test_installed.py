@@ -71,6 +71,7 @@ def test_the_wheel_carries_the_build_sources(installed):
                 "src/controller_fmu/legsea_mrac_native.c", "src/reference_fmu/legsea_gait_native.c",
                 "src/signal_fmu/legsea_signal_native.c",
                 "src/native_common/legsea_sea_kernel.h", "src/native_common/legsea_native_fmi.h",
+                "src/native_common/legsea_source_fmi.h",
                 "scenarios/walking.ssd", "scenarios/walking_pid.ssd", "scenarios/walking_native.ssd",
                 "src/pyshim/legsea_pyshim.c", "src/pyshim/legsea_pyshim3.c", "src/pyshim/legsea_pyshim_core.h",
                 "data/hip_flexion_normative.csv", "docs/fmu/index.html"):

@@ -2,7 +2,8 @@
 
 Each is compiled with the machine's C compiler from its C source (``NATIVES``) and the shared
 headers in ``src/native_common`` (the one C geometry kernel ``legsea_sea_kernel.h``; the FMI
-layer ``legsea_native_fmi.h`` of all four, the C counterpart of legsea_fmi.ComponentSlave). Their variables are those of the pythonfmu FMU they mirror by
+layer ``legsea_native_fmi.h`` of all four, the C counterpart of legsea_fmi.ComponentSlave; the
+model part ``legsea_source_fmi.h`` of the two sources, gait and signal). Their variables are those of the pythonfmu FMU they mirror by
 construction: the modelDescription.xml is that FMU's with the model identifier, GUID and
 generation tool changed, and the C header of value references, names and start values
 (``<model>_vars.h``) is generated from the component's declaration (legsea_core.components,
@@ -55,7 +56,8 @@ NATIVES: Dict[str, Native] = {
         "Test signal (offset + step + sine; the disturbance of the walking systems), in C: the same variables "
         "as the pythonfmu FMU SignalSource. No Python needed."),
 }
-COMMON = ("src/native_common/legsea_sea_kernel.h", "src/native_common/legsea_native_fmi.h")
+COMMON = ("src/native_common/legsea_sea_kernel.h", "src/native_common/legsea_native_fmi.h",
+          "src/native_common/legsea_source_fmi.h")
 
 # the plant's names, kept for callers of the first version
 NAME = "LegSeaPlantNative"

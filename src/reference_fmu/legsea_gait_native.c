@@ -7,7 +7,8 @@
  * legsea_core.reference.fourier and fourier_jerk (same operations, same order). A reference
  * table (table_file) is not supported in C: a non-empty table_file is refused with an fmi2Error
  * (use the pythonfmu GaitReference for a table). Value references and start values come from
- * legsea_gait_native_vars.h, generated from the declaration by `cosim build`.
+ * legsea_gait_native_vars.h, generated from the declaration by `cosim build`; the rest of a source
+ * FMU (time as the state, FMI layer, test hook legsea_gait_eval) from legsea_source_fmi.h.
  */
 #include <math.h>
 #include <stdio.h>
@@ -20,15 +21,9 @@
 #endif
 #define STRLEN 256
 
-typedef struct {
-    double period, scale, offset, c0, a[4], b[4];
-    double t;                 /* the state: the time of the sample */
-} model_t;
+typedef struct { double period, scale, offset, c0, a[4], b[4]; } source_t;
 
-static const char *model_configure(const double *v, char str[][STRLEN], model_t *m, char *err, size_t n) {
-    static const char *names[] = VAR_NAMES;
-    for (int i = 0; i <= LAST_PARAMETER_VR; i++)
-        if (!IS_STRING[i] && !isfinite(v[i])) { snprintf(err, n, "`%s` must be finite, got %.17g", names[i], v[i]); return err; }
+static const char *source_configure(const double *v, char str[][STRLEN], source_t *m, char *err, size_t n) {
     if (!(v[VR_period] > 0)) { snprintf(err, n, "`period` must be positive, got %.17g", v[VR_period]); return err; }
     if (str[VR_table_file][0]) {
         snprintf(err, n, "table_file='%s': GaitReferenceNative has the Fourier fit only; a reference table "
@@ -41,10 +36,8 @@ static const char *model_configure(const double *v, char str[][STRLEN], model_t 
     return NULL;
 }
 
-static void model_initial_state(model_t *m, const double *v, double t0) { (void)v; m->t = t0; }
-
 /* legsea_core.reference.fourier_jerk */
-static void gait(const model_t *p, double t, double *y) {
+static void source_outputs(const source_t *p, double t, double *y) {
     const double TWO_PI = 2.0 * M_PI, DEG = M_PI / 180.0;
     double w = TWO_PI / p->period;
     double th = p->c0, thd = 0.0, thdd = 0.0, thddd = 0.0;
@@ -64,25 +57,5 @@ static void gait(const model_t *p, double t, double *y) {
     y[0] = p->offset + k * th; y[1] = k * thd; y[2] = k * thdd; y[3] = p->scale * DEG * thddd;
 }
 
-static void model_outputs(const model_t *m, const double *v, double h, double *y) { (void)v; (void)h; gait(m, m->t, y); }
-
-static const char *model_step(model_t *m, const double *v, double t, double h, char *err, size_t n) {
-    (void)v; (void)err; (void)n;
-    m->t = t + h;
-    return NULL;
-}
-
-static void model_latch(model_t *m, const double *v) { (void)m; (void)v; }
-static double model_sample_interval(const model_t *m) { (void)m; return 0.0; }
-
-#include "legsea_native_fmi.h"
-
-/* test hook: (r, r', r'', r''') at t from the FMU's Real variables; 0 ok, 1 bad parameters */
-int legsea_gait_eval(const double *vars, double t, double *y) {
-    model_t m;
-    char err[256];
-    static char str[N_VARS][STRLEN];
-    if (model_configure(vars, str, &m, err, sizeof err)) return 1;
-    gait(&m, t, y);
-    return 0;
-}
+#define SOURCE_EVAL legsea_gait_eval     /* (r, r', r'', r''') at t */
+#include "legsea_source_fmi.h"
