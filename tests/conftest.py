@@ -112,6 +112,37 @@ def scenario_ssd(built_fmus, tmp_path_factory):
     return make
 
 
+def native_mrac(built_fmus, folder):
+    """The C controller's test hook through the built MracBacksteppingControllerNative binary
+    (unpacked into ``folder``): ``evaluate(p, modes, s, u, h)`` gives legsea_mrac_evaluate's 20
+    numbers (the outputs, the state derivatives, x2dot) for the ControllerParams ``p``, its four
+    String parameters ``modes`` (bytes), the state ``s`` and the inputs ``u``; a refusal fails."""
+    import ctypes
+    import math
+    import zipfile
+    from legsea_core.component import values_of
+    from legsea_core.components import MRAC
+    with zipfile.ZipFile(built_fmus / "MracBacksteppingControllerNative.fmu") as zf:
+        zf.extractall(folder)
+    lib = ctypes.CDLL(str(folder / "binaries" / "linux64" / "MracBacksteppingControllerNative.so"))
+    DP = ctypes.POINTER(ctypes.c_double)
+    lib.legsea_mrac_evaluate.argtypes = [DP, ctypes.POINTER(ctypes.c_char_p), DP, DP, ctypes.c_double, DP,
+                                         ctypes.c_char_p, ctypes.c_size_t]
+
+    def arr(v):
+        return (ctypes.c_double * len(v))(*v)
+
+    def evaluate(p, modes, s, u, h):
+        vals = values_of((p,), MRAC.variables())
+        vars_ = [0.0 if v.kind == "String" else (math.nan if vals[v.path] is None else float(vals[v.path]))
+                 for v in MRAC.variables()] + [0.0] * (len(MRAC.inputs) + len(MRAC.outputs))
+        out, err = (ctypes.c_double * 20)(), ctypes.create_string_buffer(512)
+        rc = lib.legsea_mrac_evaluate(arr(vars_), (ctypes.c_char_p * 4)(*modes), arr(s), arr(u), h, out, err, 512)
+        assert rc == 0, err.value
+        return list(out)
+    return evaluate
+
+
 def fmu_rollback(path: str, instance: str = "rollback"):
     """Through the binary: step, save (and serialize) the state, step on, restore, step again.
 

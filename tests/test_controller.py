@@ -315,25 +315,12 @@ def test_ideal_back_stepping_follows_the_model_up_to_a_first_order_sampling_erro
 @pytest.mark.parametrize("scale", [0.0, 0.5])
 def test_c_controller_scales_the_laws_as_the_python_core(built_fmus, tmp_path, scale):
     # the C controller's test hook (legsea_mrac_evaluate/step) against legsea_core, random states, to 1e-12
-    import ctypes
     import random
-    import zipfile
-    from legsea_core.component import values_of
-    from legsea_core.components import MRAC
-    with zipfile.ZipFile(built_fmus / "MracBacksteppingControllerNative.fmu") as zf:
-        zf.extractall(tmp_path)
-    lib = ctypes.CDLL(str(tmp_path / "binaries" / "linux64" / "MracBacksteppingControllerNative.so"))
-    DP = ctypes.POINTER(ctypes.c_double)
-    lib.legsea_mrac_evaluate.argtypes = [DP, ctypes.POINTER(ctypes.c_char_p), DP, DP, ctypes.c_double, DP,
-                                         ctypes.c_char_p, ctypes.c_size_t]
-    arr = lambda v: (ctypes.c_double * len(v))(*v)   # noqa: E731
+    from conftest import native_mrac
+    evaluate = native_mrac(built_fmus, tmp_path)
     rng = random.Random(5)
     th = ctl.ideal_gains(PlantParams().derived(), ((0.0, 1.0), (-6.0, -4.0)), (0.0, 6.0))
     p = ControllerParams(adaptation_scale=scale, Kx0=th[:2], Kr0=th[2], Theta0=th[3:], sigma_mod=0.1)
-    vals = values_of((p,), MRAC.variables())
-    vars_ = [0.0 if v.kind == "String" else (math.nan if vals[v.path] is None else float(vals[v.path]))
-             for v in MRAC.variables()] + [0.0] * (len(MRAC.inputs) + len(MRAC.outputs))
-    modes = (ctypes.c_char_p * 4)(b"eq30", b"difference", b"off", b"off")
     cc = ctl.constants(p)
     for _ in range(20):
         s = ctl.initial_state(p)
@@ -343,11 +330,10 @@ def test_c_controller_scales_the_laws_as_the_python_core(built_fmus, tmp_path, s
              rng.uniform(-3, 3), rng.uniform(-3, 3), rng.uniform(-30, 30), 0.0]
         ev = ctl.evaluate(cc, s, u, 1e-3)
         want = list(ev.out) + list(ev.dstate) + [ev.x2dot]
-        out, err = (ctypes.c_double * 20)(), ctypes.create_string_buffer(512)
-        assert lib.legsea_mrac_evaluate(arr(vars_), modes, arr(s), arr(u), 1e-3, out, err, 512) == 0, err.value
-        assert all(abs(a - b) <= 1e-12 * max(1.0, abs(b)) for a, b in zip(out, want)), (list(out), want)
+        out = evaluate(p, (b"eq30", b"difference", b"off", b"off"), s, u, 1e-3)
+        assert len(out) == len(want) and all(abs(a - b) <= 1e-12 * max(1.0, abs(b)) for a, b in zip(out, want)), (out, want)
         if scale == 0.0:
-            assert list(out)[14:19] == [0.0] * 5          # the gains' derivatives
+            assert out[14:19] == [0.0] * 5          # the gains' derivatives
 
 
 def test_the_study_runs_the_back_stepping_at_the_ideal_gains_without_adaptation():

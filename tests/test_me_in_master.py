@@ -44,6 +44,24 @@ def _comp(name, fmu, params, impl="ModelExchange"):
             '</ssd:ParameterBindings></ssd:Component>')
 
 
+def _clock_fmu(tmp_path):
+    """The CS FMU of tests/data/fault_fmu (y = time), compiled into tmp_path/Clock.fmu."""
+    import subprocess
+    import zipfile
+    from pathlib import Path
+    from fmpy import platform
+    from cosim.chost import fmi_headers
+    here = Path(__file__).resolve().parent / "data" / "fault_fmu"
+    so = tmp_path / "fault.so"
+    subprocess.run([shutil.which("cc"), "-shared", "-fPIC", "-I", str(fmi_headers()), str(here / "fault.c"),
+                    "-o", str(so)], check=True, capture_output=True)
+    src = tmp_path / "Clock.fmu"
+    with zipfile.ZipFile(src, "w") as zf:
+        zf.write(here / "modelDescription.xml", "modelDescription.xml")
+        zf.write(so, f"binaries/{platform}/fault.so")
+    return src
+
+
 def test_two_coupled_me_fmus_through_the_master_equal_the_exact_solution(pair, tmp_path):
     """The analytic pair (S2 with direct feedthrough) as a system file: within 1e-6 of
     x = V e^{Λt} V⁻¹ x0 on every communication point over 5 s, the connection between the
@@ -94,19 +112,7 @@ def test_a_co_simulation_fmu_drives_an_me_fmu_at_the_communication_points(pair, 
     x_{k+1} = u + (x_k - u) e^{-a h} with u = t_{k+1} exactly; the ME side integrates it to
     1e-7."""
     import math
-    import subprocess
-    import zipfile
-    from pathlib import Path
-    from fmpy import platform
-    from cosim.chost import fmi_headers
-    here = Path(__file__).resolve().parent / "data" / "fault_fmu"
-    so = tmp_path / "fault.so"
-    subprocess.run([shutil.which("cc"), "-shared", "-fPIC", "-I", str(fmi_headers()), str(here / "fault.c"),
-                    "-o", str(so)], check=True, capture_output=True)
-    src = tmp_path / "Clock.fmu"
-    with zipfile.ZipFile(src, "w") as zf:
-        zf.write(here / "modelDescription.xml", "modelDescription.xml")
-        zf.write(so, f"binaries/{platform}/fault.so")
+    src = _clock_fmu(tmp_path)
     ssd = _ssd(tmp_path, [f'<ssd:Component name="clock" source="{src}"/>', _comp("S1", pair["S1"], {"a": A, "x0": 1.0})],
                [("clock", "y", "S1", "u", 1.0)], name="mixed")
     h = 0.05
@@ -126,19 +132,7 @@ def test_the_group_takes_every_members_outside_inputs_when_it_steps(pair, tmp_pa
     group steps when its first member (S1) is stepped, and takes S2's input from the source's
     new value then (u = t_{k+1}), not the one S2 was handed a step before (t_k)."""
     import math
-    import subprocess
-    import zipfile
-    from pathlib import Path
-    from fmpy import platform
-    from cosim.chost import fmi_headers
-    here = Path(__file__).resolve().parent / "data" / "fault_fmu"
-    so = tmp_path / "fault.so"
-    subprocess.run([shutil.which("cc"), "-shared", "-fPIC", "-I", str(fmi_headers()), str(here / "fault.c"),
-                    "-o", str(so)], check=True, capture_output=True)
-    src = tmp_path / "Clock.fmu"
-    with zipfile.ZipFile(src, "w") as zf:
-        zf.write(here / "modelDescription.xml", "modelDescription.xml")
-        zf.write(so, f"binaries/{platform}/fault.so")
+    src = _clock_fmu(tmp_path)
     ssd = _ssd(tmp_path, [f'<ssd:Component name="clock" source="{src}"/>',
                           _comp("S1", pair["S1"], {"a": A, "x0": 1.0}),
                           _comp("S2", pair["S1"], {"a": A, "x0": 1.0})],

@@ -108,17 +108,8 @@ def test_parameters_are_checked():
 
 @pytest.mark.fmu
 def test_c_controller_implements_the_new_laws_as_the_python_core(built_fmus, tmp_path):
-    import ctypes
-    import zipfile
-    from legsea_core.component import values_of
-    from legsea_core.components import MRAC
-    with zipfile.ZipFile(built_fmus / "MracBacksteppingControllerNative.fmu") as zf:
-        zf.extractall(tmp_path)
-    lib = ctypes.CDLL(str(tmp_path / "binaries" / "linux64" / "MracBacksteppingControllerNative.so"))
-    DP = ctypes.POINTER(ctypes.c_double)
-    lib.legsea_mrac_evaluate.argtypes = [DP, ctypes.POINTER(ctypes.c_char_p), DP, DP, ctypes.c_double, DP,
-                                         ctypes.c_char_p, ctypes.c_size_t]
-    arr = lambda v: (ctypes.c_double * len(v))(*v)   # noqa: E731
+    from conftest import native_mrac
+    evaluate = native_mrac(built_fmus, tmp_path)
     rng = random.Random(11)
     cases = [dict(sigma_switch=0.3, sigma_switch_M0=0.3, prior_Kx2=0.478, prior_Theta1=1.03),
              dict(projection="smooth", proj_Kx2_min=-0.1, proj_Kx2_max=0.7, proj_Theta1_min=-0.2, proj_Theta1_max=1.5),
@@ -126,10 +117,7 @@ def test_c_controller_implements_the_new_laws_as_the_python_core(built_fmus, tmp
     for kw in cases:
         p = ControllerParams(**kw)
         cc = ctl.constants(p)
-        vals = values_of((p,), MRAC.variables())
-        vars_ = [0.0 if v.kind == "String" else (math.nan if vals[v.path] is None else float(vals[v.path]))
-                 for v in MRAC.variables()] + [0.0] * (len(MRAC.inputs) + len(MRAC.outputs))
-        modes = (ctypes.c_char_p * 4)(b"eq30", b"difference", p.projection.encode(), b"off")
+        modes = (b"eq30", b"difference", p.projection.encode(), b"off")
         for _ in range(30):
             s = ctl.initial_state(p)
             s[ctl.XM1], s[ctl.XM2] = rng.uniform(-0.4, 0.4), rng.uniform(-0.4, 0.4)
@@ -140,9 +128,9 @@ def test_c_controller_implements_the_new_laws_as_the_python_core(built_fmus, tmp
                  rng.uniform(-3, 3), rng.uniform(-3, 3), rng.uniform(-30, 30), 0.0]
             ev = ctl.evaluate(cc, s, u, 1e-3)
             want = list(ev.out) + list(ev.dstate) + [ev.x2dot]
-            out, err = (ctypes.c_double * 20)(), ctypes.create_string_buffer(512)
-            assert lib.legsea_mrac_evaluate(arr(vars_), modes, arr(s), arr(u), 1e-3, out, err, 512) == 0, err.value
-            assert all(abs(a - b) <= 1e-11 * max(1.0, abs(b)) for a, b in zip(out, want)), (kw, list(out), want)
+            out = evaluate(p, modes, s, u, 1e-3)
+            assert len(out) == len(want) and all(abs(a - b) <= 1e-11 * max(1.0, abs(b)) for a, b in zip(out, want)), \
+                (kw, out, want)
 
 
 def test_burst_map_runs_its_cells_and_refuses_bad_input(tmp_path, capsys):
