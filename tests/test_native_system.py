@@ -133,6 +133,14 @@ def test_c_gait_is_the_python_fourier_fit(gait_lib):
         y = (ctypes.c_double * 4)()
         assert gait_lib.legsea_gait_eval(_arr(vars_), t, y) == 0
         assert _close(list(y), ref.fourier_jerk(p, t)), (list(y), ref.fourier_jerk(p, t))
+    # refused, not evaluated: a period not positive, a parameter not finite (each one of the twelve Reals)
+    good = [x if i < 12 else 0.0 for i, x in enumerate(_fmu_vars(GAIT, (ReferenceParams(), ref.TableSource())))]
+    y = (ctypes.c_double * 4)()
+    assert gait_lib.legsea_gait_eval(_arr(good), 0.3, y) == 0
+    for i, bad in [(0, 0.0), (0, -1.0)] + [(i, x) for i in range(12) for x in (math.nan, math.inf)]:
+        vars_ = list(good)
+        vars_[i] = bad
+        assert gait_lib.legsea_gait_eval(_arr(vars_), 0.3, y) == 1, (i, bad)
 
 
 @pytest.fixture(scope="module")
@@ -240,8 +248,15 @@ def _rollback(path):
 
 
 def test_native_controller_and_gait_refuse_with_one_clear_error(scenario_ssd):
-    r = simulate(load_system(str(scenario_ssd("walking_native"))), stop=0.1, overrides={"controller.k2": "0"})
-    assert r.status == "failed" and "`k2` must be positive, got 0" in r.message
-    r = simulate(load_system(str(scenario_ssd("walking_native"))), stop=0.1,
-                 overrides={"reference.table_file": "gait.csv"})
-    assert r.status == "failed" and "GaitReferenceNative has the Fourier fit only" in r.message
+    def refusal(**overrides):
+        r = simulate(load_system(str(scenario_ssd("walking_native"))), stop=0.1, overrides=overrides)
+        assert r.status == "failed" and r.failed_in == "initialization" and not r.rows, (r.status, r.message)
+        return r.message
+
+    assert refusal(**{"controller.k2": "0"}).endswith("controller: `k2` must be positive, got 0")
+    assert refusal(**{"reference.period": "0"}) == (
+        "initialization failed: component 'reference' failed in fmi2ExitInitializationMode with fmi2Error: "
+        "reference: `period` must be positive, got 0")
+    assert refusal(**{"reference.table_file": "gait.csv"}).endswith(
+        "reference: table_file='gait.csv': GaitReferenceNative has the Fourier fit only; a reference table "
+        "needs the pythonfmu FMU GaitReference")
