@@ -149,8 +149,12 @@ def test_several_instances_of_one_fmi3_fmu_in_one_process(built_fmus):
 
 def test_a_start_time_pythonfmu3_cannot_pass_is_refused_clearly(built_fmus, scenario_ssd):
     r = simulate(load_system(str(scenario_ssd("walking_fmi3"))), start=0.5, stop=0.6)
-    assert r.status == "failed" and "pythonfmu3 0.3.4 does not pass fmi3EnterInitializationMode's startTime" \
-        in r.message, r.message
+    assert r.status == "failed" and r.failed_in == "step", r.message
+    assert r.message.endswith("reference: cannot step at t=0.5: the first step is at t=0.5, but the instance started "
+                              "at t=0.0: pythonfmu3 0.3.4 does not pass fmi3EnterInitializationMode's startTime, "
+                              "so these FMI 3 FMUs start at t=0 only"), r.message
+    # from t=0 the same system runs: the refusal is of the start time, not of the system
+    assert simulate(load_system(str(scenario_ssd("walking_fmi3"))), stop=0.02).ok
 
 
 def test_a_bad_parameter_of_an_fmi3_fmu_is_one_clear_error_exit_2(scenario_ssd, tmp_path):
