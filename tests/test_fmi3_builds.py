@@ -167,14 +167,23 @@ def test_a_bad_parameter_of_an_fmi3_fmu_is_one_clear_error_exit_2(scenario_ssd, 
                      "plant: `m` must be positive, got -1.0"], p.stderr
 
 
+# start values that make each FMU's outputs move when it runs alone (at their defaults the controllers'
+# inputs and the signal's amplitude are 0: every output stays 0, and two builds would agree on nothing)
+ALONE = {"MracBacksteppingController": {"r": 0.3, "r_dot": 0.5, "x1": 0.1},
+         "PidController": {"r": 0.3, "r_dot": 0.5, "x1": 0.1},
+         "SignalSource": {"offset": 0.1, "amplitude": 0.5, "frequency": 2.0, "step_time": 0.2, "step_height": 0.3}}
+
+
 @pytest.mark.parametrize("name", sorted(SLAVES3))
 def test_fmpys_simulate_fmu_runs_each_fmi3_build_like_its_fmi2_build(built_fmus, name):
-    """Another FMI 3 host: fmpy's own simulate_fmu (FMU3Slave), each FMU alone with its defaults."""
+    """Another FMI 3 host: fmpy's own simulate_fmu (FMU3Slave), each FMU alone, its outputs moving."""
     from fmpy import simulate_fmu
-    kw = dict(stop_time=0.5, output_interval=1e-3, fmi_type="CoSimulation")
+    kw = dict(stop_time=0.5, output_interval=1e-3, fmi_type="CoSimulation", start_values=ALONE.get(name, {}))
     r2 = simulate_fmu(str(built_fmus / f"{name}.fmu"), **kw)
     r3 = simulate_fmu(_fmu3(built_fmus, name), **kw)
     assert r3.dtype.names == r2.dtype.names and len(r3) == len(r2) == 501
+    first = r2.dtype.names[1]                 # the first output: LegSeaPlant's phi, the controllers' U_eq, r, y
+    assert np.ptp(r2[first]) > 1e-3, (first, np.ptp(r2[first]))
     for n in r2.dtype.names:
         assert np.array_equal(r3[n], r2[n]), n
 
