@@ -38,7 +38,8 @@ def use_bundle(slave_file: str) -> None:
         module = sys.modules.get(name)
         folder = os.path.join(resources, name)
         if module is not None and os.path.isdir(folder) and folder not in module.__path__:
-            module.__path__.insert(0, folder)
+            # a new list: the module's spec (where importlib.util.find_spec says the package is) keeps its own
+            module.__path__ = [folder, *module.__path__]
 
 
 def __getattr__(name):
