@@ -62,6 +62,19 @@ def _clock_fmu(tmp_path):
     return src
 
 
+def _worst_against_the_held_clock(r, column, h):
+    """The largest error of ``column`` (x' = -a x + u, x(0) = 1) against its exact solution when u
+    is the clock's new value t_{k+1} held over each step: x_{k+1} = u + (x_k - u) e^{-a h}."""
+    import math
+    x, worst = 1.0, 0.0
+    for k, row in enumerate(r.rows[1:], 1):
+        u = k * h
+        x = u + (x - u) * math.exp(-A * h)
+        worst = max(worst, abs(row[r.columns.index(column)] - x))
+    assert len(r.rows) > 10
+    return worst
+
+
 def test_two_coupled_me_fmus_through_the_master_equal_the_exact_solution(pair, tmp_path):
     """The analytic pair (S2 with direct feedthrough) as a system file: within 1e-6 of
     x = V e^{Λt} V⁻¹ x0 on every communication point over 5 s, the connection between the
@@ -111,7 +124,6 @@ def test_a_co_simulation_fmu_drives_an_me_fmu_at_the_communication_points(pair, 
     (x' = -a x + u); Gauss-Seidel hands S1 the source's new value, held over the step, so
     x_{k+1} = u + (x_k - u) e^{-a h} with u = t_{k+1} exactly; the ME side integrates it to
     1e-7."""
-    import math
     src = _clock_fmu(tmp_path)
     ssd = _ssd(tmp_path, [f'<ssd:Component name="clock" source="{src}"/>', _comp("S1", pair["S1"], {"a": A, "x0": 1.0})],
                [("clock", "y", "S1", "u", 1.0)], name="mixed")
@@ -119,19 +131,13 @@ def test_a_co_simulation_fmu_drives_an_me_fmu_at_the_communication_points(pair, 
     r = simulate(load_system(str(ssd)), stop=2.0, step=h, tolerance=1e-10, record=["S1.x", "clock.y"])
     assert r.ok, r.message
     assert r.settings["order"] == ["clock", "S1"]
-    x, worst = 1.0, 0.0
-    for k, row in enumerate(r.rows[1:], 1):
-        u = k * h
-        x = u + (x - u) * math.exp(-A * h)
-        worst = max(worst, abs(row[r.columns.index("S1.x")] - x))
-    assert worst < 1e-7
+    assert _worst_against_the_held_clock(r, "S1.x", h) < 1e-7
 
 
 def test_the_group_takes_every_members_outside_inputs_when_it_steps(pair, tmp_path):
     """Two ME members in one group, the second fed by a CS FMU stepped before the group: the
     group steps when its first member (S1) is stepped, and takes S2's input from the source's
     new value then (u = t_{k+1}), not the one S2 was handed a step before (t_k)."""
-    import math
     src = _clock_fmu(tmp_path)
     ssd = _ssd(tmp_path, [f'<ssd:Component name="clock" source="{src}"/>',
                           _comp("S1", pair["S1"], {"a": A, "x0": 1.0}),
@@ -142,9 +148,4 @@ def test_the_group_takes_every_members_outside_inputs_when_it_steps(pair, tmp_pa
                  allow_unconnected=True)
     assert r.ok, r.message
     assert r.settings["order"] == ["clock", "S1", "S2"]
-    x, worst = 1.0, 0.0
-    for k, row in enumerate(r.rows[1:], 1):
-        u = k * h
-        x = u + (x - u) * math.exp(-A * h)
-        worst = max(worst, abs(row[r.columns.index("S2.x")] - x))
-    assert worst < 1e-7
+    assert _worst_against_the_held_clock(r, "S2.x", h) < 1e-7
