@@ -62,7 +62,12 @@ from typing import Any, Dict, List, NamedTuple, Optional, Sequence
 
 from legsea_core.component import Component, StepRejected
 
-__all__ = ["ComponentInstance", "VariableTypes", "check_declaration", "add_unit_definitions"]
+__all__ = ["ComponentInstance", "VariableTypes", "check_declaration", "add_unit_definitions", "dependency_attributes"]
+
+
+def dependency_attributes(d: Sequence[int]) -> Dict[str, str]:
+    """A ModelStructure element's ``dependencies`` and ``dependenciesKind`` (all "dependent")."""
+    return {"dependencies": " ".join(map(str, d)), "dependenciesKind": " ".join("dependent" for _ in d)}
 
 
 class VariableTypes(NamedTuple):
@@ -172,6 +177,21 @@ class ComponentInstance:
         self._ev = None                 # (y, aux) of the last evaluation, for self.state
         self._ev_h: Optional[float] = None
         self._ev_inputs_stale = False   # an input changed since that evaluation
+
+    def _structure(self, key: Dict[str, int]) -> List[tuple]:
+        """The ModelStructure, once for both FMI versions: per output (declaration order) its name,
+        the variables it depends on directly (the declared feedthrough) and those it depends on at
+        initialization (the parameters and the inputs ``initial_feedthrough`` names; None when the
+        declaration says nothing), each as the sorted ``key[name]`` (FMI 2: the variable's index in
+        ModelVariables; FMI 3: its value reference)."""
+        init = self.component.initial_feedthrough
+        params = sorted(key[v.name] for v in self.vars.values() if v.causality.name == "parameter")
+        out = []
+        for s in self.component.outputs:
+            deps = sorted(key[i] for i in self._dependencies.get(s.name, ()))
+            initial = None if init is None else sorted(params + [key[i] for i in init.get(s.name, ())])
+            out.append((s.name, deps, initial))
+        return out
 
     def _set_parameter(self, path: tuple, value) -> None:
         self._p[path] = value

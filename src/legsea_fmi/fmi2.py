@@ -30,7 +30,8 @@ from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Re
 from pythonfmu.enums import Fmi2Status
 
 from legsea_core.component import Component
-from legsea_fmi.common import ComponentInstance, VariableTypes, add_unit_definitions, check_declaration
+from legsea_fmi.common import (ComponentInstance, VariableTypes, add_unit_definitions, check_declaration,
+                               dependency_attributes)
 
 __all__ = ["ComponentSlave"]
 
@@ -99,23 +100,14 @@ class ComponentSlave(ComponentInstance, Fmi2Slave):
         add_unit_definitions(root, self._units.values())
         root.remove(root.find("ModelStructure"))
         ms = SubElement(root, "ModelStructure")
-        outs = [s.name for s in self.component.outputs]
-        if outs:
+        structure = self._structure(index)
+        if structure:
             o = SubElement(ms, "Outputs")
-            for n in outs:
-                d = sorted(index[i] for i in self._dependencies.get(n, ()))
-                SubElement(o, "Unknown", {"index": str(index[n]), "dependencies": " ".join(map(str, d)),
-                                          "dependenciesKind": " ".join("dependent" for _ in d)})
+            for n, d, _ in structure:
+                SubElement(o, "Unknown", {"index": str(index[n]), **dependency_attributes(d)})
             iu = SubElement(ms, "InitialUnknowns")
-            init = self.component.initial_feedthrough
-            params = sorted(index[v.name] for v in self.vars.values() if v.causality.name == "parameter")
-            for n in outs:
-                attrs = {"index": str(index[n])}
-                if init is not None:     # declared: the parameters and the inputs it names
-                    d = sorted(params + [index[i] for i in init.get(n, ())])
-                    attrs.update(dependencies=" ".join(map(str, d)),
-                                 dependenciesKind=" ".join("dependent" for _ in d))
-                SubElement(iu, "Unknown", attrs)
+            for n, _, d in structure:     # d None: not declared (no dependencies attribute)
+                SubElement(iu, "Unknown", {"index": str(index[n]), **({} if d is None else dependency_attributes(d))})
         return root
 
     # ------------------------------------------------------------------ ComponentInstance's hooks

@@ -38,7 +38,8 @@ from pythonfmu3 import Fmi3Causality, Fmi3Initial, Fmi3Slave, Fmi3Variability, F
 from pythonfmu3.enums import Fmi3Status
 
 from legsea_core.component import Component
-from legsea_fmi.common import ComponentInstance, VariableTypes, add_unit_definitions, check_declaration
+from legsea_fmi.common import (ComponentInstance, VariableTypes, add_unit_definitions, check_declaration,
+                               dependency_attributes)
 
 __all__ = ["ComponentSlave3"]
 
@@ -80,20 +81,11 @@ class ComponentSlave3(ComponentInstance, Fmi3Slave):
         add_unit_definitions(root, self._units.values())
         root.remove(root.find("ModelStructure"))
         ms = SubElement(root, "ModelStructure")
-        outs = [s.name for s in self.component.outputs]
-        for n in outs:
-            d = sorted(vr[i] for i in self._dependencies.get(n, ()))
-            SubElement(ms, "Output", {"valueReference": str(vr[n]), "dependencies": " ".join(map(str, d)),
-                                      "dependenciesKind": " ".join("dependent" for _ in d)})
-        init = self.component.initial_feedthrough
-        params = sorted(vr[v.name] for v in self.vars.values() if v.causality.name == "parameter")
-        for n in outs:
-            attrs = {"valueReference": str(vr[n])}
-            if init is not None:         # declared: the parameters and the inputs it names
-                d = sorted(params + [vr[i] for i in init.get(n, ())])
-                attrs.update(dependencies=" ".join(map(str, d)),
-                             dependenciesKind=" ".join("dependent" for _ in d))
-            SubElement(ms, "InitialUnknown", attrs)
+        structure = self._structure(vr)
+        for n, d, _ in structure:
+            SubElement(ms, "Output", {"valueReference": str(vr[n]), **dependency_attributes(d)})
+        for n, _, d in structure:         # d None: not declared (no dependencies attribute)
+            SubElement(ms, "InitialUnknown", {"valueReference": str(vr[n]), **({} if d is None else dependency_attributes(d))})
         return root
 
     # ------------------------------------------------------------------ ComponentInstance's hooks

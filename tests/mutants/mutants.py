@@ -169,13 +169,17 @@ MUTANTS = [
     _m("slave.new_sample_hook", COMMON, "                self.state = latch(self.state, list(self._u))", "                pass", "slaves"),
     _m("slave.error_still_steps", COMMON, "{self.error}\")\n            return False", "{self.error}\")\n            return True", "slaves"),
     _m("slave.step_rejected_ok", COMMON, "            self._fail(str(exc))\n            return False", "            self._fail(str(exc))\n            return True", "slaves"),
+    _m("slave.modelstructure_dependencies", COMMON, "deps = sorted(key[i] for i in self._dependencies.get(s.name, ()))",
+       "deps = []", "slaves"),
     _m("slave.non_finite_passes", COMMON, "            if not math.isfinite(v):", "            if math.isnan(v) and False:", "slaves"),
     _m("slave.experiment_not_checked", COMMON, "        if check is not None and self.error is None", "        if False and check is not None", "slaves"),
     _m("slave.fmi2.stop_time_dropped", FMI, 'self._exit_initialization(getattr(self, "_stop", None))', "self._exit_initialization(None)", "slaves"),
     _m("slave.fmi2.error_not_logged", FMI, "self.log(message, Fmi2Status.error)", "self.log(message, Fmi2Status.warning)", "slaves"),
     # the FMI 3 adapter (src/legsea_fmi/fmi3.py), through its built FMUs (its tests compare them with the
     # FMI 2 builds, so a mutant of the shared behaviour changes both alike: those are the slaves group's)
-    _m("fmi3.modelstructure_dependencies", FMI3, "d = sorted(vr[i] for i in self._dependencies.get(n, ()))", "d = []", "fmi3"),
+    # the ModelStructure is written once (common.py, _structure) and keyed per version: FMI 3 by value reference
+    _m("fmi3.modelstructure_keyed_by_index", FMI3, "structure = self._structure(vr)",
+       "structure = self._structure({n: i + 1 for i, n in enumerate(vr)})", "fmi3"),
     _m("fmi3.start_time_not_checked", FMI3, "        if current_time != self.time:", "        if False:", "fmi3"),
     _m("fmi3.float64_not_served", FMI3, "        return self._get_values(vrs)", "        return [0.0 for _ in vrs]", "fmi3"),
     _m("fmi3.inputs_not_set", FMI3, "        self._set_values(vrs, values)", "        pass", "fmi3"),
