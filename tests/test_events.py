@@ -52,7 +52,7 @@ def test_without_event_mode_the_steps_pass_over_the_events():
 @pytest.mark.usefixtures("reference_fmus")
 def test_the_termination_request_of_an_event_iteration_ends_the_run_at_its_time():
     r = simulate(stair(), step=0.3, stop=12.0, algorithm="adaptive", algorithm_options=ADAPTIVE)
-    assert r.ok and r.terminated == {"component": "Stair", "time": 9.0}, (r.status, r.message)
+    assert r.ok and r.ended_by == {"component": "Stair", "time": 9.0}, (r.status, r.message)
     assert r.rows[-1] == (9.0, 10)
 
 

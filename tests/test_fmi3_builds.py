@@ -149,8 +149,12 @@ def test_several_instances_of_one_fmi3_fmu_in_one_process(built_fmus):
 
 def test_a_start_time_pythonfmu3_cannot_pass_is_refused_clearly(built_fmus, scenario_ssd):
     r = simulate(load_system(str(scenario_ssd("walking_fmi3"))), start=0.5, stop=0.6)
-    assert r.status == "failed" and "pythonfmu3 0.3.4 does not pass fmi3EnterInitializationMode's startTime" \
-        in r.message, r.message
+    assert r.status == "failed" and r.failed_in == "step", r.message
+    assert r.message.endswith("reference: cannot step at t=0.5: the first step is at t=0.5, but the instance started "
+                              "at t=0.0: pythonfmu3 0.3.4 does not pass fmi3EnterInitializationMode's startTime, "
+                              "so these FMI 3 FMUs start at t=0 only"), r.message
+    # from t=0 the same system runs: the refusal is of the start time, not of the system
+    assert simulate(load_system(str(scenario_ssd("walking_fmi3"))), stop=0.02).ok
 
 
 def test_a_bad_parameter_of_an_fmi3_fmu_is_one_clear_error_exit_2(scenario_ssd, tmp_path):
@@ -163,14 +167,23 @@ def test_a_bad_parameter_of_an_fmi3_fmu_is_one_clear_error_exit_2(scenario_ssd, 
                      "plant: `m` must be positive, got -1.0"], p.stderr
 
 
+# start values that make each FMU's outputs move when it runs alone (at their defaults the controllers'
+# inputs and the signal's amplitude are 0: every output stays 0, and two builds would agree on nothing)
+ALONE = {"MracBacksteppingController": {"r": 0.3, "r_dot": 0.5, "x1": 0.1},
+         "PidController": {"r": 0.3, "r_dot": 0.5, "x1": 0.1},
+         "SignalSource": {"offset": 0.1, "amplitude": 0.5, "frequency": 2.0, "step_time": 0.2, "step_height": 0.3}}
+
+
 @pytest.mark.parametrize("name", sorted(SLAVES3))
 def test_fmpys_simulate_fmu_runs_each_fmi3_build_like_its_fmi2_build(built_fmus, name):
-    """Another FMI 3 host: fmpy's own simulate_fmu (FMU3Slave), each FMU alone with its defaults."""
+    """Another FMI 3 host: fmpy's own simulate_fmu (FMU3Slave), each FMU alone, its outputs moving."""
     from fmpy import simulate_fmu
-    kw = dict(stop_time=0.5, output_interval=1e-3, fmi_type="CoSimulation")
+    kw = dict(stop_time=0.5, output_interval=1e-3, fmi_type="CoSimulation", start_values=ALONE.get(name, {}))
     r2 = simulate_fmu(str(built_fmus / f"{name}.fmu"), **kw)
     r3 = simulate_fmu(_fmu3(built_fmus, name), **kw)
     assert r3.dtype.names == r2.dtype.names and len(r3) == len(r2) == 501
+    first = r2.dtype.names[1]                 # the first output: LegSeaPlant's phi, the controllers' U_eq, r, y
+    assert np.ptp(r2[first]) > 1e-3, (first, np.ptp(r2[first]))
     for n in r2.dtype.names:
         assert np.array_equal(r3[n], r2[n]), n
 
@@ -185,3 +198,30 @@ def test_without_a_stop_time_a_short_gait_table_fails_when_the_run_leaves_it(sce
     assert r.status == "failed" and r.failed_in == "step", r.message
     assert "t = 1.001 s is outside the reference table's time range [0.0, 1.0] s" in r.message
     assert len(r.rows) == 1001
+
+
+ONE_PROCESS = r"""
+import sys
+sys.meta_path[:] = [f for f in sys.meta_path if "Editable" not in getattr(f, "__name__", "")]
+sys.path[:] = [p for p in sys.path if p.rstrip("/") != sys.argv[1] and not p.startswith(sys.argv[1] + "/src")]
+from fmpy import simulate_fmu
+kw = dict(stop_time=0.1, output_interval=1e-3, fmi_type="CoSimulation")
+r2 = simulate_fmu(sys.argv[2], **kw)
+r3 = simulate_fmu(sys.argv[3], **kw)
+assert (r2 == r3).all()
+print(sys.modules["legsea_fmi.fmi2"].__file__)
+print(sys.modules["legsea_fmi.fmi3"].__file__)
+"""
+
+
+def test_an_fmi3_build_after_an_fmi2_build_in_one_process_imports_its_own_bundle(built_fmus, tmp_path):
+    """fmpy deletes an FMU's folder after its run, but the first FMU's copy of legsea_fmi stays
+    imported: the FMI 3 slave's legsea_fmi.fmi3 comes from its own resources/ all the same (not
+    from a checkout or an installed package: both are hidden here, as where neither exists)."""
+    p = subprocess.run([sys.executable, "-c", ONE_PROCESS, str(ROOT), str(built_fmus / "LegSeaPlant.fmu"),
+                        _fmu3(built_fmus, "LegSeaPlant")], cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr[-2000:]
+    fmi2, fmi3 = p.stdout.split()
+    for f in (fmi2, fmi3):
+        assert f.endswith("/resources/legsea_fmi/" + Path(f).name) and not f.startswith(str(ROOT)), f
+    assert Path(fmi2).parents[2] != Path(fmi3).parents[2]   # each from its own FMU's folder
