@@ -12,7 +12,8 @@ from legsea_core.params import ControllerParams, PlantParams, ReferenceParams
 
 
 def test_declared_outputs_are_the_core_outputs():
-    assert comp.PLANT.output_names() == plant.PlantOutputs._fields
+    # the state's outputs, then the motor voltage (legsea_core.supply; it reads the U_eq held)
+    assert comp.PLANT.output_names() == plant.PlantOutputs._fields + ("U_v",)
     assert comp.MRAC.output_names() == controller.ControllerOutputs._fields
     assert comp.PID.output_names() == pid.PidOutputs._fields
     assert closed_loop.columns()[1:5] == [f"reference.{n}" for n in comp.GAIT.output_names()]

@@ -31,8 +31,8 @@ def native_lib(built_fmus, tmp_path_factory):
 
 
 PARAMS = ["m", "D", "k", "d1", "d2", "d3", "d4", "d5", "zeta", "g", "m_C", "d6", "d7", "alpha", "sigma",
-          "phi0", "phi_dot0", "tau0", "tau_dot0", "max_internal_step", "U_eq", "tau_D",
-          "phi", "phi_dot", "tau_sea", "tau_sea_dot", "delta", "L_sea", "F_sea"]
+          "phi0", "phi_dot0", "tau0", "tau_dot0", "max_internal_step", "U_v_max", "U_v_scale", "U_eq", "tau_D",
+          "phi", "phi_dot", "tau_sea", "tau_sea_dot", "delta", "L_sea", "F_sea", "U_v"]
 
 
 def _vars_derived():
@@ -64,6 +64,7 @@ def test_native_and_python_right_hand_sides_agree_on_random_cases(native_lib):
         for k, v in p.items():
             vars_[PARAMS.index(k)] = v
         vars_[PARAMS.index("max_internal_step")] = 1e-3
+        vars_[PARAMS.index("U_v_scale")] = 5.68
         dx = _arr([0.0] * 4)
         assert native_lib.legsea_plant_rhs(_arr(vars_), _arr(x), _arr(u), dx) == 0
         ref = pl.rhs(0.0, x, u, c)
@@ -85,6 +86,7 @@ def test_native_geometry_kernel_is_the_python_kernel(native_lib):
     for k in ("m", "D", "k", "d1", "d2", "d3", "d4", "d5", "zeta", "g"):
         vars_[PARAMS.index(k)] = getattr(p, k)
     vars_[PARAMS.index("max_internal_step")] = 1e-3
+    vars_[PARAMS.index("U_v_scale")] = 5.68
     c = p.derived()
     lo = geometry.singular_angle(c)
     for _ in range(300):

@@ -18,6 +18,7 @@ from typing import Callable, Dict, List, Optional, Tuple
 from . import controller as mrac
 from . import pid as pid_mod
 from . import plant as pl
+from . import supply as sup
 from .components import GAIT, MRAC, PID, PLANT, WIRES, wires_for
 from .params import ControllerParams, PlantParams, ReferenceParams
 from .pid import PidParams
@@ -54,7 +55,7 @@ def simulate(plant: PlantParams = PlantParams(), control=None,
              start: float = 0.0, phi0: float = 0.2, phi_dot0: float = 0.0, tau0: float = 0.0,
              tau_dot0: float = 0.0, max_internal_step: float = 1e-3,
              tau_D: Callable[[float], float] = lambda t: 0.0, scheme: str = "gauss-seidel",
-             record_every: int = 1) -> Dict[str, List[float]]:
+             record_every: int = 1, supply: sup.MotorSupply = sup.MotorSupply()) -> Dict[str, List[float]]:
     """Run the closed loop on the grid t_k = start + k*step; return columns of floats.
 
     ``control`` is a ControllerParams (MRAC back-stepping, default) or a PidParams.
@@ -62,6 +63,9 @@ def simulate(plant: PlantParams = PlantParams(), control=None,
     (it is used only by the MRAC tracking mode).
     Stops early (and says so in ``result['status']``) if a state becomes non-finite.
     ``record_every`` = n records every n-th step only (long walks: less memory).
+    ``supply`` is the plant's motor supply limit (legsea_core.supply; none by default); the column
+    ``plant.U_v`` is the plant FMU's output: the voltage at each recorded sample with the U_eq held
+    over the step that ended there (0 at the start).
     """
     if not step > 0.0:
         raise ValueError(f"`step` must be positive, got {step!r}")
@@ -85,6 +89,7 @@ def simulate(plant: PlantParams = PlantParams(), control=None,
         y = tuple(ref0(t))
         return y if len(y) == 4 else y + (0.0,)
     pc = plant.derived()
+    lim, vscale = supply.limit(), supply.U_v_scale
     cc = ctl.constants(control)
     n_steps = int(round((stop - start) / step))
 
@@ -103,11 +108,13 @@ def simulate(plant: PlantParams = PlantParams(), control=None,
         rows["time"].append(t)
         for n, v in zip(REF_OUT, y_ref):
             rows[f"reference.{n}"].append(v)
-        for n, v in zip(PLANT_OUT, y_pl):
+        for n, v in zip(PLANT_OUT, y_pl):   # the state's outputs; U_v (it reads U_eq) below
             rows[f"plant.{n}"].append(v)
+        rows["plant.U_v"].append(sup.applied_voltage(pc, x[pl.PHI], x[pl.PHI_DOT], u_held, lim, vscale))
         for n, v in zip(ctrl_out, y_c):
             rows[f"controller.{n}"].append(v)
 
+    u_held = 0.0   # the U_eq held over the last step (the plant's U_v reads it)
     record(start)
     status = "ok"
     for k in range(n_steps):
@@ -115,7 +122,8 @@ def simulate(plant: PlantParams = PlantParams(), control=None,
         t1 = start + (k + 1) * step
         if scheme == "gauss-seidel":
             y_ref = ref(t1)
-            x = pl.advance(x, (y_c[i_u], tau_D(t)), pc, t, step, max_internal_step)
+            u_held = y_c[i_u]
+            x = pl.advance(x, (u_held, tau_D(t)), pc, t, step, max_internal_step, lim)
             y_pl = pl.outputs(x, pc)
             s = ctl.latch(s, u_c)
             u_c = measure(y_ref, y_pl)
@@ -125,7 +133,8 @@ def simulate(plant: PlantParams = PlantParams(), control=None,
             u_new = measure(y_ref, y_pl)
             s = ctl.latch(s, u_c)
             u_c = u_new
-            x = pl.advance(x, (y_c[i_u], tau_D(t)), pc, t, step, max_internal_step)
+            u_held = y_c[i_u]
+            x = pl.advance(x, (u_held, tau_D(t)), pc, t, step, max_internal_step, lim)
             s = ctl.step(cc, s, u_c, step)
             y_ref = ref(t1)
             y_pl = pl.outputs(x, pc)

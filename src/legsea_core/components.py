@@ -20,6 +20,7 @@ from . import pid as _pid
 from . import plant as _plant
 from . import reference as _ref
 from . import signal as _signal
+from . import supply as _supply
 from .component import Component, ParameterGroup, Signal, StepRejected
 from .errors import ParameterError
 from .geometry import HALF_PI, singular_angle
@@ -36,25 +37,36 @@ PLANT_OUTPUTS = (Signal("phi", "rad", "link angle phi = x1"),
                  Signal("tau_sea_dot", "N.m/s", "SEA torque rate z2 (Eq. 25)"),
                  Signal("delta", "m", "spring deflection Delta = x_C - x_0 (Eq. 22)"),
                  Signal("L_sea", "m", "SEA length (Eq. 10)"),
-                 Signal("F_sea", "N", "SEA force -k Delta (Eq. 7)"))
+                 Signal("F_sea", "N", "SEA force -k Delta (Eq. 7)"),
+                 Signal("U_v", "V", "motor voltage U_v* = 5.68 (zeta x_C' - U_eq) at the end of the last step, "
+                        "with the U_eq held over it, after the supply limit U_v_max; 0 before the first step "
+                        "(Eqs. 17-22, docs/model.md)"))
+
+# the plant's FMU state: the RK4 state (legsea_core.plant) and the U_eq held over the last step (for U_v)
+U_HELD = 4
 
 
-def _plant_constants(p: PlantParams, setup: PlantSetup):
-    return p.derived(), setup
+def _plant_constants(p: PlantParams, setup: PlantSetup, supply: _supply.MotorSupply):
+    return p.derived(), setup, supply.limit(), supply.U_v_scale
 
 
 def _plant_initial(k, t0):
-    pc, su = k
-    return _plant.initial_state(pc, su.phi0, su.phi_dot0, su.tau0, su.tau_dot0)
+    pc, su = k[0], k[1]
+    return _plant.initial_state(pc, su.phi0, su.phi_dot0, su.tau0, su.tau_dot0) + [0.0]
+
+
+def _plant_voltage(k, x) -> float:
+    """The output U_v: the voltage at the state x with the U_eq held over the last step."""
+    return _supply.applied_voltage(k[0], x[_plant.PHI], x[_plant.PHI_DOT], x[U_HELD], k[2], k[3])
 
 
 def _plant_evaluate(k, x, u, h):
-    return _plant.outputs(x, k[0]), None
+    return _plant.outputs(x, k[0]) + (_plant_voltage(k, x),), None
 
 
 def _plant_step(k, x, u, t, h, aux):
-    pc, su = k
-    x = _plant.advance(x, u, pc, t, h, su.max_internal_step)
+    pc, su = k[0], k[1]
+    x = _plant.advance(x[:U_HELD], u, pc, t, h, su.max_internal_step, k[2]) + [float(u[_plant.U_EQ])]
     lever = math.sin(x[_plant.PHI] + pc.alpha + HALF_PI - pc.sigma)
     if math.isfinite(lever) and lever <= 1e-3:   # non-finite states: the output check reports them
         lo = singular_angle(pc)
@@ -70,9 +82,9 @@ PLANT = Component(
     description=("Humanoid lower limb (L-shaped link) driven by a linear series elastic actuator: "
                  "Eqs. (1)-(32) of Luu et al., 'Hybrid Adaptive Control for Series Elastic Actuator "
                  "of Humanoid Robot'. RK4 with a fixed internal step."),
-    parameters=(ParameterGroup(PlantParams), ParameterGroup(PlantSetup)),
+    parameters=(ParameterGroup(PlantParams), ParameterGroup(PlantSetup), ParameterGroup(_supply.MotorSupply)),
     inputs=PLANT_INPUTS, outputs=PLANT_OUTPUTS,
-    feedthrough={},   # outputs are functions of the state
+    feedthrough={},   # outputs are functions of the state (U_v: of the U_eq held over the last step)
     constants=_plant_constants, initial_state=_plant_initial, evaluate=_plant_evaluate, step=_plant_step,
     check_experiment=lambda k, start, stop: _plant.check_experiment(k[1].max_internal_step, start, stop),
     # at initialization too: the outputs are the initial state's (phi0, ..., the parameters),

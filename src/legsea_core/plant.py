@@ -21,6 +21,7 @@ from typing import NamedTuple, Sequence, Tuple
 from .errors import ParameterError
 from .geometry import G_derivatives, kernel
 from .params import PlantConstants
+from .supply import Supply, supplied_input
 
 # state indices
 PHI, PHI_DOT, DELTA, DELTA_DOT = 0, 1, 2, 3
@@ -30,27 +31,32 @@ U_EQ, TAU_D = 0, 1
 INPUT_NAMES = ("U_eq", "tau_D")
 
 
-def rhs(t: float, x: Sequence[float], u: Sequence[float], c: PlantConstants) -> Tuple[float, float, float, float]:
-    """dx/dt = f(t, x, u, p): Eqs. (28), (22), (9), (23). ``t`` is unused (autonomous)."""
+def rhs(t: float, x: Sequence[float], u: Sequence[float], c: PlantConstants,
+        supply: Supply = None) -> Tuple[float, float, float, float]:
+    """dx/dt = f(t, x, u, p): Eqs. (28), (22), (9), (23). ``t`` is unused (autonomous).
+    ``supply`` (U_v_max, U_v_scale) limits the motor voltage (legsea_core.supply, Eqs. 19-22);
+    None: U_eq as given."""
     phi, w, dl, dld = x[0], x[1], x[2], x[3]
+    u_eq = u[0] if supply is None else supplied_input(c, phi, w, u[0], supply)
     L, sd = kernel(c, phi, 0)                                                   # Eqs. (10), (3)
     arm = c.d6 * c.d7 * sd / L                                                  # Eq. (4)
     tau = -c.k * dl * arm                                                       # Eq. (23)
     sphi = math.sin(phi)
     phi_dd = (-c.D * w - c.m * c.g * c.d3 * sphi + u[1] + tau) / c.J            # Eq. (28)
     fr_over_mc = (c.m / c.m_C) * c.g * c.d3 * sphi / arm                         # Eq. (9) / m_C
-    dl_dd = u[0] - fr_over_mc - c.zeta * dld - c.omega2 * dl                    # Eq. (22)
+    dl_dd = u_eq - fr_over_mc - c.zeta * dld - c.omega2 * dl                    # Eq. (22)
     return w, phi_dd, dld, dl_dd
 
 
-def rk4_step(x: Sequence[float], u: Sequence[float], c: PlantConstants, t: float, h: float):
+def rk4_step(x: Sequence[float], u: Sequence[float], c: PlantConstants, t: float, h: float,
+             supply: Supply = None):
     """One classical Runge-Kutta step of :func:`rhs` with ``u`` held (zero-order hold)."""
     x0, x1, x2, x3 = x[0], x[1], x[2], x[3]
     h2 = 0.5 * h
-    a0, a1, a2, a3 = rhs(t, x, u, c)
-    b0, b1, b2, b3 = rhs(t + h2, (x0 + h2 * a0, x1 + h2 * a1, x2 + h2 * a2, x3 + h2 * a3), u, c)
-    c0, c1, c2, c3 = rhs(t + h2, (x0 + h2 * b0, x1 + h2 * b1, x2 + h2 * b2, x3 + h2 * b3), u, c)
-    d0, d1, d2, d3 = rhs(t + h, (x0 + h * c0, x1 + h * c1, x2 + h * c2, x3 + h * c3), u, c)
+    a0, a1, a2, a3 = rhs(t, x, u, c, supply)
+    b0, b1, b2, b3 = rhs(t + h2, (x0 + h2 * a0, x1 + h2 * a1, x2 + h2 * a2, x3 + h2 * a3), u, c, supply)
+    c0, c1, c2, c3 = rhs(t + h2, (x0 + h2 * b0, x1 + h2 * b1, x2 + h2 * b2, x3 + h2 * b3), u, c, supply)
+    d0, d1, d2, d3 = rhs(t + h, (x0 + h * c0, x1 + h * c1, x2 + h * c2, x3 + h * c3), u, c, supply)
     h6 = h / 6.0
     return [x0 + h6 * (a0 + 2.0 * b0 + 2.0 * c0 + d0), x1 + h6 * (a1 + 2.0 * b1 + 2.0 * c1 + d1),
             x2 + h6 * (a2 + 2.0 * b2 + 2.0 * c2 + d2), x3 + h6 * (a3 + 2.0 * b3 + 2.0 * c3 + d3)]
@@ -86,13 +92,13 @@ def substeps(step: float, max_internal_step: float) -> int:
 
 
 def advance(x: Sequence[float], u: Sequence[float], c: PlantConstants, t: float,
-            step: float, max_internal_step: float):
-    """Integrate over one communication step of any size with inputs held."""
+            step: float, max_internal_step: float, supply: Supply = None):
+    """Integrate over one communication step of any size with inputs held (``supply``: :func:`rhs`)."""
     n = substeps(step, max_internal_step)
     h = step / n
     for i in range(n):
         try:
-            x = rk4_step(x, u, c, t + i * h, h)
+            x = rk4_step(x, u, c, t + i * h, h, supply)
         except (ValueError, OverflowError, ZeroDivisionError) as exc:
             # the state left the floats (math.sin(inf) is 'math domain error'): name what makes
             # the dynamics too fast for the substep, RK4 being stable for |lambda h| < 2.785
