@@ -23,7 +23,7 @@ pytestmark = pytest.mark.fmu
 ROOT = Path(__file__).resolve().parents[1]
 SKIP = {".git", ".venv", "fmus", "results", "build", ".pytest_cache", ".hypothesis", "__pycache__"}
 FMUS = ("LegSeaPlant", "MracBacksteppingController", "GaitReference", "PidController",
-        "SignalSource", "NetworkBridge", "SampleDelay", "LegSeaPlantNative", "MracBacksteppingControllerNative",
+        "SignalSource", "NetworkBridge", "SampleDelay", "NoisySensor", "LegSeaPlantNative", "MracBacksteppingControllerNative",
         "GaitReferenceNative", "SignalSourceNative", "fmi3/LegSeaPlantNative")
 
 

@@ -17,7 +17,7 @@ from cosim.compare import compare_frames, read_result
 pytestmark = pytest.mark.fmu
 NAMES = ("LegSeaPlant", "MracBacksteppingController", "GaitReference")
 # every pythonfmu FMU cosim build makes (but NetworkBridge, which needs a rig)
-PYTHON_FMUS = NAMES + ("PidController", "SignalSource", "SampleDelay")
+PYTHON_FMUS = NAMES + ("PidController", "SignalSource", "SampleDelay", "NoisySensor")
 
 
 # ------------------------------------------------------------------------------------ libcosim
@@ -36,7 +36,7 @@ def test_libcosim_runs_walking_ssd_and_agrees_with_our_jacobi(walking_ssd, libco
     lc, _ = libcosim_walking
     ours = simulate(load_system(str(walking_ssd)), stop=2.0, algorithm="jacobi").df
     c = compare_frames(lc, ours, test_path="libcosim", reference_path="cosim jacobi")
-    assert len(c.signals) == 24   # 22 + reference.r_dddot (tracking mode) + disturbance.y
+    assert len(c.signals) == 25   # 22 + reference.r_dddot (tracking mode) + disturbance.y + plant.U_v
     assert c.passed, [(s.name, s.reason) for s in c.failed]
 
 
@@ -86,6 +86,9 @@ def _inputs(name, tmp_path):
         df = pd.DataFrame({"time": t, **{f"{n}_in": np.sin((j + 1) * 5 * t + j) for j, n in
                                          enumerate(("phi", "phi_dot", "tau_sea", "tau_sea_dot", "delta",
                                                     "L_sea", "F_sea"))}})
+    elif name == "NoisySensor":
+        df = pd.DataFrame({"time": t, **{f"{n}_in": np.sin((j + 1) * 5 * t + j) for j, n in
+                                         enumerate(("phi", "phi_dot", "tau_sea", "tau_sea_dot"))}})
     else:
         df = pd.DataFrame({"time": t})
     path = tmp_path / f"{name}_in.csv"

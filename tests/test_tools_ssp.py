@@ -147,6 +147,11 @@ STOP, STEP, AFTER = 3.0, 1e-3, 1.5
 # fmpy 0.3.32's simulate_ssp loads every FMU as FMI 2 (fmpy/ssp/simulation.py: FMU2Slave), so it
 # cannot run walking_fmi3.ssd (docs/interop.md "FMI 3.0 builds"); its FMUs are run by tests/test_fmi3_builds.py
 FMPY_SSP = [n for n in SHIPPED if n != "walking_fmi3.ssd"]
+# walking_noisy.ssd rounds the angle to an encoder's counts (legsea_core.sensor): fmpy's first step
+# with every input at 0 (below) leaves a difference that the discontinuous rounding keeps alive
+# beyond the 0.2 % tube, with the noise switched off too (measured: U_eq off by 0.0035 at 2.14 s);
+# the sensor's runs are compared with walking.ssd bit for bit in tests/test_sensor.py instead
+FMPY_SSP = [n for n in FMPY_SSP if n != "walking_noisy.ssd"]
 
 
 # walking_hil.ssd's plant is a rig behind NetworkBridge (docs/hil.md): it needs `cosim rig` running and

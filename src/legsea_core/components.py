@@ -1,9 +1,9 @@
-"""The six components, each declared once, and the walking loop's wiring.
+"""The seven components, each declared once, and the walking loop's wiring.
 
 ``PLANT`` (LegSeaPlant), ``MRAC`` (MracBacksteppingController), ``PID``
 (PidController), ``GAIT`` (GaitReference), ``SIGNAL`` (SignalSource), ``DELAY``
 (SampleDelay: the plant's outputs one communication step late, the rig's measurement
-delay of docs/hil.md): see
+delay of docs/hil.md), ``SENSOR`` (NoisySensor: measurement noise, legsea_core.sensor): see
 :class:`legsea_core.component.Component` for what a declaration holds and
 legsea_fmi.ComponentSlave for the FMU built from it. ``WIRES`` is the walking
 loop (reference -> controller <-> plant), used by the in-process loop
@@ -20,6 +20,7 @@ from . import pid as _pid
 from . import plant as _plant
 from . import reference as _ref
 from . import signal as _signal
+from . import sensor as _sensor
 from . import supply as _supply
 from .component import Component, ParameterGroup, Signal, StepRejected
 from .errors import ParameterError
@@ -239,7 +240,31 @@ DELAY = Component(
     constants=lambda: (), initial_state=_delay_initial, evaluate=_delay_evaluate, step=_delay_step,
     latch=_delay_latch)
 
-COMPONENTS: Dict[str, Component] = {c.name: c for c in (PLANT, MRAC, PID, GAIT, SIGNAL, DELAY)}
+# ------------------------------------------------------------------------------ the noisy sensor
+
+# NoisySensor: the four plant outputs the controllers read (x1, x2, z1, z2), with seeded Gaussian
+# noise and the encoder's rounding (legsea_core.sensor), under the plant's names, so that every
+# wire from the plant to the controller can start at the sensor instead (walking_noisy.ssd).
+# State: [sample counter k]; the outputs at sample k are a function of (seed, k, the inputs).
+_SENSED = ("phi", "phi_dot", "tau_sea", "tau_sea_dot")
+SENSOR_INPUTS = tuple(Signal(f"{n}_in", PLANT.signal(n).unit, f"{PLANT.signal(n).description}: the true value")
+                      for n in _SENSED)
+SENSOR_OUTPUTS = tuple(Signal(n, PLANT.signal(n).unit, f"{PLANT.signal(n).description}: as measured (noise, "
+                                                        "encoder rounding)") for n in _SENSED)
+
+SENSOR = Component(
+    name="NoisySensor",
+    description=("The link angle, rate and SEA torque (and its rate) as the controller measures them: "
+                 "seeded Gaussian noise and an encoder's rounding of the angle (docs/robust.md, "
+                 "'Measurement noise'); same seed, same run bit for bit."),
+    parameters=(ParameterGroup(_sensor.SensorParams),),
+    inputs=SENSOR_INPUTS, outputs=SENSOR_OUTPUTS,
+    feedthrough={o.name: (i.name,) for o, i in zip(SENSOR_OUTPUTS, SENSOR_INPUTS)},
+    constants=_sensor.constants, initial_state=lambda k, t0: [0.0],
+    evaluate=lambda k, s, u, h: (_sensor.measure(k, int(s[0]), u), None),
+    step=lambda k, s, u, t, h, aux: [s[0] + 1.0])
+
+COMPONENTS: Dict[str, Component] = {c.name: c for c in (PLANT, MRAC, PID, GAIT, SIGNAL, DELAY, SENSOR)}
 
 # ------------------------------------------------------------------------------ the walking loop
 

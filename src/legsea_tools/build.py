@@ -35,6 +35,7 @@ SLAVES: Dict[str, str] = {
     "SignalSource": "src/signal_fmu/legsea_signal_slave.py",
     "NetworkBridge": "src/bridge_fmu/legsea_bridge_slave.py",
     "SampleDelay": "src/delay_fmu/legsea_delay_slave.py",
+    "NoisySensor": "src/sensor_fmu/legsea_sensor_slave.py",
 }
 # modules bundled in resources/ beside the slave module, per FMU
 EXTRAS: Dict[str, Tuple[str, ...]] = {"NetworkBridge": ("src/bridge_fmu/legsea_bridge_link.py",)}

@@ -36,7 +36,7 @@ from xml.sax.saxutils import quoteattr
 from . import ROOT
 
 from legsea_core.bridge import COUNTERS
-from legsea_core.components import DELAY, GAIT, MRAC, PID, PLANT, SIGNAL, wires_for
+from legsea_core.components import DELAY, GAIT, MRAC, PID, PLANT, SENSOR, SIGNAL, wires_for
 
 # everything below comes from the component declarations (legsea_core.components)
 # the C FMUs (legsea_tools.native) mirror their declaration's variables
@@ -83,6 +83,8 @@ ROBUST = fmu_parameters(RECOMMENDED)
 # time += h) and one that counts steps switch at the same step
 BINDINGS = {"plant": {"D": 0.8, "phi0": 0.3}, "reference": {"period": 1.25},
             "disturbance": {"step_height": 0.1, "step_time": 2.0005}}
+# walking_noisy.ssd's sensor (legsea_core.sensor; the middle level of legsea_tools.noise_study)
+NOISY = {"seed": 1.0, "sigma_phi": 1e-4, "sigma_phi_dot": 1e-3, "sigma_tau": 1e-3, "encoder_counts": 16384.0}
 SHIPPED = {"walking.ssd": dict(controller="mrac", plant="python"),
            "walking_pid.ssd": dict(controller="pid", plant="python"),
            "walking_native.ssd": dict(controller="mrac_native", plant="native", reference="native"),
@@ -98,6 +100,10 @@ SHIPPED = {"walking.ssd": dict(controller="mrac", plant="python"),
            # bindings that differ from the FMUs' defaults (D = 0.5, phi0 = 0.2, period = 1.0, no disturbance)
            "walking_bindings.ssd": dict(controller="mrac", plant="python", stop=4.0,
                                         parameters=BINDINGS),
+           # the controller reads phi, phi', tau_SEA, tau_SEA' through the NoisySensor (docs/robust.md,
+           # "Measurement noise"): an encoder of 2^14 counts and noise of the study's middle level
+           "walking_noisy.ssd": dict(controller="mrac", plant="python", sensor=True,
+                                     parameters={"sensor": dict(NOISY)}),
            # the FMI 3.0 builds (pythonfmu3, legsea_fmi3) of walking.ssd's FMUs
            "walking_fmi3.ssd": dict(controller="mrac", plant="python", fmi=3)}
 
@@ -106,13 +112,16 @@ def walking_ssd(controller: str = "mrac", plant: str = "python", fmu_dir: str = 
                 parameters: Optional[Mapping[str, Mapping[str, float]]] = None,
                 disturbance: Optional[Mapping[str, float]] = None, stop: float = 10.0,
                 step: float = 1e-3, name: str = "walking", reference: str = "python", fmi: int = 2,
-                delay: bool = False) -> str:
+                delay: bool = False, sensor: bool = False) -> str:
     """The .ssd text. ``disturbance``: parameters of the SignalSource wired to plant.tau_D
     (None: its defaults, y = 0). ``reference``/``plant`` 'native' and controller 'mrac_native'
     take the C FMUs; with all three native the disturbance source is the C one too.
     ``fmi=3``: the FMI 3.0 builds of the Python FMUs, in ``fmu_dir``/fmi3. ``delay``: every
     plant output passes through a SampleDelay (instance ``delay``, stepped right after the
-    plant: ``DELAY_ORDER``) before whatever reads it -- walking_delayed.ssd."""
+    plant: ``DELAY_ORDER``) before whatever reads it -- walking_delayed.ssd. ``sensor``: the
+    controller reads phi, phi_dot, tau_sea, tau_sea_dot through a NoisySensor (instance ``sensor``;
+    it has direct feedthrough, so the master steps it between the plant and the controller) --
+    walking_noisy.ssd."""
     if fmi not in (2, 3) or (fmi == 3 and "native" in (plant, reference, controller)):
         raise ValueError(f"fmi must be 2, or 3 with the Python FMUs only; got fmi={fmi!r}")
     if fmi == 3:
@@ -132,6 +141,12 @@ def walking_ssd(controller: str = "mrac", plant: str = "python", fmu_dir: str = 
         # the delay's outputs have the plant's names: every wire from the plant now starts at the delay
         wires = [("delay", o, b, i) if a == "plant" else (a, o, b, i) for a, o, b, i in wires]
         wires += [("plant", s.name, "delay", f"{s.name}_in") for s in PLANT.outputs]
+    if sensor:
+        if delay:
+            raise ValueError("sensor=True and delay=True cannot be combined")
+        sensed = SENSOR.output_names()
+        wires = [("sensor", o, b, i) if a == "plant" and o in sensed else (a, o, b, i) for a, o, b, i in wires]
+        wires += [("plant", o, "sensor", f"{o}_in") for o in sensed]
     native = reference == "native" and plant == "native" and controller.endswith("_native")
     comps = [("reference", REFERENCES[reference], _connectors("reference", GAIT, wires)),
              ("controller", CONTROLLERS[controller], _connectors("controller", _DECL[controller], wires)),
@@ -140,11 +155,15 @@ def walking_ssd(controller: str = "mrac", plant: str = "python", fmu_dir: str = 
              ("disturbance", SIGNALS["native" if native else "python"], _connectors("disturbance", SIGNAL, wires))]
     if delay:
         comps.insert(3, ("delay", DELAY.name, _connectors("delay", DELAY, wires)))
+    if sensor:
+        comps.insert(3, ("sensor", SENSOR.name, _connectors("sensor", SENSOR, wires)))
     what = {"mrac": "MRAC back-stepping controller", "pid": "cascade PID controller",
             "mrac_native": "MRAC back-stepping controller"}[controller]
     lang = {"native": "C", "bridge": "on a rig, through NetworkBridge: run `cosim rig` first"}.get(plant, "Python")
     if delay:
         lang = "Python; its outputs one step late through SampleDelay, like walking_hil.ssd's rig"
+    if sensor:
+        lang = "Python; the controller measures the plant through NoisySensor"
     if fmi == 3:
         lang = "Python, FMI 3.0"
     if reference == "native" or controller.endswith("_native"):
