@@ -313,3 +313,14 @@ def test_a_burst_of_either_signal_alone_is_a_burst(which):
     assert s["burst_time_s"] == pytest.approx(6.0, abs=0.02)
     quiet = longwalk.per_cycle(_synthetic_walk(), transient=2.0, period=1.0)["summary"]
     assert quiet["burst"] == 0.0 and quiet["max_hf_fraction_tau_sea"] < 1e-6
+
+
+def test_longwalk_study_takes_plant_names_that_hold_commas_and_prints_its_help(capsys):
+    from legsea_tools import longwalk_study as lws
+    assert lws._names("D,m +20%,D,m -20%", lws.PLANTS) == ["D,m +20%", "D,m -20%"]
+    assert lws._names("nominal,D,m -20%", lws.PLANTS) == ["nominal", "D,m -20%"]
+    assert lws._names("paper (Eq. 45),PID", lws.LAWS) == ["paper (Eq. 45)", "PID"]
+    with pytest.raises(SystemExit) as e:
+        lws.main(["--help"])        # a % in a help string made argparse raise ValueError
+    assert e.value.code == 0 and "D,m -20%" in capsys.readouterr().out
+    assert lws.main(["--plants", "D,x"]) == 2

@@ -79,7 +79,7 @@ LAWS = {
     "tracking (sigma-mod, prefilter)": TRACKING,
     "PID": "pid",
 }
-PLANTS = {"nominal": {}, "D,m +20%": {"D": 0.6, "m": 2.4}}
+PLANTS = {"nominal": {}, "D,m +20%": {"D": 0.6, "m": 2.4}, "D,m -20%": {"D": 0.4, "m": 1.6}}
 SCHEMES = ("gauss-seidel", "jacobi")
 RECORD_EVERY = 2
 COLUMNS = ("law", "plant", "algorithm", "status", "wall_s", "burst", "burst_time_s", "burst_cycles",
@@ -187,6 +187,18 @@ def walk(case):
                      metrics={c: row[c] for c in COLUMNS[5:]}, extra={"cycles": cyc})
 
 
+def _names(text: str, known) -> List[str]:
+    """A comma-separated list of known names, some of which hold commas themselves ("D,m +20%"):
+    adjacent pieces are joined while their join starts a known name."""
+    out: List[str] = []
+    for piece in (x.strip() for x in text.split(",")):
+        if out and out[-1] not in known and any(k.startswith(out[-1] + ",") for k in known):
+            out[-1] = out[-1] + "," + piece
+        else:
+            out.append(piece)
+    return out
+
+
 def main(argv: Optional[List[str]] = None) -> int:
     ap = argparse.ArgumentParser(prog="cosim longwalk", description=__doc__.split("\n\n")[0])
     ap.add_argument("--stop", type=float, default=600.0, help="walk duration [s] (default 600)")
@@ -195,10 +207,11 @@ def main(argv: Optional[List[str]] = None) -> int:
                     "its workers need the project installed (docs/studies.md)")
     ap.add_argument("--out", default=str(ROOT / "results" / "longwalk"), help="output folder")
     ap.add_argument("--laws", help="comma-separated subset of: " + ", ".join(LAWS))
-    ap.add_argument("--plants", help="comma-separated subset of: " + ", ".join(PLANTS))
+    # argparse formats help with %: the plants' names hold one
+    ap.add_argument("--plants", help=("comma-separated subset of: " + ", ".join(PLANTS)).replace("%", "%%"))
     ap.add_argument("--algorithms", help="comma-separated subset of: " + ", ".join(SCHEMES))
     a = ap.parse_args(argv)
-    plants = [x.strip() for x in a.plants.split(",")] if a.plants else list(PLANTS)
+    plants = _names(a.plants, PLANTS) if a.plants else list(PLANTS)
     schemes = [x.strip() for x in a.algorithms.split(",")] if a.algorithms else list(SCHEMES)
     for what, got, known in (("plant", plants, PLANTS), ("algorithm", schemes, SCHEMES)):
         bad = [x for x in got if x not in known]
@@ -214,7 +227,7 @@ def main(argv: Optional[List[str]] = None) -> int:
         return 2
     laws = list(LAWS)
     if a.laws:
-        laws = [x.strip() for x in a.laws.split(",")]
+        laws = _names(a.laws, LAWS)
         bad = [x for x in laws if x not in LAWS]
         if bad:
             print(f"cosim longwalk: error: unknown law(s) {bad!r}; known: {', '.join(LAWS)}", file=sys.stderr)
