@@ -95,3 +95,13 @@ def test_the_sensor_switched_off_is_walking_ssd_bit_for_bit(noisy, walking_ssd):
     ref = simulate(load_system(str(walking_ssd)), stop=1.0).df
     for col in ("plant.phi", "plant.tau_sea", "controller.U_eq", "controller.Kr"):
         assert (off[col].to_numpy() == ref[col].to_numpy()).all(), col
+
+
+def test_the_noise_and_excitation_studies_refuse_bad_input_with_exit_2(capsys):
+    from legsea_tools import excitation, noise_study
+    assert noise_study.main(["--modes", "difference,bogus"]) == 2
+    assert noise_study.main(["--levels", "1e-3,-1"]) == 2
+    assert excitation.main(["--stop", "50"]) == 2
+    assert excitation.main(["--refs", "gait,square"]) == 2
+    err = capsys.readouterr().err
+    assert "noise_study: error:" in err and "excitation: error:" in err and "Traceback" not in err

@@ -136,3 +136,19 @@ def test_the_c_plant_fmu_walks_as_the_python_one_under_a_limit(scenario_ssd):
     t = list(a.df["time"])
     k = [int(round(tt / 1e-3)) for tt in t]
     assert max(abs(a.df["plant.U_v"].iloc[i] - d["plant.U_v"][j]) for i, j in enumerate(k)) < 1e-9
+
+
+def test_the_voltage_study_refuses_bad_input_with_exit_2(capsys):
+    from legsea_tools import voltage_limit
+    assert voltage_limit.main(["--limits", "12,x"]) == 2
+    assert voltage_limit.main(["--limits", "-1"]) == 2
+    assert voltage_limit.main(["--loops", "walking"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("voltage_limit: error:") == 3 and "Traceback" not in err
+
+
+def test_the_voltage_study_counts_the_samples_at_the_limit():
+    from legsea_tools import voltage_limit
+    row = voltage_limit.measure("default", 12.0, 5.0)
+    assert row["status"] == "ok" and row["peak_U_v"] == pytest.approx(12.0, rel=1e-12)
+    assert 0.05 < row["at_limit"] < 0.5 and row["max_e1"] > 0.02    # the start-up at 12 V
