@@ -7,7 +7,8 @@ Per noise level s and phi'' mode (ControllerParams.derivative_mode) one walk of 
 (the FMUs in the master, 1 ms, Gauss-Seidel; the controller reads the plant through the NoisySensor,
 legsea_core.sensor) with sigma_phi = 0.1 s [rad], sigma_phi_dot = s [rad/s], sigma_tau = s [N.m],
 sigma_tau_dot = 0 and, for s > 0, an encoder of 2^14 counts (s = 0: the exact measurements of
-walking.ssd). Printed per run: max |x1 - x_m1| after 2 s, rms U_eq after 2 s, the rms error of the
+walking.ssd). Printed per run: max |x1 - x_m1| after 2 s, rms U_eq after 2 s, the range of the true
+tau_SEA after 2 s, the rms error of the
 backward difference of the measured rate (what 'difference' takes as phi'') against that of the
 true rate, and the burst detector's verdict (legsea_tools.longwalk.per_cycle) over the walk.
 """
@@ -53,7 +54,9 @@ def run(level: float, mode: str, seed: int, stop: float, folder: Path) -> Dict[s
     d_meas = np.diff(df["sensor.phi_dot"].to_numpy()) / h
     d_true = np.diff(df["plant.phi_dot"].to_numpy()) / h
     s = longwalk.per_cycle(df, 2.0, 1.0)["summary"]
+    tau = df["plant.tau_sea"].to_numpy()
     row.update(max_e1=float(np.max(e1[after])), rms_U=float(np.sqrt(np.mean(u[after] ** 2))),
+               tau_range=(float(np.min(tau[after])), float(np.max(tau[after]))),
                rms_ddot_err=float(np.sqrt(np.mean((d_meas - d_true)[after[1:]] ** 2))),
                burst=s.get("burst", math.nan), burst_time_s=s.get("burst_time_s", math.nan))
     return row
@@ -61,15 +64,17 @@ def run(level: float, mode: str, seed: int, stop: float, folder: Path) -> Dict[s
 
 def table(rows: List[Dict[str, object]], stop: float) -> str:
     out = ["| s | σ_φ [rad] | σ_φ̇ [rad/s] | σ_τ [N·m] | φ̈ mode | max \\|e1\\| after 2 s [rad] | rms U_eq after 2 s "
-           f"[m/s²] | rms error of Δφ̇_m/h [rad/s²] | burst in {stop:g} s |", "|---|---|---|---|---|---|---|---|---|"]
+           f"[m/s²] | τ_SEA after 2 s [N·m] | rms error of Δφ̇_m/h [rad/s²] | burst detector, {stop:g} s |",
+           "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         lv = r["level"]
         head = f"| {lv:g} | {0.1 * lv:g} | {lv:g} | {lv:g} | {r['mode']} |"
         if r["status"] != "ok":
-            out.append(f"{head} FAILED: {str(r['status'])[:80]} | | | |")
+            out.append(f"{head} FAILED: {str(r['status'])[:80]} | | | | |")
             continue
         b = f"YES, from {r['burst_time_s']:.1f} s" if r["burst"] == 1.0 else ("no" if r["burst"] == 0.0 else "-")
-        out.append(f"{head} {r['max_e1']:.4f} | {r['rms_U']:.3f} | {r['rms_ddot_err']:.3g} | {b} |")
+        lo, hi = r["tau_range"]
+        out.append(f"{head} {r['max_e1']:.4f} | {r['rms_U']:.3f} | [{lo:.3f}, {hi:.3f}] | {r['rms_ddot_err']:.3g} | {b} |")
     return "\n".join(out)
 
 
@@ -101,7 +106,7 @@ def main(argv: Optional[List[str]] = None) -> int:
 
 def _leave(rc: int) -> None:
     """End the process without finalizing the interpreter: the pythonfmu binaries' exit-time
-    destructor reads freed memory (docs/reliability.md, "pythonfmu at process exit"), as the
+    destructor reads freed memory (docs/reliability.md, "pythonfmu 0.7.0 at process exit"), as the
     cosim command line does (cosim.cli)."""
     import os
     sys.stdout.flush()

@@ -67,7 +67,7 @@ def table(rows: List[Dict[str, object]], stop: float) -> str:
             out.append(f"| {r['loop']} | {lim} | FAILED: {r['status']} | | | | |")
             continue
         b = "YES, from %.1f s" % r["burst_time_s"] if r["burst"] == 1.0 else ("no" if r["burst"] == 0.0 else "-")
-        out.append(f"| {r['loop']} | {lim} | {r['peak_U_v']:.1f} ({r['peak_U_v_after']:.1f}) | {100 * r['at_limit']:.1f} % | "
+        out.append(f"| {r['loop']} | {lim} | {r['peak_U_v']:.1f} ({r['peak_U_v_after']:.1f}) | {100 * r['at_limit']:.2f} % | "
                    f"{r['max_x1_r']:.4f} | {r['max_e1']:.4f} | {b} |")
     return "\n".join(out)
 
