@@ -151,7 +151,7 @@ def test_walking_hil_against_the_unpaced_rig_is_walking_delayed_bit_for_bit(buil
     sim = simulate(load_system(str(scenario_ssd("walking_delayed"))), stop=1.5).df
     hil = _as_delayed(hil)
     cols = [c for c in hil.columns if c != "time"]
-    assert len(cols) == 24 and set(cols) <= set(sim.columns)
+    assert len(cols) == 25 and set(cols) <= set(sim.columns)   # with plant.U_v (the motor voltage)
     assert len(hil) == len(sim) == 1501
     for c in ["time"] + cols:
         np.testing.assert_array_equal(hil[c].to_numpy(), sim[c].to_numpy(), err_msg=c)
@@ -187,7 +187,7 @@ def test_walking_hil_in_real_time_against_the_rig(built_fmus, rig, tmp_path, cap
         print(f"\n  walking_hil 1 s in real time vs walking_delayed: {lost} lost, {late} late replies; "
               f"lateness p99 {rt['p99_lateness_s'] * 1e3:.3f} ms; max |d phi| {d_phi:.3g} rad; "
               f"{len(c.signals) - len(c.failed)} of {len(c.signals)} signals inside the default tube")
-    assert len(c.signals) == 24
+    assert len(c.signals) == 25   # with plant.U_v (the motor voltage)
     assert c.passed, [(s.name, s.reason) for s in c.failed]
 
 
@@ -264,7 +264,7 @@ def test_no_rig_fails_the_initialization_clearly(built_fmus, tmp_path):
 def test_rig_refuses_unknown_signals(built_fmus, rig, tmp_path):
     r = rig("--no-pacing")
     res = simulate(load_system(str(_hil_ssd(tmp_path, built_fmus, r.port))), stop=0.01, step=1e-3,
-                   overrides={"plant.outputs": "phi,phi_dot,tau_sea,tau_sea_dot,delta,L_sea,F_sea"})
+                   overrides={"plant.outputs": "phi,phi_dot,tau_sea,tau_sea_dot,delta,L_sea,F_sea,U_v"})
     assert res.ok                                             # the declared names: welcome
     from legsea_tools.rig import link_module
     L = link_module()

@@ -64,7 +64,7 @@ def test_cli_writes_parquet_by_suffix_or_flag_and_compare_reads_it(scenario_ssd,
     assert p.returncode == 0, p.stderr
     c = subprocess.run([sys.executable, "-m", "cosim", "compare", "c.csv", "a.parquet"], capture_output=True,
                        text=True, cwd=tmp_path)
-    assert c.returncode == 0 and "7 of 7 signals pass" in c.stdout, c.stdout + c.stderr
+    assert c.returncode == 0 and "8 of 8 signals pass" in c.stdout, c.stdout + c.stderr   # with plant.U_v
     bad = run("--out", "d.csv", "--record", "plant.nope")
     assert bad.returncode == 2 and "matches no output" in bad.stderr and "Traceback" not in bad.stderr
 
