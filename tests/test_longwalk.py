@@ -256,7 +256,7 @@ def test_longwalk_study_writes_its_table_and_plots(tmp_path, capsys):
     from legsea_tools import longwalk_study
     out = tmp_path / "lw"
     assert longwalk_study.main(["--stop", "4.5", "--jobs", "1", "--laws", "paper (Eq. 45),PID",
-                                "--out", str(out)]) == 0
+                                "--plants", "nominal,D,m +20%", "--out", str(out)]) == 0
     rows = pd.read_csv(out / "longwalk.csv")
     assert len(rows) == 8 and set(rows["status"]) == {"ok"}
     assert set(rows["law"]) == {"paper (Eq. 45)", "PID"}
@@ -278,7 +278,7 @@ def test_longwalk_study_writes_its_table_and_plots(tmp_path, capsys):
     first = (out / "longwalk.csv").read_text()
     (out / "cycles_nominal_jacobi.png").unlink()
     assert longwalk_study.main(["--stop", "4.5", "--jobs", "1", "--laws", "paper (Eq. 45),PID",
-                                "--out", str(out)]) == 0
+                                "--plants", "nominal,D,m +20%", "--out", str(out)]) == 0
     assert "(0 run now, 8 resumed)" in (out / "longwalk.md").read_text()
     assert (out / "longwalk.csv").read_text() == first
     assert (out / "cycles_nominal_jacobi.png").stat().st_size > 10000
