@@ -85,7 +85,7 @@ def test_order_and_output_interval(walking_ssd):
     assert r.rows == every.rows[::10]
     assert r.settings["output_interval"] == 1e-2
     assert r.columns[0] == "time" and "controller.U_eq" in r.columns
-    assert len(r.columns) == 25   # time + 4 reference + 12 controller + 7 plant + disturbance.y
+    assert len(r.columns) == 26   # time + 4 reference + 12 controller + 8 plant + disturbance.y
 
 
 def test_failure_mid_run_keeps_the_rows_and_names_fmu_and_time(walking_ssd):

@@ -358,11 +358,11 @@ def test_a_run_streams_a_csv_byte_identical_to_the_reference(lab, tmp_path):
     p = run("run", lab["systems"]["walking"], "--stop", "10", "--output-interval", "0.01",
             "--out", PREV, "--quiet")
     assert p.returncode == 0, p.stderr
-    # the reference predates the gait's r_dddot output (issue 10) and the disturbance source on
-    # tau_D (issue 14, y = 0): every other column, byte for byte
+    # the reference predates the gait's r_dddot output (issue 10), the disturbance source on
+    # tau_D (issue 14, y = 0) and the plant's motor voltage U_v: every other column, byte for byte
     lines = run.prev.read_bytes().splitlines(keepends=True)
     head = lines[0].rstrip(b"\n").split(b",")
-    drop = {head.index(b'"reference.r_dddot"'), head.index(b'"disturbance.y"')}
+    drop = {head.index(b'"reference.r_dddot"'), head.index(b'"disturbance.y"'), head.index(b'"plant.U_v"')}
     stripped = b"".join(b",".join(c for i, c in enumerate(ln.rstrip(b"\n").split(b",")) if i not in drop) + b"\n"
                         for ln in lines)
     assert stripped == (ROOT / "tests" / "data" / "walking_ref.csv").read_bytes()
