@@ -152,3 +152,17 @@ def test_the_voltage_study_counts_the_samples_at_the_limit():
     row = voltage_limit.measure("default", 12.0, 5.0)
     assert row["status"] == "ok" and row["peak_U_v"] == pytest.approx(12.0, rel=1e-12)
     assert 0.05 < row["at_limit"] < 0.5 and row["max_e1"] > 0.02    # the start-up at 12 V
+
+
+@pytest.mark.fmu
+@pytest.mark.parametrize("name", ["LegSeaPlant", "fmi3/LegSeaPlant", "LegSeaPlantNative", "fmi3/LegSeaPlantNative"])
+def test_every_plant_fmu_has_the_limit_and_clips_with_its_sign(built_fmus, name):
+    import numpy as np
+    from fmpy import simulate_fmu
+    u = np.array([(0.0, -50.0, 0.0)], dtype=[("time", float), ("U_eq", float), ("tau_D", float)])
+    r = simulate_fmu(str(built_fmus / f"{name}.fmu"), stop_time=0.02, output_interval=1e-3,
+                     start_values={"U_v_max": 12.0}, input=u)
+    # U_eq = -50 asks for 5.68 (zeta x_C' + 50) ~ +284 V: clipped at +12 V after the first step
+    assert r["U_v"][0] == 0.0 and list(r["U_v"][1:]) == [12.0] * (len(r) - 1)
+    free = simulate_fmu(str(built_fmus / f"{name}.fmu"), stop_time=0.02, output_interval=1e-3, input=u)
+    assert free["U_v"][-1] > 250.0 and free["phi"][-1] != r["phi"][-1]
