@@ -1,9 +1,9 @@
-"""The six components, each declared once, and the walking loop's wiring.
+"""The seven components, each declared once, and the walking loop's wiring.
 
 ``PLANT`` (LegSeaPlant), ``MRAC`` (MracBacksteppingController), ``PID``
 (PidController), ``GAIT`` (GaitReference), ``SIGNAL`` (SignalSource), ``DELAY``
 (SampleDelay: the plant's outputs one communication step late, the rig's measurement
-delay of docs/hil.md): see
+delay of docs/hil.md), ``SENSOR`` (NoisySensor: measurement noise, legsea_core.sensor): see
 :class:`legsea_core.component.Component` for what a declaration holds and
 legsea_fmi.ComponentSlave for the FMU built from it. ``WIRES`` is the walking
 loop (reference -> controller <-> plant), used by the in-process loop
@@ -20,6 +20,8 @@ from . import pid as _pid
 from . import plant as _plant
 from . import reference as _ref
 from . import signal as _signal
+from . import sensor as _sensor
+from . import supply as _supply
 from .component import Component, ParameterGroup, Signal, StepRejected
 from .errors import ParameterError
 from .geometry import HALF_PI, singular_angle
@@ -36,25 +38,36 @@ PLANT_OUTPUTS = (Signal("phi", "rad", "link angle phi = x1"),
                  Signal("tau_sea_dot", "N.m/s", "SEA torque rate z2 (Eq. 25)"),
                  Signal("delta", "m", "spring deflection Delta = x_C - x_0 (Eq. 22)"),
                  Signal("L_sea", "m", "SEA length (Eq. 10)"),
-                 Signal("F_sea", "N", "SEA force -k Delta (Eq. 7)"))
+                 Signal("F_sea", "N", "SEA force -k Delta (Eq. 7)"),
+                 Signal("U_v", "V", "motor voltage U_v* = 5.68 (zeta x_C' - U_eq) at the end of the last step, "
+                        "with the U_eq held over it, after the supply limit U_v_max; 0 before the first step "
+                        "(Eqs. 17-22, docs/model.md)"))
+
+# the plant's FMU state: the RK4 state (legsea_core.plant) and the U_eq held over the last step (for U_v)
+U_HELD = 4
 
 
-def _plant_constants(p: PlantParams, setup: PlantSetup):
-    return p.derived(), setup
+def _plant_constants(p: PlantParams, setup: PlantSetup, supply: _supply.MotorSupply):
+    return p.derived(), setup, supply.limit(), supply.U_v_scale
 
 
 def _plant_initial(k, t0):
-    pc, su = k
-    return _plant.initial_state(pc, su.phi0, su.phi_dot0, su.tau0, su.tau_dot0)
+    pc, su = k[0], k[1]
+    return _plant.initial_state(pc, su.phi0, su.phi_dot0, su.tau0, su.tau_dot0) + [0.0]
+
+
+def _plant_voltage(k, x) -> float:
+    """The output U_v: the voltage at the state x with the U_eq held over the last step."""
+    return _supply.applied_voltage(k[0], x[_plant.PHI], x[_plant.PHI_DOT], x[U_HELD], k[2], k[3])
 
 
 def _plant_evaluate(k, x, u, h):
-    return _plant.outputs(x, k[0]), None
+    return _plant.outputs(x, k[0]) + (_plant_voltage(k, x),), None
 
 
 def _plant_step(k, x, u, t, h, aux):
-    pc, su = k
-    x = _plant.advance(x, u, pc, t, h, su.max_internal_step)
+    pc, su = k[0], k[1]
+    x = _plant.advance(x[:U_HELD], u, pc, t, h, su.max_internal_step, k[2]) + [float(u[_plant.U_EQ])]
     lever = math.sin(x[_plant.PHI] + pc.alpha + HALF_PI - pc.sigma)
     if math.isfinite(lever) and lever <= 1e-3:   # non-finite states: the output check reports them
         lo = singular_angle(pc)
@@ -70,9 +83,9 @@ PLANT = Component(
     description=("Humanoid lower limb (L-shaped link) driven by a linear series elastic actuator: "
                  "Eqs. (1)-(32) of Luu et al., 'Hybrid Adaptive Control for Series Elastic Actuator "
                  "of Humanoid Robot'. RK4 with a fixed internal step."),
-    parameters=(ParameterGroup(PlantParams), ParameterGroup(PlantSetup)),
+    parameters=(ParameterGroup(PlantParams), ParameterGroup(PlantSetup), ParameterGroup(_supply.MotorSupply)),
     inputs=PLANT_INPUTS, outputs=PLANT_OUTPUTS,
-    feedthrough={},   # outputs are functions of the state
+    feedthrough={},   # outputs are functions of the state (U_v: of the U_eq held over the last step)
     constants=_plant_constants, initial_state=_plant_initial, evaluate=_plant_evaluate, step=_plant_step,
     check_experiment=lambda k, start, stop: _plant.check_experiment(k[1].max_internal_step, start, stop),
     # at initialization too: the outputs are the initial state's (phi0, ..., the parameters),
@@ -227,7 +240,31 @@ DELAY = Component(
     constants=lambda: (), initial_state=_delay_initial, evaluate=_delay_evaluate, step=_delay_step,
     latch=_delay_latch)
 
-COMPONENTS: Dict[str, Component] = {c.name: c for c in (PLANT, MRAC, PID, GAIT, SIGNAL, DELAY)}
+# ------------------------------------------------------------------------------ the noisy sensor
+
+# NoisySensor: the four plant outputs the controllers read (x1, x2, z1, z2), with seeded Gaussian
+# noise and the encoder's rounding (legsea_core.sensor), under the plant's names, so that every
+# wire from the plant to the controller can start at the sensor instead (walking_noisy.ssd).
+# State: [sample counter k]; the outputs at sample k are a function of (seed, k, the inputs).
+_SENSED = ("phi", "phi_dot", "tau_sea", "tau_sea_dot")
+SENSOR_INPUTS = tuple(Signal(f"{n}_in", PLANT.signal(n).unit, f"{PLANT.signal(n).description}: the true value")
+                      for n in _SENSED)
+SENSOR_OUTPUTS = tuple(Signal(n, PLANT.signal(n).unit, f"{PLANT.signal(n).description}: as measured (noise, "
+                                                        "encoder rounding)") for n in _SENSED)
+
+SENSOR = Component(
+    name="NoisySensor",
+    description=("The link angle, rate and SEA torque (and its rate) as the controller measures them: "
+                 "seeded Gaussian noise and an encoder's rounding of the angle (docs/robust.md, "
+                 "'Measurement noise'); same seed, same run bit for bit."),
+    parameters=(ParameterGroup(_sensor.SensorParams),),
+    inputs=SENSOR_INPUTS, outputs=SENSOR_OUTPUTS,
+    feedthrough={o.name: (i.name,) for o, i in zip(SENSOR_OUTPUTS, SENSOR_INPUTS)},
+    constants=_sensor.constants, initial_state=lambda k, t0: [0.0],
+    evaluate=lambda k, s, u, h: (_sensor.measure(k, int(s[0]), u), None),
+    step=lambda k, s, u, t, h, aux: [s[0] + 1.0])
+
+COMPONENTS: Dict[str, Component] = {c.name: c for c in (PLANT, MRAC, PID, GAIT, SIGNAL, DELAY, SENSOR)}
 
 # ------------------------------------------------------------------------------ the walking loop
 
