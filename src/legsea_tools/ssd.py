@@ -133,6 +133,42 @@ def walking_ssd(controller: str = "mrac", plant: str = "python", fmu_dir: str = 
         params["plant"].update(BRIDGE_PARAMETERS)
     for comp, values in (parameters or {}).items():
         params.setdefault(comp, {}).update(values)
+    wires = _wires(controller, plant, fmi, delay, sensor)
+    native = reference == "native" and plant == "native" and controller.endswith("_native")
+    comps = [("reference", REFERENCES[reference], _connectors("reference", GAIT, wires)),
+             ("controller", CONTROLLERS[controller], _connectors("controller", _DECL[controller], wires)),
+             ("plant", PLANTS[plant], _connectors("plant", PLANT, wires)
+              + ([(s.name, "output") for s in COUNTERS] if plant == "bridge" else [])),
+             ("disturbance", SIGNALS["native" if native else "python"], _connectors("disturbance", SIGNAL, wires))]
+    if delay:
+        comps.insert(3, ("delay", DELAY.name, _connectors("delay", DELAY, wires)))
+    if sensor:
+        comps.insert(3, ("sensor", SENSOR.name, _connectors("sensor", SENSOR, wires)))
+    out = ['<?xml version="1.0" encoding="UTF-8"?>',
+           f"<!-- Written by legsea_tools.ssd ({name}): gait reference -> {_what(controller)} <-> leg + SEA plant "
+           f"({_language(controller, plant, reference, fmi, delay, sensor, native)}).",
+           "     FMU sources are relative to this file; build them with `cosim build`. -->",
+           f'<ssd:SystemStructureDescription version="1.0" name={quoteattr(name)}',
+           '    xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription"',
+           '    xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon"',
+           '    xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues"',
+           '    xmlns:osp="http://opensimulationplatform.com/SSP/OSPAnnotations"',
+           f'    xmlns:oms="{OMS_NS}"',
+           '    xmlns:cosim="urn:cosim">',
+           f"  <ssd:System name={quoteattr(name)}>", "    <ssd:Elements>"]
+    for cname, fmu, connectors in comps:
+        out += _component_xml(cname, f"{fmu_dir}/{fmu}.fmu", connectors, params.get(cname) or {})
+    out += ["    </ssd:Elements>", "    <ssd:Connections>"]
+    out += [f'      <ssd:Connection startElement="{a}" startConnector="{b}" endElement="{c}" endConnector="{d}"/>'
+            for a, b, c, d in wires]
+    out += ["    </ssd:Connections>"] + oms_annotation(step) + ["  </ssd:System>"] + _experiment_xml(stop, step, delay)
+    out.append("</ssd:SystemStructureDescription>")
+    return "\n".join(out) + "\n"
+
+
+def _wires(controller: str, plant: str, fmi: int, delay: bool, sensor: bool) -> list:
+    """The connections (start element, connector, end element, connector): the loop's, the
+    disturbance's, and those the delay or the sensor put between the plant and its readers."""
     wires = list(wires_for({"reference": GAIT, "controller": _DECL[controller], "plant": PLANT}))
     wires.append(DISTURBANCE_WIRE)
     if delay:
@@ -147,66 +183,54 @@ def walking_ssd(controller: str = "mrac", plant: str = "python", fmu_dir: str = 
         sensed = SENSOR.output_names()
         wires = [("sensor", o, b, i) if a == "plant" and o in sensed else (a, o, b, i) for a, o, b, i in wires]
         wires += [("plant", o, "sensor", f"{o}_in") for o in sensed]
-    native = reference == "native" and plant == "native" and controller.endswith("_native")
-    comps = [("reference", REFERENCES[reference], _connectors("reference", GAIT, wires)),
-             ("controller", CONTROLLERS[controller], _connectors("controller", _DECL[controller], wires)),
-             ("plant", PLANTS[plant], _connectors("plant", PLANT, wires)
-              + ([(s.name, "output") for s in COUNTERS] if plant == "bridge" else [])),
-             ("disturbance", SIGNALS["native" if native else "python"], _connectors("disturbance", SIGNAL, wires))]
-    if delay:
-        comps.insert(3, ("delay", DELAY.name, _connectors("delay", DELAY, wires)))
-    if sensor:
-        comps.insert(3, ("sensor", SENSOR.name, _connectors("sensor", SENSOR, wires)))
-    what = {"mrac": "MRAC back-stepping controller", "pid": "cascade PID controller",
+    return wires
+
+
+def _what(controller: str) -> str:
+    return {"mrac": "MRAC back-stepping controller", "pid": "cascade PID controller",
             "mrac_native": "MRAC back-stepping controller"}[controller]
-    lang = {"native": "C", "bridge": "on a rig, through NetworkBridge: run `cosim rig` first"}.get(plant, "Python")
-    if delay:
-        lang = "Python; its outputs one step late through SampleDelay, like walking_hil.ssd's rig"
-    if sensor:
-        lang = "Python; the controller measures the plant through NoisySensor"
-    if fmi == 3:
-        lang = "Python, FMI 3.0"
+
+
+def _language(controller: str, plant: str, reference: str, fmi: int, delay: bool, sensor: bool, native: bool) -> str:
+    """What the file's header comment says the FMUs are written in (or run on)."""
     if reference == "native" or controller.endswith("_native"):
-        lang = ", ".join(f"{role} in {'C' if c else 'Python'}" for role, c in
+        return ", ".join(f"{role} in {'C' if c else 'Python'}" for role, c in
                          (("reference", reference == "native"), ("controller", controller.endswith("_native")),
                           ("plant", plant == "native"), ("disturbance", native)))
-    out = ['<?xml version="1.0" encoding="UTF-8"?>',
-           f"<!-- Written by legsea_tools.ssd ({name}): gait reference -> {what} <-> leg + SEA plant "
-           f"({lang}).",
-           "     FMU sources are relative to this file; build them with `cosim build`. -->",
-           f'<ssd:SystemStructureDescription version="1.0" name={quoteattr(name)}',
-           '    xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription"',
-           '    xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon"',
-           '    xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues"',
-           '    xmlns:osp="http://opensimulationplatform.com/SSP/OSPAnnotations"',
-           f'    xmlns:oms="{OMS_NS}"',
-           '    xmlns:cosim="urn:cosim">',
-           f"  <ssd:System name={quoteattr(name)}>", "    <ssd:Elements>"]
-    for cname, fmu, connectors in comps:
-        out.append(f'      <ssd:Component name="{cname}" type="application/x-fmu-sharedlibrary" '
-                   f'source="{fmu_dir}/{fmu}.fmu">')
-        out.append("        <ssd:Connectors>")
-        out += [f'          <ssd:Connector name="{c}" kind="{k}"><ssc:Real/></ssd:Connector>' for c, k in connectors]
-        out.append("        </ssd:Connectors>")
-        values = params.get(cname) or {}
-        if values:
-            out += ["        <ssd:ParameterBindings>", "          <ssd:ParameterBinding>",
-                    "            <ssd:ParameterValues>",
-                    f'              <ssv:ParameterSet version="1.0" name="{cname}">',
-                    "                <ssv:Parameters>"]
-            out += [f'                  <ssv:Parameter name="{p}"><ssv:String value={quoteattr(v)}/></ssv:Parameter>'
-                    if isinstance(v, str) else
-                    f'                  <ssv:Parameter name="{p}"><ssv:Real value="{float(v)!r}"/></ssv:Parameter>'
-                    for p, v in values.items()]
-            out += ["                </ssv:Parameters>", "              </ssv:ParameterSet>",
-                    "            </ssd:ParameterValues>", "          </ssd:ParameterBinding>",
-                    "        </ssd:ParameterBindings>"]
-        out.append("      </ssd:Component>")
-    out += ["    </ssd:Elements>", "    <ssd:Connections>"]
-    out += [f'      <ssd:Connection startElement="{a}" startConnector="{b}" endElement="{c}" endConnector="{d}"/>'
-            for a, b, c, d in wires]
-    out += ["    </ssd:Connections>"] + oms_annotation(step) + ["  </ssd:System>",
-            f'  <ssd:DefaultExperiment startTime="0.0" stopTime="{float(stop)!r}">',
+    if fmi == 3:
+        return "Python, FMI 3.0"
+    if sensor:
+        return "Python; the controller measures the plant through NoisySensor"
+    if delay:
+        return "Python; its outputs one step late through SampleDelay, like walking_hil.ssd's rig"
+    return {"native": "C", "bridge": "on a rig, through NetworkBridge: run `cosim rig` first"}.get(plant, "Python")
+
+
+def _component_xml(cname: str, source: str, connectors, values: Mapping[str, object]) -> list:
+    """One ssd:Component: its connectors and, where given, its parameter values (Real, or String)."""
+    out = [f'      <ssd:Component name="{cname}" type="application/x-fmu-sharedlibrary" source="{source}">',
+           "        <ssd:Connectors>"]
+    out += [f'          <ssd:Connector name="{c}" kind="{k}"><ssc:Real/></ssd:Connector>' for c, k in connectors]
+    out.append("        </ssd:Connectors>")
+    if values:
+        out += ["        <ssd:ParameterBindings>", "          <ssd:ParameterBinding>",
+                "            <ssd:ParameterValues>",
+                f'              <ssv:ParameterSet version="1.0" name="{cname}">',
+                "                <ssv:Parameters>"]
+        out += [f'                  <ssv:Parameter name="{p}"><ssv:String value={quoteattr(v)}/></ssv:Parameter>'
+                if isinstance(v, str) else
+                f'                  <ssv:Parameter name="{p}"><ssv:Real value="{float(v)!r}"/></ssv:Parameter>'
+                for p, v in values.items()]
+        out += ["                </ssv:Parameters>", "              </ssv:ParameterSet>",
+                "            </ssd:ParameterValues>", "          </ssd:ParameterBinding>",
+                "        </ssd:ParameterBindings>"]
+    out.append("      </ssd:Component>")
+    return out
+
+
+def _experiment_xml(stop: float, step: float, delay: bool) -> list:
+    """The DefaultExperiment with the step for this master and for libcosim."""
+    return [f'  <ssd:DefaultExperiment startTime="0.0" stopTime="{float(stop)!r}">',
             "    <ssd:Annotations>",
             '      <ssc:Annotation type="org.cosim.master">',
             f'        <cosim:Settings stepSize="{float(step)!r}" algorithm="gauss-seidel"'
@@ -220,9 +244,7 @@ def walking_ssd(controller: str = "mrac", plant: str = "python", fmu_dir: str = 
             "        </osp:Algorithm>",
             "      </ssc:Annotation>",
             "    </ssd:Annotations>",
-            "  </ssd:DefaultExperiment>",
-            "</ssd:SystemStructureDescription>"]
-    return "\n".join(out) + "\n"
+            "  </ssd:DefaultExperiment>"]
 
 
 def oms_annotation(step: float, indent: str = "    ") -> list:
