@@ -6,7 +6,7 @@ co-simulation FMUs). A project adds its own commands (this project: ``build``,
 run (build the FMUs before, metrics and plots after) through the ``cosim.plugins``
 entry point group (:mod:`cosim.plugins`); this module imports nothing of any project.
 Flags are the keyword arguments of :func:`cosim.simulate`. Two optional plugin hooks of
-``cosim run`` beyond :mod:`cosim.plugins`' list (issue 19, docs/reliability.md):
+``cosim run`` beyond :mod:`cosim.plugins`' list (docs/reliability.md):
 ``outputs(out, args) -> [paths]`` names the files the plugin writes after the run (checked
 before it like the output: not an input, not someone else's file), and
 ``verdict(result, out, args, log) -> Optional[str]``, called after every successful run (also

@@ -103,7 +103,7 @@ def run_inputs(spec, overrides=None, system=None) -> dict:
     """{absolute path: what it is} of the files a run reads: the system file (and the .ssp it
     came from), the FMUs of its components, and every String value -- bound in the system or
     given with --set -- that names an existing file (a gait table, a parameter file). No output
-    may be one of them (issue 19 item 1)."""
+    may be one of them."""
     found = {}
 
     def add(path, what):

@@ -66,7 +66,7 @@ def write_report(c: Comparison, outdir: str, failed_only: bool = False, plots: b
 
     Written whole into a temporary folder next to ``outdir``, which then takes its place
     (an earlier report there is moved aside first and deleted after): an interrupt or a
-    write error leaves the earlier report, or nothing, never half a report (issue 19)."""
+    write error leaves the earlier report, or nothing, never half a report."""
     import shutil
     import uuid
     check_report_dir(outdir)
@@ -149,7 +149,7 @@ def _sidecar_units(path: str) -> Dict[str, str]:
     """Units of a result's columns from its JSON sidecar (``columns``, as cosim run writes it),
     or {} (no sidecar, another tool's file)."""
     root, ext = os.path.splitext(str(path))
-    # cosim.results.sidecar_path: x.csv -> x.json, x.parquet -> x.parquet.json (before issue 19: x.json)
+    # cosim.results.sidecar_path: x.csv -> x.json, x.parquet -> x.parquet.json (older versions: x.json)
     names = [root + ".json"] if ext.lower() == ".csv" else [str(path) + ".json", root + ".json"]
     side = next((n for n in names if os.path.isfile(n)), "")
     try:

@@ -1,5 +1,5 @@
 """Model Exchange FMUs integrated together: one stiff integrator for all ME members of a
-system, behind a co-simulation-like interface (issue 20 item 2; docs/modelexchange.md).
+system, behind a co-simulation-like interface (docs/modelexchange.md).
 
 The group's state vector is the concatenation of every member's continuous states,
 y = (x_1, …, x_M). Its right-hand side (FMI 2.0.4 §3.1, FMI 3.0 §3.1: ẋ = f(x, u, t)) is

@@ -206,7 +206,7 @@ class CsvRecorder(Recorder):
     def _move_to_rescue(self, text: str, reason: str):
         """The pair cannot be put in place: copy the rows into a fallback file. They are read
         from the open descriptor, not from the temporary file's name, which is gone with its
-        folder when the output folder was deleted mid-run (issue 19 item 8)."""
+        folder when the output folder was deleted mid-run."""
         size = os.fstat(self.hold).st_size if self.hold is not None else 0
         for fd, cand in self._rescue_files():
             try:

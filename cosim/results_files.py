@@ -20,7 +20,7 @@ from .util import pid_alive
 def sidecar_path(data_path: str) -> str:
     """The JSON sidecar of a result file: ``x.csv`` -> ``x.json`` (as always), any other name
     ``x.parquet`` -> ``x.parquet.json`` (the full file name), so that ``x.csv`` and ``x.parquet``
-    never share one (issue 19 item 8). A name without a suffix is refused by :func:`check_output`
+    never share one. A name without a suffix is refused by :func:`check_output`
     (its ``x.json`` would be that of ``x.csv``)."""
     root, ext = os.path.splitext(str(data_path))
     return root + ".json" if ext.lower() == ".csv" else str(data_path) + ".json"
@@ -28,7 +28,7 @@ def sidecar_path(data_path: str) -> str:
 
 def find_sidecar(data_path: str) -> Optional[str]:
     """The sidecar of an existing result for reading: :func:`sidecar_path`, else the name used
-    before issue 19 (``x.json`` for ``x.parquet``, if that sidecar says it is a Parquet's), else None."""
+    by older versions (``x.json`` for ``x.parquet``, if that sidecar says it is a Parquet's), else None."""
     new = sidecar_path(data_path)
     if os.path.isfile(new):
         return new
@@ -85,7 +85,7 @@ def check_output(path: str, inputs: Optional[Dict[str, str]] = None) -> Tuple[st
     ``inputs``: {path: what it is} of the files the run reads (the system file, its FMUs,
     tables...): neither the output nor its sidecar may be one of them. An existing output
     must be a result (:func:`is_result`) and an existing sidecar a cosim sidecar
-    (:func:`is_sidecar`): a run never replaces a file it did not write (issue 19 item 1)."""
+    (:func:`is_sidecar`): a run never replaces a file it did not write."""
     if path is None or not str(path).strip():
         raise OutputError("the output path is empty")
     path = str(path)

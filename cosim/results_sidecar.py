@@ -18,7 +18,7 @@ from .results_files import _atomic_text, sidecar_path
 def versions() -> Dict[str, str]:
     out = {"python": sys.version.split()[0], "platform": platform.platform()}
     # the installed distributions' metadata, not an import: importing pandas only to record its
-    # version cost 0.2 s and 35 MB per run (issue 9)
+    # version cost 0.2 s and 35 MB per run
     from importlib import metadata
     for mod, dist in (("fmpy", "fmpy"), ("pythonfmu", "pythonfmu"), ("numpy", "numpy"), ("pandas", "pandas"),
                       ("pyarrow", "pyarrow")):

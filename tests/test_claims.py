@@ -228,7 +228,7 @@ def test_the_table_on_a_hand_made_study():
     assert ct.id_of(list(rows.values()), "10 ms") == "18"
 
 
-# ---------------------------------------------------------------- the torque explained (issue 18 §2)
+# ---------------------------------------------------------------- the torque explained
 
 def test_steady_reference_model_against_an_integration_of_eq34():
     # independent: RK4 of X_m' = A_m X_m + B_m r for 12 s (transient e^-2t: 4e-11), then the last second

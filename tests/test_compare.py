@@ -477,7 +477,7 @@ def test_compare_benchmark_removes_its_files(tmp_path, monkeypatch, capsys):
 
 
 def test_an_interrupted_report_leaves_the_earlier_one_and_nothing_half_written(tmp_path, monkeypatch):
-    """Ctrl-C while the report is written (issue 19): the earlier report stays whole, no temporary
+    """Ctrl-C while the report is written: the earlier report stays whole, no temporary
     folder is left; the next complete report replaces the earlier one whole."""
     import cosim.compare_report as cc           # where write_report looks _plot_signal up
     ref = pd.DataFrame({"time": T, "a": SINE, "b": SINE})

@@ -122,7 +122,7 @@ def test_filtered_mode_low_passes_the_difference():
     assert ev.x2dot == pytest.approx(0.2 * 20.0, rel=1e-12)  # a = h / (tau + h) = 0.2, previous filter state 0
 
 
-# ---------------------------------------------------------------- issue 19: a tiny last step
+# ---------------------------------------------------------------- a tiny last step
 
 N_TINY = 120          # 1 ms samples before the remnant step
 TINY = 1e-13          # the remnant a host's accumulated time leaves (OMSimulator does)
@@ -182,7 +182,7 @@ def _python_slave(reals=(), strings=()):
 
 @pytest.mark.parametrize("mode", ["difference", "filtered"])
 def test_a_tiny_last_step_holds_the_previous_derivative_python(mode):
-    # issue 19: dividing by the 1e-13 s step gave U_eq ~ 1e9; the guard (derivative_min_step) holds
+    # dividing by the 1e-13 s step gave U_eq ~ 1e9; the guard (derivative_min_step) holds
     # the estimate of the last 1 ms sample and the divisor is the interval the two samples span
     slave, set_inputs, get_u, do_step = _python_slave(strings=[("derivative_mode", mode)])
     fed, us, after_step, after_sample = _drive(set_inputs, get_u, do_step)
@@ -252,7 +252,7 @@ def test_a_tiny_last_step_holds_the_previous_derivative_c(built_fmus):
     assert abs(after_step) < 2.0 * max(abs(u) for u in us)
 
 
-# ---------------------------------------------------------------- non-adaptive back-stepping (issue 18 §5)
+# ---------------------------------------------------------------- non-adaptive back-stepping
 
 def test_ideal_gains_by_hand():
     # Table I: J = m d3^2 = 2 * 0.0525^2 = 0.0055125; A_m = [[0, 1], [-6, -4]], B_m = [0, 6]

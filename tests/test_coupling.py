@@ -1,4 +1,4 @@
-"""Issue 17's acceptance on the benchmark FMUs with analytic solutions (cosim.benchmarks):
+"""The coupling schemes' acceptance on the benchmark FMUs with analytic solutions (cosim.benchmarks):
 the coupling schemes' errors (max norm over the whole trajectory, the positions as the
 issue's figures), observed orders, iteration counts and stability, measured through the
 master itself."""

@@ -1,4 +1,4 @@
-"""The CSV writer's fast path (cosim/csvtext.py, issue 9 item 3): byte for byte what
+"""The CSV writer's fast path (cosim/csvtext.py): byte for byte what
 ``float.__repr__`` writes, on over a million doubles, through the recorder and write_csv."""
 import enum
 import hashlib

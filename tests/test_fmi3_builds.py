@@ -1,4 +1,4 @@
-"""The FMI 3.0 builds of the project's FMUs (issue 14 item 7): legsea_fmi.fmi3.ComponentSlave3 over
+"""The FMI 3.0 builds of the project's FMUs: legsea_fmi.fmi3.ComponentSlave3 over
 the same declarations, built by ``cosim build`` into fmus/fmi3/ with pythonfmu3.
 
 Clean under fmpy's FMI 3 validation; the FMI 3 system (scenarios/walking_fmi3.ssd) and a mixed

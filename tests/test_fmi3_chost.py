@@ -1,4 +1,4 @@
-"""The FMI 3.0 builds of our Python FMUs in a C host (issue 11 item 1, FMI 3 part).
+"""The FMI 3.0 builds of our Python FMUs in a C host.
 
 `cosim/chost/fmi3host.c` (the FMI 3.0 twin of fmi2host.c) runs every FMI 3 Python FMU with an
 empty environment (no LD_PRELOAD, no PYTHONHOME, no PYTHONPATH, not even PATH): their

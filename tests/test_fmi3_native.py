@@ -1,4 +1,4 @@
-"""The FMI 3.0 build of the C plant (issue 14 item 7): fmus/fmi3/LegSeaPlantNative.fmu, the same C
+"""The FMI 3.0 build of the C plant: fmus/fmi3/LegSeaPlantNative.fmu, the same C
 model source (src/plant_fmu/legsea_plant_native.c, #included by legsea_plant_native_fmi3.c)
 compiled against fmpy's FMI 3 headers by ``cosim build``.
 

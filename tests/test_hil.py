@@ -321,7 +321,7 @@ def test_a_rig_behind_the_master_gives_late_replies(built_fmus, rig, tmp_path):
     assert (np.diff(df["plant.late_packets"].to_numpy()) >= 0).all()
 
 
-# ----------------------------------------------------------------------------- issue 19 item 10: lost replies
+# ----------------------------------------------------------------------------- lost replies
 
 def _cosim(*args, env=None, **kw):
     return [sys.executable, "-m", "cosim", *map(str, args)]

@@ -1,4 +1,4 @@
-"""Long walks (issue 10): robust adaptive laws, tracking mode, per-cycle metrics and the burst detector."""
+"""Long walks: robust adaptive laws, tracking mode, per-cycle metrics and the burst detector."""
 import json
 import math
 

@@ -1,4 +1,4 @@
-"""`cosim pack SYSTEM.ssd -o SYSTEM.ssp` (issue 20 item 8): the archive other SSP tools
+"""`cosim pack SYSTEM.ssd -o SYSTEM.ssp`: the archive other SSP tools
 import, with every source rewritten to resources/<file>; loading it back gives the same
 system."""
 import os

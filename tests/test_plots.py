@@ -1,4 +1,4 @@
-"""Plots as a control engineer reads them (issue 14 items 4-5): quantity and unit on every
+"""Plots as a control engineer reads them: quantity and unit on every
 axis, legends outside the curves, a plot window, envelopes for long runs, PID runs too."""
 import numpy as np
 import pandas as pd

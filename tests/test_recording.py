@@ -1,4 +1,4 @@
-"""Streaming results (issue 9): Parquet, --record globs, no pandas on the run path, compare's index cache."""
+"""Streaming results: Parquet, --record globs, no pandas on the run path, compare's index cache."""
 import subprocess
 import sys
 

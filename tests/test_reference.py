@@ -86,7 +86,7 @@ def test_two_point_table_is_linear():
     assert tb(0.5) == (pytest.approx(1.5, rel=1e-15), pytest.approx(1.0, rel=1e-15), 0.0)
 
 
-# ----------------------------------------------------------------------------- extrapolation (issue 8)
+# ----------------------------------------------------------------------------- extrapolation
 
 def test_table_extrapolation_error_hold_periodic():
     ts, ys = [0.5, 1.0, 1.5, 2.5], [0.1, 0.4, 0.2, 0.3]

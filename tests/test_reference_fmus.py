@@ -1,7 +1,7 @@
 """The FMI Reference FMUs (../shared/reference-fmus, FMUs nobody on this project wrote), FMI 2
 and FMI 3 builds: each run alone in its default experiment must reproduce its published
 result within cosim compare's default tube, record every output whatever its type, and end
-orderly when it asks to terminate (issue 14 item 8). Typed connections between them."""
+orderly when it asks to terminate. Typed connections between them."""
 import json
 
 import numpy as np

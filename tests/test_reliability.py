@@ -106,7 +106,7 @@ def lab(built_fmus, walking_ssd, tmp_path_factory):
     systems["ssp"] = p
     ref = d / "ref.csv"
     ref.write_text('"time","a"\n0.0,1.0\n0.5,2.0\n1.0,3.0\n')
-    (d / "binary.csv").write_bytes(bytes(range(256)) * 4)          # issue 19: not text, not Parquet
+    (d / "binary.csv").write_bytes(bytes(range(256)) * 4)          # not text, not Parquet
     (d / "list.json").write_text("[1, 2, 3]\n")                    # JSON, but not a sidecar
     gait = d / "short_gait.csv"        # 1 s of gait: shorter than most runs
     gait.write_text("time,angle\n0,0.2\n0.25,0.4\n0.5,0.3\n0.75,0.1\n1.0,0.2\n")
@@ -195,13 +195,13 @@ RUN_BAD = [
     ("param-rejected-m", ["run", "{walking}", "--stop", "0.1", "--set", "plant.m=-1"],
      "`m` must be positive, got -1.0"),
     ("param-rejected-D", ["run", "{walking}", "--stop", "0.1", "--set", "plant.D=-1"], "initialization failed"),
-    # issue 8 item 7: a gait table shorter than the run is refused at initialization (extrapolation = error)
+    # a gait table shorter than the run is refused at initialization (extrapolation = error)
     ("table-shorter-than-run", ["run", "{walking}", "--stop", "2", "--set", "reference.table_file={short_gait}"],
      "t = 2.0 s is outside the reference table's time range [0.0, 1.0] s"),
     ("table-extrapolation-unknown", ["run", "{walking}", "--stop", "0.5", "--set",
                                      "reference.table_file={short_gait}", "--set", "reference.extrapolation=wrap"],
      "`extrapolation` must be one of error, hold, periodic, got 'wrap'"),
-    # issue 8 item 5: an internal step count beyond the limit is refused at initialization, not stepped
+    # an internal step count beyond the limit is refused at initialization, not stepped
     ("internal-steps-beyond-limit", ["run", "{walking}", "--stop", "1", "--set", "plant.max_internal_step=1e-9"],
      "`max_internal_step` = 1e-09 would need 1e+09 RK4 steps"),
     ("out-empty", ["run", "{walking}", "--stop", "0.1", "--out", ""], "the output path is empty"),
@@ -290,7 +290,7 @@ OTHER = [
     ("compare-bad-window", ["compare", "{ref}", "{ref}", "--window", "a:b"], 2, "--window 'a:b'"),
     ("compare-bad-tol", ["compare", "{ref}", "{ref}", "--tol", "x"], 2, "--tol 'x'"),
     ("compare-bad-map", ["compare", "{ref}", "{ref}", "--map", "x"], 2, "--map 'x'"),
-    # issue 19 item 9: user mistakes that were exit 3 (internal error)
+    # user mistakes that were exit 3 (internal error)
     ("compare-binary-file", ["compare", "{binary}", "{ref}"], 2, "binary.csv: not a text CSV (byte 128 is not UTF-8)"),
     ("compare-nominals-list", ["compare", "{ref}", "{ref}", "--nominals-from", "{listjson}"], 2,
      "expected the JSON sidecar of a `cosim run` (an object with \"components\"), got list"),
@@ -304,7 +304,7 @@ OTHER = [
      "is a folder that is not an earlier report"),
     ("compare-report-holds-the-input", ["compare", "rep/a.csv", "{ref}", "--report", "rep"], 2,
      "--report 'rep' holds 'rep/a.csv', an input of the comparison"),
-    # issue 19: /dev/null was "no such file"
+    # /dev/null was "no such file"
     ("compare-dev-null", ["compare", "/dev/null", "{ref}"], 2, "/dev/null: empty file"),
     ("bench-repeats-0", ["bench", "--repeats", "0"], 2, "--repeats must be at least 1, got 0"),
     ("bench-step-0", ["bench", "--step", "0"], 2, "--step must be a finite number > 0"),
@@ -358,8 +358,8 @@ def test_a_run_streams_a_csv_byte_identical_to_the_reference(lab, tmp_path):
     p = run("run", lab["systems"]["walking"], "--stop", "10", "--output-interval", "0.01",
             "--out", PREV, "--quiet")
     assert p.returncode == 0, p.stderr
-    # the reference predates the gait's r_dddot output (issue 10), the disturbance source on
-    # tau_D (issue 14, y = 0) and the plant's motor voltage U_v: every other column, byte for byte
+    # the reference predates the gait's r_dddot output, the disturbance source on
+    # tau_D (y = 0) and the plant's motor voltage U_v: every other column, byte for byte
     lines = run.prev.read_bytes().splitlines(keepends=True)
     head = lines[0].rstrip(b"\n").split(b",")
     drop = {head.index(b'"reference.r_dddot"'), head.index(b'"disturbance.y"'), head.index(b'"plant.U_v"')}
@@ -617,7 +617,7 @@ def test_the_api_deletes_the_unzipped_fmus_on_every_way_out(lab, tmp_path, monke
     assert os.listdir(tmp) == []                                          # ... lives as long as the spec
 
 
-# the slaves' per-value finiteness check (issue 8 item 10): tests/test_slaves.py::
+# the slaves' per-value finiteness check: tests/test_slaves.py::
 # test_non_finite_outputs_are_checked_one_by_one (ComponentSlave, with [inf, -inf])
 
 
@@ -649,7 +649,7 @@ def test_valgrind_finds_no_pythonfmu_exit_read_in_cosim_run(lab, tmp_path):
 
 
 # ----------------------------------------------------------------------------- FMUs nobody here wrote
-# (issue 14 item 8; the FMI Reference FMUs in ../shared/reference-fmus)
+# (the FMI Reference FMUs in ../shared/reference-fmus)
 
 from conftest import REFERENCE_FMUS  # noqa: E402
 needs_reference_fmus = pytest.mark.usefixtures("reference_fmus")   # skipped, or failed under CI, without them
@@ -701,7 +701,7 @@ def test_a_boolean_connected_to_an_integer_is_exit_2_naming_both(tmp_path):
     assert run.untouched()
 
 
-# ----------------------------------------------------------------------------- issue 19: what a run may replace
+# ----------------------------------------------------------------------------- what a run may replace
 
 def _own_copies(run, lab):
     """A system, an FMU it uses and a gait table, copied into the workspace (a failing case must
@@ -790,7 +790,7 @@ def test_a_partial_record_names_the_columns_the_metrics_and_the_burst_check_need
     assert "this result has no reference.r, controller.xm1, controller.xm2)" in line
 
 
-# ----------------------------------------------------------------------------- issue 19: closed streams
+# ----------------------------------------------------------------------------- closed streams
 
 FIGS = ("fig2_angle", "fig3_errors", "fig4_torque", "fig5_gains")
 
@@ -836,7 +836,7 @@ def test_a_closed_standard_stream_costs_nothing(lab, tmp_path, fd):
     assert run.leftovers() == []
 
 
-# ----------------------------------------------------------------------------- issue 19: sidecars
+# ----------------------------------------------------------------------------- sidecars
 
 def test_csv_and_parquet_of_one_name_have_their_own_sidecars(lab, tmp_path):
     """Concurrent runs to x.csv and x.parquet: each its own consistent pair (x.json, x.parquet.json)."""
@@ -863,7 +863,7 @@ def test_an_old_parquet_sidecar_is_still_found(tmp_path):
     assert sidecar_path(str(data)) == str(data) + ".json"
     assert sidecar_path(str(tmp_path / "r.csv")) == str(tmp_path / "r.json")
     (tmp_path / "r.json").write_text('{"status": "ok", "format": "parquet"}')
-    assert find_sidecar(str(data)) == str(tmp_path / "r.json")            # written before issue 19
+    assert find_sidecar(str(data)) == str(tmp_path / "r.json")            # as older versions wrote it
     (tmp_path / "r.json").write_text('{"status": "ok"}')                  # a CSV's: not this file's
     assert find_sidecar(str(data)) is None
 

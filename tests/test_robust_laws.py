@@ -1,4 +1,4 @@
-"""Robust laws that keep their precision (issue 18 §4): switching-sigma, leakage toward a prior,
+"""Robust laws that keep their precision: switching-sigma, leakage toward a prior,
 the smooth projection; against hand-computed values, their time derivatives against finite
 differences, the C controller against the Python core."""
 import math

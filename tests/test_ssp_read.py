@@ -1,4 +1,4 @@
-"""SSP as other tools write it (issue 20 items 3/5, issue 19's SSP-source items): SSP 1.0 and
+"""SSP as other tools write it (and the SSP sources a user may give): SSP 1.0 and
 2.0, nested and referenced systems flattened, .ssv/.ssm bindings and their precedence, unit
 conversion along connections, CSV tables, URI sources, selective and bounded .ssp extraction,
 ignored elements named. Parsing tests need no FMU run; the OMSimulator cases come from the

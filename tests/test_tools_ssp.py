@@ -1,4 +1,4 @@
-"""The shipped system files in other tools' SSP readers (issue 14 items 1-3).
+"""The shipped system files in other tools' SSP readers.
 
 - OMSimulator (not installable here): the ``org.openmodelica`` annotation, read the way its
   reader reads it (pugixml, element names matched literally with their prefixes:

@@ -1,4 +1,4 @@
-"""Units and descriptions of every result column (issue 14 item 4): the CSV header stays
+"""Units and descriptions of every result column: the CSV header stays
 FMPy's, the JSON sidecar says what each column is, from the FMUs' own model descriptions."""
 import csv
 import json

@@ -116,7 +116,7 @@ def evaluate(cc: ControllerConstants, s: Sequence[float], u: Sequence[float], h:
     ``h`` is the sample interval for the difference estimate of phi'' before
     the first step; after it the interval is the last step (state ``dt``), the
     time between the two samples differenced. An interval below
-    ``derivative_min_step`` holds the last estimate (issue 19). Ignored in
+    ``derivative_min_step`` holds the last estimate. Ignored in
     ``model`` mode and while no previous sample exists.
     Written out scalar by scalar: this is the hot path of the co-simulation.
     """
@@ -124,7 +124,7 @@ def evaluate(cc: ControllerConstants, s: Sequence[float], u: Sequence[float], h:
     c = cc.nominal
     r, rd, rdd, x1, x2, z1, z2 = u[0], u[1], u[2], u[3], u[4], u[5], u[6]
     # the backward differences span the last step (state dt), not the step about to be taken;
-    # ``h`` only before the first step (docs/model.md, "Tiny steps", issue 19)
+    # ``h`` only before the first step (docs/model.md, "Tiny steps")
     if s[DT] > 0.0:
         h = s[DT]
     hold = h < p.derivative_min_step   # a remnant step: hold the last estimate, never divide by it
@@ -196,7 +196,7 @@ def evaluate(cc: ControllerConstants, s: Sequence[float], u: Sequence[float], h:
             rb, (kx1, kx2, kr, t1, t2), (kx1_d, kx2_d, kr_d, t1_d, t2_d),
             (kx1_dd, kx2_dd, kr_dd, t1_dd, t2_dd), sa, sa_d)
     # ---- end of hook 2 ----
-    a = p.adaptation_scale   # 1: the laws as above; 0: non-adaptive back-stepping (fixed gains, issue 18 §5)
+    a = p.adaptation_scale   # 1: the laws as above; 0: non-adaptive back-stepping (fixed gains)
     if a != 1.0:
         kx1_d, kx2_d, kr_d, t1_d, t2_d = a * kx1_d, a * kx2_d, a * kr_d, a * t1_d, a * t2_d
         kx1_dd, kx2_dd, kr_dd, t1_dd, t2_dd = a * kx1_dd, a * kx2_dd, a * kr_dd, a * t1_dd, a * t2_dd

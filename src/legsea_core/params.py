@@ -263,16 +263,16 @@ class ControllerParams(_Validated):
     tracking: str = field(default="off", metadata=_meta(
         "", "tracking mode: 'off' (reference model driven by r, the paper) or 'prefilter' (driven by "
         "r_c = (r'' + a1 r' + a0 r)/b so that x_m reproduces r; needs the r_dddot input)"))
-    # issue 19: a sample interval below this holds the last phi'' estimate instead of dividing by it
+    # a sample interval below this holds the last phi'' estimate instead of dividing by it
     derivative_min_step: float = field(default=1e-9, metadata=_meta(
         "s", "shortest sample interval the backward differences divide by (phi'' in 'difference' and "
         "'filtered' mode, the 4th derivative of r in tracking mode); below it the last estimate is "
         "held; 0 = never hold"))
-    # issue 18 §5: the non-adaptive back-stepping beside MRAC (0 with Kx0, Kr0, Theta0 = ideal_gains())
+    # the non-adaptive back-stepping beside MRAC (0 with Kx0, Kr0, Theta0 = ideal_gains())
     adaptation_scale: float = field(default=1.0, metadata=_meta(
         "1", "factor on every adaptive law (Eq. 45 and its robust modifications): 1 = the paper's MRAC, "
         "0 = non-adaptive back-stepping with the gains fixed at Kx0, Kr0, Theta0"))
-    # issue 18 §4: robust laws that keep their precision (legsea_core.adaptation)
+    # robust laws that keep their precision (legsea_core.adaptation)
     sigma_switch: float = field(default=0.0, metadata=_meta(
         "1/s", "switching-sigma leakage sigma0 (Ioannou & Sun 8.5.2): none while |theta - prior| <= "
         "sigma_switch_M0, sigma0 beyond 2 M0, linear between; 0 = off"))
@@ -319,7 +319,7 @@ class ControllerParams(_Validated):
         if self.P is not None:
             object.__setattr__(self, "P", _check_matrix("P", self.P))
             _check_spd("P", self.P)
-        # robust adaptation and tracking mode (fields added for issue 10)
+        # robust adaptation and tracking mode
         for name in ("sigma_mod", "e_mod", "dead_zone", "derivative_min_step", "adaptation_scale", "sigma_switch"):
             object.__setattr__(self, name, _check_number(name, getattr(self, name), nonnegative=True))
         from .adaptation import GAINS, PROJECTIONS

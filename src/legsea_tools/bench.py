@@ -282,7 +282,7 @@ def _cosim_cmd() -> List[str]:
 
 def _startup(repeats: int) -> None:
     """`cosim run --stop 0.001 --quiet --no-plots` against the interpreter with fmpy imported (the floor)
-    and against the same run with pandas imported first (what the run path imported before issue 9)."""
+    and against the same run with pandas imported first (what the run path imported when pandas was on it)."""
     with tempfile.TemporaryDirectory(prefix="cosim_bench_start_") as d:
         args = ["run", "--stop", "0.001", "--quiet", "--no-plots", "--out", os.path.join(d, "s.csv")]
         cmds = {"cosim run --stop 0.001": _cosim_cmd() + args,

@@ -1,4 +1,4 @@
-"""The bursting map (issue 18 §3; docs/robust.md, "The bursting map"): ``make burstmap``.
+"""The bursting map (docs/robust.md, "The bursting map"): ``make burstmap``.
 
     python -m legsea_tools.burst_map [--steps 0.25,0.5,1,2] [--modes difference,filtered,model]
         [--algorithms gauss-seidel,jacobi] [--adaptation on,off] [--stop 600] [--jobs 1] [--out DIR]

@@ -1,5 +1,5 @@
 """The rows of docs/paper_claims.md: one function per claim, measuring from the studies' runs and
-judging with :mod:`legsea_tools.verdicts` (issue 18 §1: no verdict text is written by hand).
+judging with :mod:`legsea_tools.verdicts` (no verdict text is written by hand).
 
 Each ``_c_*`` function takes the measured context (:class:`Context`) and returns a row: ``id``
 (the table's number), ``claim``, ``ours`` (our figure), ``cond`` (conditions), ``rule`` (how the

@@ -1,4 +1,4 @@
-"""The rounding/holding balance behind ``ControllerParams.derivative_min_step`` (issue 19).
+"""The rounding/holding balance behind ``ControllerParams.derivative_min_step``.
 
 The backward difference (x2,k - x2,k-1)/h of the controller (docs/model.md, "Implicit terms")
 has two errors on a short sample interval h: rounding of the two samples, at most

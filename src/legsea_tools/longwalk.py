@@ -1,4 +1,4 @@
-"""Per gait cycle metrics, the burst detector and gain drift (issue 10; docs/robust.md).
+"""Per gait cycle metrics, the burst detector and gain drift (docs/robust.md).
 
 A walking result is cut into gait cycles of period T starting at the end of
 the start-up transient (t0 + transient, t0 + transient + T, ...; only whole

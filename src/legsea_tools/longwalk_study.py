@@ -71,7 +71,7 @@ LAWS = {
     "e-mod 1.0": {"e_mod": 1.0},
     "dead zone 1e-3": {"dead_zone": 1e-3},
     "projection Kx2<=0.35": {"projection": "box", "proj_Kx2_max": 0.35},
-    # issue 18 §4: laws that leak or project around the ideal gains theta* instead of biasing toward 0
+    # laws that leak or project around the ideal gains theta* instead of biasing toward 0
     "sigma-mod 1e-3 to theta*": dict(sigma_mod=1e-3, **PRIOR_IDEAL),
     "switching-sigma 0.1 M0 0.3 to theta*": dict(sigma_switch=0.1, sigma_switch_M0=0.3, **PRIOR_IDEAL),
     "smooth projection 0 <= Kx2 <= 0.6": {"projection": "smooth", "proj_Kx2_min": 0.0, "proj_Kx2_max": 0.6},

@@ -1,4 +1,4 @@
-"""The open choices of the model, measured (docs/model.md, "Open choices"; issue 18 §5).
+"""The open choices of the model, measured (docs/model.md, "Open choices").
 
     python -m legsea_tools.open_choices
 

@@ -233,7 +233,7 @@ def add_run_arguments(p) -> None:
 
 #: --max-lost's default [% of the steps]. On the shared 2-core machine the real-time HIL run at
 #: walking_hil's 0.8 ms timeout lost 0.71 % and 0.11 % (docs/hil.md) with phi inside the tube;
-#: a rig that dies or a second client loses most replies (61 %, 92 % in issue 19). 2 % passes
+#: a rig that dies or a second client loses most replies (61 % and 92 % were measured). 2 % passes
 #: every working loop measured and fails a broken one at once.
 MAX_LOST = 2.0
 
@@ -305,7 +305,7 @@ def check_run(args, spec) -> None:
 
 def outputs(out, args) -> list:
     """The figures a run to ``out`` writes after it (none with --no-plots); the master refuses the
-    run if one of them is an input or a file that is not a PNG (issue 19 item 1)."""
+    run if one of them is an input or a file that is not a PNG."""
     if getattr(args, "no_plots", False) or getattr(args, "quiet", False):
         return []
     from pathlib import Path

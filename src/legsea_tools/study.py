@@ -2,7 +2,7 @@
 
 ``cosim study`` compares three controllers (COMPARISON): the paper's MRAC back-stepping, the same
 back-stepping without adaptation at the ideal gains theta* (``bs``: adaptation_scale = 0, Kx0, Kr0,
-Theta0 = legsea_core.controller.ideal_gains of the nominal model; issue 18 §5) and the cascade PID.
+Theta0 = legsea_core.controller.ideal_gains of the nominal model) and the cascade PID.
 Each scenario runs them through the FMUs in the master (1 ms, 10 s):
 
 - ``nominal``: the plant is the controllers' nominal model;

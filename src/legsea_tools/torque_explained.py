@@ -1,4 +1,4 @@
-"""The torque, explained by the physics (issue 18 §2; docs/model.md, "The torque, explained").
+"""The torque, explained by the physics (docs/model.md, "The torque, explained").
 
     python -m legsea_tools.torque_explained            # the two tables
     python -m legsea_tools.torque_explained --check    # the in-process loop against the FMU run

@@ -1,4 +1,4 @@
-"""Verdict rules of docs/paper_claims.md: each verdict computed from measurements (issue 18 §1).
+"""Verdict rules of docs/paper_claims.md: each verdict computed from measurements.
 
 Plain functions of numbers and arrays, no runs: legsea_tools.claims measures, these judge. Each
 returns a :class:`Verdict`, the verdict word(s) and the rule that gave it, with its thresholds, so

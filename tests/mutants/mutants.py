@@ -77,7 +77,7 @@ MUTANTS = [
     # ------------------------------------------------------------------ plant (Eqs. 7, 9, 10, 22-25, 28, RK4)
     _m("plant.rhs.tau_D_sign", PLANT, "sphi + u[1] + tau) / c.J", "sphi - u[1] + tau) / c.J", "core"),
     _m("plant.rhs.damping_index", PLANT, "(-c.D * w - c.m", "(-c.D * phi - c.m", "core"),
-    _m("plant.rhs.F_R_sign", PLANT, "u[0] - fr_over_mc - c.zeta", "u[0] + fr_over_mc - c.zeta", "core"),
+    _m("plant.rhs.F_R_sign", PLANT, "u_eq - fr_over_mc - c.zeta", "u_eq + fr_over_mc - c.zeta", "core"),
     _m("plant.rhs.zeta_index", PLANT, "c.zeta * dld - c.omega2 * dl", "c.zeta * dl - c.omega2 * dl", "core"),
     _m("plant.rhs.tau_sign", PLANT, "tau = -c.k * dl * arm", "tau = c.k * dl * arm", "core"),
     _m("plant.rhs.mass_ratio", PLANT, "fr_over_mc = (c.m / c.m_C)", "fr_over_mc = (c.m_C / c.m)", "core"),
