@@ -22,7 +22,7 @@ from .compare_read import read_result
 from .compare_report import check_report_dir, failing_span, format_table, write_report
 from .compare_tube import (CompareError, Comparison, SignalResult, Tolerance, compare_frames, compare_signal,
                            compare_strings, envelope, tube_size)
-# the parts' private names too, importable from here as before the split (code that imported them)
+# the parts' private names too, importable from here too (code that imported them from here)
 from .compare_read import _LIBCOSIM_STAMP, _checked, _rename, _typed_columns  # noqa: F401
 from .compare_report import _esc, _plot_signal, _sidecar_units, _write_report_files  # noqa: F401
 from .compare_tube import _interp, _interp_at, _interp_index, _RangeExtremum, _tolerance_for  # noqa: F401

@@ -21,7 +21,7 @@ millions of values; the first chunk checks a set of boundary values (``_PROBE``)
 that formats any of them otherwise is not used.
 
 A value that is not exactly a ``float`` goes to :func:`repr_lines`, which writes a float
-subclass (numpy.float64) with repr, as before, and anything else (an int, a bool, None, text;
+subclass (numpy.float64) with repr, and anything else (an int, a bool, None, text;
 an Enum member as its value) as the master's ``cell`` does, where ``float.__repr__`` used to
 raise in the middle of a run. (One value is written otherwise by the two paths: an
 ``orjson.Fragment``, which orjson copies as it is.)

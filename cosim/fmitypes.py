@@ -119,7 +119,7 @@ def recorded_variables(md, name: str, patterns=None) -> tuple:
     other variables (locals, states, parameters, derivatives) that a pattern of ``patterns``
     names, in the model's order. A pattern is an exact ``name.variable`` or a glob; a pattern
     that matches one of the instance's outputs stays with its outputs (``plant.*`` records the
-    plant's outputs, as before), one that matches none of them is matched against its other
+    plant's outputs), one that matches none of them is matched against its other
     variables (``plant.D``, ``plant.der(*)``). An FMU without outputs records its continuous
     states (``note`` says so)."""
     import fnmatch

@@ -49,7 +49,7 @@ from .ssp_parse import _file_units, _parse_system
 from .ssp_spec import ComponentSpec, ConnectionSpec, ConnectorSignal, SystemSpec, Value
 from .ssp_xml import (ANNOTATION_TYPE, CSV_TYPE, FMU_TYPE, IMPLEMENTATIONS, LEGACY_ANNOTATION_TYPES, NS,
                       OSP_ANNOTATION_TYPE, OSP_NS, SSP_TYPES, _float_attr, _Loader, _type_fits)  # noqa: F401
-# the parts' private names too, importable from here as before the split (code that imported them)
+# the parts' private names too, importable from here too (code that imported them from here)
 from .ssp_flatten import (_apply, _behind_connector, _collect_edges, _endpoint, _name, _settable,  # noqa: F401
                           _system_connector, _typed, _unit_step)
 from .ssp_parse import (_check_connectors, _Conn, _connections, _connectors, _Node, _parse_bindings,  # noqa: F401

@@ -126,7 +126,7 @@ def test_fast_equals_repr_on_a_real_walking_run():
 def test_values_that_are_not_floats_do_not_crash_and_keep_their_old_text():
     f64 = np.float64(0.1)
     rows = [(0.0, f64, 1.5e-7), (1.0, 2.0, 3.0)]
-    out = csvtext.lines(rows)                      # a float subclass: repr, as before
+    out = csvtext.lines(rows)                      # a float subclass: repr
     assert out == b"0.0,0.1,1.5e-07\n1.0,2.0,3.0\n" == reference(rows)
     # where float.__repr__ raised mid-run: the master's cell
     odd = [(0.0, 3, True), (1.0, None, "a,b"), (2.0, 2 ** 70, -0.0), (3.0, float("nan"), 1e-5)]

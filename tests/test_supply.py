@@ -1,5 +1,5 @@
 """The motor's supply limit (legsea_core.supply): hand-computed voltages, the clipping and its sign,
-off = the plant as before, the C plant against the Python one."""
+off = the plant without a limit, the C plant against the Python one."""
 import ctypes
 import math
 import zipfile

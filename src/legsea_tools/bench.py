@@ -286,7 +286,7 @@ def _startup(repeats: int) -> None:
     with tempfile.TemporaryDirectory(prefix="cosim_bench_start_") as d:
         args = ["run", "--stop", "0.001", "--quiet", "--no-plots", "--out", os.path.join(d, "s.csv")]
         cmds = {"cosim run --stop 0.001": _cosim_cmd() + args,
-                "same, pandas imported first (as before)": [sys.executable, "-c",
+                "same, pandas imported first": [sys.executable, "-c",
                     "import pandas, sys, cosim.cli; sys.exit(cosim.cli.main(sys.argv[1:]))"] + args,
                 "python -c 'import fmpy.fmi2' (floor)": [sys.executable, "-c", "import fmpy.fmi2"]}
         t: Dict[str, List[float]] = {k: [] for k in cmds}
@@ -298,7 +298,7 @@ def _startup(repeats: int) -> None:
     print(f"start-up ({repeats} interleaved repeats; {_load()}):")
     for k, v in t.items():
         print(f"  {k:<42} {_spread(v)} s")
-    r = [a / b for a, b in zip(t["cosim run --stop 0.001"], t["same, pandas imported first (as before)"])]
+    r = [a / b for a, b in zip(t["cosim run --stop 0.001"], t["same, pandas imported first"])]
     print(f"  now / with pandas on the run path: {verdict(r, 0.5, True)}  (the before/after against the old "
           "checkout is in docs/performance.md)")
 

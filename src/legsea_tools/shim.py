@@ -18,7 +18,7 @@ for FMI 2.0, ``x86_64-linux`` for FMI 3.0 (read from its modelDescription.xml):
   can rebuild it.
 
 Nothing else changes (modelDescription.xml, resources/, Windows binaries), so the FMU
-runs exactly as before in a Python host, where the shim loads nothing.
+runs as pythonfmu's own binary does in a Python host, where the shim loads nothing.
 """
 from __future__ import annotations
 

@@ -131,7 +131,7 @@ def boundary(results: List[Tuple[float, bool]]) -> Optional[float]:
 
 def main(stop: float = 10.0, fmu: bool = False, bound: float = 0.1, workers: Optional[int] = None,
          scheduler: Optional[str] = None, out: str = "results/stability", cluster=None) -> int:
-    """The grid on the sweep engine (Dask; resumed from ``out``), then the table as before."""
+    """The grid on the sweep engine (Dask; resumed from ``out``), then the table."""
     from pathlib import Path
     import numpy as np
     from .sweep import FunctionRunner, run_sweep
