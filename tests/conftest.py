@@ -112,6 +112,23 @@ def scenario_ssd(built_fmus, tmp_path_factory):
     return make
 
 
+def native_plant(built_fmus, folder):
+    """The C plant's binary from the built LegSeaPlantNative.fmu (unpacked into ``folder``), with
+    the argument types of its test hooks: legsea_plant_rhs, legsea_plant_outputs,
+    legsea_plant_kernel and legsea_plant_voltage."""
+    import ctypes
+    import zipfile
+    with zipfile.ZipFile(built_fmus / "LegSeaPlantNative.fmu") as zf:
+        zf.extractall(folder)
+    lib = ctypes.CDLL(str(folder / "binaries" / "linux64" / "LegSeaPlantNative.so"))
+    dp = ctypes.POINTER(ctypes.c_double)
+    lib.legsea_plant_rhs.argtypes = [dp, dp, dp, dp]
+    lib.legsea_plant_outputs.argtypes = [dp, dp, dp]
+    lib.legsea_plant_kernel.argtypes = [dp, ctypes.c_double, dp]
+    lib.legsea_plant_voltage.argtypes = [dp, dp, ctypes.c_double, dp]
+    return lib
+
+
 def native_mrac(built_fmus, folder):
     """The C controller's test hook through the built MracBacksteppingControllerNative binary
     (unpacked into ``folder``): ``evaluate(p, modes, s, u, h)`` gives legsea_mrac_evaluate's 20

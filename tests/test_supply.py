@@ -2,7 +2,6 @@
 off = the plant without a limit, the C plant against the Python one."""
 import ctypes
 import math
-import zipfile
 
 import pytest
 
@@ -11,6 +10,8 @@ from legsea_core.closed_loop import simulate
 from legsea_core.errors import ParameterError
 from legsea_core.params import PlantParams
 from legsea_core.supply import MotorSupply, applied_voltage, motor_voltage, supplied_input
+
+from conftest import native_plant
 
 C = PlantParams().derived()
 PHI, W = 0.2, 0.5
@@ -85,14 +86,7 @@ NAMES = ["m", "D", "k", "d1", "d2", "d3", "d4", "d5", "zeta", "g", "m_C", "d6", 
 
 @pytest.fixture(scope="module")
 def native(built_fmus, tmp_path_factory):
-    folder = tmp_path_factory.mktemp("native_supply")
-    with zipfile.ZipFile(built_fmus / "LegSeaPlantNative.fmu") as zf:
-        zf.extractall(folder)
-    lib = ctypes.CDLL(str(folder / "binaries" / "linux64" / "LegSeaPlantNative.so"))
-    dp = ctypes.POINTER(ctypes.c_double)
-    lib.legsea_plant_rhs.argtypes = [dp, dp, dp, dp]
-    lib.legsea_plant_voltage.argtypes = [dp, dp, ctypes.c_double, dp]
-    return lib
+    return native_plant(built_fmus, tmp_path_factory.mktemp("native_supply"))
 
 
 def _vars(vmax):

@@ -2,7 +2,6 @@
 import ctypes
 import math
 import random
-import zipfile
 
 import numpy as np
 import pytest
@@ -14,20 +13,14 @@ from legsea_core import plant as pl
 from legsea_core.params import PlantParams
 from legsea_core.pid import PidParams
 
+from conftest import native_plant
+
 pytestmark = pytest.mark.fmu
 
 
 @pytest.fixture(scope="module")
 def native_lib(built_fmus, tmp_path_factory):
-    folder = tmp_path_factory.mktemp("native")
-    with zipfile.ZipFile(built_fmus / "LegSeaPlantNative.fmu") as zf:
-        zf.extractall(folder)
-    lib = ctypes.CDLL(str(folder / "binaries" / "linux64" / "LegSeaPlantNative.so"))
-    dp = ctypes.POINTER(ctypes.c_double)
-    lib.legsea_plant_rhs.argtypes = [dp, dp, dp, dp]
-    lib.legsea_plant_outputs.argtypes = [dp, dp, dp]
-    lib.legsea_plant_kernel.argtypes = [dp, ctypes.c_double, dp]
-    return lib
+    return native_plant(built_fmus, tmp_path_factory.mktemp("native"))
 
 
 PARAMS = ["m", "D", "k", "d1", "d2", "d3", "d4", "d5", "zeta", "g", "m_C", "d6", "d7", "alpha", "sigma",
