@@ -5,7 +5,9 @@ loops (cosim.graph).
 Everything found is collected and raised as one :class:`ConfigError`."""
 from __future__ import annotations
 
+import dataclasses
 import math
+import os
 from dataclasses import dataclass, field
 from typing import Dict, List, Mapping, Optional, Sequence, Tuple
 
@@ -195,18 +197,34 @@ def _check_unconnected(spec, models, values, driven, allow, problems, warnings) 
 
 
 def check_system(spec: SystemSpec, overrides: Optional[Mapping[str, object]] = None,
-                 allow_unconnected: bool = False, algorithm=None) -> CheckedSystem:
+                 allow_unconnected: bool = False, algorithm=None, tick=None) -> CheckedSystem:
     """Check everything that can be checked before running; raise one ConfigError with all
     problems. ``algorithm`` (an :class:`cosim.algorithms.Algorithm`): its requirements of
-    the FMUs are checked too (one line per FMU and missing capability)."""
+    the FMUs are checked too (one line per FMU and missing capability). ``tick('check',
+    done, total)``: called after each component is read (:class:`cosim.util.StartupProgress`)."""
     problems: List[str] = []
     warnings: List[str] = list(getattr(spec, "warnings", None) or [])
     models: Dict[str, Model] = {}
     allow_unconnected = allow_unconnected or getattr(spec, "single_fmu", False)
-    for comp in spec.components:
-        m = read_model(comp, problems, warnings)
+    read: Dict[tuple, Model] = {}        # instances of one FMU file: read it once
+    n = len(spec.components)
+    for i, comp in enumerate(spec.components):
+        key = None
+        if getattr(comp, "kind", "fmu") != "table" and os.path.exists(comp.source):
+            st = os.stat(comp.source)
+            key = (os.path.realpath(comp.source), st.st_mtime_ns, st.st_size,
+                   getattr(comp, "implementation", None))
+        m = read.get(key) if key is not None else None
+        if m is not None:
+            m = dataclasses.replace(m, spec=comp)
+        else:
+            m = read_model(comp, problems, warnings)
+            if m is not None and key is not None:
+                read[key] = m
         if m is not None:
             models[comp.name] = m
+        if tick is not None:
+            tick("check", i + 1, n)
     driven = _check_connections(spec, models, problems)
     values = _check_values(spec, overrides, models, driven, problems)
     _check_unconnected(spec, models, values, driven, allow_unconnected, problems, warnings)

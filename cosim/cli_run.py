@@ -32,6 +32,28 @@ def _progress(quiet: bool):
     return show
 
 
+def _startup_progress(quiet: bool):
+    """Start-up progress on stderr, in the style of :func:`_progress`: the master reports only a
+    start-up that takes more than a second (thousands of instances); on a terminal a line updated
+    in place, otherwise the first report of each phase and one line per 25 %."""
+    if quiet:
+        return None
+    tty = sys.stderr.isatty()
+    last = {}
+    verbs = {"check": "checked", "instantiate": "instantiated", "initialize": "initialized"}
+
+    def show(what, done, total):
+        pct = int(100 * done / total) if total else 100
+        text = f"  start-up: {verbs.get(what, what)} {done} of {total} components ({pct} %)"
+        if tty:
+            sys.stderr.write(f"\r{text}" + ("\n" if done >= total else ""))
+        elif pct // 25 != last.get(what, -1):
+            last[what] = pct // 25
+            sys.stderr.write(text + "\n")
+        sys.stderr.flush()
+    return show
+
+
 def _hard_abort():
     sys.stderr.write("\ncosim: aborted by a second interrupt; nothing written, earlier results untouched\n")
     sys.stderr.flush()
@@ -70,7 +92,7 @@ def _cmd_run(a, plugins) -> int:
                           output_interval=a.output_interval, overrides=overrides,
                           allow_unconnected=a.allow_unconnected,
                           order=[n.strip() for n in a.order.split(",")] if a.order else None,
-                          progress=_progress(a.quiet), recorder=rec, max_values=max_values,
+                          progress=_progress(a.quiet), startup=_startup_progress(a.quiet), recorder=rec, max_values=max_values,
                           handle_signals=signals, record=record, realtime=a.realtime, overrun=a.overrun,
                           overrun_tolerance=a.overrun_tolerance)
         signals.critical = True

@@ -20,7 +20,7 @@ from .fmitypes import is_array, kind, recorded_variables
 from .instance import Instance, Terminated
 from .recording import Columns
 from .signals import Interrupted
-from .util import pid_alive
+from .util import no_startup_progress, pid_alive
 
 
 FOLDER_PREFIX = "cosim_fmu_"
@@ -47,6 +47,11 @@ def clean_stale_folders(tmp: Optional[str] = None) -> List[str]:
     return gone
 
 
+def _same(a, b) -> bool:
+    """The values are the same (NaN equal to NaN: a NaN output is no change)."""
+    return len(a) == len(b) and all(x == y or (x != x and y != y) for x, y in zip(a, b))
+
+
 class CoSimulation:
     """See the module's docstring. ``algorithm``: a name or an :class:`Algorithm`."""
     output_times = None       # record only at these times (grid points), else every output_interval
@@ -59,8 +64,11 @@ class CoSimulation:
                  output_interval: Optional[float] = None, isolate: bool = False,
                  step_timeout: Optional[float] = None, stop_flag: Sequence = (),
                  record: Optional[Sequence[str]] = None, me_rtol: Optional[float] = None,
-                 output_times: Optional[Sequence[float]] = None, tolerance: Optional[float] = None):
+                 output_times: Optional[Sequence[float]] = None, tolerance: Optional[float] = None,
+                 startup: Optional[Callable[[str, int, int], None]] = None):
         self.trace = trace or (lambda what: None)
+        # startup(what, done, total): after each instance is instantiated / initialized
+        self.tick = startup or no_startup_progress
         self.cs = checked
         self.order = list(order)
         self.algorithm: Algorithm = make(algorithm) if isinstance(algorithm, str) else algorithm
@@ -183,7 +191,8 @@ class CoSimulation:
             inst.wire(ins, srcs)
         if me is not None:
             me.build(internal)
-        for inst in self.seq:
+        n = len(self.seq)
+        for k, inst in enumerate(self.seq):
             cb = LOG.callbacks(inst)
             self.keep_alive.append(cb)
             self.trace(f"instantiate {inst.name}")
@@ -192,21 +201,30 @@ class CoSimulation:
                 inst.time_calls()
             if self.tolerance is not None:
                 inst.tolerance = self.tolerance
+            self.tick("instantiate", k + 1, n)
         self.algorithm.setup(self)
 
     def initialize(self) -> None:
         """setupExperiment, enter initialization, set the values, propagate the inputs through
-        direct feedthrough (as many passes as instances), exit initialization."""
+        direct feedthrough (passes until no output changes, at most as many as instances),
+        exit initialization."""
         seq = self.seq
         self.trace("initialize")
-        for inst in seq:
+        n = len(seq)
+        for k, inst in enumerate(seq):
             inst.enter_initialization(self.start, self.stop)
             for var, value in self.cs.values[inst.name].items():
                 inst.set_value(inst.model.vars[var], value)
+            self.tick("initialize", min(k + 1, n - 1), n)     # n: when initialization has ended
         for _ in range(len(seq)):
+            changed = False
             for inst in seq:
+                before = list(inst.values)
                 inst.set_inputs(seq)
                 inst.read_outputs()
+                changed = changed or not _same(before, inst.values)
+            if not changed:       # every input already equals its source's output: a fixed point
+                break
         for inst in seq:
             inst.exit_initialization()
             inst.initialized = True
@@ -217,6 +235,7 @@ class CoSimulation:
                                    inst.last_error(), inst.prefix,
                                    message=f"component {inst.name!r} logged an error: {inst.last_error()}")
         self.algorithm.initialize(self.start)
+        self.tick("initialize", n, n)
 
     # -- stepping
     def row(self, t: float) -> Tuple[float, ...]:

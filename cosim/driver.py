@@ -18,7 +18,7 @@ from .realtime import RealTime
 from .recording import Columns, MemoryRecorder, Recorder
 from .signals import Interrupted, Signals
 from .ssp import ANNOTATION_TYPE, SystemSpec
-from .util import sha256_file
+from .util import StartupProgress, sha256_file
 
 
 @dataclass
@@ -234,7 +234,8 @@ def simulate(spec: SystemSpec, *, start: Optional[float] = None, stop: Optional[
              record: Optional[Sequence[str]] = None, realtime: Optional[float] = None,
              overrun: str = "warn", overrun_tolerance: Optional[float] = None,
              isolate: bool = False, step_timeout: Optional[float] = None,
-             output_times: Optional[Sequence[float]] = None, tolerance: Optional[float] = None) -> Result:
+             output_times: Optional[Sequence[float]] = None, tolerance: Optional[float] = None,
+             startup: Optional[Callable[[str, int, int], None]] = None) -> Result:
     """Check and run ``spec``.
 
     Misuse raises ConfigError (nothing is run). An FMU failing mid-run returns a Result with
@@ -266,13 +267,17 @@ def simulate(spec: SystemSpec, *, start: Optional[float] = None, stop: Optional[
     of every ``output_interval``. ``tolerance``: the relative tolerance of the Model Exchange
     integrator (default: the ME FMUs' DefaultExperiment, else 1e-6) and the one handed to every
     FMU's own solver (setupExperiment / enterInitializationMode; default: not defined).
+    ``startup(what, done, total)``: start-up progress (``what``: 'check', 'instantiate' or
+    'initialize'; ``done`` of ``total`` components), first called when the start-up has taken
+    a second, then about every 0.25 s and at the end of each phase it was called in.
     """
+    ticker = StartupProgress(startup)
     _check_numbers(tolerance, step_timeout)
     pacer = RealTime(realtime, overrun, overrun_tolerance) if realtime is not None else None
     start, stop, step, name, every, n_steps = _resolve_settings(
         spec, start, stop, step, algorithm, output_interval)
     alg = algorithm if isinstance(algorithm, Algorithm) else make(name, algorithm_options)
-    cs = check_system(spec, overrides, allow_unconnected, algorithm=alg)
+    cs = check_system(spec, overrides, allow_unconnected, algorithm=alg, tick=ticker.tick)
     order_names = stepping_order(cs, order or spec.order)
     recorder = recorder if recorder is not None else MemoryRecorder()
     settings = dict(system=os.path.abspath(spec.path), start=start, stop=stop, step=step,
@@ -292,7 +297,8 @@ def simulate(spec: SystemSpec, *, start: Optional[float] = None, stop: Optional[
     sim = CoSimulation(cs, order_names, alg, start, stop, step, profile=profile,
                        output_interval=None if variable_rows else step * every, isolate=isolate,
                        step_timeout=step_timeout, stop_flag=signals.flag if signals is not None else (),
-                       record=record, output_times=output_times, me_rtol=tolerance, tolerance=tolerance)
+                       record=record, output_times=output_times, me_rtol=tolerance, tolerance=tolerance,
+                       startup=ticker.tick)
     columns, pick = _record_filter(sim.columns, record)
     cs.warnings.extend(sim.notes)
     _check_budget(recorder, max_values, (len(set(output_times)) + 1) if output_times is not None

@@ -114,12 +114,37 @@ def stepping_order(cs, explicit: Optional[Sequence[str]] = None) -> List[str]:
         if con.start_element != con.end_element:
             deps[con.end_element].add(con.start_element)
     feed = {n: any(cs.models[n].feedthrough.values()) for n in names}
+    # each time: the first component (in the file's order) whose sources are all placed; in a
+    # loop, the first without direct feedthrough, else the first left. Kept linear in the
+    # components and connections (a heap of the ready ones), so that thousands of instances
+    # start without a quadratic pause.
+    import heapq
+    index = {n: i for i, n in enumerate(names)}
+    users: Dict[str, List[str]] = {n: [] for n in names}
+    for n, ds in deps.items():
+        for d in ds:
+            users[d].append(n)
+    waiting = {n: len(deps[n]) for n in names}
+    ready = [index[n] for n in names if not waiting[n]]
+    heapq.heapify(ready)
+    placed = [False] * len(names)
     order: List[str] = []
-    remaining = list(names)
-    while remaining:
-        ready = [n for n in remaining if deps[n] <= set(order)]
-        if not ready:
-            ready = [n for n in remaining if not feed[n]] or remaining[:1]
-        order.append(ready[0])
-        remaining.remove(ready[0])
+    first = 0                       # every component before it is placed
+    while len(order) < len(names):
+        while ready and placed[ready[0]]:
+            heapq.heappop(ready)
+        if ready:
+            i = heapq.heappop(ready)
+        else:
+            while placed[first]:
+                first += 1
+            left = (j for j in range(first, len(names)) if not placed[j])
+            i = next((j for j in left if not feed[names[j]]), first)
+        placed[i] = True
+        n = names[i]
+        order.append(n)
+        for u in users[n]:
+            waiting[u] -= 1
+            if waiting[u] == 0 and not placed[index[u]]:
+                heapq.heappush(ready, index[u])
     return order

@@ -4,7 +4,7 @@ from __future__ import annotations
 import hashlib
 import importlib
 import os
-from typing import Union
+from typing import Optional, Union
 
 from .errors import ConfigError
 
@@ -57,3 +57,44 @@ def require(module: str, what: str):
         if exc.name and exc.name.split(".")[0] != module.split(".")[0]:
             raise                            # the package is there but is broken inside
         raise ConfigError([extra_message(module, what)]) from None
+
+
+class StartupProgress:
+    """Start-up progress for a caller's ``report(what, done, total)``: ``tick(what, done,
+    total)`` is called for every component a start-up phase ('check', 'instantiate',
+    'initialize') handles; ``report`` is first called ``delay`` seconds after this object was
+    made (a start-up that is quicker says nothing), then about every ``every`` seconds, and
+    at the end of each phase it reported during. ``delay`` defaults to
+    ``$COSIM_STARTUP_PROGRESS_AFTER`` seconds, else 1; ``every`` to 0.25 s, or ``delay`` if
+    shorter (0: every tick is reported)."""
+
+    def __init__(self, report, delay: Optional[float] = None, every: Optional[float] = None):
+        import math
+        import time
+        if delay is None:
+            try:
+                delay = float(os.environ.get("COSIM_STARTUP_PROGRESS_AFTER", "1"))
+            except ValueError:
+                delay = 1.0
+            delay = delay if math.isfinite(delay) and delay >= 0 else 1.0
+        if every is None:
+            every = min(0.25, delay)
+        self.report, self.every, self._perf = report, every, time.perf_counter
+        self.t_next = self._perf() + delay
+        self.shown: set = set()
+
+    def tick(self, what: str, done: int, total: int) -> None:
+        if self.report is None:
+            return
+        now = self._perf()
+        if now >= self.t_next or (done >= total and what in self.shown):
+            if what in self.shown and done >= total:
+                self.shown.discard(what)       # its end: reported once
+            elif done < total:
+                self.shown.add(what)
+            self.report(what, done, total)
+            self.t_next = now + self.every
+
+
+def no_startup_progress(what: str, done: int, total: int) -> None:
+    """The ``tick`` of a start-up nobody watches."""
