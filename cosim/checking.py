@@ -18,6 +18,12 @@ from .fmumodel import (Capabilities, Model, _Model, _read_model, _read_table, re
 from .ssp import ConnectionSpec, SystemSpec
 
 
+# what a value of each integer type can hold (ctypes would wrap a larger one silently)
+INT_RANGES = {"Integer": (-2**31, 2**31 - 1), "Int8": (-2**7, 2**7 - 1), "UInt8": (0, 2**8 - 1),
+              "Int16": (-2**15, 2**15 - 1), "UInt16": (0, 2**16 - 1), "Int32": (-2**31, 2**31 - 1),
+              "UInt32": (0, 2**32 - 1), "Int64": (-2**63, 2**63 - 1), "UInt64": (0, 2**64 - 1)}
+
+
 def convert(var, value, where: str, problems: List[str]):
     """``value`` as the Python value of ``var``'s type, or None with a problem."""
     t = kind(var)
@@ -39,7 +45,13 @@ def convert(var, value, where: str, problems: List[str]):
         if t in ("Integer", "Enumeration"):
             if isinstance(value, float) and not value.is_integer():
                 raise ValueError
-            return int(value)
+            v = int(value)
+            lo, hi = INT_RANGES.get(getattr(var, "type", ""), (None, None))
+            if lo is not None and not lo <= v <= hi:
+                problems.append(f"{where}: {value!r} is outside the range of {var.name}, "
+                                f"of type {var.type} ({lo}..{hi})")
+                return None
+            return v
         if t == "Boolean":
             if isinstance(value, str):
                 if value.lower() not in ("true", "false", "1", "0"):
@@ -47,7 +59,7 @@ def convert(var, value, where: str, problems: List[str]):
                 return value.lower() in ("true", "1")
             return bool(value)
         return str(value)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         problems.append(f"{where}: {value!r} is not a valid {t} value")
         return None
 

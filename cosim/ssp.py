@@ -86,11 +86,17 @@ def load_system(path: str, max_bytes: Optional[int] = None) -> SystemSpec:
     return spec
 
 
+def _problems(problems: List[str], where: str) -> ConfigError:
+    """The error of a system file's problems: the file named once (most problems name it
+    themselves, with the line: 'walking.ssd:64: ...')."""
+    return ConfigError(problems, "" if all(p.startswith(where) for p in problems) else where)
+
+
 def _load_system(path: str, ld: _Loader) -> SystemSpec:
     root, loc = ld.open_ssd(path, path)
     top = _parse_system(ld, root.find("ssd:System", NS), loc, _file_units(ld, root, loc))
     if ld.problems:
-        raise ConfigError(ld.problems, loc.where)
+        raise _problems(ld.problems, loc.where)
     leaves: List[_Leaf] = []
     _flatten(ld, top, "", leaves)
     connections = _resolve_connections(ld)
@@ -124,7 +130,7 @@ def _load_system(path: str, ld: _Loader) -> SystemSpec:
     if spec.step_size is None:
         spec.step_size = osp_step
     if problems:
-        raise ConfigError(problems, where)
+        raise _problems(problems, where)
     seen = set()
     spec.warnings = [w for w in ld.warnings if not (w in seen or seen.add(w))]
     return spec

@@ -15,7 +15,7 @@ from typing import Dict, List, Optional, Tuple
 from . import ssp_units as units
 from .ssp_spec import ComponentSpec, ConnectionSpec, ConnectorSignal, Value
 from .ssp_parse import _Node, _PV
-from .ssp_xml import _Loader, _type_fits
+from .ssp_xml import _Loader, _type_class, _type_fits
 
 
 @dataclass
@@ -34,6 +34,15 @@ def _typed(ld: _Loader, pv: _PV, leaf: _Leaf, var_name: str) -> Optional[Value]:
     target unit"), Enumeration literals to their integer."""
     v = pv.value
     var = (leaf.node.vars or {}).get(var_name)
+    if var is not None and pv.type == "Real" and _type_class(var.type) == "Integer" and pv.transform is None:
+        # a whole Real for an Integer variable is that Integer (system files written when the
+        # variable was Real, e.g. the NetworkBridge's port); anything else is refused
+        if isinstance(v, float) and v.is_integer():
+            return int(v)
+        ld.problems.append(f"{pv.where}: parameter {pv.name!r} = {v!r} is a Real value but "
+                           f"{leaf.spec.name}.{var_name} is {var.type}: give a whole number "
+                           f"(<ssv:Integer value=\"...\"/>)")
+        return None
     if var is not None and not _type_fits(pv.type, var.type):
         ld.problems.append(f"{pv.where}: parameter {pv.name!r} is a {pv.type} value but "
                            f"{leaf.spec.name}.{var_name} is {var.type}")

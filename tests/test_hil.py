@@ -69,8 +69,8 @@ def rig(built_fmus, tmp_path):
 def _hil_ssd(tmp_path, built_fmus, port):
     text = (ROOT / "scenarios" / "walking_hil.ssd").read_text()
     text = text.replace('source="../fmus/', f'source="{built_fmus}/')
-    assert 'name="port"><ssv:Real value="50510.0"' in text          # the rig's default address
-    text = text.replace('name="port"><ssv:Real value="50510.0"', f'name="port"><ssv:Real value="{float(port)!r}"')
+    assert 'name="port"><ssv:Integer value="50510"' in text          # the rig's default address
+    text = text.replace('name="port"><ssv:Integer value="50510"', f'name="port"><ssv:Integer value="{int(port)}"')
     p = tmp_path / "hil.ssd"
     p.write_text(text)
     return p

@@ -29,7 +29,7 @@ COUNTERS = (Signal("lost_packets", "1", "steps whose reply did not arrive within
 @dataclass(frozen=True)
 class BridgeParams(_Validated):
     host: str = field(default="127.0.0.1", metadata=_meta("", "IPv4 address of the remote endpoint (rig)"))
-    port: float = field(default=50510.0, metadata=_meta("1", "UDP port of the remote endpoint", variability="fixed"))
+    port: int = field(default=50510, metadata=_meta("", "UDP port of the remote endpoint", variability="fixed"))
     timeout: float = field(default=0.0008, metadata=_meta("s", "how long a step waits for its reply"))
     connect_timeout: float = field(default=2.0, metadata=_meta("s", "how long initialization waits for "
                                                                 "the rig's welcome", variability="fixed"))
@@ -45,8 +45,11 @@ class BridgeParams(_Validated):
         if not self.host.strip():
             problems.append("`host` must be an IPv4 address, got ''")
         port = self.port
-        if not (isinstance(port, (int, float)) and port == int(port) and 1 <= port <= 65535):
+        if isinstance(port, bool) or not isinstance(port, (int, float)) or port != port \
+                or port in (float("inf"), float("-inf")) or port != int(port) or not 1 <= port <= 65535:
             problems.append(f"`port` must be a whole number in 1..65535, got {port!r}")
+        else:
+            object.__setattr__(self, "port", int(port))    # an Integer; a whole float from Python is taken
         for name in ("timeout", "connect_timeout"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and v > 0 and v == v):

@@ -13,7 +13,8 @@ The five declarations themselves are in :mod:`legsea_core.components`.
 
 The flattening rule (:func:`flatten`) maps dataclass fields to scalar FMU variables:
 
-- a float field ``k`` -> ``k``; a str field -> a String parameter of that name;
+- a float field ``k`` -> ``k``; an int field -> an Integer parameter (FMI 2 Integer, FMI 3
+  Int32; ``port``); a str field -> a String parameter of that name;
 - a 2x2 matrix ``Am`` -> ``Am11 Am12 Am21 Am22`` ("element (i,j)"); a symmetric one
   (metadata ``symmetric``) only the upper triangle ``P11 P12 P22``;
 - a vector ``Bm`` -> ``Bm_1 Bm_2`` ("element i"); metadata ``sep`` changes the
@@ -54,7 +55,7 @@ class Variable:
     e.g. ``("gamma_x", 0, 1)`` or ``("nominal", "alpha")``.
     """
     name: str
-    kind: str            # "Real" or "String"
+    kind: str            # "Real", "Integer" or "String"
     unit: str
     description: str
     start: Any
@@ -97,6 +98,9 @@ def flatten(cls, prefix: str = "", description_prefix: str = "") -> List[Variabl
         if isinstance(default, str):
             out.append(Variable(prefix + f.name, "String", "", desc, default, meta.get("variability", "fixed"),
                                 (f.name,)))
+            continue
+        if isinstance(default, int) and not isinstance(default, bool):
+            out.append(Variable(prefix + f.name, "Integer", "", desc, int(default), var, (f.name,)))
             continue
         shape = _shape(f, default)
         unit = meta.get("unit", "")
@@ -191,6 +195,8 @@ def values_of(params, variables: Sequence[Variable]) -> Dict[Path, Any]:
             obj = math.nan
         elif v.kind == "Real":
             obj = float(obj)
+        elif v.kind == "Integer":
+            obj = int(obj)
         out[v.path] = obj
     return out
 

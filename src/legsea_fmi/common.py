@@ -74,6 +74,7 @@ class VariableTypes(NamedTuple):
     initial: Any
     units_in_type: bool      # the real type takes ``unit=`` (pythonfmu3); else to_xml writes them
     input_start: bool        # inputs declare ``start=0.0`` (FMI 3 requires a start on inputs)
+    integer: Any = None      # Integer (FMI 2) or Int32 (FMI 3): the declarations' int parameters
 
 
 def add_unit_definitions(root, units) -> None:
@@ -126,6 +127,10 @@ class ComponentInstance:
                 var = t.string(v.name, causality=t.causality.parameter, variability=t.variability[v.variability],
                                description=v.description, getter=get,
                                setter=lambda x, _p=path: self._set_parameter(_p, str(x)))
+            elif v.kind == "Integer":     # no unit: FMI 2 Integer and FMI 3 Int32 have none
+                var = t.integer(v.name, causality=t.causality.parameter, variability=t.variability[v.variability],
+                                description=v.description, getter=get,
+                                setter=lambda x, _p=path: self._set_parameter(_p, int(x)))
             else:
                 var = t.real(v.name, causality=t.causality.parameter, variability=t.variability[v.variability],
                              description=v.description, getter=get,

@@ -26,7 +26,7 @@ from __future__ import annotations
 from typing import Dict, List, Optional, Sequence
 from xml.etree.ElementTree import Element, SubElement
 
-from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Real, String
+from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real, String
 from pythonfmu.enums import Fmi2Status
 
 from legsea_core.component import Component
@@ -73,7 +73,7 @@ class ComponentSlave(ComponentInstance, Fmi2Slave):
         _pin_module_globals(cls)
 
     _types = VariableTypes(Real, String, Fmi2Causality, Fmi2Variability, Fmi2Initial,
-                           units_in_type=False, input_start=False)
+                           units_in_type=False, input_start=False, integer=Integer)
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)

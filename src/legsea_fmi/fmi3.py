@@ -34,7 +34,7 @@ from __future__ import annotations
 from typing import Dict, Optional, Sequence
 from xml.etree.ElementTree import Element, SubElement
 
-from pythonfmu3 import Fmi3Causality, Fmi3Initial, Fmi3Slave, Fmi3Variability, Float64, String
+from pythonfmu3 import Fmi3Causality, Fmi3Initial, Fmi3Slave, Fmi3Variability, Float64, Int32, String
 from pythonfmu3.enums import Fmi3Status
 
 from legsea_core.component import Component
@@ -53,7 +53,7 @@ class ComponentSlave3(ComponentInstance, Fmi3Slave):
         check_declaration(cls)
 
     _types = VariableTypes(Float64, String, Fmi3Causality, Fmi3Variability, Fmi3Initial,
-                           units_in_type=True, input_start=True)
+                           units_in_type=True, input_start=True, integer=Int32)
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)

@@ -97,7 +97,8 @@ def declared_variables(component=None, strings: bool = False) -> List[Dict[str, 
     out = []
     for v in component.variables():
         if v.kind not in (("Real", "String") if strings else ("Real",)):
-            raise NativeBuildError(f"variable {v.name!r} is {v.kind}; this C FMU handles Real only")
+            raise NativeBuildError(f"variable {v.name!r} is {v.kind}; this C FMU handles "
+                                   f"{'Real and String' if strings else 'Real'} parameters only")
         out.append({"name": v.name, "kind": v.kind, "causality": "parameter", "variability": v.variability,
                     "start": v.start})
     out += [{"name": s.name, "kind": "Real", "causality": "input", "variability": "continuous", "start": 0.0}

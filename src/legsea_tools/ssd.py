@@ -61,11 +61,21 @@ OMS_NS = "https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/sche
 OMS_MASTER = "oms-ma"
 OMS_TOLERANCE = 1e-4      # OMSimulator's default; a fixed-step master does not use it
 # walking_hil.ssd: the bridge's parameters, pointed at `cosim rig`'s default address (docs/hil.md)
-BRIDGE_PARAMETERS = {"host": "127.0.0.1", "port": 50510.0, "timeout": 0.0008, "policy": "hold"}
+BRIDGE_PARAMETERS = {"host": "127.0.0.1", "port": 50510, "timeout": 0.0008, "policy": "hold"}
 # walking_delayed.ssd: the SampleDelay between the plant and what reads it, stepped right after the
 # plant, so that after doStep k it holds the plant's outputs at t_k -- the NetworkBridge's behind
 # `cosim rig` (docs/hil.md, "The exact simulated counterpart"); the order is written in the file
 DELAY_ORDER = ("reference", "disturbance", "plant", "delay", "controller")
+
+
+def _ssv_value(v) -> str:
+    """The ssv element of a bound value: String for str, Integer for int (the Integer
+    parameters of the declarations: the bridge's ``port``), else Real."""
+    if isinstance(v, str):
+        return f"<ssv:String value={quoteattr(v)}/>"
+    if isinstance(v, int) and not isinstance(v, bool):
+        return f'<ssv:Integer value="{v}"/>'
+    return f'<ssv:Real value="{float(v)!r}"/>'
 
 
 def _connectors(role, component, wires):
@@ -175,9 +185,7 @@ def walking_ssd(controller: str = "mrac", plant: str = "python", fmu_dir: str = 
                     "            <ssd:ParameterValues>",
                     f'              <ssv:ParameterSet version="1.0" name="{cname}">',
                     "                <ssv:Parameters>"]
-            out += [f'                  <ssv:Parameter name="{p}"><ssv:String value={quoteattr(v)}/></ssv:Parameter>'
-                    if isinstance(v, str) else
-                    f'                  <ssv:Parameter name="{p}"><ssv:Real value="{float(v)!r}"/></ssv:Parameter>'
+            out += [f'                  <ssv:Parameter name="{p}">{_ssv_value(v)}</ssv:Parameter>'
                     for p, v in values.items()]
             out += ["                </ssv:Parameters>", "              </ssv:ParameterSet>",
                     "            </ssd:ParameterValues>", "          </ssd:ParameterBinding>",
