@@ -501,3 +501,32 @@ def test_cli_sweep_refuses_a_folder_of_another_study_and_fixed_and_swept(probe_s
     assert main(["sweep", str(probe_ssd), "--workers", "100000", "--out", str(tmp_path / "w")]) == 2
     assert "--workers 100000: more than 4 worker processes per core" in capsys.readouterr().err
     assert not (tmp_path / "w").exists()
+
+
+@pytest.mark.parametrize("args, expected", [
+    (["--grid", "step=0,1e-3"], "run settings stop=1.0, step=0.0: `step` must be positive, got 0.0"),
+    (["--grid", "stop=-1,1"], "run settings stop=-1.0: `stop` must be greater than `start`"),
+    (["--grid", "algorithm=foo,jacobi"], "run settings stop=1.0, algorithm='foo': `algorithm` must be one of"),
+    (["--step", "0"], "`step` must be positive, got 0.0"),
+    (["--output-interval", "5"], "`output_interval` (5.0) is longer than the run"),
+    (["--transient", "-1"], "--transient must be a finite number of seconds >= 0, got -1.0"),
+    (["--transient", "nan"], "--transient must be a finite number of seconds >= 0, got nan"),
+    (["--max-runs", "-1"], "--max-runs must be >= 0 (0 = no limit), got -1"),
+    (["--out", "notes.txt"], "--out 'notes.txt' exists and is not a folder"),
+    (["--out", "/dev/null"], "--out '/dev/null' exists and is not a folder"),
+    (["--out", "notes.txt/sub"], "--out 'notes.txt/sub': cannot create the folder (Not a directory)"),
+], ids=["grid-step-0", "grid-stop-before-start", "grid-unknown-algorithm", "step-0", "interval-longer-than-run",
+        "transient-negative", "transient-nan", "max-runs-negative", "out-a-file", "out-dev-null", "out-under-a-file"])
+def test_cli_sweep_refuses_bad_values_and_outputs_before_running(probe_ssd, capsys, tmp_path, monkeypatch, args,
+                                                                 expected):
+    # before: the settings ran and every row failed (exit 1) or the sweep went on (exit 0); the
+    # output paths were an internal error (exit 3, FileExistsError)
+    from cosim.cli import main
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "notes.txt").write_text("my notes")
+    rc = main(["sweep", str(probe_ssd), "--grid", "p.a=1,2", "--stop", "1", *args])
+    err = capsys.readouterr().err
+    assert rc == 2, err
+    assert expected in err and "Traceback" not in err and len(err.strip().splitlines()) == 1, err
+    assert not (tmp_path / "results").exists()
+    assert (tmp_path / "notes.txt").read_text() == "my notes"

@@ -132,6 +132,28 @@ def build_cases(spec, points: Sequence[Mapping[str, Any]], fixed: Mapping[str, A
     return cases
 
 
+def check_settings(spec, cases: Sequence[Case]) -> None:
+    """Every distinct run setting of the cases, checked as ``cosim run`` checks them (a step
+    that is not positive, a stop before the start, an unknown algorithm, an output interval
+    longer than the run): a SweepError naming the values, before anything runs, instead of a
+    table of failed rows."""
+    from cosim.driver import _resolve_settings
+    from cosim.errors import ConfigError
+    seen = set()
+    for c in cases:
+        st = c.settings
+        key = tuple(_canon(st.get(k)) for k in SETTINGS)
+        if key in seen:
+            continue
+        seen.add(key)
+        try:
+            _resolve_settings(spec, st.get("start"), st.get("stop"), st.get("step"), st.get("algorithm"),
+                              st.get("output_interval"))
+        except ConfigError as exc:
+            given = ", ".join(f"{k}={st[k]!r}" for k in SETTINGS if st.get(k) is not None)
+            raise SweepError(f"run settings {given or '(the system file)'}: {'; '.join(exc.problems)}") from None
+
+
 def default_out(system_path: str, grid_names: Sequence[str] = (), sample_names: Sequence[str] = ()) -> Path:
     """``results/sweep/<system>[-<grid names>][-mc-<sampled names>]``: a folder per kind of
     study, so that a grid and a Monte Carlo of one system do not meet in one folder (where the

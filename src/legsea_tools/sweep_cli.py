@@ -64,6 +64,16 @@ def _handle(a) -> int:
     return handle(a)
 
 
+def _check_numbers(a) -> None:
+    """--transient finite and >= 0, --max-runs >= 0 (0 = no limit): before the system is read."""
+    import math
+    from .sweep_design import SweepError
+    if not (math.isfinite(a.transient) and a.transient >= 0):
+        raise SweepError(f"--transient must be a finite number of seconds >= 0, got {a.transient!r}")
+    if a.max_runs is not None and a.max_runs < 0:
+        raise SweepError(f"--max-runs must be >= 0 (0 = no limit), got {a.max_runs}")
+
+
 def _options_design(a, spec):
     """The grids, samples and fixed values of the command line, checked and sized before any
     draw is made: (grids, samples, fixed, points)."""
@@ -109,7 +119,7 @@ def handle(a) -> int:
     from . import ROOT
     for module in ("dask", "distributed", "pandas", "pyarrow"):
         require(module, "cosim sweep")
-    from .sweep_cases import build_cases, check_names, default_out
+    from .sweep_cases import build_cases, check_names, check_settings, default_out
     from .sweep_design import check_workers
     from .sweep_engine import FmuRunner, run_sweep
     from .sweep_metrics import parse_metric
@@ -117,6 +127,7 @@ def handle(a) -> int:
     log = lambda m: print(m, file=sys.stderr)   # noqa: E731
     if not a.scheduler:
         check_workers(a.workers)
+    _check_numbers(a)
     spec = cosim.load_system(a.system)
     fmus = os.path.abspath(ROOT / "fmus")
     if any(os.path.abspath(c.source).startswith(fmus + os.sep) for c in spec.components):
@@ -135,6 +146,7 @@ def handle(a) -> int:
     settings = dict(start=a.start, stop=a.stop, step=a.step, algorithm=a.algorithm,
                     output_interval=a.output_interval)
     cases = build_cases(spec, points, fixed, settings, metrics, a.transient, a.series)
+    check_settings(spec, cases)
     out = Path(a.out) if a.out else default_out(a.system, [n for n, _ in grids], [n for n, _ in samples])
     info = {"system": os.path.abspath(a.system),
             "options": {k: v for k, v in vars(a).items() if k not in ("handler", "command")},

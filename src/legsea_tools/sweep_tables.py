@@ -88,6 +88,9 @@ def claim_folder(out: Path, kind: str, design: Mapping[str, Any]) -> None:
     (exit 2) naming the first difference. A folder written before study.json existed is
     compared through its sweep.json (the design is in it too)."""
     mine = _normal({"kind": kind, "design": design})
+    if out.exists() and not out.is_dir():
+        raise SweepError(f"--out {str(out)!r} exists and is not a folder (the results are a folder: "
+                         "runs.parquet, summary.md, ...)")
     marker = out / STUDY_FILE
     theirs = None
     try:
@@ -105,7 +108,10 @@ def claim_folder(out: Path, kind: str, design: Mapping[str, Any]) -> None:
         diff = _first_difference(mine, _normal(theirs))
         raise SweepError(f"--out {str(out)!r} holds another study ({diff}); the same command "
                          "resumes it: choose another folder (--out) or remove that one")
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:      # a parent that is a file, no permission, a read-only disk
+        raise SweepError(f"--out {str(out)!r}: cannot create the folder ({exc.strerror or exc})") from None
     if not marker.is_file():
         tmp = out / f".{STUDY_FILE}.tmp"
         tmp.write_text(json.dumps(mine, indent=2, sort_keys=True) + "\n")
