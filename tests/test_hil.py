@@ -38,6 +38,8 @@ class Rig:
         self.p.wait(5)
 
     def stop(self):
+        if self.p.stdout.closed:            # stopped already (by the test): what it printed
+            return self.out
         if self.p.poll() is None:
             self.p.terminate()
             try:
@@ -45,7 +47,7 @@ class Rig:
             except subprocess.TimeoutExpired:
                 self.p.kill()
                 self.p.wait(5)
-        out = self.p.stdout.read()
+        out = self.out = self.p.stdout.read()
         self.p.stdout.close()
         self.p.stderr.close()
         return out
@@ -378,7 +380,7 @@ def test_max_lost_must_be_a_percentage(scenario_ssd, tmp_path):
     assert not (tmp_path / "x.csv").exists()
 
 
-@pytest.mark.parametrize("case", ["unknown-variable", "port-in-use"])
+@pytest.mark.parametrize("case", ["unknown-variable", "port-in-use", "value-refused"])
 def test_rig_error_paths_leave_no_temporary_folder(built_fmus, tmp_path, case):
     import os
     import socket
@@ -387,11 +389,32 @@ def test_rig_error_paths_leave_no_temporary_folder(built_fmus, tmp_path, case):
     busy = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     busy.bind(("127.0.0.1", 0))
     try:
-        args = ["--set", "nosuch=1"] if case == "unknown-variable" else ["--port", busy.getsockname()[1]]
+        args = {"unknown-variable": ["--set", "nosuch=1"], "port-in-use": ["--port", busy.getsockname()[1]],
+                # before: served, then an internal error (exit 3) at a bridge's first step
+                "value-refused": ["--set", "m=-1", "--port", "0"]}[case]
         p = subprocess.run(_cosim("rig", "--fmu", built_fmus / "LegSeaPlant.fmu", *args), capture_output=True,
                            text=True, env={**os.environ, "TMPDIR": str(tmp)}, timeout=60)
     finally:
         busy.close()
     assert p.returncode == 2, p.stderr
-    assert ("has no variable(s) nosuch" if case == "unknown-variable" else "cannot listen on udp") in p.stderr
+    assert {"unknown-variable": "has no variable(s) nosuch", "port-in-use": "cannot listen on udp",
+            "value-refused": "cosim rig: error: the rig's LegSeaPlant refuses its values: rig: `m` must be "
+                             "positive, got -1.0"}[case] in p.stderr
+    assert len(p.stderr.strip().splitlines()) == 1 and "Traceback" not in p.stderr
     assert os.listdir(tmp) == []
+
+
+def test_a_plant_that_fails_on_the_rig_ends_that_run_not_the_rig(built_fmus, rig, tmp_path):
+    """Before: the rig ended with an internal error (exit 3) at the plant's failing step. Now it
+    says why in one line and serves the next HELLO; the bridge's run fails with the lost count."""
+    r = rig("--no-pacing", "--set", "D=1e308")          # accepted at start-up, fails at the first step
+    ssd = _hil_ssd(tmp_path, built_fmus, r.port)
+    for name in ("a", "b"):                              # the second run: the rig still answers HELLO
+        p = subprocess.run(_cosim("run", ssd, "--stop", "0.02", "--quiet", "--out", tmp_path / f"{name}.csv"),
+                           capture_output=True, text=True, timeout=120)
+        assert p.returncode == 1, p.stderr
+        assert "19 of 20 replies of the rig lost" in p.stderr and "Traceback" not in p.stderr
+    assert r.p.poll() is None, "the rig ended"
+    out = r.stop()
+    failed = [ln for ln in out.splitlines() if "the plant failed at t=0.0" in ln]
+    assert len(failed) == 2 and "D = 1e+308" in failed[0], out

@@ -39,6 +39,18 @@ def link_module():
     return mod
 
 
+class _Log:
+    """The served instance's FMU log (cosim's router): its error messages."""
+    fmi3, name = False, "rig"
+
+    def __init__(self):
+        self.errors: List[str] = []
+
+    def logger(self, env, instance, status, category, message) -> None:
+        if status >= 3:
+            self.errors.append(" ".join((message or b"").decode("utf-8", "replace").split()))
+
+
 class Plant:
     """The served FMU (fmpy), reset on every HELLO."""
 
@@ -71,19 +83,39 @@ class Plant:
         bad += [n for n in outputs if self.vars.get(n) is None or self.vars[n].causality != "output"]
         if bad:
             raise ValueError(f"the rig's {self.md.modelName} has no such input/output: {', '.join(bad)}")
+        from cosim.fmilog import LOG
         self.close()
+        log = self._log = _Log()
+        self._callbacks = LOG.callbacks(log)       # kept alive with the instance
         f = FMU2Slave(guid=self.md.guid, unzipDirectory=self.dir,
                       modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName="rig")
-        f.instantiate()
-        f.setupExperiment(startTime=t0)
-        f.enterInitializationMode()
-        for k, v in self.values.items():
-            f.setReal([self.vars[k].valueReference], [float(v)])
-        f.exitInitializationMode()
-        self.fmu, self.t = f, t0
-        self.in_vr = [self.vars[n].valueReference for n in inputs]
-        self.out_vr = [self.vars[n].valueReference for n in outputs]
-        return self.outputs()
+        try:
+            f.instantiate(callbacks=self._callbacks, loggingOn=True)
+            self.fmu, self.t = f, t0
+            f.setupExperiment(startTime=t0)
+            f.enterInitializationMode()
+            for k, v in self.values.items():
+                f.setReal([self.vars[k].valueReference], [float(v)])
+            f.exitInitializationMode()
+            self.in_vr = [self.vars[n].valueReference for n in inputs]
+            self.out_vr = [self.vars[n].valueReference for n in outputs]
+            y = self.outputs()
+        except Exception as exc:  # noqa: BLE001 - fmpy raises plain exceptions for failed calls
+            self.close()
+            raise ValueError(f"the rig's {self.md.modelName} refuses its values: "
+                             f"{log.errors[-1] if log.errors else exc}") from None
+        if log.errors:            # logged an error, yet returned ok (pythonfmu's slaves)
+            self.close()
+            raise ValueError(f"the rig's {self.md.modelName} refuses its values: {log.errors[-1]}")
+        return y
+
+    def check(self) -> None:
+        """Instantiate and initialize the plant once with the values (before serving): a value it
+        refuses is the rig's start-up error, not a crash at the first step of a run."""
+        names = [v.name for v in self.md.modelVariables]
+        self.reset([n for n in names if self.vars[n].causality == "input"],
+                   [n for n in names if self.vars[n].causality == "output"], 0.0)
+        self.close()
 
     def outputs(self) -> List[float]:
         return list(self.fmu.getReal(self.out_vr))
@@ -93,6 +125,10 @@ class Plant:
         self.fmu.doStep(self.t, h)
         self.t += h
 
+    def last_error(self) -> str:
+        log = getattr(self, "_log", None)
+        return log.errors[-1] if log is not None and log.errors else ""
+
     def remove_files(self) -> None:
         import shutil
         shutil.rmtree(self.dir, ignore_errors=True)
@@ -101,10 +137,17 @@ class Plant:
         if self.fmu is not None:
             try:
                 self.fmu.terminate()
+            except Exception:  # noqa: BLE001 - best effort
+                pass
+            try:
                 self.fmu.freeInstance()
             except Exception:  # noqa: BLE001 - best effort
                 pass
             self.fmu = None
+        log = getattr(self, "_log", None)
+        if log is not None:
+            from cosim.fmilog import LOG
+            LOG.release(log)
 
 
 def serve(fmu: str, host: str = "127.0.0.1", port: int = 50510, values: Optional[Dict[str, float]] = None,
@@ -112,6 +155,7 @@ def serve(fmu: str, host: str = "127.0.0.1", port: int = 50510, values: Optional
     L = link_module()
     plant = Plant(fmu, {**WALKING_PLANT, **(values or {})})
     try:
+        plant.check()
         sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
             sock.bind((host, port))
@@ -146,7 +190,7 @@ def serve(fmu: str, host: str = "127.0.0.1", port: int = 50510, values: Optional
                 try:
                     ins, outs = L.parse_hello(body)
                     y = plant.reset(ins, outs, t)
-                except (ValueError, L.ProtocolError) as exc:
+                except (ValueError, L.ProtocolError) as exc:     # (reset turns the FMU's failures into ValueError)
                     sock.sendto(L.pack(L.REFUSE, 0, text=str(exc)), addr)
                     continue
                 peer, w0, t0 = addr, None, t
@@ -154,11 +198,19 @@ def serve(fmu: str, host: str = "127.0.0.1", port: int = 50510, values: Optional
             elif kind == L.STEP and addr == peer and plant.fmu is not None:
                 if w0 is None:
                     w0 = time.perf_counter()
-                if not (drop_every and seq % drop_every == 0):
-                    sock.sendto(L.pack(L.SAMPLE, seq, plant.t, 0.0, plant.outputs()), addr)
-                else:
-                    dropped += 1
-                plant.step(body, h)
+                try:             # the reply first (its latency is the bridge's timeout), then the step
+                    if not (drop_every and seq % drop_every == 0):
+                        sock.sendto(L.pack(L.SAMPLE, seq, plant.t, 0.0, plant.outputs()), addr)
+                    else:
+                        dropped += 1
+                    plant.step(body, h)
+                except Exception as exc:  # noqa: BLE001 - the plant failed (fmpy's exception): end this run
+                    log(f"cosim rig: the plant failed at t={round(plant.t, 12)!r}: "
+                        f"{plant.last_error() or ' '.join(str(exc).split())}; no more replies to {addr[0]}:{addr[1]} "
+                        "until its next HELLO")
+                    plant.close()
+                    peer = None
+                    continue
                 served += 1
                 if pacing:
                     wait = w0 + (plant.t - t0) - time.perf_counter()
