@@ -158,7 +158,11 @@ def _main(argv: Optional[List[str]] = None) -> int:
 
     def _term(signum, frame):
         raise KeyboardInterrupt
-    old_term = signal.signal(signal.SIGTERM, _term)
+    # SIGTERM and the other signals that would end the process without a word (SIGHUP: the
+    # terminal closed), as Ctrl-C: every command's own interrupt path (a sweep writes the table
+    # of what is done; `cosim run` installs its own handlers for the run)
+    from .signals import _handled
+    old_handlers = {s: signal.signal(s, _term) for s in _handled() if s != signal.SIGINT}
     try:
         generic = getattr(a, "cosim_command", None)
         if generic is not None:
@@ -178,4 +182,5 @@ def _main(argv: Optional[List[str]] = None) -> int:
               "set COSIM_DEBUG=1 for the traceback)", file=sys.stderr)
         return 3
     finally:
-        signal.signal(signal.SIGTERM, old_term)
+        for s, h in old_handlers.items():
+            signal.signal(s, h)

@@ -418,3 +418,24 @@ def test_a_plant_that_fails_on_the_rig_ends_that_run_not_the_rig(built_fmus, rig
     out = r.stop()
     failed = [ln for ln in out.splitlines() if "the plant failed at t=0.0" in ln]
     assert len(failed) == 2 and "D = 1e+308" in failed[0], out
+
+
+def test_sighup_stops_the_rig_and_leaves_no_temporary_folder(built_fmus, tmp_path):
+    """Before: SIGHUP (the terminal closed) killed the rig (exit 129) and left its cosim_rig_* folder."""
+    import os
+    import signal
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    p = subprocess.Popen(_cosim("rig", "--fmu", built_fmus / "LegSeaPlant.fmu", "--port", "0"), stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True, env={**os.environ, "TMPDIR": str(tmp)})
+    try:
+        assert "serving LegSeaPlant" in p.stdout.readline()
+        p.send_signal(signal.SIGHUP)
+        out, err = p.communicate(timeout=30)
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+    assert p.returncode == 0, err
+    assert "cosim rig: stopped after 0 steps" in out
+    assert os.listdir(tmp) == []

@@ -530,3 +530,31 @@ def test_cli_sweep_refuses_bad_values_and_outputs_before_running(probe_ssd, caps
     assert expected in err and "Traceback" not in err and len(err.strip().splitlines()) == 1, err
     assert not (tmp_path / "results").exists()
     assert (tmp_path / "notes.txt").read_text() == "my notes"
+
+
+@pytest.mark.parametrize("sig", ["SIGHUP", "SIGUSR1"])
+def test_a_sweep_ended_by_sighup_writes_the_table_of_what_is_done(probe_ssd, tmp_path, sig):
+    # before: SIGHUP (the terminal closed) killed the sweep: done.jsonl without runs.parquet/csv
+    import signal
+    out = tmp_path / "out"
+    p = subprocess.Popen([sys.executable, "-m", "cosim", "sweep", str(probe_ssd), "--grid", "p.a=1:2:400",
+                          "--stop", "20", "--workers", "1", "--no-plots", "--out", str(out)],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         env=dict(os.environ, TMPDIR=str(tmp_path)))
+    try:
+        done = out / "done.jsonl"
+        t0 = time.time()
+        while time.time() - t0 < 120 and not (done.is_file() and len(done.read_text().splitlines()) >= 2):
+            assert p.poll() is None, p.stderr.read()
+            time.sleep(0.2)
+        p.send_signal(getattr(signal, sig))
+        _, err = p.communicate(timeout=120)
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+    assert p.returncode == 130, err
+    assert "cosim: interrupted" in err and "Traceback" not in err
+    table = pd.read_parquet(out / "runs.parquet")
+    assert 2 <= len(table) < 400 and len(table) == len(done.read_text().splitlines())
+    assert len(pd.read_csv(out / "runs.csv")) == len(table)

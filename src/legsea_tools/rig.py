@@ -167,7 +167,8 @@ def serve(fmu: str, host: str = "127.0.0.1", port: int = 50510, values: Optional
         raise
     sock.settimeout(0.25)
     stop = []
-    for s in (signal.SIGINT, signal.SIGTERM):
+    from cosim.signals import _handled     # SIGINT, SIGTERM, SIGHUP (the terminal closed), ...
+    for s in _handled():
         signal.signal(s, lambda *a: stop.append(1))
     log(f"cosim rig: serving {plant.md.modelName} on udp {host}:{sock.getsockname()[1]}"
         + (f" (dropping every {drop_every}th reply: test option)" if drop_every else ""))
