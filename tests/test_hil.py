@@ -439,3 +439,33 @@ def test_sighup_stops_the_rig_and_leaves_no_temporary_folder(built_fmus, tmp_pat
     assert p.returncode == 0, err
     assert "cosim rig: stopped after 0 steps" in out
     assert os.listdir(tmp) == []
+
+
+def test_a_second_bridge_is_refused_while_the_rig_serves_one(built_fmus, rig, tmp_path):
+    """Before: the second HELLO took the plant from the first run, which went on with held samples
+    (62 % of its replies lost) and a count as its only sign."""
+    import signal
+    r = rig("--no-pacing")
+    ssd = _hil_ssd(tmp_path, built_fmus, r.port)
+    first = subprocess.Popen(_cosim("run", ssd, "--stop", "60", "--set", "plant.timeout=0.3", "--no-plots",
+                                    "--out", tmp_path / "first.csv"),
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        line = first.stderr.readline()
+        while line and not line.startswith("  t = "):
+            line = first.stderr.readline()
+        assert line.startswith("  t = "), "no progress line"
+        second = subprocess.run(_cosim("run", ssd, "--stop", "0.1", "--quiet", "--out", tmp_path / "second.csv"),
+                                capture_output=True, text=True, timeout=60)
+        assert second.returncode == 2, second.stderr
+        assert ("refused the bridge: the rig is serving another bridge (127.0.0.1:") in second.stderr
+        assert "start another rig (--port) for a second run" in second.stderr
+        first.send_signal(signal.SIGTERM)
+        _, err = first.communicate(timeout=60)
+    finally:
+        if first.poll() is None:
+            first.kill()
+            first.wait()
+    assert first.returncode == 130, err
+    df = pd.read_csv(tmp_path / "first.csv")
+    assert len(df) > 1 and df["plant.lost_packets"].iloc[-1] == 0

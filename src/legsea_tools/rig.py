@@ -39,6 +39,10 @@ def link_module():
     return mod
 
 
+# a bridge that sent nothing for this long [s] (killed without its BYE) no longer holds the rig
+BUSY = 2.0
+
+
 class _Log:
     """The served instance's FMU log (cosim's router): its error messages."""
     fmi3, name = False, "rig"
@@ -174,7 +178,7 @@ def serve(fmu: str, host: str = "127.0.0.1", port: int = 50510, values: Optional
         + (f" (dropping every {drop_every}th reply: test option)" if drop_every else ""))
     sys.stdout.flush()
     served = dropped = 0
-    peer, w0, t0 = None, None, 0.0
+    peer, w0, t0, seen = None, None, 0.0, 0.0
     try:
         while not stop:
             try:
@@ -188,15 +192,22 @@ def serve(fmu: str, host: str = "127.0.0.1", port: int = 50510, values: Optional
             except L.ProtocolError:
                 continue
             if kind == L.HELLO:
+                if peer is not None and addr != peer and time.monotonic() - seen < BUSY:
+                    # another bridge is being served: taking the plant from it would leave that
+                    # run with held samples and nothing but a count of lost replies
+                    sock.sendto(L.pack(L.REFUSE, 0, text=f"the rig is serving another bridge ({peer[0]}:{peer[1]}); "
+                                       "start another rig (--port) for a second run"), addr)
+                    continue
                 try:
                     ins, outs = L.parse_hello(body)
                     y = plant.reset(ins, outs, t)
                 except (ValueError, L.ProtocolError) as exc:     # (reset turns the FMU's failures into ValueError)
                     sock.sendto(L.pack(L.REFUSE, 0, text=str(exc)), addr)
                     continue
-                peer, w0, t0 = addr, None, t
+                peer, w0, t0, seen = addr, None, t, time.monotonic()
                 sock.sendto(L.pack(L.WELCOME, 0, t, 0.0, y), addr)
             elif kind == L.STEP and addr == peer and plant.fmu is not None:
+                seen = time.monotonic()
                 if w0 is None:
                     w0 = time.perf_counter()
                 try:             # the reply first (its latency is the bridge's timeout), then the step
