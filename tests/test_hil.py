@@ -410,10 +410,11 @@ def test_a_plant_that_fails_on_the_rig_ends_that_run_not_the_rig(built_fmus, rig
     r = rig("--no-pacing", "--set", "D=1e308")          # accepted at start-up, fails at the first step
     ssd = _hil_ssd(tmp_path, built_fmus, r.port)
     for name in ("a", "b"):                              # the second run: the rig still answers HELLO
-        p = subprocess.run(_cosim("run", ssd, "--stop", "0.02", "--quiet", "--out", tmp_path / f"{name}.csv"),
-                           capture_output=True, text=True, timeout=120)
+        p = subprocess.run(_cosim("run", ssd, "--stop", "0.005", "--set", "plant.timeout=0.3", "--quiet",
+                                  "--out", tmp_path / f"{name}.csv"), capture_output=True, text=True, timeout=120)
         assert p.returncode == 1, p.stderr
-        assert "19 of 20 replies of the rig lost" in p.stderr and "Traceback" not in p.stderr
+        # the first reply comes (sent before the failing step), the next four do not
+        assert "4 of 5 replies of the rig lost" in p.stderr and "Traceback" not in p.stderr
     assert r.p.poll() is None, "the rig ended"
     out = r.stop()
     failed = [ln for ln in out.splitlines() if "the plant failed at t=0.0" in ln]
