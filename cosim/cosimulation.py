@@ -20,7 +20,7 @@ from .fmitypes import is_array, kind, recorded_variables
 from .instance import Instance, Terminated
 from .recording import Columns
 from .signals import Interrupted
-from .util import no_startup_progress, pid_alive
+from .util import no_startup_progress, pid_alive, same_values
 
 
 FOLDER_PREFIX = "cosim_fmu_"
@@ -45,11 +45,6 @@ def clean_stale_folders(tmp: Optional[str] = None) -> List[str]:
             shutil.rmtree(p, ignore_errors=True)
             gone.append(p)
     return gone
-
-
-def _same(a, b) -> bool:
-    """The values are the same (NaN equal to NaN: a NaN output is no change)."""
-    return len(a) == len(b) and all(x == y or (x != x and y != y) for x, y in zip(a, b))
 
 
 class CoSimulation:
@@ -222,7 +217,7 @@ class CoSimulation:
                 before = list(inst.values)
                 inst.set_inputs(seq)
                 inst.read_outputs()
-                changed = changed or not _same(before, inst.values)
+                changed = changed or not same_values(before, inst.values)
             if not changed:       # every input already equals its source's output: a fixed point
                 break
         for inst in seq:

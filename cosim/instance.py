@@ -36,51 +36,6 @@ from .fmitypes import accessor, is_array, is_fmi3, kind_of_type, recorded_output
 # reads freed memory (docs/reliability.md, "pythonfmu at process exit"); the command line
 # then leaves with os._exit after writing and flushing everything.
 PYTHONFMU_LOADED = False
-# the pythonfmu libraries' finalizePythonInterpreter, by address: called at interpreter exit
-_FINALIZERS: dict = {}
-
-
-def _finalize_pythonfmu() -> None:
-    """At interpreter exit (atexit), before the C-level exit handlers: release each pythonfmu
-    library's static ``std::shared_ptr<PyState>`` through its own exported
-    ``finalizePythonInterpreter``. Otherwise the C++ static destructor frees that pointer's
-    control block first and the library's ``__attribute__((destructor))`` then assigns to the
-    destroyed pointer, decrementing a count inside the freed block: when glibc has put that block
-    in a bin, the decrement corrupts the bin's links and the process aborts ("corrupted
-    double-linked list"). Released here, both later steps act on an empty pointer. A library
-    whose instances were freed is left loaded (fmpy cannot unload it: its worker thread), so the
-    function is still there."""
-    for fn in list(_FINALIZERS.values()):
-        try:
-            fn()
-        except Exception:  # noqa: BLE001 - at exit, best effort
-            pass
-    _FINALIZERS.clear()
-
-
-def _remember_pythonfmu(fmu) -> None:
-    """Keep the ``finalizePythonInterpreter`` of the pythonfmu library an instantiated FMU loaded
-    (the FMU's own binary, or for a self-loading one, the pythonfmu library beside its shim:
-    ``<id>_pythonfmu.so``, loaded by the shim at instantiation)."""
-    import atexit
-    libs = [getattr(fmu, "dll", None)]
-    path = getattr(getattr(fmu, "dll", None), "_name", None)
-    if path:
-        base, ext = os.path.splitext(path)
-        beside = base + "_pythonfmu" + ext
-        try:
-            libs.append(ctypes.CDLL(beside, mode=os.RTLD_NOLOAD | os.RTLD_NOW))
-        except OSError:             # not a self-loading FMU (or not loaded): nothing beside
-            pass
-    for lib in libs:
-        fn = getattr(lib, "finalizePythonInterpreter", None) if lib is not None else None
-        if fn is not None:
-            fn.restype, fn.argtypes = None, []
-            if not _FINALIZERS:
-                atexit.register(_finalize_pythonfmu)
-            _FINALIZERS.setdefault(ctypes.cast(fn, ctypes.c_void_p).value, fn)
-
-
 class Instance(FmiCalls):
     """One FMU instance (FMI 2 or FMI 3); see the module's docstring for its API."""
 
@@ -215,7 +170,8 @@ class Instance(FmiCalls):
         printed.replay()
         self.c = self.fmu.component
         if pythonfmu:
-            _remember_pythonfmu(self.fmu)
+            from .pythonfmu_exit import remember
+            remember(self.fmu)
         self._bind(self.fmu._functions)
 
     def _instantiate3(self, env) -> None:

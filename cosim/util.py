@@ -98,3 +98,8 @@ class StartupProgress:
 
 def no_startup_progress(what: str, done: int, total: int) -> None:
     """The ``tick`` of a start-up nobody watches."""
+
+
+def same_values(a, b) -> bool:
+    """The values are the same (NaN equal to NaN: a NaN output is no change)."""
+    return len(a) == len(b) and all(x == y or (x != x and y != y) for x, y in zip(a, b))

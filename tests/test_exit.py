@@ -12,13 +12,13 @@ import pytest
 SCRIPT = r'''
 import sys
 from cosim import load_system, simulate
-import cosim.instance as inst
+import cosim.pythonfmu_exit as inst
 r = simulate(load_system(sys.argv[1]), stop=0.01, overrides={"plant.D": 1e308})
 assert r.status == "failed", r.status       # a failing run: the plant fails its first step
-print("libraries", len(inst._FINALIZERS), flush=True)
+print("libraries", len(inst.FINALIZERS), flush=True)
 if len(sys.argv) > 2:                        # watch the release at exit
-    for key, fn in list(inst._FINALIZERS.items()):
-        inst._FINALIZERS[key] = lambda fn=fn: (print("released", flush=True), fn())
+    for key, fn in list(inst.FINALIZERS.items()):
+        inst.FINALIZERS[key] = lambda fn=fn: (print("released", flush=True), fn())
 '''
 
 
