@@ -35,13 +35,10 @@ def _typed(ld: _Loader, pv: _PV, leaf: _Leaf, var_name: str) -> Optional[Value]:
     v = pv.value
     var = (leaf.node.vars or {}).get(var_name)
     if var is not None and pv.type == "Real" and _type_class(var.type) == "Integer" and pv.transform is None:
-        # a whole Real for an Integer variable is that Integer (system files written when the
-        # variable was Real, e.g. the NetworkBridge's port); anything else is refused
-        if isinstance(v, float) and v.is_integer():
+        if isinstance(v, float) and v.is_integer():    # a file written when it was Real (a port)
             return int(v)
-        ld.problems.append(f"{pv.where}: parameter {pv.name!r} = {v!r} is a Real value but "
-                           f"{leaf.spec.name}.{var_name} is {var.type}: give a whole number "
-                           f"(<ssv:Integer value=\"...\"/>)")
+        ld.problems.append(f"{pv.where}: parameter {pv.name!r} = {v!r} is a Real value but {leaf.spec.name}."
+                           f"{var_name} is {var.type}: give a whole number (<ssv:Integer value=\"...\"/>)")
         return None
     if var is not None and not _type_fits(pv.type, var.type):
         ld.problems.append(f"{pv.where}: parameter {pv.name!r} is a {pv.type} value but "
