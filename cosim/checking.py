@@ -5,7 +5,9 @@ loops (cosim.graph).
 Everything found is collected and raised as one :class:`ConfigError`."""
 from __future__ import annotations
 
+import dataclasses
 import math
+import os
 from dataclasses import dataclass, field
 from typing import Dict, List, Mapping, Optional, Sequence, Tuple
 
@@ -14,6 +16,12 @@ from .fmitypes import is_array, kind
 from .fmumodel import (Capabilities, Model, _Model, _read_model, _read_table, read_md,  # noqa: F401
                        read_model, zip_problems)   # (re-exported: their home was here)
 from .ssp import ConnectionSpec, SystemSpec
+
+
+# what a value of each integer type can hold (ctypes would wrap a larger one silently)
+INT_RANGES = {"Integer": (-2**31, 2**31 - 1), "Int8": (-2**7, 2**7 - 1), "UInt8": (0, 2**8 - 1),
+              "Int16": (-2**15, 2**15 - 1), "UInt16": (0, 2**16 - 1), "Int32": (-2**31, 2**31 - 1),
+              "UInt32": (0, 2**32 - 1), "Int64": (-2**63, 2**63 - 1), "UInt64": (0, 2**64 - 1)}
 
 
 def convert(var, value, where: str, problems: List[str]):
@@ -37,7 +45,13 @@ def convert(var, value, where: str, problems: List[str]):
         if t in ("Integer", "Enumeration"):
             if isinstance(value, float) and not value.is_integer():
                 raise ValueError
-            return int(value)
+            v = int(value)
+            lo, hi = INT_RANGES.get(getattr(var, "type", ""), (None, None))
+            if lo is not None and not lo <= v <= hi:
+                problems.append(f"{where}: {value!r} is outside the range of {var.name}, "
+                                f"of type {var.type} ({lo}..{hi})")
+                return None
+            return v
         if t == "Boolean":
             if isinstance(value, str):
                 if value.lower() not in ("true", "false", "1", "0"):
@@ -45,7 +59,7 @@ def convert(var, value, where: str, problems: List[str]):
                 return value.lower() in ("true", "1")
             return bool(value)
         return str(value)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         problems.append(f"{where}: {value!r} is not a valid {t} value")
         return None
 
@@ -195,18 +209,34 @@ def _check_unconnected(spec, models, values, driven, allow, problems, warnings) 
 
 
 def check_system(spec: SystemSpec, overrides: Optional[Mapping[str, object]] = None,
-                 allow_unconnected: bool = False, algorithm=None) -> CheckedSystem:
+                 allow_unconnected: bool = False, algorithm=None, tick=None) -> CheckedSystem:
     """Check everything that can be checked before running; raise one ConfigError with all
     problems. ``algorithm`` (an :class:`cosim.algorithms.Algorithm`): its requirements of
-    the FMUs are checked too (one line per FMU and missing capability)."""
+    the FMUs are checked too (one line per FMU and missing capability). ``tick('check',
+    done, total)``: called after each component is read (:class:`cosim.util.StartupProgress`)."""
     problems: List[str] = []
     warnings: List[str] = list(getattr(spec, "warnings", None) or [])
     models: Dict[str, Model] = {}
     allow_unconnected = allow_unconnected or getattr(spec, "single_fmu", False)
-    for comp in spec.components:
-        m = read_model(comp, problems, warnings)
+    read: Dict[tuple, Model] = {}        # instances of one FMU file: read it once
+    n = len(spec.components)
+    for i, comp in enumerate(spec.components):
+        key = None
+        if getattr(comp, "kind", "fmu") != "table" and os.path.exists(comp.source):
+            st = os.stat(comp.source)
+            key = (os.path.realpath(comp.source), st.st_mtime_ns, st.st_size,
+                   getattr(comp, "implementation", None))
+        m = read.get(key) if key is not None else None
+        if m is not None:
+            m = dataclasses.replace(m, spec=comp)
+        else:
+            m = read_model(comp, problems, warnings)
+            if m is not None and key is not None:
+                read[key] = m
         if m is not None:
             models[comp.name] = m
+        if tick is not None:
+            tick("check", i + 1, n)
     driven = _check_connections(spec, models, problems)
     values = _check_values(spec, overrides, models, driven, problems)
     _check_unconnected(spec, models, values, driven, allow_unconnected, problems, warnings)

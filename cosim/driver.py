@@ -19,7 +19,7 @@ from .realtime import RealTime
 from .recording import Columns, MemoryRecorder, Recorder
 from .signals import Interrupted, Signals
 from .ssp import ANNOTATION_TYPE, SystemSpec
-from .util import sha256_file
+from .util import StartupProgress, sha256_file
 
 
 @dataclass
@@ -243,7 +243,7 @@ def simulate(spec: SystemSpec, *, start: Optional[float] = None, stop: Optional[
              overrun: str = "warn", overrun_tolerance: Optional[float] = None,
              isolate: bool = False, step_timeout: Optional[float] = None,
              output_times: Optional[Sequence[float]] = None, tolerance: Optional[float] = None,
-             event_mode: str = "auto") -> Result:
+             event_mode: str = "auto", startup: Optional[Callable[[str, int, int], None]] = None) -> Result:
     """Check and run ``spec``.
 
     Misuse raises ConfigError (nothing is run). An FMU failing mid-run returns a Result with
@@ -278,7 +278,11 @@ def simulate(spec: SystemSpec, *, start: Optional[float] = None, stop: Optional[
     ``event_mode``: ``"auto"`` runs every FMI 3 CS FMU that declares ``hasEventMode`` in Event
     Mode (its events handled by the master, its next time event landed on by variable-step
     algorithms; :mod:`cosim.events`), ``"off"`` none.
+    ``startup(what, done, total)``: start-up progress (``what``: 'check', 'instantiate' or
+    'initialize'; ``done`` of ``total`` components), first called when the start-up has taken
+    a second, then about every 0.25 s and at the end of each phase it was called in.
     """
+    ticker = StartupProgress(startup)
     _check_numbers(tolerance, step_timeout)
     if event_mode not in EVENT_MODES:
         raise ConfigError([f"`event_mode` must be one of {', '.join(EVENT_MODES)}, got {event_mode!r}"])
@@ -286,7 +290,7 @@ def simulate(spec: SystemSpec, *, start: Optional[float] = None, stop: Optional[
     start, stop, step, name, every, n_steps = _resolve_settings(
         spec, start, stop, step, algorithm, output_interval)
     alg = algorithm if isinstance(algorithm, Algorithm) else make(name, algorithm_options)
-    cs = check_system(spec, overrides, allow_unconnected, algorithm=alg)
+    cs = check_system(spec, overrides, allow_unconnected, algorithm=alg, tick=ticker.tick)
     order_names = stepping_order(cs, order or spec.order)
     recorder = recorder if recorder is not None else MemoryRecorder()
     settings = dict(system=os.path.abspath(spec.path), start=start, stop=stop, step=step,
@@ -309,7 +313,7 @@ def simulate(spec: SystemSpec, *, start: Optional[float] = None, stop: Optional[
                        output_interval=None if variable_rows else step * every, isolate=isolate,
                        step_timeout=step_timeout, stop_flag=signals.flag if signals is not None else (),
                        record=record, output_times=output_times, me_rtol=tolerance, tolerance=tolerance,
-                       event_mode=event_mode)
+                       event_mode=event_mode, startup=ticker.tick)
     columns, pick = _record_filter(sim.columns, record)
     cs.warnings.extend(sim.notes)
     _check_budget(recorder, max_values, (len(set(output_times)) + 1) if output_times is not None

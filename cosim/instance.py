@@ -149,7 +149,8 @@ class Instance(EventMode, FmiCalls):
 
     def instantiate(self, callbacks) -> None:
         global PYTHONFMU_LOADED
-        if (self.model.md.generationTool or "").lower().startswith("pythonfmu"):
+        pythonfmu = (self.model.md.generationTool or "").lower().startswith("pythonfmu")
+        if pythonfmu:
             PYTHONFMU_LOADED = True
         with CapturedStderr() as printed:
             try:
@@ -175,6 +176,9 @@ class Instance(EventMode, FmiCalls):
                                detail or "it returned no instance", self.prefix)
         printed.replay()
         self.c = self.fmu.component
+        if pythonfmu:
+            from .pythonfmu_exit import remember
+            remember(self.fmu)
         self._bind(self.fmu._functions)
 
     def _bind(self, f) -> None:

@@ -38,6 +38,8 @@ class Rig:
         self.p.wait(5)
 
     def stop(self):
+        if self.p.stdout.closed:            # stopped already (by the test): what it printed
+            return self.out
         if self.p.poll() is None:
             self.p.terminate()
             try:
@@ -45,7 +47,7 @@ class Rig:
             except subprocess.TimeoutExpired:
                 self.p.kill()
                 self.p.wait(5)
-        out = self.p.stdout.read()
+        out = self.out = self.p.stdout.read()
         self.p.stdout.close()
         self.p.stderr.close()
         return out
@@ -69,8 +71,8 @@ def rig(built_fmus, tmp_path):
 def _hil_ssd(tmp_path, built_fmus, port):
     text = (ROOT / "scenarios" / "walking_hil.ssd").read_text()
     text = text.replace('source="../fmus/', f'source="{built_fmus}/')
-    assert 'name="port"><ssv:Real value="50510.0"' in text          # the rig's default address
-    text = text.replace('name="port"><ssv:Real value="50510.0"', f'name="port"><ssv:Real value="{float(port)!r}"')
+    assert 'name="port"><ssv:Integer value="50510"' in text          # the rig's default address
+    text = text.replace('name="port"><ssv:Integer value="50510"', f'name="port"><ssv:Integer value="{int(port)}"')
     p = tmp_path / "hil.ssd"
     p.write_text(text)
     return p
@@ -378,7 +380,7 @@ def test_max_lost_must_be_a_percentage(scenario_ssd, tmp_path):
     assert not (tmp_path / "x.csv").exists()
 
 
-@pytest.mark.parametrize("case", ["unknown-variable", "port-in-use"])
+@pytest.mark.parametrize("case", ["unknown-variable", "port-in-use", "value-refused"])
 def test_rig_error_paths_leave_no_temporary_folder(built_fmus, tmp_path, case):
     import os
     import socket
@@ -387,11 +389,84 @@ def test_rig_error_paths_leave_no_temporary_folder(built_fmus, tmp_path, case):
     busy = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     busy.bind(("127.0.0.1", 0))
     try:
-        args = ["--set", "nosuch=1"] if case == "unknown-variable" else ["--port", busy.getsockname()[1]]
+        args = {"unknown-variable": ["--set", "nosuch=1"], "port-in-use": ["--port", busy.getsockname()[1]],
+                # before: served, then an internal error (exit 3) at a bridge's first step
+                "value-refused": ["--set", "m=-1", "--port", "0"]}[case]
         p = subprocess.run(_cosim("rig", "--fmu", built_fmus / "LegSeaPlant.fmu", *args), capture_output=True,
                            text=True, env={**os.environ, "TMPDIR": str(tmp)}, timeout=60)
     finally:
         busy.close()
     assert p.returncode == 2, p.stderr
-    assert ("has no variable(s) nosuch" if case == "unknown-variable" else "cannot listen on udp") in p.stderr
+    assert {"unknown-variable": "has no variable(s) nosuch", "port-in-use": "cannot listen on udp",
+            "value-refused": "cosim rig: error: the rig's LegSeaPlant refuses its values: rig: `m` must be "
+                             "positive, got -1.0"}[case] in p.stderr
+    assert len(p.stderr.strip().splitlines()) == 1 and "Traceback" not in p.stderr
     assert os.listdir(tmp) == []
+
+
+def test_a_plant_that_fails_on_the_rig_ends_that_run_not_the_rig(built_fmus, rig, tmp_path):
+    """Before: the rig ended with an internal error (exit 3) at the plant's failing step. Now it
+    says why in one line and serves the next HELLO; the bridge's run fails with the lost count."""
+    r = rig("--no-pacing", "--set", "D=1e308")          # accepted at start-up, fails at the first step
+    ssd = _hil_ssd(tmp_path, built_fmus, r.port)
+    for name in ("a", "b"):                              # the second run: the rig still answers HELLO
+        p = subprocess.run(_cosim("run", ssd, "--stop", "0.005", "--set", "plant.timeout=0.3", "--quiet",
+                                  "--out", tmp_path / f"{name}.csv"), capture_output=True, text=True, timeout=120)
+        assert p.returncode == 1, p.stderr
+        # the first reply comes (sent before the failing step), the next four do not
+        assert "4 of 5 replies of the rig lost" in p.stderr and "Traceback" not in p.stderr
+    assert r.p.poll() is None, "the rig ended"
+    out = r.stop()
+    failed = [ln for ln in out.splitlines() if "the plant failed at t=0.0" in ln]
+    assert len(failed) == 2 and "D = 1e+308" in failed[0], out
+
+
+def test_sighup_stops_the_rig_and_leaves_no_temporary_folder(built_fmus, tmp_path):
+    """Before: SIGHUP (the terminal closed) killed the rig (exit 129) and left its cosim_rig_* folder."""
+    import os
+    import signal
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    p = subprocess.Popen(_cosim("rig", "--fmu", built_fmus / "LegSeaPlant.fmu", "--port", "0"), stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True, env={**os.environ, "TMPDIR": str(tmp)})
+    try:
+        assert "serving LegSeaPlant" in p.stdout.readline()
+        p.send_signal(signal.SIGHUP)
+        out, err = p.communicate(timeout=30)
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+    assert p.returncode == 0, err
+    assert "cosim rig: stopped after 0 steps" in out
+    assert os.listdir(tmp) == []
+
+
+def test_a_second_bridge_is_refused_while_the_rig_serves_one(built_fmus, rig, tmp_path):
+    """Before: the second HELLO took the plant from the first run, which went on with held samples
+    (62 % of its replies lost) and a count as its only sign."""
+    import signal
+    r = rig("--no-pacing")
+    ssd = _hil_ssd(tmp_path, built_fmus, r.port)
+    first = subprocess.Popen(_cosim("run", ssd, "--stop", "60", "--set", "plant.timeout=0.3", "--no-plots",
+                                    "--out", tmp_path / "first.csv"),
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        line = first.stderr.readline()
+        while line and not line.startswith("  t = "):
+            line = first.stderr.readline()
+        assert line.startswith("  t = "), "no progress line"
+        second = subprocess.run(_cosim("run", ssd, "--stop", "0.1", "--quiet", "--out", tmp_path / "second.csv"),
+                                capture_output=True, text=True, timeout=60)
+        assert second.returncode == 2, second.stderr
+        assert ("refused the bridge: the rig is serving another bridge (127.0.0.1:") in second.stderr
+        assert "start another rig (--port) for a second run" in second.stderr
+        first.send_signal(signal.SIGTERM)
+        _, err = first.communicate(timeout=60)
+    finally:
+        if first.poll() is None:
+            first.kill()
+            first.wait()
+    assert first.returncode == 130, err
+    df = pd.read_csv(tmp_path / "first.csv")
+    assert len(df) > 1 and df["plant.lost_packets"].iloc[-1] == 0
