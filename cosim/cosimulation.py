@@ -20,31 +20,8 @@ from .fmitypes import is_array, kind, recorded_variables
 from .instance import Instance, TerminationRequest
 from .recording import Columns
 from .signals import Interrupted
-from .util import no_startup_progress, pid_alive, same_values
-
-
-FOLDER_PREFIX = "cosim_fmu_"
-
-
-def clean_stale_folders(tmp: Optional[str] = None) -> List[str]:
-    """Delete the unzipped-FMU folders that runs which crashed left in the temp folder (their
-    name holds the pid of the process that made them, no longer alive); return their paths."""
-    import re
-    import shutil
-    import tempfile
-    tmp = tmp or tempfile.gettempdir()
-    gone = []
-    try:
-        names = os.listdir(tmp)
-    except OSError:
-        return gone
-    for n in names:
-        m = re.match(re.escape(FOLDER_PREFIX) + r"(\d+)_", n)
-        if m and int(m.group(1)) != os.getpid() and not pid_alive(int(m.group(1))):
-            p = os.path.join(tmp, n)
-            shutil.rmtree(p, ignore_errors=True)
-            gone.append(p)
-    return gone
+from .fmu_folders import FOLDER_PREFIX, clean_stale_folders, unzip  # noqa: F401 - FOLDER_PREFIX, clean_stale_folders: also from here
+from .util import no_startup_progress, same_values
 
 
 class CoSimulation:
@@ -126,26 +103,19 @@ class CoSimulation:
         return False
 
     def _extract(self, source: str, shared: bool = True) -> str:
-        """The FMU's folder: an unzipped FMU is used where it is; a .fmu is extracted once
-        per file (instances of one FMU share the folder), unless ``shared`` is false (an FMU
-        that can be instantiated only once per process gets a copy per instance, so that each
-        instance loads its own copy of the binary)."""
-        import tempfile
-        import zipfile
+        """The FMU's folder (:func:`cosim.fmu_folders.unzip`): extracted once per file (instances
+        of one FMU share the folder), unless ``shared`` is false (an FMU that can be instantiated
+        only once per process gets a copy per instance, each loading its own binary)."""
         if os.path.isdir(source):
             return source
         cache = getattr(self, "_extracted", None)
         if cache is None:
             cache = self._extracted = {}
         key = os.path.realpath(source)
-        if shared and key in cache:
-            return cache[key]
-        d = tempfile.mkdtemp(prefix=f"{FOLDER_PREFIX}{os.getpid()}_")
-        self.dirs.append(d)
-        with zipfile.ZipFile(source) as zf:
-            zf.extractall(d)          # names were checked by check_system (zip_problems)
-        cache[key] = d
-        return d
+        if not (shared and key in cache):
+            cache[key] = unzip(source)
+            self.dirs.append(cache[key])
+        return cache[key]
 
     def _instantiate(self) -> None:
         spec = self.cs.spec
