@@ -1,11 +1,12 @@
 """The connections inside a Model Exchange group (cosim.modelexchange): each one
 u_dst := factor * y_src + offset, put in dependency order from the members' declared output
-dependencies, and the algebraic loops among them solved (fixed point, then Newton's method).
+dependencies, and the algebraic loops among them solved (fixed point, then Newton's method);
+and the values that come from outside the group (inputs no connection drives) or are read.
 Mixed into :class:`cosim.modelexchange.MEGroup`, whose ``links``, ``members``, ``counts``,
 ``rtol`` and ``time`` it uses."""
 from __future__ import annotations
 
-from typing import Any, List, Tuple
+from typing import Any, Dict, List, Tuple
 
 import numpy as np
 
@@ -146,3 +147,32 @@ class Connections:
             ln.dst.set(ln.dv, float(ui))
             ln.value = float(ui)
         return any(o is None or abs(float(o) - float(ui)) > 0 for o, ui in zip(old, u))
+
+    # -- values -------------------------------------------------------------------------------
+    def set_input(self, member: str, var: str, value):
+        """Set an input driven from outside the group, held constant over the next steps. A
+        change of a continuous Real input restarts CVODE (the right-hand side jumps); a
+        discrete input is applied in an event iteration at the start of the next step, as FMI
+        allows discrete inputs to change only in Event Mode."""
+        m = self.member(member)
+        v = m.variable(var)
+        if v.causality != "input":
+            raise CosimError(f"{member}.{var}: not an input (causality {v.causality})")
+        if any(ln.dst is m and ln.dv is v for ln in self.links):
+            raise CosimError(f"{member}.{var}: driven by a connection inside the group")
+        if v.type in REAL_TYPES and v.variability == "continuous":
+            if self.cvode is not None and m.get(v) != value:
+                self._reinit = True
+            m.set(v, value)
+        elif self.cvode is None:
+            m.set(v, value)
+        else:
+            self._pending.append((m, v, value))
+
+    def get(self, member: str, var: str):
+        m = self.member(member)
+        return m.get(m.variable(var))
+
+    def outputs(self, member: str) -> Dict[str, Any]:
+        m = self.member(member)
+        return {v.name: m.get(v) for v in m.md.modelVariables if v.causality == "output"}

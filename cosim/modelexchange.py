@@ -24,7 +24,7 @@ import numpy as np
 
 from .errors import CosimError
 from .me_cvode import CV_ROOT_RETURN, Cvode
-from .me_fmi import REAL_TYPES, Member
+from .me_fmi import Member
 from .me_links import Connections, Link
 
 DEFAULT_RTOL = 1e-6
@@ -341,35 +341,6 @@ class MEGroup(Connections):
         self.log(f"event at t={tr!r} ({'state ' if state_event else ''}"
                  f"{'time ' if time_event else ''}{'step' if step_event else ''})")
         return False
-
-    # -- values -------------------------------------------------------------------------------
-    def set_input(self, member: str, var: str, value):
-        """Set an input driven from outside the group, held constant over the next steps. A
-        change of a continuous Real input restarts CVODE (the right-hand side jumps); a
-        discrete input is applied in an event iteration at the start of the next step, as FMI
-        allows discrete inputs to change only in Event Mode."""
-        m = self.member(member)
-        v = m.variable(var)
-        if v.causality != "input":
-            raise CosimError(f"{member}.{var}: not an input (causality {v.causality})")
-        if any(ln.dst is m and ln.dv is v for ln in self.links):
-            raise CosimError(f"{member}.{var}: driven by a connection inside the group")
-        if v.type in REAL_TYPES and v.variability == "continuous":
-            if self.cvode is not None and m.get(v) != value:
-                self._reinit = True
-            m.set(v, value)
-        elif self.cvode is None:
-            m.set(v, value)
-        else:
-            self._pending.append((m, v, value))
-
-    def get(self, member: str, var: str):
-        m = self.member(member)
-        return m.get(m.variable(var))
-
-    def outputs(self, member: str) -> Dict[str, Any]:
-        m = self.member(member)
-        return {v.name: m.get(v) for v in m.md.modelVariables if v.causality == "output"}
 
     def stats(self) -> Dict[str, int]:
         out = dict(self.counts)
