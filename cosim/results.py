@@ -27,7 +27,7 @@ import os
 from typing import Dict, Optional
 
 from .errors import OutputError
-from .results_csv import CHUNK, CsvRecorder, _CsvRows, _formatter, _joined, write_csv  # noqa: F401
+from .results_csv import CHUNK, CsvRecorder, StreamedRecorder, _CsvRows, _formatter, _joined, write_csv  # noqa: F401
 from .results_files import (_FolderLock, _atomic_text, _copy_fd, _file_time, _input_problem,  # noqa: F401
                             _pid_alive, _recover_crashed, _rescue_dirs, _unlink, _write_all, check_output,
                             find_sidecar, is_result, is_sidecar, sidecar_path)

@@ -24,14 +24,14 @@ CHUNK = 512           # rows formatted and written at once: a flush takes about 
                       # period of a 1 ms real-time run; 2048 took 4.4 ms, the same per row)
 
 
-class CsvRecorder(Recorder):
-    """Stream rows to a temporary CSV next to ``path``; :meth:`commit` makes it ``path``.
-
-    Comma separated, quoted header (``"time","inst.var",...``), floats as repr (full
-    precision) -- byte-identical to :func:`write_csv`. Memory is constant (one chunk).
-    """
-    budget = 2e8          # values: a CSV of about 4 GB
-    SUFFIX = ".csv"       # of a fallback file
+class StreamedRecorder(Recorder):
+    """What the streaming recorders share (:class:`CsvRecorder`, and the Parquet one): the
+    output path checked against the run's inputs, a uniquely named temporary file next to it
+    (its descriptor ``hold`` open until the commit), the rescue folders, and :meth:`commit`,
+    which writes the sidecar and puts the pair in place under the folder lock. A subclass
+    writes the rows (``open``, ``record``, ``flush``, ``close``, ``abort``) and keeps ``sha``
+    (the file's SHA-256) and ``n`` (rows written)."""
+    SUFFIX = ""           # of a fallback file
 
     recovered: List[Tuple[str, str]] = []    # (temporary file a crashed run left, where it was kept)
 
@@ -44,12 +44,10 @@ class CsvRecorder(Recorder):
         self.run_id = run_id or uuid.uuid4().hex[:12]
         self.folder = os.path.dirname(self.path)
         self.tmp: Optional[str] = None
-        self.fd: Optional[int] = None
         self.n = 0
-        self.good = 0            # bytes known to be written completely (whole chunks)
         self.rescued: Optional[str] = None
         self.sha = hashlib.sha256()
-        self.buf: List[str] = []
+        self.buf: list = []
         self.columns: List[str] = []
         self._closed = False
 
@@ -69,48 +67,6 @@ class CsvRecorder(Recorder):
             raise OutputError(f"cannot write in {self.folder!r}: {exc.strerror}") from None
         return self.hold
 
-    def open(self, columns):
-        self.fd = self._create_tmp()
-        self.columns = list(columns)
-        self._write((",".join(f'"{c}"' for c in columns) + "\n").encode())
-        self.buf = []
-        rep = _formatter(columns)
-        buf = self.buf
-        flush = self.flush
-        if rep is float.__repr__:
-            # every column Real: the rows are kept (a tuple is not copied, a list is) and a whole
-            # chunk is formatted at once (cosim.csvtext: the same bytes, about 6x faster)
-            self._lines = csvtext.lines
-
-            def record(row, _append=buf.append, _tuple=tuple, _len=len, _chunk=CHUNK):
-                _append(_tuple(row))
-                if _len(buf) >= _chunk:
-                    flush()
-        else:
-            self._lines = _joined
-
-            def record(row):
-                buf.append(",".join(map(rep, row)))
-                if len(buf) >= CHUNK:
-                    flush()
-        self.record = record
-
-    def flush(self) -> None:
-        if self.buf:
-            data = self._lines(self.buf)
-            self.n += len(self.buf)
-            del self.buf[:]
-            self._write(data)
-
-    def _write(self, data: bytes) -> None:
-        try:
-            _write_all(self.fd, data)
-        except OSError as exc:
-            self._rescue(data, exc)
-        else:
-            self.good += len(data)
-        self.sha.update(data)
-
     def _rescue_files(self):
         """(descriptor, path) of a new fallback file in each rescue folder that takes one."""
         for d in _rescue_dirs():
@@ -120,35 +76,6 @@ class CsvRecorder(Recorder):
             except OSError:
                 continue
 
-    def _rescue(self, data: bytes, exc: OSError) -> None:
-        """A write failed: continue in a fallback file that starts with the good bytes."""
-        first_error = f"cannot write {self.tmp!r}: {exc.strerror or exc}"
-        for fd, cand in self._rescue_files():
-            try:
-                _copy_fd(self.hold, fd, self.good)
-                _write_all(fd, data)
-            except OSError:
-                os.close(fd)
-                _unlink(cand)
-                continue
-            self._release()
-            _unlink(self.tmp)
-            self.fd, self.hold, self.tmp, self.rescued = fd, fd, cand, cand
-            self.good += len(data)
-            self.rescue_reason = first_error
-            return
-        raise OSError(f"{first_error}; no fallback file could be written either ({', '.join(_rescue_dirs())})")
-
-    def close(self) -> None:
-        """Write what is buffered. The descriptor stays open (``hold``) until :meth:`commit`."""
-        if self._closed or self.fd is None:
-            return
-        try:
-            self.flush()
-        finally:
-            self.fd = None
-            self._closed = True
-
     def _release(self) -> None:
         if self.hold is not None:
             try:
@@ -156,13 +83,6 @@ class CsvRecorder(Recorder):
             except OSError:
                 pass
             self.hold = None
-
-    def abort(self) -> None:
-        self.fd = None
-        self._release()
-        if self.tmp and not self.rescued:
-            _unlink(self.tmp)
-        self._closed = True
 
     @property
     def rows(self):
@@ -227,10 +147,104 @@ class CsvRecorder(Recorder):
         raise OSError(f"{reason}; no fallback file could be written either ({', '.join(_rescue_dirs())})")
 
 
+class CsvRecorder(StreamedRecorder):
+    """Stream rows to a temporary CSV next to ``path``; :meth:`commit` makes it ``path``.
+
+    Comma separated, quoted header (``"time","inst.var",...``), floats as repr (full
+    precision) -- byte-identical to :func:`write_csv`. Memory is constant (one chunk). A write
+    that fails continues in a fallback file that starts with the rows written so far.
+    """
+    budget = 2e8          # values: a CSV of about 4 GB
+    SUFFIX = ".csv"       # of a fallback file
+
+    def __init__(self, path: str, run_id: Optional[str] = None, inputs: Optional[Dict[str, str]] = None):
+        super().__init__(path, run_id, inputs)
+        self.fd: Optional[int] = None       # where rows are written: ``hold``, or a fallback file's
+        self.good = 0            # bytes known to be written completely (whole chunks)
+
+    def open(self, columns):
+        self.fd = self._create_tmp()
+        self.columns = list(columns)
+        self._write((",".join(f'"{c}"' for c in columns) + "\n").encode())
+        self.buf = []
+        rep = _formatter(columns)
+        buf = self.buf
+        flush = self.flush
+        if rep is float.__repr__:
+            # every column Real: the rows are kept (a tuple is not copied, a list is) and a whole
+            # chunk is formatted at once (cosim.csvtext: the same bytes, about 6x faster)
+            self._lines = csvtext.lines
+
+            def record(row, _append=buf.append, _tuple=tuple, _len=len, _chunk=CHUNK):
+                _append(_tuple(row))
+                if _len(buf) >= _chunk:
+                    flush()
+        else:
+            self._lines = _joined
+
+            def record(row):
+                buf.append(",".join(map(rep, row)))
+                if len(buf) >= CHUNK:
+                    flush()
+        self.record = record
+
+    def flush(self) -> None:
+        if self.buf:
+            data = self._lines(self.buf)
+            self.n += len(self.buf)
+            del self.buf[:]
+            self._write(data)
+
+    def _write(self, data: bytes) -> None:
+        try:
+            _write_all(self.fd, data)
+        except OSError as exc:
+            self._rescue(data, exc)
+        else:
+            self.good += len(data)
+        self.sha.update(data)
+
+    def _rescue(self, data: bytes, exc: OSError) -> None:
+        """A write failed: continue in a fallback file that starts with the good bytes."""
+        first_error = f"cannot write {self.tmp!r}: {exc.strerror or exc}"
+        for fd, cand in self._rescue_files():
+            try:
+                _copy_fd(self.hold, fd, self.good)
+                _write_all(fd, data)
+            except OSError:
+                os.close(fd)
+                _unlink(cand)
+                continue
+            self._release()
+            _unlink(self.tmp)
+            self.fd, self.hold, self.tmp, self.rescued = fd, fd, cand, cand
+            self.good += len(data)
+            self.rescue_reason = first_error
+            return
+        raise OSError(f"{first_error}; no fallback file could be written either ({', '.join(_rescue_dirs())})")
+
+    def close(self) -> None:
+        """Write what is buffered. The descriptor stays open (``hold``) until :meth:`commit`."""
+        if self._closed or self.fd is None:
+            return
+        try:
+            self.flush()
+        finally:
+            self.fd = None
+            self._closed = True
+
+    def abort(self) -> None:
+        self.fd = None
+        self._release()
+        if self.tmp and not self.rescued:
+            _unlink(self.tmp)
+        self._closed = True
+
+
 class _CsvRows:
     """``Result.rows`` of a streamed run: its length, and the rows read back on demand."""
 
-    def __init__(self, rec: CsvRecorder):
+    def __init__(self, rec: StreamedRecorder):
         self.rec = rec
 
     def _file(self) -> str:

@@ -8,11 +8,11 @@ import os
 from typing import Optional, Tuple
 
 from .master import Result
-from .results_csv import CsvRecorder, _CsvRows
+from .results_csv import StreamedRecorder, _CsvRows
 from .results_files import _unlink
 
 
-class ParquetRecorder(CsvRecorder):
+class ParquetRecorder(StreamedRecorder):
     """Stream rows to a Parquet file (pyarrow), one row group of ``PARQUET_CHUNK`` rows at a time.
 
     Why Parquet: a long run's results are read back by column (a signal over time), which a
@@ -42,7 +42,6 @@ class ParquetRecorder(CsvRecorder):
         self.types = [arrow.get(k, pa.float64()) for k in kinds]
         self.schema = pa.schema([(c, t) for c, t in zip(self.columns, self.types)])
         self.writer = pq.ParquetWriter(self.tmp, self.schema, compression="zstd")
-        self.fd = -1          # "open" for CsvRecorder.close/abort
         self.buf = []
         buf = self.buf
         flush = self.flush
@@ -62,14 +61,16 @@ class ParquetRecorder(CsvRecorder):
             self.n += len(self.buf)
             del self.buf[:]
 
+    writer = None         # the pyarrow writer, from open until close or abort
+
     def close(self) -> None:
-        if self._closed or self.fd is None:
+        if self._closed or self.writer is None:
             return
         try:
             self.flush()
         finally:
             self.writer.close()
-            self.fd = None
+            self.writer = None
             self._closed = True
         h = hashlib.sha256()      # from the descriptor: the name is gone if the folder was deleted
         off = 0
@@ -82,12 +83,12 @@ class ParquetRecorder(CsvRecorder):
         self.sha = h
 
     def abort(self) -> None:
-        if self.fd is not None:
+        if self.writer is not None:
             try:
                 self.writer.close()
             except Exception:  # noqa: BLE001 - leaving anyway
                 pass
-            self.fd = None
+            self.writer = None
         self._release()
         if self.tmp and not self.rescued:
             _unlink(self.tmp)
