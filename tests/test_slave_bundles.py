@@ -31,3 +31,23 @@ def test_every_slave_script_uses_its_own_bundle_first():
         if not calls or not plain or plain[0] > calls[0] or (ours and ours[0] < calls[0]):
             late.append(path.relative_to(ROOT).as_posix())
     assert not late, late
+
+
+# the FMI calls a slave inherits and must not override (legsea_fmi.common: "it overrides no FMI
+# method"; what it may override are the lifecycle hooks _on_output, _on_initialized,
+# _step_component and _on_terminate)
+FMI_METHODS = {"setup_experiment", "enter_initialization_mode", "exit_initialization_mode", "do_step",
+               "terminate", "reset", "get_real", "set_real", "get_float64", "set_float64", "get_string",
+               "set_string", "get_integer", "set_integer", "get_int32", "set_int32", "_output", "_set_input",
+               "_do_step", "_exit_initialization", "_get_values", "_set_values", "_get_fmu_state", "_set_fmu_state",
+               "__get_fmu_state", "__set_fmu_state"}
+
+
+def test_no_slave_overrides_an_fmi_call_only_the_lifecycle_hooks():
+    bad = []
+    for path in SLAVES:
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ClassDef):
+                own = {f.name for f in node.body if isinstance(f, ast.FunctionDef)}
+                bad += [f"{path.name}: {node.name}.{m}" for m in sorted(own & FMI_METHODS)]
+    assert not bad, bad

@@ -16,7 +16,6 @@ legsea_fmi.use_bundle(__file__)   # this FMU's own copies, even after another FM
 from legsea_core import bridge as _bridge  # noqa: E402
 from legsea_core.bridge import BRIDGE  # noqa: E402
 from legsea_fmi import ComponentSlave  # noqa: E402
-from pythonfmu.enums import Fmi2Status  # noqa: E402
 
 import legsea_bridge_link as _link  # noqa: E402
 
@@ -46,30 +45,28 @@ class NetworkBridge(ComponentSlave):
         self.state = _bridge.with_sample(p, self.state, y0)
         self._ev = None
 
-    def _output(self, i):
+    # the lifecycle hooks of legsea_fmi's contract (legsea_fmi.common): the FMI calls stay the base class's
+
+    def _on_output(self):
         # in initialization mode the outputs are the rig's at the start time: handshake at the first read
         if not self._initialized and self._net is None and self.error is None:
             if self._params_changed:
                 self._apply_parameters()
             if self.error is None:
                 self._connect()
-        return super()._output(i)
 
-    def exit_initialization_mode(self):
-        super().exit_initialization_mode()
+    def _on_initialized(self):
         if self.error is not None:
             return
         if self._net is None or self._net_params is not self.constants_:
             self._connect()
 
-    def do_step(self, current_time, step_size):
-        if self._params_changed:
-            self._apply_parameters()
-        if self.error is not None or self._net is None:
-            self.log(f"{self.instance_name}: cannot step at t={round(current_time, 12)!r}: "
-                     f"{self.error or 'not connected'}", Fmi2Status.error)
+    def _step_component(self, current_time, step_size):
+        """The step after the base class's checks (parameters applied, no error): send the
+        inputs, take the reply as the outputs."""
+        if self._net is None:
+            self._log_error(f"{self.instance_name}: cannot step at t={round(current_time, 12)!r}: not connected")
             return False
-        self._sample_open = False
         p, net = self.constants_, self._net
         self._seq += 1
         y = net.step(self._seq, current_time, step_size, _bridge.sent(p, self._u))
@@ -83,7 +80,7 @@ class NetworkBridge(ComponentSlave):
             return False
         return True
 
-    def terminate(self):
+    def _on_terminate(self):
         if self._net is not None:
             self._net.close()
             self._net = None
