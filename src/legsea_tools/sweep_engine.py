@@ -228,6 +228,9 @@ def run_sweep(cases: Sequence[Case], runner, *, metrics: Sequence[str] = ("walki
             t_busy = _run_todo(cl.client, todo, runner, rows, outp, metrics, transient, series, upload,
                                _Progress(len(todo), enabled=progress, log=log), verbose)
         except KeyboardInterrupt:
+            # the cluster is torn down with runs in flight: the pending gathers' "Stream is closed"
+            # tracebacks, logged by Dask's and tornado's IO loop, are not the user's business
+            quiet_dask_teardown()
             if outp is not None:
                 write_table(table_of(cases, rows, seed, metric_order(metrics)), outp)
             raise
@@ -243,6 +246,15 @@ def run_sweep(cases: Sequence[Case], runner, *, metrics: Sequence[str] = ("walki
                     busy_s=round(t_busy, 3), seed=seed, metrics=list(metrics), transient=transient)
         (outp / "sweep.json").write_text(json.dumps(meta, indent=2, default=str) + "\n")
     return res
+
+
+def quiet_dask_teardown() -> None:
+    """Silence Dask's and tornado's loggers below CRITICAL for the rest of the process: after an
+    interrupt the cluster closes with runs in flight, and their IO loops log each broken
+    connection with a traceback (seen here once in two SIGHUPs)."""
+    import logging
+    for name in ("distributed", "tornado", "asyncio"):
+        logging.getLogger(name).setLevel(logging.CRITICAL)
 
 
 def _upload(client, runner):
