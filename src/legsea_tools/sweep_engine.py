@@ -232,7 +232,11 @@ def run_sweep(cases: Sequence[Case], runner, *, metrics: Sequence[str] = ("walki
             # tracebacks, logged by Dask's and tornado's IO loop, are not the user's business
             quiet_dask_teardown()
             if outp is not None:
-                write_table(table_of(cases, rows, seed, metric_order(metrics)), outp)
+                # the table of what done.jsonl holds: a row that arrived as the interrupt came is
+                # in both or in neither, so a resume runs exactly what the table lacks
+                on_disk = _read_done(outp / "done.jsonl")
+                write_table(table_of(cases, {c.key: on_disk[c.key] for c in cases if c.key in on_disk},
+                                     seed, metric_order(metrics)), outp)
             raise
         finally:
             if own is not None:
@@ -253,7 +257,10 @@ def quiet_dask_teardown() -> None:
     interrupt the cluster closes with runs in flight, and their IO loops log each broken
     connection with a traceback (seen here once in two SIGHUPs)."""
     import logging
-    for name in ("distributed", "tornado", "asyncio"):
+    # Dask's logging config gives child loggers levels of their own (tornado.application: error),
+    # so each existing one is set, not only the parents
+    names = [n for n in logging.root.manager.loggerDict if n.split(".")[0] in ("distributed", "tornado", "asyncio")]
+    for name in ["distributed", "tornado", "asyncio", "tornado.application", *names]:
         logging.getLogger(name).setLevel(logging.CRITICAL)
 
 
