@@ -139,3 +139,22 @@ def test_jacobi_with_the_sources_output_derivatives(folder, order, bound, rate):
     errs = [r.error_positions for r in rs]
     assert errs[0] <= bound
     assert S.observed_orders(steps, errs) == pytest.approx([rate, rate], abs=0.05), errs
+
+
+def test_the_sidecar_holds_the_steps_taken_and_rejected_and_why(folder, tmp_path):
+    """The adaptive scheme's counters and its rejections with their reasons reach the result's
+    sidecar (the JSON a user keeps beside the CSV), not only Result.algorithm."""
+    import json
+    from cosim.master import simulate
+    from cosim.results import CsvRecorder
+    from cosim.ssp import load_system
+    spec = load_system(str(S.write_ssd("discard", folder / "sidecar")))
+    rec = CsvRecorder(str(tmp_path / "discard.csv"))
+    r = simulate(spec, step=0.0125, stop=1.0, algorithm="adaptive", algorithm_options={"order": 1, "rtol": 1e-4},
+                 recorder=rec)
+    rec.commit(r)
+    side = json.loads((tmp_path / "discard.json").read_text())["algorithm"]
+    assert side["accepted"] == r.algorithm["accepted"] > 0
+    assert side["rejected_discard"] >= 1 and side["rejected_discard"] == r.algorithm["rejected_discard"]
+    assert side["rejections"] == r.algorithm["rejections"]
+    assert any(x["why"] == "s1 discarded the step" for x in side["rejections"]), side["rejections"][:3]
