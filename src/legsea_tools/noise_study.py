@@ -21,6 +21,8 @@ import tempfile
 from pathlib import Path
 from typing import Dict, List, Optional
 
+from .study_args import nonnegative_numbers
+
 MODES = ("difference", "filtered", "model")
 LEVELS = (0.0, 1e-4, 1e-3, 1e-2)
 COUNTS = 16384.0
@@ -85,16 +87,13 @@ def main(argv: Optional[List[str]] = None) -> int:
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--stop", type=float, default=10.0)
     a = ap.parse_args(argv)
-    try:
-        levels = [float(v) for v in a.levels.split(",")]
-    except ValueError:
-        print(f"noise_study: error: --levels must be comma-separated numbers, got {a.levels!r}", file=sys.stderr)
+    levels = nonnegative_numbers("noise_study", "levels", a.levels)
+    if levels is None:
         return 2
     modes = a.modes.split(",")
-    if [m for m in modes if m not in MODES] or any(not (v >= 0 and math.isfinite(v)) for v in levels) \
-            or not a.stop > 4.0 or a.seed < 0:
-        print(f"noise_study: error: --modes from {', '.join(MODES)} (got {a.modes!r}), --levels finite and >= 0 "
-              f"(got {a.levels!r}), --stop above 4 s (got {a.stop!r}), --seed >= 0 (got {a.seed!r})", file=sys.stderr)
+    if [m for m in modes if m not in MODES] or not a.stop > 4.0 or a.seed < 0:
+        print(f"noise_study: error: --modes from {', '.join(MODES)} (got {a.modes!r}), --stop above 4 s "
+              f"(got {a.stop!r}), --seed >= 0 (got {a.seed!r})", file=sys.stderr)
         return 2
     from .scenario import ensure_fmus
     ensure_fmus(log=lambda m: None)

@@ -16,6 +16,8 @@ import math
 import sys
 from typing import Dict, List, Optional
 
+from .study_args import nonnegative_numbers
+
 
 def loops() -> Dict[str, object]:
     from legsea_core.params import ControllerParams
@@ -78,16 +80,14 @@ def main(argv: Optional[List[str]] = None) -> int:
     ap.add_argument("--loops", default="default,tracking", help="default,tracking")
     ap.add_argument("--stop", type=float, default=60.0, help="walk length in s (default 60)")
     a = ap.parse_args(argv)
-    try:
-        limits = [float(x) for x in a.limits.split(",")]
-    except ValueError:
-        print(f"voltage_limit: error: --limits must be comma-separated numbers, got {a.limits!r}", file=sys.stderr)
+    limits = nonnegative_numbers("voltage_limit", "limits", a.limits)
+    if limits is None:
         return 2
     names = a.loops.split(",")
     bad = [n for n in names if n not in loops()]
-    if bad or any(not (v >= 0 and math.isfinite(v)) for v in limits) or not a.stop > 4.0:
-        print(f"voltage_limit: error: --loops from {', '.join(loops())} (got {a.loops!r}), --limits finite and "
-              f">= 0 (got {a.limits!r}), --stop above 4 s (got {a.stop!r})", file=sys.stderr)
+    if bad or not a.stop > 4.0:
+        print(f"voltage_limit: error: --loops from {', '.join(loops())} (got {a.loops!r}), --stop above 4 s "
+              f"(got {a.stop!r})", file=sys.stderr)
         return 2
     rows = [measure(n, v, a.stop) for n in names for v in limits]
     print(table(rows, a.stop))
