@@ -112,6 +112,15 @@ def scenario_ssd(built_fmus, tmp_path_factory):
     return make
 
 
+def ensure_ended(*procs) -> None:
+    """Kill and reap each subprocess a test started that is still running (its ``finally``:
+    nothing the test started outlives it)."""
+    for p in procs:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+
+
 def native_plant(built_fmus, folder):
     """The C plant's binary from the built LegSeaPlantNative.fmu (unpacked into ``folder``), with
     the argument types of its test hooks: legsea_plant_rhs, legsea_plant_outputs,

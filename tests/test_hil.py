@@ -18,6 +18,8 @@ from cosim.compare import Tolerance, compare_frames
 from cosim.master import MemoryRecorder
 from legsea_core.components import PLANT
 
+from conftest import ensure_ended
+
 pytestmark = pytest.mark.fmu
 ROOT = __import__("pathlib").Path(__file__).resolve().parents[1]
 
@@ -434,9 +436,7 @@ def test_sighup_stops_the_rig_and_leaves_no_temporary_folder(built_fmus, tmp_pat
         p.send_signal(signal.SIGHUP)
         out, err = p.communicate(timeout=30)
     finally:
-        if p.poll() is None:
-            p.kill()
-            p.wait()
+        ensure_ended(p)
     assert p.returncode == 0, err
     assert "cosim rig: stopped after 0 steps" in out
     assert os.listdir(tmp) == []
@@ -464,9 +464,7 @@ def test_a_second_bridge_is_refused_while_the_rig_serves_one(built_fmus, rig, tm
         first.send_signal(signal.SIGTERM)
         _, err = first.communicate(timeout=60)
     finally:
-        if first.poll() is None:
-            first.kill()
-            first.wait()
+        ensure_ended(first)
     assert first.returncode == 130, err
     df = pd.read_csv(tmp_path / "first.csv")
     assert len(df) > 1 and df["plant.lost_packets"].iloc[-1] == 0

@@ -21,6 +21,8 @@ import pytest
 
 from legsea_tools import sweep as sw
 
+from conftest import ensure_ended
+
 PROBE = textwrap.dedent('''
     """Test-only FMU: y = a*sin(t); fail_at >= 0: do_step fails from then on; exit_at >= 0: the
     process exits (os._exit) in the step that reaches it; nan_at >= 0: y becomes NaN."""
@@ -550,9 +552,7 @@ def test_a_sweep_ended_by_sighup_writes_the_table_of_what_is_done(probe_ssd, tmp
         p.send_signal(getattr(signal, sig))
         _, err = p.communicate(timeout=120)
     finally:
-        if p.poll() is None:
-            p.kill()
-            p.wait()
+        ensure_ended(p)
     assert p.returncode == 130, err
     assert "cosim: interrupted" in err and "Traceback" not in err
     table = pd.read_parquet(out / "runs.parquet")
