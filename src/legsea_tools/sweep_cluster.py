@@ -81,3 +81,15 @@ class Cluster:
 def _set_allowed_failures(n: int, dask_scheduler=None) -> int:
     dask_scheduler.allowed_failures = n
     return n
+
+
+def quiet_dask_teardown() -> None:
+    """Silence Dask's and tornado's loggers below CRITICAL for the rest of the process: after an
+    interrupt the cluster closes with runs in flight, and their IO loops log each broken
+    connection with a traceback (seen here once in two SIGHUPs)."""
+    import logging
+    # Dask's logging config gives child loggers levels of their own (tornado.application: error),
+    # so each existing one is set, not only the parents
+    names = [n for n in logging.root.manager.loggerDict if n.split(".")[0] in ("distributed", "tornado", "asyncio")]
+    for name in ["distributed", "tornado", "asyncio", "tornado.application", *names]:
+        logging.getLogger(name).setLevel(logging.CRITICAL)

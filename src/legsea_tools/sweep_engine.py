@@ -21,7 +21,7 @@ from typing import Any, Callable, Dict, Mapping, Optional, Sequence
 from cosim.util import sha256_file
 
 from .sweep_cases import Case
-from .sweep_cluster import Cluster
+from .sweep_cluster import Cluster, quiet_dask_teardown
 from .sweep_design import SweepError, check_workers
 from .sweep_metrics import compute_metrics
 from .sweep_tables import _read_done, metric_order, table_of, write_table
@@ -250,18 +250,6 @@ def run_sweep(cases: Sequence[Case], runner, *, metrics: Sequence[str] = ("walki
                     busy_s=round(t_busy, 3), seed=seed, metrics=list(metrics), transient=transient)
         (outp / "sweep.json").write_text(json.dumps(meta, indent=2, default=str) + "\n")
     return res
-
-
-def quiet_dask_teardown() -> None:
-    """Silence Dask's and tornado's loggers below CRITICAL for the rest of the process: after an
-    interrupt the cluster closes with runs in flight, and their IO loops log each broken
-    connection with a traceback (seen here once in two SIGHUPs)."""
-    import logging
-    # Dask's logging config gives child loggers levels of their own (tornado.application: error),
-    # so each existing one is set, not only the parents
-    names = [n for n in logging.root.manager.loggerDict if n.split(".")[0] in ("distributed", "tornado", "asyncio")]
-    for name in ["distributed", "tornado", "asyncio", "tornado.application", *names]:
-        logging.getLogger(name).setLevel(logging.CRITICAL)
 
 
 def _upload(client, runner):
