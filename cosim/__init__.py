@@ -1,4 +1,4 @@
-"""cosim: a generic FMI 2.0 co-simulation master on fmpy (layer 3).
+"""cosim: a generic FMI 2.0 and FMI 3.0 co-simulation master on fmpy (layer 3).
 
 It reads an SSP 1.0 system (``.ssd`` or zipped ``.ssp``), checks it, runs it
 with Gauss-Seidel or Jacobi on an integer time grid and writes CSV plus a

@@ -9,7 +9,7 @@ state, evaluate, step, latch). From it are derived: the FMU slaves' variables
 (legsea_fmi.ComponentSlave), the system files' connectors and wiring
 (legsea_tools.ssd), the in-process loop's wiring (closed_loop), the C plant's
 header (legsea_tools.native) and the plots' axis labels (legsea_tools.analysis).
-The five declarations themselves are in :mod:`legsea_core.components`.
+The declarations themselves are in :mod:`legsea_core.components` (and the bridge's in :mod:`legsea_core.bridge`).
 
 The flattening rule (:func:`flatten`) maps dataclass fields to scalar FMU variables:
 
