@@ -72,6 +72,7 @@ longwalk: $(STAMP)
 .PHONY: burstmap
 burstmap: $(STAMP)
 	nice $(BIN)/python -m legsea_tools.burst_map --jobs 1
+	$(BIN)/python -m legsea_tools.burst_map_figure results/burst_map/burst_map.md results/burst_map/burst_map.png
 
 # Monte Carlo over the plant, the gain scans and the paper's claims on the sweep engine (Dask):
 # rewrites docs/studies.md (generated part), docs/paper_claims.md and docs/img/studies_*.png;
