@@ -16,7 +16,7 @@ from typing import Callable, Dict, List, Optional, Sequence, Tuple
 from .algorithms import Algorithm, make
 from .errors import FmiCallError
 from .fmilog import LOG
-from .fmitypes import is_array, kind, recorded_variables
+from .fmitypes import is_array, kind, recorded_variables, settable_instantiated
 from .instance import Instance, TerminationRequest
 from .recording import Columns
 from .signals import Interrupted
@@ -173,16 +173,26 @@ class CoSimulation:
         self.algorithm.setup(self)
 
     def initialize(self) -> None:
-        """setupExperiment, enter initialization, set the values, propagate the inputs through
-        direct feedthrough (passes until no output changes, at most as many as instances),
-        exit initialization."""
+        """Set the values an FMU takes before initialization mode (parameters, inputs: fmpy's
+        and OMSimulator's order, fmitypes.settable_instantiated), setupExperiment and enter
+        initialization, set the others, propagate the inputs through direct feedthrough
+        (passes until no output changes, at most as many as instances), exit initialization.
+        Dymola's FMUs compute what depends on a parameter when they enter initialization
+        mode: a parameter set after that changes their run (docs/interop.md, "embrace")."""
         seq = self.seq
         self.trace("initialize")
         n = len(seq)
         for k, inst in enumerate(seq):
+            values = [(inst.model.vars[var], value) for var, value in self.cs.values[inst.name].items()]
+            late = []
+            for var, value in values:
+                if settable_instantiated(var):
+                    inst.set_value(var, value)
+                else:
+                    late.append((var, value))
             inst.enter_initialization(self.start, self.stop)
-            for var, value in self.cs.values[inst.name].items():
-                inst.set_value(inst.model.vars[var], value)
+            for var, value in late:
+                inst.set_value(var, value)
             self.tick("initialize", min(k + 1, n - 1), n)     # n: when initialization has ended
         for _ in range(len(seq)):
             changed = False

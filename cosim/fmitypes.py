@@ -143,3 +143,17 @@ def recorded_variables(md, name: str, patterns=None) -> tuple:
             note = (f"component {name!r} has no outputs: its continuous state{'s' if len(states) > 1 else ''} "
                     + ", ".join(v.name for v in states) + " recorded")
     return outs + extra, note
+
+
+def settable_instantiated(v) -> bool:
+    """May ``v`` be set before initialization mode (after Instantiate)? fmpy.simulation's rule,
+    FMI 2.0.4 p. 111 (state "Instantiated"): inputs, and non-constant variables with
+    ``initial`` exact or approx. FMI 3.0 has the same rule for state "Instantiated"."""
+    return v.causality == "input" or (v.variability != "constant" and v.initial in ("approx", "exact"))
+
+
+def settable_init(v) -> bool:
+    """May ``v`` be set in initialization mode? Inputs, tunable non-parameters, and
+    non-constant variables with ``initial`` exact (FMI 2.0.4 p. 111)."""
+    return (v.causality == "input" or (v.causality != "parameter" and v.variability == "tunable")
+            or (v.variability != "constant" and v.initial == "exact"))

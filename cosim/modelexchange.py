@@ -23,6 +23,7 @@ from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
 import numpy as np
 
 from .errors import CosimError
+from .fmitypes import settable_init, settable_instantiated
 from .me_cvode import CV_ROOT_RETURN, Cvode
 from .me_fmi import Member
 from .me_links import Connections, Link
@@ -30,15 +31,6 @@ from .me_links import Connections, Link
 DEFAULT_RTOL = 1e-6
 MAX_EVENT_ITERATIONS = 100
 MAX_STEPS_PER_CALL = 100_000       # CVODE's mxstep, counted here since we step one by one
-
-
-def _settable_instantiated(v) -> bool:     # fmpy.simulation's rule, FMI 2.0.4 Table p.111
-    return v.causality == "input" or (v.variability != "constant" and v.initial in ("approx", "exact"))
-
-
-def _settable_init(v) -> bool:
-    return (v.causality == "input" or (v.causality != "parameter" and v.variability == "tunable")
-            or (v.variability != "constant" and v.initial == "exact"))
 
 
 class MEGroup(Connections):
@@ -145,9 +137,9 @@ class MEGroup(Connections):
             m = self.member(mname)
             for vname, value in vals.items():
                 v = m.variable(vname)
-                if _settable_instantiated(v):
+                if settable_instantiated(v):
                     m.set(v, value)
-                elif _settable_init(v):
+                elif settable_init(v):
                     late.append((m, v, value))
                 else:
                     raise CosimError(f"{mname}.{vname}: cannot be set before or during "
