@@ -51,6 +51,8 @@ class Adaptive(Algorithm):
             v = o[k]
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not (v >= 0 if k == "atol" else v > 0):
                 problems.append(f"algorithm 'adaptive': option `{k}` must be a positive number, got {v!r}")
+        if not isinstance(o["refresh"], bool):
+            problems.append(f"algorithm 'adaptive': option `refresh` must be true or false, got {o['refresh']!r}")
         for k in ("h_max", "h0"):
             v = o[k]
             if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0):

@@ -104,10 +104,11 @@ def feedthrough_instances(seq) -> list:
     return [i for i in seq if getattr(i, "model", None) is not None and any(i.model.feedthrough.values())]
 
 
-def refresh(through, seq, t: float) -> None:
+def refresh(through, seq, t: float, passes=None) -> None:
     """Make outputs with direct feedthrough consistent at t: their inputs set from the current
-    outputs and their outputs read again, as many passes as there are such instances."""
-    for _ in range(len(through)):
+    outputs and their outputs read again, as many passes as there are such instances (or
+    ``passes``)."""
+    for _ in range(len(through) if passes is None else passes):
         for inst in through:
             inst.set_inputs(seq, t)
             inst.read_outputs(t)
@@ -130,8 +131,9 @@ class _Approximating(Algorithm):
         _check_order(self)
         for key in ("refresh", "hermite"):
             r = self.opts.get(key, False)
-            if not isinstance(r, bool):
-                raise ConfigError([f"algorithm {self.name!r}: option `{key}` must be true or false, got {r!r}"])
+            if not isinstance(r, bool) and not (key == "refresh" and r == "all"):
+                expected = "true, false or all" if key == "refresh" else "true or false"
+                raise ConfigError([f"algorithm {self.name!r}: option `{key}` must be {expected}, got {r!r}"])
 
     def setup(self, system) -> None:
         super().setup(system)
@@ -237,7 +239,11 @@ class Jacobi(_Approximating):
     passes as there are such FMUs), so that what is handed on at t + h is consistent at t + h:
     the textbook Jacobi (Kübler & Schiehlen 2000). Off, an output with direct feedthrough is
     read after the step from the inputs of the step's start and lags one step, as in libcosim's
-    and FMPy's Jacobi (which our default matches).
+    and FMPy's Jacobi (which our default matches). ``refresh=all``: one pass over every FMU in
+    stepping order, its inputs set and its outputs read again whatever it declares, as
+    OMSimulator's fixed-step master updates inputs after each step (``SystemWC::updateInputs``,
+    each input read and set in connection order); for FMUs whose outputs or next step change
+    when they are read after their inputs are set (docs/interop.md, "embrace").
 
     ``hermite`` (default off; with ``order`` >= 1): the inputs' derivatives come from the
     sources' own output derivatives (``maxOutputDerivativeOrder``) at t instead of the history,
@@ -247,9 +253,10 @@ class Jacobi(_Approximating):
 
     def setup(self, system) -> None:
         super().setup(system)
-        self.refresh = bool(self.opts["refresh"])
+        self.refresh = self.opts["refresh"]
         self.hermite = bool(self.opts["hermite"]) and self.order > 0
-        self.through = feedthrough_instances(self.seq) if self.refresh else []
+        self.through = [] if not self.refresh else \
+            list(self.seq) if self.refresh == "all" else feedthrough_instances(self.seq)
 
     def step(self, t: float, h: float) -> float:
         seq = self.seq
@@ -272,7 +279,7 @@ class Jacobi(_Approximating):
         for inst in seq:
             inst.read_outputs(t)
         if self.through:
-            refresh(self.through, seq, t + h)
+            refresh(self.through, seq, t + h, passes=1 if self.refresh == "all" else None)
         if self.order:
             self.hist.push(t + h, seq)
         return h
