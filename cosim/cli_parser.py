@@ -69,12 +69,16 @@ def _parser(plugins: List[Any]) -> argparse.ArgumentParser:
                    help="run every FMU in a worker process of its own: a crashing FMU fails the run "
                         "(exit 1, the rows so far written) instead of killing it")
     r.add_argument("--tolerance", type=float, default=None, metavar="RTOL",
-                   help="relative tolerance of the Model Exchange integrator (default: the ME FMUs' "
-                        "DefaultExperiment, else 1e-6), also handed to every FMU's own solver")
+                   help="relative tolerance of the Model Exchange integrator (default: the .ssd's annotation, "
+                        "else the ME FMUs' DefaultExperiment, else 1e-6), also handed to every FMU's own "
+                        "solver (default there: the annotation's, else none)")
     r.add_argument("--event-mode", choices=("auto", "off"), default="auto",
                    help="FMI 3 Co-Simulation FMUs that declare hasEventMode run in Event Mode: their "
                         "events handled by the master, their next time event landed on by variable-step "
                         "algorithms (default auto; off: none)")
+    r.add_argument("--clock", choices=("grid", "sum"), default=None,
+                   help="fixed-step communication times: grid (t_k = start + k*step, the default) or "
+                        "sum (a running sum t_k+1 = t_k + step, as OMSimulator; default: the .ssd's annotation)")
     r.add_argument("--step-timeout", type=float, default=None, metavar="SECONDS",
                    help="a call into an FMU that takes longer fails the run (exit 1, rows kept); "
                         "implies --isolate")

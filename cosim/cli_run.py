@@ -89,7 +89,7 @@ def _cmd_run(a, plugins) -> int:
         result = simulate(spec, start=a.start, stop=a.stop, step=a.step, algorithm=a.algorithm,
                           algorithm_options=parse_algorithm_options(a.algorithm_options) or None,
                           isolate=a.isolate, step_timeout=a.step_timeout, tolerance=a.tolerance,
-                          event_mode=a.event_mode,
+                          event_mode=a.event_mode, clock=a.clock,
                           output_interval=a.output_interval, overrides=overrides,
                           allow_unconnected=a.allow_unconnected,
                           order=[n.strip() for n in a.order.split(",")] if a.order else None,

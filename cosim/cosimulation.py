@@ -30,6 +30,7 @@ class CoSimulation:
     signals: list = []        # system connectors recorded (component, output index, factor, offset)
     tolerance = None          # the relative tolerance handed to the FMUs' solvers
     me = None                 # the Model Exchange group (cosim.me_members), if any
+    clock = "grid"            # fixed-step communication times: "grid" (start + k*h) or "sum"
 
     def __init__(self, checked, order: Sequence[str], algorithm, start: float, stop: float,
                  step: float, profile: bool = False, trace: Optional[Callable[[str], None]] = None,
@@ -37,7 +38,8 @@ class CoSimulation:
                  step_timeout: Optional[float] = None, stop_flag: Sequence = (),
                  record: Optional[Sequence[str]] = None, me_rtol: Optional[float] = None,
                  output_times: Optional[Sequence[float]] = None, tolerance: Optional[float] = None,
-                 event_mode: str = "auto", startup: Optional[Callable[[str, int, int], None]] = None):
+                 event_mode: str = "auto", startup: Optional[Callable[[str, int, int], None]] = None,
+                 clock: str = "grid"):
         self.trace = trace or (lambda what: None)
         # startup(what, done, total): after each instance is instantiated / initialized
         self.tick = startup or no_startup_progress
@@ -56,6 +58,7 @@ class CoSimulation:
         self.output_times = None if output_times is None else sorted(set(output_times))
         self.tolerance = tolerance
         self.event_mode = event_mode        # FMI 3 CS event mode: "auto" (where declared) or "off" (cosim.events)
+        self.clock = clock                  # fixed-step communication times: "grid" (start + k*h) or "sum"
         self.me_rtol = me_rtol
         self.seq: List[Instance] = []
         self.dirs: List[str] = []
@@ -236,8 +239,13 @@ class CoSimulation:
         return self._run_variable(record, progress, stop_flag, pacer)
 
     def _run_grid(self, record, progress, stop_flag, pacer) -> int:
-        """Fixed step: t_k = start + k*h exactly; a row every ``output_interval``."""
+        """Fixed step: t_k = start + k*h exactly (``clock`` "grid"), or as a running sum
+        t_k+1 = t_k + h with the step handed on as t_k+1 - t_k in floating point (``clock``
+        "sum", as OMSimulator's SystemWC: its times drift by about 1e-13 s a second and its
+        steps differ from h in the last bits); a row every ``output_interval``."""
         start, stop, h, advance = self.start, self.stop, self.h, self.algorithm.step
+        summed = self.clock == "sum"
+        t_sum = start
         n_steps = int(round((stop - start) / h))
         every = max(1, int(round(self.output_interval / h)))
         # output times given: a row at the grid point each one falls on (and none other)
@@ -252,17 +260,24 @@ class CoSimulation:
             for k in range(n_steps):
                 if stop_flag:
                     raise Interrupted
-                t = start + k * h
+                if summed:
+                    t, t_end = t_sum, t_sum + h
+                    hk = t_end - t
+                else:
+                    t, hk = start + k * h, h
                 if pace is not None:
                     pace(t)
                 try:
-                    advance(t, h)
+                    advance(t, hk)
                 except TerminationRequest as term:
-                    self._terminate(term, t, h, record)
+                    self._terminate(term, t, hk, record)
                     done = k + 1
                     return done
                 done = k + 1
-                self.t = start + done * h
+                if summed:
+                    self.t = t_sum = t_end
+                else:
+                    self.t = start + done * h
                 if (done in at) if at is not None else (done % every == 0):
                     record(row(self.t))
                 if t_next is not None and (done & 63 == 0 or done == n_steps):

@@ -18,6 +18,7 @@ from .realtime import RealTime
 from .recording import MemoryRecorder, Recorder
 from .signals import Interrupted, Signals
 from .ssp import SystemSpec
+from .ssp_spec import CLOCKS
 from .run_settings import (_check_budget, _check_numbers, _check_output_times,  # noqa: F401 - also importable from here
                            _more_settings, _record_filter, _resolve_settings)
 from .util import StartupProgress, sha256_file
@@ -166,7 +167,8 @@ def simulate(spec: SystemSpec, *, start: Optional[float] = None, stop: Optional[
              overrun: str = "warn", overrun_tolerance: Optional[float] = None,
              isolate: bool = False, step_timeout: Optional[float] = None,
              output_times: Optional[Sequence[float]] = None, tolerance: Optional[float] = None,
-             event_mode: str = "auto", startup: Optional[Callable[[str, int, int], None]] = None) -> Result:
+             event_mode: str = "auto", startup: Optional[Callable[[str, int, int], None]] = None,
+             clock: Optional[str] = None) -> Result:
     """Check and run ``spec``.
 
     Misuse raises ConfigError (nothing is run). An FMU failing mid-run returns a Result with
@@ -200,19 +202,31 @@ def simulate(spec: SystemSpec, *, start: Optional[float] = None, stop: Optional[
     FMU's own solver (setupExperiment / enterInitializationMode; default: not defined).
     ``event_mode``: ``"auto"`` runs every FMI 3 CS FMU that declares ``hasEventMode`` in Event
     Mode (its events handled by the master, its next time event landed on by variable-step
-    algorithms; :mod:`cosim.events`), ``"off"`` none.
+    algorithms; :mod:`cosim.events`), ``"off"`` none. ``clock`` (fixed-step algorithms):
+    ``"grid"`` (default) steps from t_k = start + k*h, ``"sum"`` from a running sum
+    t_k+1 = t_k + h, each step handed on as t_k+1 - t_k, as OMSimulator does.
+    ``tolerance``, ``clock`` and the algorithm's options default to the system file's
+    annotation (docs/ssp.md); the options only when the run's algorithm is the file's.
     ``startup(what, done, total)``: start-up progress (``what``: 'check', 'instantiate' or
     'initialize'; ``done`` of ``total`` components), first called when the start-up has taken
     a second, then about every 0.25 s and at the end of each phase it was called in.
     """
     ticker = StartupProgress(startup)
+    tolerance = tolerance if tolerance is not None else getattr(spec, "tolerance", None)
+    clock = clock if clock is not None else (getattr(spec, "clock", None) or "grid")
     _check_numbers(tolerance, step_timeout)
     if event_mode not in EVENT_MODES:
         raise ConfigError([f"`event_mode` must be one of {', '.join(EVENT_MODES)}, got {event_mode!r}"])
+    if clock not in CLOCKS:
+        raise ConfigError([f"`clock` must be one of {', '.join(CLOCKS)}, got {clock!r}"])
     pacer = RealTime(realtime, overrun, overrun_tolerance) if realtime is not None else None
     start, stop, step, name, every, n_steps = _resolve_settings(
         spec, start, stop, step, algorithm, output_interval)
+    if getattr(spec, "algorithm_options", None) and name == spec.algorithm and not isinstance(algorithm, Algorithm):
+        algorithm_options = {**spec.algorithm_options, **(algorithm_options or {})}
     alg = algorithm if isinstance(algorithm, Algorithm) else make(name, algorithm_options)
+    if clock != "grid" and not alg.fixed_step:
+        raise ConfigError([f"`clock` {clock} needs a fixed-step algorithm; {name!r} chooses its own steps"])
     cs = check_system(spec, overrides, allow_unconnected, algorithm=alg, tick=ticker.tick)
     order_names = stepping_order(cs, order or spec.order)
     recorder = recorder if recorder is not None else MemoryRecorder()
@@ -223,6 +237,8 @@ def simulate(spec: SystemSpec, *, start: Optional[float] = None, stop: Optional[
     _more_settings(settings, alg, isolate, step_timeout, tolerance, pacer, overrun_tolerance, record)
     if event_mode != "auto":
         settings["event_mode"] = event_mode
+    if clock != "grid":
+        settings["clock"] = clock
     if output_times is not None:
         _check_output_times(output_times, start, stop, step, alg, name)
         settings["output_times"] = len(set(output_times))
@@ -236,7 +252,7 @@ def simulate(spec: SystemSpec, *, start: Optional[float] = None, stop: Optional[
                        output_interval=None if variable_rows else step * every, isolate=isolate,
                        step_timeout=step_timeout, stop_flag=signals.flag if signals is not None else (),
                        record=record, output_times=output_times, me_rtol=tolerance, tolerance=tolerance,
-                       event_mode=event_mode, startup=ticker.tick)
+                       event_mode=event_mode, startup=ticker.tick, clock=clock)
     columns, pick = _record_filter(sim.columns, record)
     cs.warnings.extend(sim.notes)
     _check_budget(recorder, max_values, (len(set(output_times)) + 1) if output_times is not None

@@ -47,6 +47,9 @@ class ConnectorSignal:
     offset: float = 0.0
 
 
+CLOCKS = ("grid", "sum")     # fixed-step communication times (docs/cosim.md, "The clock")
+
+
 @dataclass
 class SystemSpec:
     name: str
@@ -57,7 +60,11 @@ class SystemSpec:
     stop_time: Optional[float] = None
     step_size: Optional[float] = None
     algorithm: Optional[str] = None
+    # the annotation's options for ``algorithm`` (``algorithmOptions="refresh=all"``)
+    algorithm_options: Optional[Dict[str, object]] = None
     order: Optional[List[str]] = None
+    tolerance: Optional[float] = None   # relative tolerance for the FMUs' solvers (annotation)
+    clock: Optional[str] = None         # fixed-step communication times: "grid" or "sum" (annotation)
     single_fmu: bool = False     # a bare .fmu run as a one-component system (inputs keep start values)
     warnings: List[str] = field(default_factory=list)   # what the reader tolerated (ignored elements, ...)
     # the systems' connectors, each as the FMU output that drives it (recorded as results)

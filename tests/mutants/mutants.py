@@ -217,7 +217,7 @@ MUTANTS = [
     _m("cmp.cli.exit_fail", CLI, "return 0 if c.passed else 1", "return 0", "compare"),
     _m("cmp.cli.window_upper", CLI, "float(hi) if hi.strip() else None)", "None)", "compare"),
     # ------------------------------------------------------------------ master (cosim/master.py)
-    _m("master.time_grid", LOOP, "t = start + k * h\n", "t = start + (k + 1) * h\n", "master"),
+    _m("master.time_grid", LOOP, "t, hk = start + k * h, h\n", "t, hk = start + (k + 1) * h, h\n", "master"),
     _m("master.offset_dropped", INST, "f * seq[si].values[so] + o", "f * seq[si].values[so]", "master"),
     _m("master.factor_dropped", INST, "f * seq[si].values[so] + o", "seq[si].values[so] + o", "master"),
     _m("master.status_error_ignored", INST, "if st > 1:", "if st > 3:", "master"),
