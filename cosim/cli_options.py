@@ -30,30 +30,8 @@ def _load_spec(system: str, plugins):
 
 def parse_algorithm_options(items) -> dict:
     """['order=1', 'method=newton', 'refresh=true'] -> {'order': 1, 'method': 'newton', 'refresh': True}."""
-    from .errors import ConfigError
-    out, bad = {}, []
-    for it in items:
-        key, sep, value = it.partition("=")
-        key, value = key.strip(), value.strip()
-        if not sep or not key or not value:
-            bad.append(f"--algorithm-option {it!r}: expected KEY=VALUE")
-            continue
-        low = value.lower()
-        if low in ("true", "false"):
-            out[key] = low == "true"
-        elif low in ("none", "null"):
-            out[key] = None
-        else:
-            try:
-                out[key] = int(value)
-            except ValueError:
-                try:
-                    out[key] = float(value)
-                except ValueError:
-                    out[key] = value
-    if bad:
-        raise ConfigError(bad)
-    return out
+    from .util import parse_key_values
+    return parse_key_values(items, "--algorithm-option")
 
 
 def _apply_implementations(spec, items) -> None:

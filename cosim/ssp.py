@@ -46,7 +46,7 @@ from typing import List, Optional
 from .errors import ConfigError
 from .ssp_flatten import _flatten, _Leaf, _resolve_connections
 from .ssp_parse import _file_units, _parse_system
-from .ssp_spec import ComponentSpec, ConnectionSpec, ConnectorSignal, SystemSpec, Value
+from .ssp_spec import CLOCKS, ComponentSpec, ConnectionSpec, ConnectorSignal, SystemSpec, Value
 from .ssp_xml import (ANNOTATION_TYPE, CSV_TYPE, FMU_TYPE, IMPLEMENTATIONS, LEGACY_ANNOTATION_TYPES, NS,
                       OSP_ANNOTATION_TYPE, OSP_NS, SSP_TYPES, _float_attr, _Loader, _type_fits)  # noqa: F401
 # the parts' private names too, importable from here too (code that imported them from here)
@@ -112,28 +112,65 @@ def _load_system(path: str, ld: _Loader) -> SystemSpec:
     if de is not None:
         spec.start_time = _float_attr(de, "startTime", where, problems)
         spec.stop_time = _float_attr(de, "stopTime", where, problems)
-    osp_step = None
+    osp_step = oms_step = None
     for ann in root.iter(f"{{{NS['ssc']}}}Annotation"):
         if ann.get("type") == OSP_ANNOTATION_TYPE:
             for fs in ann.iter(f"{{{OSP_NS}}}FixedStepAlgorithm"):
                 if fs.get("baseStepSize"):
                     osp_step = _float_attr(fs, "baseStepSize", where, problems)
             continue
+        if ann.get("type") == OMS_ANNOTATION_TYPE:
+            oms_step = _oms_master(ann, where, problems, oms_step)
+            continue
         if ann.get("type") != ANNOTATION_TYPE and ann.get("type") not in LEGACY_ANNOTATION_TYPES:
             continue
         for s in ann:
-            spec.step_size = _float_attr(s, "stepSize", where, problems) if s.get("stepSize") else spec.step_size
-            if s.get("algorithm"):
-                spec.algorithm = s.get("algorithm")
-            if s.get("order"):
-                spec.order = [n.strip() for n in s.get("order").split(",") if n.strip()]
+            _our_settings(spec, s, where, problems)
     if spec.step_size is None:
-        spec.step_size = osp_step
+        spec.step_size = osp_step if osp_step is not None else oms_step
     if problems:
         raise _problems(problems, where)
     seen = set()
     spec.warnings = [w for w in ld.warnings if not (w in seen or seen.add(w))]
     return spec
+
+
+OMS_ANNOTATION_TYPE = "org.openmodelica"
+
+
+def _our_settings(spec: SystemSpec, s, where: str, problems: List[str]) -> None:
+    """``<cosim:Settings stepSize= algorithm= algorithmOptions= order= tolerance= clock=/>``."""
+    spec.step_size = _float_attr(s, "stepSize", where, problems) if s.get("stepSize") else spec.step_size
+    if s.get("algorithm"):
+        spec.algorithm = s.get("algorithm")
+    if s.get("algorithmOptions"):
+        from .util import parse_key_values
+        try:
+            spec.algorithm_options = parse_key_values(
+                [o for o in s.get("algorithmOptions").split(",") if o.strip()], f"{where}: algorithmOptions")
+        except ConfigError as e:
+            problems.extend(e.problems)
+    if s.get("order"):
+        spec.order = [n.strip() for n in s.get("order").split(",") if n.strip()]
+    if s.get("tolerance"):
+        spec.tolerance = _float_attr(s, "tolerance", where, problems)
+    if s.get("clock"):
+        if s.get("clock") not in CLOCKS:
+            problems.append(f"{where}: annotation attribute clock must be one of {', '.join(CLOCKS)}, "
+                            f"got {s.get('clock')!r}")
+        else:
+            spec.clock = s.get("clock")
+
+
+def _oms_master(ann, where: str, problems: List[str], step):
+    """The step of OMSimulator's fixed-step master (``oms:SimulationInformation``,
+    ``FixedStepMaster stepSize``): the system's step where neither our annotation nor
+    libcosim's gives one. Its ``relativeTolerance`` is OMSimulator's own setting and is not
+    taken (our shipped files carry 1e-4 for OMSimulator); ours is ``tolerance`` (docs/ssp.md)."""
+    for e in ann.iter():
+        if isinstance(e.tag, str) and e.tag.rsplit("}", 1)[-1] == "FixedStepMaster" and e.get("stepSize"):
+            step = _float_attr(e, "stepSize", where, problems)
+    return step
 
 
 def system_from_fmu(path: str) -> SystemSpec:

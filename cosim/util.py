@@ -103,3 +103,32 @@ def no_startup_progress(what: str, done: int, total: int) -> None:
 def same_values(a, b) -> bool:
     """The values are the same (NaN equal to NaN: a NaN output is no change)."""
     return len(a) == len(b) and all(x == y or (x != x and y != y) for x, y in zip(a, b))
+
+
+def parse_key_values(items, label: str = "--algorithm-option") -> dict:
+    """['order=1', 'method=newton', 'refresh=true'] -> {'order': 1, 'method': 'newton',
+    'refresh': True}: true/false, none/null, integers and floats converted, other values kept
+    as strings. ``label`` names the source in the error (a CLI option, an annotation)."""
+    out, bad = {}, []
+    for it in items:
+        key, sep, value = it.partition("=")
+        key, value = key.strip(), value.strip()
+        if not sep or not key or not value:
+            bad.append(f"{label} {it!r}: expected KEY=VALUE")
+            continue
+        low = value.lower()
+        if low in ("true", "false"):
+            out[key] = low == "true"
+        elif low in ("none", "null"):
+            out[key] = None
+        else:
+            try:
+                out[key] = int(value)
+            except ValueError:
+                try:
+                    out[key] = float(value)
+                except ValueError:
+                    out[key] = value
+    if bad:
+        raise ConfigError(bad)
+    return out
