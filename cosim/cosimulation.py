@@ -242,7 +242,8 @@ class CoSimulation:
         """Fixed step: t_k = start + k*h exactly (``clock`` "grid"), or as a running sum
         t_k+1 = t_k + h with the step handed on as t_k+1 - t_k in floating point (``clock``
         "sum", as OMSimulator's SystemWC: its times drift by about 1e-13 s a second and its
-        steps differ from h in the last bits); a row every ``output_interval``."""
+        steps differ from h in the last bits; the last step ends on ``stop``); a row every
+        ``output_interval``."""
         start, stop, h, advance = self.start, self.stop, self.h, self.algorithm.step
         summed = self.clock == "sum"
         t_sum = start
@@ -260,8 +261,8 @@ class CoSimulation:
             for k in range(n_steps):
                 if stop_flag:
                     raise Interrupted
-                if summed:
-                    t, t_end = t_sum, t_sum + h
+                if summed:       # the last step ends on stop, as OMSimulator clamps tNext
+                    t, t_end = t_sum, (t_sum + h if k < n_steps - 1 else stop)
                     hk = t_end - t
                 else:
                     t, hk = start + k * h, h

@@ -103,15 +103,15 @@ def test_clock_sum_hands_on_the_running_sum_and_its_float_steps(walking_ssd, mon
     r = simulate(spec, stop=n * h, step=h, clock="sum", output_interval=0.1)
     assert r.ok, r.message
     t, want = 0.0, []
-    for _ in range(n):
-        nxt = t + h
+    for k in range(n):
+        nxt = t + h if k < n - 1 else n * h                   # the last step ends on stop
         want.append((t, nxt - t))
         t = nxt
     assert steps == want
     assert any(hk != h for _, hk in steps)                  # the float steps are not all h
     times = [row[0] for row in r.rows]
-    assert times[-1] == t and times[-1] != n * h            # 1.2000000000000008, not 1.2
-    assert times[10] == want[1000][0]
+    assert times[10] == want[1000][0] == 1.0000000000000007
+    assert times[-1] == n * h and want[-1][0] + h != n * h  # the sum overshoots; the last step ends on stop
     steps.clear()
     g = simulate(spec, stop=n * h, step=h, clock="grid", output_interval=0.1)
     assert steps == [(k * h, h) for k in range(n)]

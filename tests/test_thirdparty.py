@@ -44,20 +44,33 @@ def _against_omsimulator(case, spec, prefix="", until=None, **kw):
 def test_embrace_equals_omsimulator_on_every_signal_both_record(case):
     """Dymola 2020 and Simulink R2016b FMUs, SSP 1.0 with .ssv/.ssm, a CSV table added by our
     wrapper system file as the OMSimulator script adds it; recorded at OMSimulator's own
-    (drifting) logging times."""
+    (drifting) logging times. The wrapper carries OMSimulator's settings for the run
+    (Jacobi with refresh=all, tolerance 1e-4, clock sum), and the master sets parameters
+    before initialization mode: with these every recorded signal agrees (12 s in
+    docs/interop.md; the first 4 s here, to keep the suite short)."""
     spec = load_system(str(ROOT / "scenarios" / "thirdparty" / f"{case}.ssd"))
-    cmp, n, total = _against_omsimulator(case, spec, step=1e-3, until=4.01)   # 12 s: docs/interop.md
+    assert (spec.algorithm, spec.algorithm_options, spec.tolerance, spec.clock) == \
+        ("jacobi", {"refresh": "all"}, 1e-4, "sum")
+    cmp, n, total = _against_omsimulator(case, spec, step=1e-3, until=4.01)
     bad = [s.name for s in cmp.signals if not s.passed]
     # we record every variable OMSimulator records but the table's own columns (6: it names
     # them model.root.BC.*); all 190 parameter values are equal (docs/interop.md)
     assert n == total - 6
-    # NOT YET every signal: over 12 s 41 (embrace1) / 44 (embrace2) of 1162 leave the tube (over the
-    # first 4 s, which this test runs to keep the suite short, as many or fewer), all internal
-    # variables of the two Dymola thermal-fluid FMUs (derivatives, node accelerations, pipe
-    # flows); every output of the Simulink controller, the atmosphere and the adaption unit
-    # agrees. docs/interop.md says what was ruled out (the coupling scheme, the tolerance
-    # handed to the FMUs' solvers, the parameter values) and what is suspected.
-    assert len(bad) <= 45, bad
+    assert bad == [], bad
+
+
+@pytest.mark.parametrize("setting, value", [("algorithm_options", {"refresh": False}), ("tolerance", None),
+                                            ("clock", "grid")])
+def test_embrace_leaves_the_tube_without_each_of_omsimulators_settings(setting, value):
+    """Each of the three settings is needed: the Dymola FMUs' own solvers (rtol 1e-4) answer a
+    different call sequence, a missing tolerance or a step that differs from OMSimulator's in
+    its last bits with differences of their own tolerance's size, which the algebraic
+    internals amplify near the consumer's flow reversal (docs/interop.md)."""
+    spec = load_system(str(ROOT / "scenarios" / "thirdparty" / "embrace1.ssd"))
+    setattr(spec, setting, value)
+    cmp, n, total = _against_omsimulator("embrace1", spec, step=1e-3, until=4.01)
+    bad = [s.name for s in cmp.signals if not s.passed]
+    assert len(bad) >= 10, (setting, bad)
     assert all(b.startswith(("root.ECS_HW.", "root.Consumer.")) for b in bad), bad
 
 
