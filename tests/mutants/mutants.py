@@ -20,6 +20,7 @@ GROUPS = {
     "fmi3": ["tests/test_fmi3_builds.py", "tests/test_fmi3_chost.py"],
     "delay": ["tests/test_delay.py"],
     "benchmarks": ["tests/test_benchmarks.py"],
+    "sequence": ["tests/test_run_settings_sequence.py"],
 }
 
 GEO = "src/legsea_core/geometry.py"
@@ -275,6 +276,14 @@ MUTANTS = [
     _m("events.not_handled_after_step", INST, "if ev.value and st <= 1 and me.event_mode:", "if False:", "master"),
     _m("events.next_event_not_restored", EVENTS, "            self.next_event = state.next_event", "            pass", "master"),
     _m("events.next_event_not_announced", EVENTS, "return te if te is not None and te > t else None", "return None", "master"),
+    # ------------------------------------------------------------------ what the master hands the FMUs, and when
+    _m("sequence.values_after_init", LOOP, "if settable_instantiated(var):", "if not settable_instantiated(var):",
+       "sequence"),
+    _m("sequence.refresh_all_first_only", ALG, 'list(self.seq) if self.refresh == "all"',
+       'list(self.seq)[:1] if self.refresh == "all"', "sequence"),
+    _m("sequence.clock_sum_exact_step", LOOP, "advance(t, hk)", "advance(t, h)", "sequence"),
+    _m("sequence.annotation_clock_ignored", "cosim/ssp.py", '            spec.clock = s.get("clock")',
+       "            pass", "sequence"),
     # ------------------------------------------------------------------ coupling benchmarks (docs/benchmarks.md)
     _m("bench.s1_spring_sign", BENCH, '(v, x): f"-{k}/{m}"', '(v, x): f"{k}/{m}"', "benchmarks"),
     _m("bench.s2_feedthrough_not_declared", BENCHGEN, "known = set(o.C) | set(o.D)", "known = set(o.C)", "benchmarks"),
