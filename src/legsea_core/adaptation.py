@@ -34,10 +34,14 @@ textbook leakage to zero). Leakage and dead zone act on s as the laws see it
 needs theta'' as well (v_x''); :func:`modify` returns the time derivative of
 the modified law, consistent with the one the controller forms for Eq. 45.
 
-Plain ``math`` only (layer 1).
+Plain ``math`` only (layer 1). Written once over a number type (legsea_core.complexstep): the
+comparisons on the error s and on the laws' rates (which carry a complex step's seed) are on their
+real parts, |s| is ``m.fabs`` (``math`` for floats), so the controller's complex-step derivatives
+take the branch the float evaluation is on.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import List, Optional, Sequence, Tuple
 
@@ -102,21 +106,22 @@ def smooth_projection(theta: float, y: float, y_d: float, lo: float, hi: float, 
     f = ((1 + eps)(theta - c)^2 - h^2) / (eps h^2) (f <= 0 inside |theta - c| <= h / sqrt(1 + eps),
     f = 1 on the bounds), theta' = y (1 - f) where f > 0 and y f' > 0, else y. theta'' is the time
     derivative of that: y_d (1 - f) - y f' theta'. For a diagonal Gamma the Gamma-weighted operator is
-    this per gain."""
+    this per gain. ``theta`` is a state (real); ``y`` may carry a complex step (its real part decides)."""
     c, h = 0.5 * (lo + hi), 0.5 * (hi - lo)
     f = ((1.0 + eps) * (theta - c) ** 2 - h * h) / (eps * h * h)
     fp = 2.0 * (1.0 + eps) * (theta - c) / (eps * h * h)
-    if f > 0.0 and y * fp > 0.0:
+    if f > 0.0 and (y * fp).real > 0.0:
         d = y * (1.0 - f)
         return d, y_d * (1.0 - f) - y * fp * d
     return y, y_d
 
 
 def dead_zone(g0: float, s: float, s_d: float) -> Tuple[float, float]:
-    """(s_dz, s_dz') of the continuous dead zone of width g0 on s = e^T P B (I&S 8.5.4)."""
-    if s > g0:
+    """(s_dz, s_dz') of the continuous dead zone of width g0 on s = e^T P B (I&S 8.5.4); the edge
+    taken on the real part of s (a complex step keeps the branch)."""
+    if s.real > g0:
         return s - g0, s_d
-    if s < -g0:
+    if s.real < -g0:
         return s + g0, s_d
     return 0.0, 0.0
 
@@ -137,7 +142,7 @@ def _gamma_times(rb: Robust, v: Sequence[float]) -> List[float]:
 
 
 def modify(rb: Robust, theta: Sequence[float], d: Sequence[float], dd: Sequence[float],
-           s: float, s_d: float) -> Tuple[List[float], List[float]]:
+           s: float, s_d: float, m=math) -> Tuple[List[float], List[float]]:
     """Leakage and projection applied to the laws' rates.
 
     ``theta`` the five gains, ``d`` = -Gamma psi s (Eq. 45 with the error the
@@ -151,6 +156,10 @@ def modify(rb: Robust, theta: Sequence[float], d: Sequence[float], dd: Sequence[
 
     Then projection: theta'_i = theta''_i = 0 where theta_i is at (or beyond)
     a bound and theta'_i points outwards.
+
+    ``m``: :mod:`math`, or legsea_core.complexstep.COMPLEX when ``d``, ``dd``, ``s``, ``s_d`` carry a
+    complex step (``theta`` is the state: real); sign(s) and the projections' switches are taken on
+    the real parts.
     """
     d = list(d)
     dd = list(dd)
@@ -158,8 +167,8 @@ def modify(rb: Robust, theta: Sequence[float], d: Sequence[float], dd: Sequence[
         dev = [theta[i] - rb.theta0[i] for i in range(5)]
         n = sum(x * x for x in dev) ** 0.5
         ws = switching_sigma(rb.sigma_s, rb.M0, n) if rb.sigma_s > 0.0 else 0.0
-        w = rb.sigma + rb.nu * abs(s) + ws
-        w_d = rb.nu * s_d * (1.0 if s > 0.0 else -1.0 if s < 0.0 else 0.0)
+        w = rb.sigma + rb.nu * m.fabs(s) + ws
+        w_d = rb.nu * s_d * (1.0 if s.real > 0.0 else -1.0 if s.real < 0.0 else 0.0)
         leak = _gamma_times(rb, [w * x for x in dev])
         d = [d[i] - leak[i] for i in range(5)]
         # dev' = theta' is the rate after the projection below (the one the gains follow)
@@ -173,7 +182,7 @@ def modify(rb: Robust, theta: Sequence[float], d: Sequence[float], dd: Sequence[
             d[i], dd[i] = smooth_projection(theta[i], d[i], dd[i], rb.lo[i], rb.hi[i], rb.eps)
     elif rb.project:
         for i in range(5):
-            if (theta[i] >= rb.hi[i] and d[i] > 0.0) or (theta[i] <= rb.lo[i] and d[i] < 0.0):
+            if (theta[i] >= rb.hi[i] and d[i].real > 0.0) or (theta[i] <= rb.lo[i] and d[i].real < 0.0):
                 d[i] = 0.0
                 dd[i] = 0.0
     return d, dd
@@ -183,7 +192,7 @@ def _projected_rate(rb: Robust, theta: Sequence[float], i: int, y: float) -> flo
     """theta'_i after the projection (smooth or box) of the law y."""
     if rb.smooth:
         return smooth_projection(theta[i], y, 0.0, rb.lo[i], rb.hi[i], rb.eps)[0]
-    if (theta[i] >= rb.hi[i] and y > 0.0) or (theta[i] <= rb.lo[i] and y < 0.0):
+    if (theta[i] >= rb.hi[i] and y.real > 0.0) or (theta[i] <= rb.lo[i] and y.real < 0.0):
         return 0.0
     return y
 

@@ -236,7 +236,13 @@ class Component:
     - ``check_experiment(k, start, stop) -> None`` (optional): called when initialization
       ends, with the experiment's start and stop time (``stop`` None when the host gave
       none); raise :class:`ParameterError` to refuse an experiment the component cannot
-      run (a table too short for it, an internal step count beyond a limit).
+      run (a table too short for it, an internal step count beyond a limit);
+    - ``directional(k, state, u, h, du) -> dy`` (optional): the outputs' partial derivatives
+      with respect to the inputs along ``du`` (one value per input, in the order of ``inputs``),
+      ``dy`` one value per output, at the point ``evaluate(k, state, u, h)`` serves the outputs
+      from (``h`` = ``sample_interval(state)``): what the FMU's GetDirectionalDerivative gives.
+      None: the component provides no derivatives (its FMU answers that call with an error and
+      its modelDescription does not declare them).
 
     Pure functions: they never keep state of their own, so the FMU state is ``state``.
     """
@@ -257,6 +263,8 @@ class Component:
     # which inputs each output depends on during initialization (the knowns of FMI's
     # InitialUnknowns besides the parameters); None: unknown, every input (FMI's default)
     initial_feedthrough: Optional[Mapping[str, Tuple[str, ...]]] = None
+    # the outputs' derivatives with respect to the inputs (see above); None: not provided
+    directional: Optional[Callable] = None
 
     def __post_init__(self):
         ins, outs = self.input_names(), self.output_names()

@@ -65,6 +65,12 @@ def _plant_evaluate(k, x, u, h):
     return _plant.outputs(x, k[0]) + (_plant_voltage(k, x),), None
 
 
+def _plant_directional(k, x, u, h, du):
+    """The outputs are functions of the state alone (Eqs. (7), (10), (24), (25); U_v of the U_eq held
+    over the last step, part of the state): every derivative with respect to U_eq and tau_D is 0."""
+    return [0.0] * len(PLANT_OUTPUTS)
+
+
 def _plant_step(k, x, u, t, h, aux):
     pc, su = k[0], k[1]
     x = _plant.advance(x[:U_HELD], u, pc, t, h, su.max_internal_step, k[2]) + [float(u[_plant.U_EQ])]
@@ -90,7 +96,7 @@ PLANT = Component(
     check_experiment=lambda k, start, stop: _plant.check_experiment(k[1].max_internal_step, start, stop),
     # at initialization too: the outputs are the initial state's (phi0, ..., the parameters),
     # whatever U_eq and tau_D are (a host then sees no algebraic loop at start-up)
-    initial_feedthrough={})
+    initial_feedthrough={}, directional=_plant_directional)
 
 # ------------------------------------------------------------------------------ controllers
 
@@ -139,7 +145,9 @@ MRAC = Component(
                  "e1": ("x1",), "e2": ("x2",)},
     constants=_mrac.constants, initial_state=lambda cc, t0: _mrac.initial_state(cc.params),
     evaluate=_mrac_evaluate, step=_mrac_step, latch=_mrac.latch, step_uses_evaluation=True,
-    sample_interval=lambda s: s[_mrac.DT])
+    sample_interval=lambda s: s[_mrac.DT],
+    # exact, by complex step through the evaluation (legsea_core.complexstep)
+    directional=_mrac.directional)
 
 PID_OUTPUTS = (Signal("U_eq", "m/s2", "control input of the SEA (Eq. 22)"),
                Signal("tau_ref", "N.m", "torque demand of the angle loop"),

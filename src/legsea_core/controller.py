@@ -27,7 +27,7 @@ import math
 from dataclasses import dataclass
 from typing import List, NamedTuple, Optional, Sequence, Tuple
 
-from . import adaptation, prefilter
+from . import adaptation, complexstep, prefilter
 from .geometry import gravity_term, kernel
 from .lyapunov import solve_lyapunov  # noqa: F401  (public name: legsea_core.controller.solve_lyapunov)
 from .params import ControllerParams, Matrix2, PlantConstants
@@ -110,7 +110,7 @@ class _Eval(NamedTuple):
     f2: float                   # f2 of Eq. (30) or (55); z1'' = f2 + U_eq / G
 
 
-def evaluate(cc: ControllerConstants, s: Sequence[float], u: Sequence[float], h: float) -> _Eval:
+def evaluate(cc: ControllerConstants, s: Sequence[float], u: Sequence[float], h: float, m=math) -> _Eval:
     """Outputs and state derivatives at the current sample.
 
     ``h`` is the sample interval for the difference estimate of phi'' before
@@ -119,6 +119,12 @@ def evaluate(cc: ControllerConstants, s: Sequence[float], u: Sequence[float], h:
     ``derivative_min_step`` holds the last estimate. Ignored in
     ``model`` mode and while no previous sample exists.
     Written out scalar by scalar: this is the hot path of the co-simulation.
+
+    Written once over a number type (legsea_core.complexstep): ``m`` is :mod:`math` for float
+    inputs (the FMU's outputs) or ``complexstep.COMPLEX`` for inputs u + i eps du (the exact
+    derivatives of the outputs with respect to the inputs, :func:`directional`); the branches
+    here are on the state and ``h`` only, those on values that carry the seed are in
+    ``adaptation`` (on the real parts).
     """
     p = cc.params
     c = cc.nominal
@@ -137,7 +143,7 @@ def evaluate(cc: ControllerConstants, s: Sequence[float], u: Sequence[float], h:
     kx1, kx2, kr, t1, t2 = s[KX1], s[KX2], s[KR], s[TH1], s[TH2]
     PB0, PB1 = cc.PB
     Lam = cc.Lam
-    sx, cx = math.sin(x1), math.cos(x1)
+    sx, cx = m.sin(x1), m.cos(x1)
     mgd = c.m * c.g * c.d3
 
     # phi'' from the nominal model, Eq. (28) with tau_D = 0, or from the measured x2
@@ -194,7 +200,7 @@ def evaluate(cc: ControllerConstants, s: Sequence[float], u: Sequence[float], h:
     if rb is not None:
         (kx1_d, kx2_d, kr_d, t1_d, t2_d), (kx1_dd, kx2_dd, kr_dd, t1_dd, t2_dd) = adaptation.modify(
             rb, (kx1, kx2, kr, t1, t2), (kx1_d, kx2_d, kr_d, t1_d, t2_d),
-            (kx1_dd, kx2_dd, kr_dd, t1_dd, t2_dd), sa, sa_d)
+            (kx1_dd, kx2_dd, kr_dd, t1_dd, t2_dd), sa, sa_d, m)
     # ---- end of hook 2 ----
     a = p.adaptation_scale   # 1: the laws as above; 0: non-adaptive back-stepping (fixed gains)
     if a != 1.0:
@@ -216,7 +222,7 @@ def evaluate(cc: ControllerConstants, s: Sequence[float], u: Sequence[float], h:
     v_1_d = v_x_dd - 2.0 * sig_d * Lam - p.k1 * (z2 - v_x_d)
 
     # G, G', G'' (Eq. 24) and F_R/m_C (Eq. 9) of the nominal geometry, in one pass
-    L, _, _, sd, _, G0, G1, G2 = kernel(c, x1)
+    L, _, _, sd, _, G0, G1, G2 = kernel(c, x1, 2, m)
     grav = gravity_term(c, sx, L, sd)
     Gd = G1 * x2
     Gdd = G2 * x2 * x2 + G1 * x2dot
@@ -233,6 +239,14 @@ def evaluate(cc: ControllerConstants, s: Sequence[float], u: Sequence[float], h:
     out = ControllerOutputs(U, v_x, v_1, xm1, xm2, e1, e2, kx1, kx2, kr, t1, t2)
     return _Eval(out, (xmd1, xmd2, kx1_d, kx2_d, kr_d, t1_d, t2_d), x2dot, v_x_d, v_1_d, f2)
 
+
+def directional(cc: ControllerConstants, s: Sequence[float], u: Sequence[float], h: float,
+                du: Sequence[float]) -> List[float]:
+    """(d outputs / d inputs) du at the state ``s``, inputs ``u`` and sample interval ``h``: the outputs
+    of :func:`evaluate` (Eqs. (35), (39), (54), (58)) differentiated exactly by complex step through the
+    same function (legsea_core.complexstep); U_eq, v_x, v_1, e1, e2 depend on the inputs, the reference
+    model's state and the gains (the other outputs) do not."""
+    return complexstep.directional(lambda z: evaluate(cc, s, z, h, complexstep.COMPLEX).out, u, du)
 
 
 def outputs(cc: ControllerConstants, s: Sequence[float], u: Sequence[float]) -> ControllerOutputs:

@@ -30,7 +30,7 @@ def singular_angle(c: PlantConstants) -> float:
     return c.sigma - c.alpha - 0.5 * math.pi
 
 
-def kernel(c: PlantConstants, phi: float, order: int = 2):
+def kernel(c: PlantConstants, phi: float, order: int = 2, m=math):
     """The geometry kernel: every geometric quantity of the model, computed in one place.
 
     ``order=0`` gives ``(L, sin delta)`` -- what the plant's right-hand side needs;
@@ -48,15 +48,19 @@ def kernel(c: PlantConstants, phi: float, order: int = 2):
     mirrors it once (``sea_kernel`` in src/plant_native/legsea_plant_native.c, checked
     against this function in tests/test_geometry.py). The operation order is part of the
     contract: the regression reference is bit-identical to it.
+
+    ``m`` is the namespace of the elementary functions: :mod:`math` (floats), or
+    :data:`legsea_core.complexstep.COMPLEX` for the complex-step twin of the controller's
+    derivatives (no branch here depends on phi).
     """
     b = c.alpha + phi
-    sb, cb = math.sin(b), math.cos(b)
-    L = math.sqrt(c.d4 * c.d4 + c.d5 * c.d5 + c.d6 * c.d6 + 2.0 * c.d6 * (c.d4 * sb - c.d5 * cb))
+    sb, cb = m.sin(b), m.cos(b)
+    L = m.sqrt(c.d4 * c.d4 + c.d5 * c.d5 + c.d6 * c.d6 + 2.0 * c.d6 * (c.d4 * sb - c.d5 * cb))
     d = phi + c.alpha + HALF_PI - c.sigma
-    sd = math.sin(d)
+    sd = m.sin(d)
     if order == 0:
         return L, sd
-    qd = math.cos(d)
+    qd = m.cos(d)
     L1 = c.d6 * (c.d4 * cb + c.d5 * sb) / L
     L2 = (c.d6 * (c.d5 * cb - c.d4 * sb) - L1 * L1) / L
     kappa = -1.0 / (c.k * c.d6 * c.d7)
