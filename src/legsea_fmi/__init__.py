@@ -18,12 +18,38 @@ Several of the project's FMUs in one process share these packages: the first FMU
 folder only, and not be found (or, in an editable install, be found in the checkout instead of
 the FMU). Each slave therefore calls :func:`use_bundle` first; it is defined here, not in a
 submodule, so that it is callable on whichever copy of the package was imported first.
+
+The same holds for the registry of constructed slaves (:func:`constructed`,
+:func:`claim_constructed`): the self-loading shim (src/pyshim) calls ``claim_constructed`` right
+after pythonfmu's Instantiate (or Reset) returns, to learn which Python object the new FMI
+instance is, and calls that slave's ``legsea_directional_derivative`` on GetDirectionalDerivative
+(pythonfmu 0.7 and pythonfmu3 0.3.4 have no such call; docs/interop.md, "Directional derivatives
+of our FMUs").
 """
 
 _WHERE = {"ComponentSlave": "fmi2", "ComponentSlave3": "fmi3", "ComponentInstance": "common",
           "VariableTypes": "common", "check_declaration": "common", "add_unit_definitions": "common"}
 
-__all__ = sorted(_WHERE) + ["use_bundle"]
+__all__ = sorted(_WHERE) + ["use_bundle", "constructed", "claim_constructed"]
+
+# threading.get_ident() -> a weak reference to the slave constructed last in that thread
+_CONSTRUCTED: dict = {}
+
+
+def constructed(slave) -> None:
+    """Note ``slave`` as the one constructed last in this thread (ComponentInstance does, at construction)."""
+    import threading
+    import weakref
+    _CONSTRUCTED[threading.get_ident()] = weakref.ref(slave)
+
+
+def claim_constructed():
+    """The slave constructed last in this thread, forgotten here (a second claim gives None); None if
+    none is alive. Keyed by the OS thread, not by a Python thread state: a non-Python host's thread
+    gets a new thread state at each PyGILState_Ensure."""
+    import threading
+    ref = _CONSTRUCTED.pop(threading.get_ident(), None)
+    return None if ref is None else ref()
 
 
 def use_bundle(slave_file: str) -> None:

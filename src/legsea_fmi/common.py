@@ -39,7 +39,9 @@ What the base classes guarantee:
   returns False (fmi2Discard / fmi3Discard); no Python exception reaches the C layer;
 - the FMU state (:meth:`_get_fmu_state`, :meth:`_set_fmu_state`) holds the parameters,
   inputs, the component's state, time and flags (pythonfmu's default saves only registered
-  variables).
+  variables);
+- directional derivatives (:meth:`legsea_directional_derivative`, :mod:`legsea_fmi.derivatives`)
+  for the self-loading shim, which claims each instance at construction (:func:`legsea_fmi.constructed`).
 
 Lifecycle hooks (no-ops by default, the FMI calls stay the base class's):
 ``_on_output()`` before an output is served; ``_on_initialized()`` when initialization
@@ -61,6 +63,7 @@ import math
 from typing import Any, Dict, List, NamedTuple, Optional, Sequence
 
 from legsea_core.component import Component, StepRejected
+from legsea_fmi.derivatives import directional_derivative
 
 __all__ = ["ComponentInstance", "VariableTypes", "check_declaration", "add_unit_definitions", "dependency_attributes"]
 
@@ -182,6 +185,10 @@ class ComponentInstance:
         self._ev = None                 # (y, aux) of the last evaluation, for self.state
         self._ev_h: Optional[float] = None
         self._ev_inputs_stale = False   # an input changed since that evaluation
+        import legsea_fmi                # whichever copy was imported first (legsea_fmi's docstring)
+        note = getattr(legsea_fmi, "constructed", None)
+        if note is not None:
+            note(self)
 
     def _structure(self, key: Dict[str, int]) -> List[tuple]:
         """The ModelStructure, once for both FMI versions: per output (declaration order) its name,
@@ -368,6 +375,14 @@ class ComponentInstance:
                            f"(h={step_size!r})")
                 return False
         return True
+
+    # ------------------------------------------------------------------ directional derivatives
+
+    def legsea_directional_derivative(self, unknowns: Sequence[int], knowns: Sequence[int],
+                                      seed: Sequence[float]):
+        """GetDirectionalDerivative of this instance (the self-loading shim calls it): a list of
+        floats, or a str saying why not (:func:`legsea_fmi.derivatives.directional_derivative`)."""
+        return directional_derivative(self, unknowns, knowns, seed)
 
     # ------------------------------------------------------------------ FMU state
 

@@ -223,6 +223,13 @@ def _shown(path: Path) -> Path:
     return path.relative_to(co) if co is not None and path.is_relative_to(co) else path
 
 
+def provides_directional(name: str) -> bool:
+    """The component ``name`` declares ``directional`` (its shimmed FMU gives directional derivatives)."""
+    from legsea_core.components import COMPONENTS
+    decl = COMPONENTS.get(name)
+    return decl is not None and decl.directional is not None
+
+
 def _build_one(name: str, dest: Path) -> Path:
     if name.startswith(FMI3):
         return _build_one3(name, dest)
@@ -237,7 +244,8 @@ def _build_one(name: str, dest: Path) -> Path:
     if built.name != f"{name}.fmu":
         raise BuildError(f"{script} produced {built.name}, expected {name}.fmu")
     from . import shim
-    shim.apply(built)     # self-loading: finds libpython itself in a non-Python host
+    # self-loading: finds libpython itself in a non-Python host; answers GetDirectionalDerivative
+    shim.apply(built, directional=provides_directional(name))
     _stamp(dest, name).write_text(json.dumps({"digest": digest(name)}) + "\n")
     return built
 
@@ -256,7 +264,8 @@ def _build_one3(name: str, dest: Path) -> Path:
     if built.name != f"{base}.fmu":
         raise BuildError(f"{script} produced {built.name}, expected {base}.fmu")
     from . import shim
-    shim.apply(built)     # self-loading, as the FMI 2 builds: binaries/x86_64-linux/<id>.so is the shim
+    # self-loading, as the FMI 2 builds: binaries/x86_64-linux/<id>.so is the shim
+    shim.apply(built, directional=provides_directional(base))
     _stamp(dest, name).write_text(json.dumps({"digest": digest(name)}) + "\n")
     return built
 

@@ -14,15 +14,21 @@ for FMI 2.0, ``x86_64-linux`` for FMI 3.0 (read from its modelDescription.xml):
 - ``resources/legsea_pyshim.txt`` records the building interpreter: ``libpython=`` (its
   shared library), ``home=`` (``sys.base_prefix``, the PYTHONHOME the shim sets when
   the host has none), ``version=``;
-- ``sources/``: the shim's source (its front end and ``legsea_pyshim_core.h``), so a user
-  can rebuild it.
+- ``sources/``: the shim's source (its front end, ``legsea_pyshim_core.h`` and
+  ``legsea_pyshim_slaves.h``), so a user can rebuild it;
+- with ``directional=True`` (the component declares ``directional``: ``cosim build`` says so),
+  modelDescription.xml's ``CoSimulation`` gets ``providesDirectionalDerivative="true"`` (FMI 3:
+  ``providesDirectionalDerivatives``): the shim answers GetDirectionalDerivative from the
+  Python slave (legsea_pyshim_slaves.h), pythonfmu's binary alone does not, so only a
+  shimmed FMU declares it.
 
-Nothing else changes (modelDescription.xml, resources/, Windows binaries), so the FMU
+Nothing else changes (the rest of modelDescription.xml, resources/, Windows binaries), so the FMU
 runs as pythonfmu's own binary does in a Python host, where the shim loads nothing.
 """
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import sys
 import sysconfig
@@ -36,7 +42,8 @@ from . import resources
 SOURCE_REL = "src/pyshim/legsea_pyshim.c"        # FMI 2.0
 SOURCE3_REL = "src/pyshim/legsea_pyshim3.c"      # FMI 3.0
 CORE_REL = "src/pyshim/legsea_pyshim_core.h"     # shared: finding and loading libpython
-SOURCES_REL = (SOURCE_REL, SOURCE3_REL, CORE_REL)
+SLAVES_REL = "src/pyshim/legsea_pyshim_slaves.h"  # shared: the Python slave of each instance (derivatives)
+SOURCES_REL = (SOURCE_REL, SOURCE3_REL, CORE_REL, SLAVES_REL)
 PLATFORM = {2: "linux64", 3: "x86_64-linux"}
 CONFIG = "resources/legsea_pyshim.txt"
 SUFFIX = "_pythonfmu.so"
@@ -53,6 +60,22 @@ def source(fmi: int = 2) -> Path:
 
 def core() -> Path:
     return resources.source(CORE_REL)
+
+
+def slaves_header() -> Path:
+    return resources.source(SLAVES_REL)
+
+
+def declare_directional(xml: str, fmi: int) -> str:
+    """modelDescription.xml ``xml`` with CoSimulation's providesDirectionalDerivative(s)="true"."""
+    attr = "providesDirectionalDerivatives" if fmi == 3 else "providesDirectionalDerivative"
+    start = re.search(r"<CoSimulation\b[^>]*>", xml)
+    if start is None:
+        raise ShimError("modelDescription.xml has no CoSimulation element")
+    tag = start.group(0)
+    new = re.sub(rf'\s{attr}="[^"]*"', "", tag)
+    new = new.replace("<CoSimulation", f'<CoSimulation {attr}="true"', 1)
+    return xml[:start.start()] + new + xml[start.end():]
 
 
 def interpreter() -> Dict[str, str]:
@@ -79,8 +102,9 @@ def is_shimmed(fmu: Path) -> bool:
         return CONFIG in zf.namelist()
 
 
-def apply(fmu: Path, shim: Optional[Path] = None) -> Path:
-    """Rewrite ``fmu`` (a pythonfmu or pythonfmu3 .fmu) in place as a self-loading FMU; return it."""
+def apply(fmu: Path, shim: Optional[Path] = None, directional: bool = False) -> Path:
+    """Rewrite ``fmu`` (a pythonfmu or pythonfmu3 .fmu) in place as a self-loading FMU; return it.
+    ``directional``: its slave gives directional derivatives (declare them, module docstring)."""
     from fmpy import read_model_description
     fmu = Path(fmu)
     md = read_model_description(str(fmu))
@@ -102,10 +126,12 @@ def apply(fmu: Path, shim: Optional[Path] = None) -> Path:
                 data = zin.read(item.filename)
                 if item.filename == binary:
                     item.filename = binary[:-3] + SUFFIX
+                if item.filename == "modelDescription.xml" and directional:
+                    data = declare_directional(data.decode("utf-8"), fmi).encode("utf-8")
                 zout.writestr(item, data)
             zout.write(so, binary)
             zout.writestr(CONFIG, "".join(f"{k}={v}\n" for k, v in info.items()))
-            for f in (source(fmi), core()):
+            for f in (source(fmi), core(), slaves_header()):
                 zout.write(f, f"sources/{f.name}")
         shutil.move(str(out), str(fmu))
     return fmu

@@ -13,6 +13,11 @@
  * When no libpython can be loaded, fmi2Instantiate logs why through the
  * logger callback (status fmi2Error, category "logStatusError") and returns
  * NULL. The environment variable LEGSEA_PYSHIM_VERBOSE=1 logs the mode chosen.
+ *
+ * One function is not only forwarded: fmi2GetDirectionalDerivative, which pythonfmu 0.7
+ * answers with fmi2Error, calls the Python slave's legsea_directional_derivative (the slave
+ * claimed at fmi2Instantiate and fmi2Reset, released at fmi2FreeInstance:
+ * legsea_pyshim_slaves.h); an instance without such a slave is forwarded as before.
  */
 #define _GNU_SOURCE
 #include "fmi2Functions.h"
@@ -29,6 +34,7 @@
     X(fmi2GetBooleanStatus) X(fmi2GetStringStatus)
 
 #include "legsea_pyshim_core.h"
+#include "legsea_pyshim_slaves.h"
 
 /* ------------------------------------------------------------------ the FMI 2.0 API, forwarded */
 
@@ -55,12 +61,26 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         fprintf(stderr, "%s\n", problem);
     }
     if (!ok) return NULL;
-    return p_fmi2Instantiate(instanceName, fmuType, fmuGUID, fmuResourceLocation, functions, visible,
-                             loggingOn);
+    slaves_forget_unclaimed();
+    fmi2Component c = p_fmi2Instantiate(instanceName, fmuType, fmuGUID, fmuResourceLocation, functions, visible,
+                                        loggingOn);
+    slaves_claim(c, instanceName, functions ? functions->componentEnvironment : NULL,
+                 functions ? (void (*)(void))functions->logger : NULL);
+    return c;
 }
 
 void fmi2FreeInstance(fmi2Component c) {
+    slaves_drop(c);
     if (ready() && p_fmi2FreeInstance) p_fmi2FreeInstance(c);
+}
+
+/* pythonfmu's Reset constructs a new Python slave: claim it */
+fmi2Status fmi2Reset(fmi2Component c) {
+    if (!ready() || !p_fmi2Reset) return fmi2Error;
+    slaves_forget_unclaimed();
+    fmi2Status st = p_fmi2Reset(c);
+    slaves_reclaim(c);
+    return st;
 }
 
 #define FORWARD(name, params, args) \
@@ -77,7 +97,6 @@ FORWARD(fmi2SetupExperiment, (fmi2Component c, fmi2Boolean tolDefined, fmi2Real 
 FORWARD(fmi2EnterInitializationMode, (fmi2Component c), (c))
 FORWARD(fmi2ExitInitializationMode, (fmi2Component c), (c))
 FORWARD(fmi2Terminate, (fmi2Component c), (c))
-FORWARD(fmi2Reset, (fmi2Component c), (c))
 FORWARD(fmi2GetReal, (fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real v[]), (c, vr, n, v))
 FORWARD(fmi2GetInteger, (fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Integer v[]),
         (c, vr, n, v))
@@ -100,10 +119,6 @@ FORWARD(fmi2SerializedFMUstateSize, (fmi2Component c, fmi2FMUstate s, size_t *n)
 FORWARD(fmi2SerializeFMUstate, (fmi2Component c, fmi2FMUstate s, fmi2Byte b[], size_t n), (c, s, b, n))
 FORWARD(fmi2DeSerializeFMUstate, (fmi2Component c, const fmi2Byte b[], size_t n, fmi2FMUstate *s),
         (c, b, n, s))
-FORWARD(fmi2GetDirectionalDerivative, (fmi2Component c, const fmi2ValueReference u[], size_t nu,
-                                       const fmi2ValueReference z[], size_t nz, const fmi2Real dv[],
-                                       fmi2Real dz[]),
-        (c, u, nu, z, nz, dv, dz))
 FORWARD(fmi2SetRealInputDerivatives, (fmi2Component c, const fmi2ValueReference vr[], size_t n,
                                       const fmi2Integer order[], const fmi2Real v[]),
         (c, vr, n, order, v))
@@ -117,3 +132,19 @@ FORWARD(fmi2GetRealStatus, (fmi2Component c, const fmi2StatusKind s, fmi2Real *v
 FORWARD(fmi2GetIntegerStatus, (fmi2Component c, const fmi2StatusKind s, fmi2Integer *v), (c, s, v))
 FORWARD(fmi2GetBooleanStatus, (fmi2Component c, const fmi2StatusKind s, fmi2Boolean *v), (c, s, v))
 FORWARD(fmi2GetStringStatus, (fmi2Component c, const fmi2StatusKind s, fmi2String *v), (c, s, v))
+
+/* the Python slave's derivatives, dz = (d unknowns u / d knowns z) . dv (legsea_pyshim_slaves.h);
+ * pythonfmu's own answer (fmi2Error) for an instance without a slave of ours */
+fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference u[], size_t nu,
+                                        const fmi2ValueReference z[], size_t nz, const fmi2Real dv[],
+                                        fmi2Real dz[]) {
+    if (!ready()) return fmi2Error;
+    slave_entry e;
+    char msg[1024];
+    int rc = slaves_directional(c, u, nu, z, nz, dv, dz, &e, msg, sizeof msg);
+    if (rc < 0)
+        return p_fmi2GetDirectionalDerivative ? p_fmi2GetDirectionalDerivative(c, u, nu, z, nz, dv, dz) : fmi2Error;
+    if (rc > 0 && e.logger)
+        ((fmi2CallbackLogger)e.logger)(e.env, e.name, fmi2Error, "logStatusError", "%s", msg);
+    return rc ? fmi2Error : fmi2OK;
+}

@@ -14,6 +14,11 @@
  * scheduled-execution instantiations) log why through the log message callback (status
  * fmi3Error, category "logStatusError") and return NULL. LEGSEA_PYSHIM_VERBOSE=1 logs the
  * mode chosen (status fmi3OK, category "logAll").
+ *
+ * One function is not only forwarded: fmi3GetDirectionalDerivative, which pythonfmu3 0.3.4
+ * answers with fmi3Error, calls the Python slave's legsea_directional_derivative (the slave
+ * claimed at instantiation and fmi3Reset, released at fmi3FreeInstance:
+ * legsea_pyshim_slaves.h); an instance without such a slave is forwarded as before.
  */
 #define _GNU_SOURCE
 #include "fmi3Functions.h"
@@ -42,6 +47,7 @@
     X(fmi3GetOutputDerivatives) X(fmi3DoStep) X(fmi3ActivateModelPartition)
 
 #include "legsea_pyshim_core.h"
+#include "legsea_pyshim_slaves.h"
 
 /* at instantiation: why nothing can run (or, verbose, the mode), through the host's callback */
 static int instantiable(fmi3InstanceEnvironment env, fmi3LogMessageCallback log, int found) {
@@ -72,8 +78,11 @@ fmi3Instance fmi3InstantiateModelExchange(fmi3String instanceName, fmi3String in
                                           fmi3InstanceEnvironment instanceEnvironment,
                                           fmi3LogMessageCallback logMessage) {
     if (!instantiable(instanceEnvironment, logMessage, ready() && p_fmi3InstantiateModelExchange)) return NULL;
-    return p_fmi3InstantiateModelExchange(instanceName, instantiationToken, resourcePath, visible, loggingOn,
-                                          instanceEnvironment, logMessage);
+    slaves_forget_unclaimed();
+    fmi3Instance i = p_fmi3InstantiateModelExchange(instanceName, instantiationToken, resourcePath, visible,
+                                                    loggingOn, instanceEnvironment, logMessage);
+    slaves_claim(i, instanceName, instanceEnvironment, (void (*)(void))logMessage);
+    return i;
 }
 
 fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String instantiationToken,
@@ -85,10 +94,13 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
                                          fmi3LogMessageCallback logMessage,
                                          fmi3IntermediateUpdateCallback intermediateUpdate) {
     if (!instantiable(instanceEnvironment, logMessage, ready() && p_fmi3InstantiateCoSimulation)) return NULL;
-    return p_fmi3InstantiateCoSimulation(instanceName, instantiationToken, resourcePath, visible, loggingOn,
-                                         eventModeUsed, earlyReturnAllowed, requiredIntermediateVariables,
-                                         nRequiredIntermediateVariables, instanceEnvironment, logMessage,
-                                         intermediateUpdate);
+    slaves_forget_unclaimed();
+    fmi3Instance i = p_fmi3InstantiateCoSimulation(instanceName, instantiationToken, resourcePath, visible, loggingOn,
+                                                   eventModeUsed, earlyReturnAllowed, requiredIntermediateVariables,
+                                                   nRequiredIntermediateVariables, instanceEnvironment, logMessage,
+                                                   intermediateUpdate);
+    slaves_claim(i, instanceName, instanceEnvironment, (void (*)(void))logMessage);
+    return i;
 }
 
 fmi3Instance fmi3InstantiateScheduledExecution(fmi3String instanceName, fmi3String instantiationToken,
@@ -100,13 +112,54 @@ fmi3Instance fmi3InstantiateScheduledExecution(fmi3String instanceName, fmi3Stri
                                                fmi3UnlockPreemptionCallback unlockPreemption) {
     if (!instantiable(instanceEnvironment, logMessage, ready() && p_fmi3InstantiateScheduledExecution))
         return NULL;
-    return p_fmi3InstantiateScheduledExecution(instanceName, instantiationToken, resourcePath, visible, loggingOn,
-                                               instanceEnvironment, logMessage, clockUpdate, lockPreemption,
-                                               unlockPreemption);
+    slaves_forget_unclaimed();
+    fmi3Instance i = p_fmi3InstantiateScheduledExecution(instanceName, instantiationToken, resourcePath, visible,
+                                                         loggingOn, instanceEnvironment, logMessage, clockUpdate,
+                                                         lockPreemption, unlockPreemption);
+    slaves_claim(i, instanceName, instanceEnvironment, (void (*)(void))logMessage);
+    return i;
 }
 
 void fmi3FreeInstance(fmi3Instance instance) {
+    slaves_drop(instance);
     if (ready() && p_fmi3FreeInstance) p_fmi3FreeInstance(instance);
+}
+
+/* pythonfmu3's Reset constructs a new Python slave: claim it */
+fmi3Status fmi3Reset(fmi3Instance instance) {
+    if (!ready() || !p_fmi3Reset) return fmi3Error;
+    slaves_forget_unclaimed();
+    fmi3Status st = p_fmi3Reset(instance);
+    slaves_reclaim(instance);
+    return st;
+}
+
+/* the Python slave's derivatives, sensitivity = (d unknowns / d knowns) . seed (legsea_pyshim_slaves.h);
+ * pythonfmu3's own answer (fmi3Error) for an instance without a slave of ours */
+fmi3Status fmi3GetDirectionalDerivative(fmi3Instance instance, const fmi3ValueReference unknowns[],
+                                        size_t nUnknowns, const fmi3ValueReference knowns[], size_t nKnowns,
+                                        const fmi3Float64 seed[], size_t nSeed, fmi3Float64 sensitivity[],
+                                        size_t nSensitivity) {
+    if (!ready()) return fmi3Error;
+    slave_entry e;
+    char msg[1024];
+    int rc;
+    if ((nSeed != nKnowns || nSensitivity != nUnknowns) && slaves_known(instance, &e)) {
+        snprintf(msg, sizeof msg, "%s: fmi3GetDirectionalDerivative: %zu seeds for %zu knowns, %zu sensitivities "
+                 "for %zu unknowns", e.name, nSeed, nKnowns, nSensitivity, nUnknowns);
+        rc = 1;
+    } else if (nSeed != nKnowns || nSensitivity != nUnknowns) {
+        rc = -1;
+    } else {
+        rc = slaves_directional(instance, unknowns, nUnknowns, knowns, nKnowns, seed, sensitivity, &e, msg, sizeof msg);
+    }
+    if (rc < 0)
+        return p_fmi3GetDirectionalDerivative
+            ? p_fmi3GetDirectionalDerivative(instance, unknowns, nUnknowns, knowns, nKnowns, seed, nSeed, sensitivity,
+                                             nSensitivity)
+            : fmi3Error;
+    if (rc > 0 && e.logger) ((fmi3LogMessageCallback)e.logger)(e.env, fmi3Error, "logStatusError", msg);
+    return rc ? fmi3Error : fmi3OK;
 }
 
 #define FORWARD(name, params, args) \
@@ -125,7 +178,6 @@ FORWARD(fmi3EnterInitializationMode, (fmi3Instance instance, fmi3Boolean toleran
 FORWARD(fmi3ExitInitializationMode, (fmi3Instance instance), (instance))
 FORWARD(fmi3EnterEventMode, (fmi3Instance instance), (instance))
 FORWARD(fmi3Terminate, (fmi3Instance instance), (instance))
-FORWARD(fmi3Reset, (fmi3Instance instance), (instance))
 FORWARD(fmi3GetFloat32, (fmi3Instance instance, const fmi3ValueReference valueReferences[],
                          size_t nValueReferences, fmi3Float32 values[], size_t nValues),
         (instance, valueReferences, nValueReferences, values, nValues))
@@ -234,11 +286,6 @@ FORWARD(fmi3SerializeFMUState, (fmi3Instance instance, fmi3FMUState FMUState, fm
 FORWARD(fmi3DeserializeFMUState, (fmi3Instance instance, const fmi3Byte serializedState[], size_t size,
                                   fmi3FMUState* FMUState),
         (instance, serializedState, size, FMUState))
-FORWARD(fmi3GetDirectionalDerivative, (fmi3Instance instance, const fmi3ValueReference unknowns[],
-                                       size_t nUnknowns, const fmi3ValueReference knowns[], size_t nKnowns,
-                                       const fmi3Float64 seed[], size_t nSeed, fmi3Float64 sensitivity[],
-                                       size_t nSensitivity),
-        (instance, unknowns, nUnknowns, knowns, nKnowns, seed, nSeed, sensitivity, nSensitivity))
 FORWARD(fmi3GetAdjointDerivative, (fmi3Instance instance, const fmi3ValueReference unknowns[],
                                    size_t nUnknowns, const fmi3ValueReference knowns[], size_t nKnowns,
                                    const fmi3Float64 seed[], size_t nSeed, fmi3Float64 sensitivity[],
