@@ -1,5 +1,6 @@
 """Directional derivatives of our C FMUs (fmi2GetDirectionalDerivative, fmi3GetDirectionalDerivative)
-against central finite differences through fmpy, and the implicit coupling's Jacobian from them.
+against central finite differences through fmpy, and the implicit coupling's Jacobian from them
+(the Python FMUs': tests/test_directional_python.py).
 
 The controller's are exact by complex step (src/controller_fmu/legsea_mrac_eval.h), the plant's are
 zero (no feedthrough); both are compared with what the FMU's outputs do when an input moves."""
@@ -188,15 +189,17 @@ def test_the_directional_jacobian_on_the_loop_of_gain_minus_1_5(tmp_path):
     assert r.status == "ok" and r.error <= 1.2e-3, (r.status, r.error)
 
 
-def test_the_directional_jacobian_needs_every_fmu_of_the_loop_to_provide_it(walking_ssd):
+def test_the_directional_jacobian_needs_every_fmu_of_the_loop_to_provide_it(scenario_ssd):
+    """walking_pid.ssd: the Python PID controller provides none (the Python plant does)."""
     from cosim.errors import ConfigError
     from cosim.ssp import load_system
+    ssd = scenario_ssd("walking_pid")
     with pytest.raises(ConfigError) as e:
-        simulate(load_system(str(walking_ssd)), stop=0.01, step=0.01, algorithm="implicit",
+        simulate(load_system(str(ssd)), stop=0.01, step=0.01, algorithm="implicit",
                  algorithm_options={"jacobian": "directional"})
-    assert "controller" in str(e.value) and "plant" in str(e.value)
+    assert "controller do(es) not provide them" in str(e.value) and "plant" not in str(e.value)
     with pytest.raises(ConfigError) as e:
-        simulate(load_system(str(walking_ssd)), stop=0.01, step=0.01, algorithm="implicit",
+        simulate(load_system(str(ssd)), stop=0.01, step=0.01, algorithm="implicit",
                  algorithm_options={"jacobian": "directional", "method": "aitken"})
     assert "for method newton" in str(e.value)
 

@@ -98,13 +98,15 @@ static int split(char *line, char **cells, int max) {
 
 typedef struct {
     const char *dir, *in_path, *out_path;
+    const char *dd_path;    /* --directional DD.csv: every output's derivative w.r.t. every input column */
     double step, stop, start;
     char *sets[256];
     int n_sets;
 } args_t;
 
 static void parse_args(int argc, char **argv, args_t *a) {
-    if (argc < 4) die(2, "usage: " HOST_NAME " FMU_DIR INPUT.csv OUTPUT.csv --step H --stop T [--start T0] [--set NAME=VALUE]...");
+    if (argc < 4) die(2, "usage: " HOST_NAME " FMU_DIR INPUT.csv OUTPUT.csv --step H --stop T [--start T0] [--set NAME=VALUE]... "
+                      "[--directional DD.csv]");
     memset(a, 0, sizeof *a);
     a->dir = argv[1]; a->in_path = argv[2]; a->out_path = argv[3];
     for (int i = 4; i < argc; i++) {
@@ -112,6 +114,7 @@ static void parse_args(int argc, char **argv, args_t *a) {
         else if (!strcmp(argv[i], "--stop") && i + 1 < argc) a->stop = atof(argv[++i]);
         else if (!strcmp(argv[i], "--start") && i + 1 < argc) a->start = atof(argv[++i]);
         else if (!strcmp(argv[i], "--set") && i + 1 < argc && a->n_sets < 256) a->sets[a->n_sets++] = argv[++i];
+        else if (!strcmp(argv[i], "--directional") && i + 1 < argc) a->dd_path = argv[++i];
         else die(2, "unknown argument %s", argv[i]);
     }
     if (!(a->step > 0)) die(2, "--step must be positive");
@@ -170,6 +173,21 @@ static int collect_outputs(const char *type, unsigned int *out_vr, const char **
             out_names[n_out++] = vars[i].name;
         }
     return n_out;
+}
+
+/* --directional: the derivatives' CSV, columns "time" and d<output>/d<input> (input by input) */
+static FILE *open_directional(const char *dd_path, const char **out_names, int n_out, const inputs_t *in) {
+    FILE *f = fopen(dd_path, "w");
+    if (!f) die(2, "%s: cannot be written", dd_path);
+    fprintf(f, "time");
+    for (int j = 0; j < in->n_in; j++)
+        for (int i = 0; i < n_out; i++) {
+            const char *name = "?";
+            for (int k = 0; k < n_vars; k++) if (vars[k].vr == in->vr[j] && !strcmp(vars[k].causality, "input")) name = vars[k].name;
+            fprintf(f, ",d%s/d%s", out_names[i], name);
+        }
+    fprintf(f, "\n");
+    return f;
 }
 
 static FILE *open_output(const char *out_path, const char **out_names, int n_out) {

@@ -2,12 +2,15 @@
  * fmi2host: a minimal FMI 2.0 co-simulation host in C (not Python).
  *
  *   fmi2host FMU_DIR INPUT.csv OUTPUT.csv --step H --stop T [--start T0] [--set NAME=VALUE]...
+ *            [--directional DD.csv]
  *
  * FMU_DIR is an unzipped FMU. INPUT.csv has a header row whose first column is
  * time and whose other columns name input variables; at each communication
  * point t_k the inputs take the values of the last row with time <= t_k
  * (zero-order hold). OUTPUT.csv gets "time" and every Real output, one row per
- * communication point, values printed with 17 significant digits.
+ * communication point, values printed with 17 significant digits. --directional: DD.csv gets,
+ * at each point after the outputs, fmi2GetDirectionalDerivative of every output with respect
+ * to each input column (seed 1), one column per (input, output).
  *
  * It is what Simulink, OMSimulator or a HIL rig do with an FMU: dlopen the
  * binary and call the FMI 2.0 C API from a process that is not Python. For a
@@ -100,7 +103,11 @@ int main(int argc, char **argv) {
     }
 
     FILE *fout = open_output(a.out_path, out_names, n_out);
-    static double in_vals[MAX_VARS], out_vals[MAX_VARS];
+    FILE *fdd = a.dd_path ? open_directional(a.dd_path, out_names, n_out, &in) : NULL;
+    fmi2GetDirectionalDerivativeTYPE *fmi2GetDirectionalDerivative =
+        (fmi2GetDirectionalDerivativeTYPE *)dlsym(lib, "fmi2GetDirectionalDerivative");
+    if (fdd && !fmi2GetDirectionalDerivative) die(2, "the binary has no fmi2GetDirectionalDerivative");
+    static double in_vals[MAX_VARS], out_vals[MAX_VARS], dd_vals[MAX_VARS];
     size_t row = 0;
     long n_steps = (long)((stop - start) / step + 0.5);
     int rc = 0;
@@ -114,10 +121,23 @@ int main(int argc, char **argv) {
         if (k == 0 && fmi2ExitInitializationMode(c) > fmi2Warning) { fprintf(stderr, "fmi2host: fmi2ExitInitializationMode failed\n"); rc = 1; break; }
         if (fmi2GetReal(c, out_vr, (size_t)n_out, out_vals) > fmi2Warning) { fprintf(stderr, "fmi2host: fmi2GetReal failed at t=%.17g\n", t); rc = 1; break; }
         write_row(fout, t, out_vals, n_out);
+        if (fdd) {
+            const fmi2Real one = 1.0;
+            fprintf(fdd, "%.17g", t);
+            for (int j = 0; j < in.n_in && !rc; j++) {
+                if (fmi2GetDirectionalDerivative(c, out_vr, (size_t)n_out, &in.vr[j], 1, &one, dd_vals) > fmi2Warning) {
+                    fprintf(stderr, "fmi2host: fmi2GetDirectionalDerivative failed at t=%.17g\n", t); rc = 1;
+                }
+                for (int i = 0; i < n_out; i++) fprintf(fdd, ",%.17g", dd_vals[i]);
+            }
+            fprintf(fdd, "\n");
+            if (rc) break;
+        }
         if (k == n_steps) break;
         if (fmi2DoStep(c, t, step, fmi2True) > fmi2Warning) { fprintf(stderr, "fmi2host: fmi2DoStep failed at t=%.17g\n", t); rc = 1; break; }
     }
     fclose(fout);
+    if (fdd) fclose(fdd);
     fmi2Terminate(c);
     fmi2FreeInstance(c);
     free(in.rows);

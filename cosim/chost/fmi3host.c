@@ -2,12 +2,15 @@
  * fmi3host: a minimal FMI 3.0 co-simulation host in C (not Python); the FMI 3.0 twin of fmi2host.c.
  *
  *   fmi3host FMU_DIR INPUT.csv OUTPUT.csv --step H --stop T [--start T0] [--set NAME=VALUE]...
+ *            [--directional DD.csv]
  *
  * FMU_DIR is an unzipped FMU. INPUT.csv has a header row whose first column is
  * time and whose other columns name Float64 input variables; at each communication
  * point t_k the inputs take the values of the last row with time <= t_k
  * (zero-order hold). OUTPUT.csv gets "time" and every scalar Float64 output, one row
- * per communication point, values printed with 17 significant digits.
+ * per communication point, values printed with 17 significant digits. --directional: DD.csv
+ * gets, at each point after the outputs, fmi3GetDirectionalDerivative of every output with
+ * respect to each input column (seed 1), one column per (input, output).
  *
  * The calls: fmi3InstantiateCoSimulation (no event mode, no early return, no
  * intermediate update), fmi3EnterInitializationMode(start, stop), the --set values,
@@ -165,7 +168,11 @@ int main(int argc, char **argv) {
     }
 
     FILE *fout = open_output(a.out_path, out_names, n_out);
-    static double in_vals[MAX_VARS], out_vals[MAX_VARS];
+    FILE *fdd = a.dd_path ? open_directional(a.dd_path, out_names, n_out, &in) : NULL;
+    fmi3GetDirectionalDerivativeTYPE *fmi3GetDirectionalDerivative =
+        (fmi3GetDirectionalDerivativeTYPE *)dlsym(lib, "fmi3GetDirectionalDerivative");
+    if (fdd && !fmi3GetDirectionalDerivative) die(2, "the binary has no fmi3GetDirectionalDerivative");
+    static double in_vals[MAX_VARS], out_vals[MAX_VARS], dd_vals[MAX_VARS];
     size_t row = 0;
     long n_steps = (long)((stop - start) / step + 0.5);
     int rc = 0;
@@ -185,6 +192,19 @@ int main(int argc, char **argv) {
             fprintf(stderr, "fmi3host: fmi3GetFloat64 failed at t=%.17g\n", t); rc = 1; break;
         }
         write_row(fout, t, out_vals, n_out);
+        if (fdd) {
+            const fmi3Float64 one = 1.0;
+            fprintf(fdd, "%.17g", t);
+            for (int j = 0; j < in.n_in && !rc; j++) {
+                if (fmi3GetDirectionalDerivative(c, out_vr, (size_t)n_out, &in.vr[j], 1, &one, 1, dd_vals,
+                                                 (size_t)n_out) > fmi3Warning) {
+                    fprintf(stderr, "fmi3host: fmi3GetDirectionalDerivative failed at t=%.17g\n", t); rc = 1;
+                }
+                for (int i = 0; i < n_out; i++) fprintf(fdd, ",%.17g", dd_vals[i]);
+            }
+            fprintf(fdd, "\n");
+            if (rc) break;
+        }
         if (k == n_steps) break;
         fmi3Boolean event = fmi3False, terminate = fmi3False, early = fmi3False;
         fmi3Float64 last = t;
@@ -194,6 +214,7 @@ int main(int argc, char **argv) {
         if (terminate) { fprintf(stderr, "fmi3host: the FMU asked to terminate at t=%.17g\n", last); break; }
     }
     fclose(fout);
+    if (fdd) fclose(fdd);
     fmi3Terminate(c);
     fmi3FreeInstance(c);
     free(in.rows);
