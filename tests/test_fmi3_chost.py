@@ -117,9 +117,11 @@ def _plain3(built_fmus, tmp_path, name="LegSeaPlant"):
     with zipfile.ZipFile(_fmu3(built_fmus, name)) as zin, zipfile.ZipFile(dst, "w") as zout:
         for item in zin.infolist():
             if item.filename in (binary, "resources/legsea_pyshim.txt", "sources/legsea_pyshim3.c",
-                                 "sources/legsea_pyshim_core.h"):
+                                 "sources/legsea_pyshim_core.h", "sources/legsea_pyshim_slaves.h"):
                 continue
             data = zin.read(item.filename)
+            if item.filename == "modelDescription.xml":     # only the shim answers the derivatives
+                data = data.replace(b' providesDirectionalDerivatives="true"', b"")
             if item.filename == f"binaries/x86_64-linux/{name}_pythonfmu.so":
                 item.filename = binary
             zout.writestr(item, data)

@@ -74,6 +74,7 @@ def test_the_wheel_carries_the_build_sources(installed):
                 "src/native_common/legsea_source_fmi.h",
                 "scenarios/walking.ssd", "scenarios/walking_pid.ssd", "scenarios/walking_native.ssd",
                 "src/pyshim/legsea_pyshim.c", "src/pyshim/legsea_pyshim3.c", "src/pyshim/legsea_pyshim_core.h",
+                "src/pyshim/legsea_pyshim_slaves.h",
                 "data/hip_flexion_normative.csv", "docs/fmu/index.html"):
         assert f"legsea_tools/_project/{rel}" in names, rel
     assert {"cosim/chost/fmi2host.c", "cosim/chost/fmi3host.c", "cosim/chost/chost_common.h"} <= names

@@ -135,10 +135,13 @@ def _plain(built_fmus, tmp_path):
         for item in zin.infolist():
             data = zin.read(item.filename)
             if item.filename in ("binaries/linux64/LegSeaPlant.so", "resources/legsea_pyshim.txt",
-                                 "sources/legsea_pyshim.c"):
+                                 "sources/legsea_pyshim.c", "sources/legsea_pyshim_core.h",
+                                 "sources/legsea_pyshim_slaves.h"):
                 continue
             if item.filename == "binaries/linux64/LegSeaPlant_pythonfmu.so":
                 item.filename = "binaries/linux64/LegSeaPlant.so"
+            if item.filename == "modelDescription.xml":     # only the shim answers the derivatives
+                data = data.replace(b' providesDirectionalDerivative="true"', b"")
             zout.writestr(item, data)
     return dst
 

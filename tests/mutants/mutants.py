@@ -20,6 +20,7 @@ GROUPS = {
     "fmi3": ["tests/test_fmi3_builds.py", "tests/test_fmi3_chost.py"],
     "delay": ["tests/test_delay.py"],
     "benchmarks": ["tests/test_benchmarks.py"],
+    "directional": ["tests/test_directional_python.py", "tests/test_directional.py"],
 }
 
 GEO = "src/legsea_core/geometry.py"
@@ -57,6 +58,9 @@ BENCH = "cosim/benchmarks/models.py"             # the benchmark FMUs' declarati
 BENCHGEN = "cosim/benchmarks/__init__.py"        # their modelDescription and C header
 LTI = "cosim/benchmarks/lti_fmu.c"               # their one C source
 EXACT = "cosim/benchmarks/analytic.py"
+CSTEP = "src/legsea_core/complexstep.py"         # the complex-step twin's functions
+DERIV = "src/legsea_fmi/derivatives.py"          # an instance's directional derivatives
+SHIMSLAVES = "src/pyshim/legsea_pyshim_slaves.h"  # the Python slave behind each FMI instance
 
 
 def _m(name, file, old, new, group):
@@ -92,7 +96,7 @@ MUTANTS = [
     # ------------------------------------------------------------------ controller (Eqs. 28, 30, 34, 35, 39, 40, 45, 54, 55, 58)
     _m("ctl.Gdd.x2_squared", CTL, "Gdd = G2 * x2 * x2 + G1 * x2dot", "Gdd = G2 * x2 + G1 * x2dot", "core"),
     _m("ctl.Gd.rate", CTL, "    Gd = G1 * x2\n", "    Gd = G1 * x1\n", "core"),
-    _m("ctl.kernel.G1_G2_swapped", CTL, "L, _, _, sd, _, G0, G1, G2 = kernel(c, x1)", "L, _, _, sd, _, G0, G2, G1 = kernel(c, x1)", "core"),
+    _m("ctl.kernel.G1_G2_swapped", CTL, "L, _, _, sd, _, G0, G1, G2 = kernel(c, x1, 2, m)", "L, _, _, sd, _, G0, G2, G1 = kernel(c, x1, 2, m)", "core"),
     _m("ctl.grav.sin", CTL, "grav = gravity_term(c, sx, L, sd)", "grav = gravity_term(c, cx, L, sd)", "core"),
     _m("ctl.f2_30.grav_sign", CTL, "c.zeta * Gd) - grav) / G0", "c.zeta * Gd) + grav) / G0", "core"),
     _m("ctl.f2_30.zeta_sign", CTL, "(2.0 * Gd + c.zeta * G0)", "(2.0 * Gd - c.zeta * G0)", "core"),
@@ -154,10 +158,10 @@ MUTANTS = [
     # ------------------------------------------------------------------ slaves (legsea_fmi and the slave modules)
     # ------------------------------------------------------------------ robust laws and tracking mode (docs/robust.md)
     _m("ada.sigma.sign", ADA, "d = [d[i] - leak[i] for i in range(5)]", "d = [d[i] + leak[i] for i in range(5)]", "robust"),
-    _m("ada.emod.abs", ADA, "w = rb.sigma + rb.nu * abs(s)", "w = rb.sigma + rb.nu * s", "robust"),
+    _m("ada.emod.abs", ADA, "w = rb.sigma + rb.nu * m.fabs(s)", "w = rb.sigma + rb.nu * s", "robust"),
     _m("ada.theta0.ignored", ADA, "dev = [theta[i] - rb.theta0[i] for i in range(5)]", "dev = [theta[i] for i in range(5)]", "robust"),
     _m("ada.deadzone.offset", ADA, "        return s - g0, s_d", "        return s, s_d", "robust"),
-    _m("ada.projection.direction", ADA, "(theta[i] >= rb.hi[i] and d[i] > 0.0)", "(theta[i] >= rb.hi[i] and d[i] < 0.0)", "robust"),
+    _m("ada.projection.direction", ADA, "(theta[i] >= rb.hi[i] and d[i].real > 0.0)", "(theta[i] >= rb.hi[i] and d[i].real < 0.0)", "robust"),
     _m("ada.clip.bounds", ADA, "min(rb.hi[i], max(rb.lo[i], theta[i]))", "max(rb.lo[i], theta[i])", "robust"),
     _m("pre.command.a1", PRE, "(r_dd + a1 * r_d + a0 * r) / b", "(r_dd + a0 * r_d + a1 * r) / b", "robust"),
     _m("pre.command.rate", PRE, "(r_ddd + a1 * r_dd + a0 * r_d) / b", "(r_ddd + a1 * r_dd) / b", "robust"),
@@ -257,6 +261,20 @@ MUTANTS = [
     _m("hil.lost_not_counted", LINK, "self.lost += 1", "self.lost += 0", "hil"),
     _m("hil.late_not_counted", LINK, "self.late += 1", "self.late += 0", "hil"),
     _m("hil.chost_hold_skips_the_last_row", CHOST, "while (row + 1 < in->n_rows &&", "while (row + 2 < in->n_rows &&", "hil"),
+    # ------------------------------------------------------------------ the Python FMUs' directional derivatives
+    _m("dd.complex_abs_wrong_sign", CSTEP, "    return -z if z.real < 0.0 else z", "    return z if z.real < 0.0 else -z", "directional"),
+    _m("dd.seed_on_the_next_input", DERIV, "        du[i] += float(dv)", "        du[(i + 1) % len(du)] += float(dv)", "directional"),
+    _m("dd.shim2_not_intercepted", "src/pyshim/legsea_pyshim.c",
+       "    int rc = slaves_directional(c, u, nu, z, nz, dv, dz, &e, msg, sizeof msg);",
+       "    int rc = slaves_directional(c, u, nu, z, nz, dv, dz, &e, msg, sizeof msg) * 0 - 1;", "directional"),
+    _m("dd.shim3_not_intercepted", SHIM3,
+       "        rc = slaves_directional(instance, unknowns, nUnknowns, knowns, nKnowns, seed, sensitivity, &e, msg, sizeof msg);",
+       "        rc = slaves_directional(instance, unknowns, nUnknowns, knowns, nKnowns, seed, sensitivity, &e, msg, sizeof msg) * 0 - 1;",
+       "directional"),
+    _m("dd.slave_kept_after_free", SHIMSLAVES, "        py.DecRef(e->slave);\n        py.Release(g);\n    }\n    free(e);",
+       "        py.Release(g);\n    }\n    free(e);", "directional"),
+    _m("dd.not_declared", "src/legsea_tools/build.py", "    return decl is not None and decl.directional is not None",
+       "    return False", "directional"),
     _m("fmi3.chost_output_precision", CHOST, 'fprintf(fout, ",%.17g", vals[j]);', 'fprintf(fout, ",%.15g", vals[j]);', "fmi3"),
     _m("hil.shim_no_pythonhome", SHIM, 'setenv("PYTHONHOME", home, 0)', "(void)0", "hil"),
     _m("hil.welcome_only_at_exit", BRIDGE, "if not self._initialized and self._net is None and self.error is None:",
