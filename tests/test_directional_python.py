@@ -106,6 +106,13 @@ def test_python_controller_derivatives_are_the_finite_differences(built_fmus, fm
     f = _Fmu(_fmu(built_fmus, fmi, CTRL), "py")
     try:
         f.init(reals, strings)
+        u0 = _u(0.0137)         # in initialization mode too: the outputs' point (no sample before)
+        f.set(u0)
+        for name in INPUTS:
+            dd = f.dd(f.outs, [name], [1.0])
+            fd = f.central(name, u0[name], 1e-6 * max(1.0, abs(u0[name])))
+            for o, a, b in zip(f.outs, dd, fd):
+                assert a == pytest.approx(b, rel=1e-5, abs=1e-6 * (1 + abs(b))), ("init", case, o, name, a, b)
         u = _walk(f)
         worst = 0.0
         for name in INPUTS:
