@@ -6,7 +6,8 @@
  *
  *   slaves_claim(instance, name, env, logger)
  *       right after pythonfmu's Instantiate (or Reset: it constructs a new Python object) returned
- *       `instance`: take the GIL, ask legsea_fmi.claim_constructed() for the slave constructed last
+ *       `instance`: take the GIL, ask legsea_fmi.claim_constructed() (the module in sys.modules: the
+ *       shim imports nothing) for the slave constructed last
  *       in this thread and remember it (a strong reference) with the host's logger; no slave (not
  *       one of ours, or an older legsea_fmi without the registry): nothing remembered;
  *   slaves_directional(instance, unknowns, nu, knowns, nk, seed, out, &e)
@@ -33,7 +34,8 @@ static struct {
     int (*IsInitialized)(void);
     int (*Ensure)(void);             /* PyGILState_STATE is an enum */
     void (*Release)(int);
-    PyObject *(*Import)(const char *);
+    PyObject *(*ModuleDict)(void);   /* sys.modules, borrowed */
+    PyObject *(*DictGetItemString)(PyObject *, const char *);   /* borrowed */
     PyObject *(*CallMethod)(PyObject *, const char *, const char *, ...);
     PyObject *(*ListNew)(ssize_t);
     int (*ListSetItem)(PyObject *, ssize_t, PyObject *);
@@ -58,7 +60,8 @@ static void py_resolve(void) {
     int n = 0;
 #define LEGSEA_PY(field, sym) n += (py.field = (__typeof__(py.field))dlsym(RTLD_DEFAULT, sym)) != NULL;
     LEGSEA_PY(IsInitialized, "Py_IsInitialized") LEGSEA_PY(Ensure, "PyGILState_Ensure")
-    LEGSEA_PY(Release, "PyGILState_Release") LEGSEA_PY(Import, "PyImport_ImportModule")
+    LEGSEA_PY(Release, "PyGILState_Release") LEGSEA_PY(ModuleDict, "PyImport_GetModuleDict")
+    LEGSEA_PY(DictGetItemString, "PyDict_GetItemString")
     LEGSEA_PY(CallMethod, "PyObject_CallMethod") LEGSEA_PY(ListNew, "PyList_New")
     LEGSEA_PY(ListSetItem, "PyList_SetItem") LEGSEA_PY(ListSize, "PyList_Size")
     LEGSEA_PY(ListGetItem, "PyList_GetItem") LEGSEA_PY(FromUnsignedLong, "PyLong_FromUnsignedLong")
@@ -67,7 +70,7 @@ static void py_resolve(void) {
     LEGSEA_PY(ErrClear, "PyErr_Clear") LEGSEA_PY(ErrFetch, "PyErr_Fetch") LEGSEA_PY(Str, "PyObject_Str")
     LEGSEA_PY(IncRef, "Py_IncRef") LEGSEA_PY(DecRef, "Py_DecRef") LEGSEA_PY(None, "_Py_NoneStruct")
 #undef LEGSEA_PY
-    py.ok = n == 20;
+    py.ok = n == 21;
 }
 
 /* the Python C API, once Python runs (pythonfmu's library initializes it in a non-Python host) */
@@ -118,9 +121,13 @@ static slave_entry *slaves_unlink(void *instance) {
     return found;
 }
 
-/* legsea_fmi.claim_constructed() with the GIL held: a new reference, or NULL */
+/* legsea_fmi.claim_constructed() with the GIL held: a new reference, or NULL. legsea_fmi as the
+ * slaves imported it (sys.modules), never imported here: the first FMU's slave module must be the
+ * one that imports it, from its own resources/ (legsea_fmi's docstring) */
 static PyObject *claim_constructed(void) {
-    PyObject *mod = py.Import("legsea_fmi");
+    PyObject *modules = py.ModuleDict();
+    PyObject *mod = modules ? py.DictGetItemString(modules, "legsea_fmi") : NULL;
+    if (mod) py.IncRef(mod);
     PyObject *s = mod ? py.CallMethod(mod, "claim_constructed", NULL) : NULL;
     if (mod) py.DecRef(mod);
     if (!s) py.ErrClear();
