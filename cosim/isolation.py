@@ -288,6 +288,13 @@ class ProxyInstance(Instance):
     def get_output_derivatives(self, order: int, t: Optional[float] = None) -> List[float]:
         return self._rpc(self.fn["get_output_derivatives"], t, "get_output_derivatives", order)
 
+    def directional_derivative(self, outputs, inputs, seed, t: Optional[float] = None) -> List[float]:
+        if self.pending is not None:       # at the inputs as set
+            self._rpc(self.fn["set_real"], t, "set_inputs", self.pending)
+            self.pending = None
+        return self._rpc(self.fn["directional_derivative"], t, "directional_derivative",
+                         list(outputs), list(inputs), list(seed))
+
     def get_value(self, var):
         return self._rpc(self.fn["get_real"], None, "get_value", var.name)
 
@@ -374,6 +381,8 @@ def _worker(rfd: int, wfd: int) -> None:
                 out = None
             elif cmd == "get_output_derivatives":
                 out = list(inst.get_output_derivatives(args[0]))
+            elif cmd == "directional_derivative":
+                out = list(inst.directional_derivative(*args))
             elif cmd == "get_value":
                 out = inst.get_value(inst.model.vars[args[0]])
             elif cmd == "termination_time":

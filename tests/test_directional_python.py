@@ -329,3 +329,16 @@ def test_the_python_walking_loop_with_the_directional_jacobian(walking_ssd):
         i = fd.columns.index(name)
         scale = max(1.0, max(abs(r[i]) for r in fd.rows))
         assert max(abs(a[i] - b[i]) for a, b in zip(fd.rows, dd.rows)) < 1e-8 * scale, name
+
+
+def test_the_directional_jacobian_with_every_fmu_in_a_worker_process(walking_ssd):
+    """--isolate: the derivatives are asked of the worker (at the inputs as set there) and the
+    run is the in-process run, bit for bit, with the same counters."""
+    from cosim.master import simulate
+    from cosim.ssp import load_system
+    kw = dict(stop=0.2, step=0.01, algorithm="implicit", algorithm_options={"jacobian": "directional"})
+    here = simulate(load_system(str(walking_ssd)), **kw)
+    there = simulate(load_system(str(walking_ssd)), isolate=True, **kw)
+    assert here.ok and there.ok, (here.message, there.message)
+    assert there.algorithm["directional_calls"] == here.algorithm["directional_calls"] > 0
+    assert list(there.rows) == list(here.rows)
