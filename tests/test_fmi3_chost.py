@@ -174,7 +174,7 @@ def test_fmi3_shim_override_and_verbose_mode(built_fmus, chost3, tmp_path):
     lib = interpreter()["libpython"]
     host, ref, p = _run_in_fmi3host(_fmu3(built_fmus, "GaitReference"), "GaitReference", chost3, tmp_path,
                                     env={"LEGSEA_LIBPYTHON": lib, "LEGSEA_PYSHIM_VERBOSE": "1"})
-    home = os.path.dirname(os.path.dirname(lib))
+    home = interpreter()["home"]     # the prefix the library lives in, whatever its layout
     assert f"[OK] host: legsea_pyshim: loaded {lib} globally; PYTHONHOME={home}" in p.stderr, p.stderr
     _bit_for_bit(host, ref, "GaitReference")
 

@@ -189,8 +189,29 @@ def test_shim_override_and_verbose_mode(built_fmus, chost, tmp_path):
                         "--stop", "0.01"], capture_output=True, text=True,
                        env={"LEGSEA_LIBPYTHON": lib, "LEGSEA_PYSHIM_VERBOSE": "1"})
     assert p.returncode == 0, p.stderr
-    home = os.path.dirname(os.path.dirname(lib))
+    home = interpreter()["home"]     # the prefix the library lives in, whatever its layout
     assert f"loaded {lib} globally; PYTHONHOME={home}" in p.stderr
+
+
+@pytest.mark.parametrize("layout", ["lib", "lib/x86_64-linux-gnu", "lib64"])
+def test_shim_derives_pythonhome_from_the_librarys_prefix(built_fmus, chost, tmp_path, layout):
+    """PREFIX/lib/libpython*, PREFIX/lib/<multiarch>/libpython* (Debian's /usr/lib/x86_64-linux-gnu)
+    and PREFIX/lib64/libpython* all give PYTHONHOME=PREFIX (the line is printed before Python starts,
+    which fails here: PREFIX has no standard library)."""
+    from legsea_tools.shim import interpreter
+    real = interpreter()["libpython"]
+    prefix = tmp_path / "prefix"
+    (prefix / layout).mkdir(parents=True)
+    lib = prefix / layout / os.path.basename(real)
+    lib.symlink_to(real)
+    folder = tmp_path / "gait"
+    with zipfile.ZipFile(built_fmus / "GaitReference.fmu") as zf:
+        zf.extractall(folder)
+    in_csv, _ = _inputs("GaitReference", tmp_path)
+    p = subprocess.run([str(chost), str(folder), str(in_csv), str(tmp_path / "o.csv"), "--step", "0.001",
+                        "--stop", "0.01"], capture_output=True, text=True, timeout=60,
+                       env={"LEGSEA_LIBPYTHON": str(lib), "LEGSEA_PYSHIM_VERBOSE": "1"})
+    assert f"loaded {lib} globally; PYTHONHOME={prefix}\n" in p.stderr, p.stderr
 
 
 def test_shim_inside_a_python_host_loads_nothing(built_fmus, tmp_path):

@@ -22,7 +22,7 @@
  *      in resources/legsea_pyshim.txt (line "libpython=PATH"), else that file's soname on
  *      the loader's search path; if PYTHONHOME is unset it is set to the recorded
  *      interpreter prefix ("home=PATH"; with LEGSEA_LIBPYTHON, the prefix that library
- *      lives in: PREFIX/lib/libpython*);
+ *      lives in: PREFIX/lib/libpython*, or PREFIX/lib/<multiarch>/libpython* as Debian's);
  *   3. the original library, <dir>/<name>_pythonfmu.so beside the shim <dir>/<name>.so,
  *      is loaded (local symbols, deep binding) and every listed function looked up.
  *
@@ -54,6 +54,13 @@ LEGSEA_PYSHIM_LIST(LEGSEA_PYSHIM_DECLARE)
 static void dirname_of(char *path) {
     char *s = strrchr(path, '/');
     if (s) *s = 0; else strcpy(path, ".");
+}
+
+/* 1 if the last component of path is lib or lib64 (where a prefix keeps its libraries) */
+static int is_lib_dir(const char *path) {
+    const char *b = strrchr(path, '/');
+    b = b ? b + 1 : path;
+    return strcmp(b, "lib") == 0 || strcmp(b, "lib64") == 0;
 }
 
 /* "key=value" from resources/legsea_pyshim.txt; 1 if found */
@@ -104,9 +111,16 @@ static void load(void) {
             snprintf(lib, sizeof lib, "%s", env);
             py = dlopen(lib, RTLD_NOW | RTLD_GLOBAL);
             snprintf(tried, sizeof tried, "LEGSEA_LIBPYTHON=%s (%s)", lib, py ? "ok" : dlerror());
-            if (py) {  /* PREFIX/lib/libpythonX.Y.so -> PREFIX */
+            if (py) {  /* PREFIX/lib/libpythonX.Y.so, PREFIX/lib/<multiarch>/libpythonX.Y.so -> PREFIX */
                 snprintf(home, sizeof home, "%s", lib);
-                dirname_of(home); dirname_of(home);
+                dirname_of(home);
+                if (!is_lib_dir(home)) {
+                    char up[PATH_MAX];
+                    snprintf(up, sizeof up, "%s", home);
+                    dirname_of(up);
+                    if (is_lib_dir(up)) snprintf(home, sizeof home, "%s", up);
+                }
+                dirname_of(home);
             }
         } else if (recorded(config, "libpython", lib, sizeof lib)) {
             py = dlopen(lib, RTLD_NOW | RTLD_GLOBAL);
