@@ -299,6 +299,14 @@ def fmpy_like_the_c_host(fmu, inputs, step, stop, sets):
     return pd.DataFrame(rows, columns=["time"] + [v.name for v in outs])
 
 
+# The end of a test's own plain-fmpy child process (no cosim: nothing releases pythonfmu at exit).
+# pythonfmu 0.7.0's exit-time read of freed memory (below; docs/reliability.md, "pythonfmu 0.7.0 at
+# process exit") aborts such a process once in a while after its work is done and printed; it
+# leaves, as the documented workaround does, with os._exit once its output is flushed. What the
+# test asserts is printed before.
+LEAVE_AFTER_OUTPUT = "import os as _os, sys as _sys; _sys.stdout.flush(); _sys.stderr.flush(); _os._exit(0)"
+
+
 # pythonfmu 0.7.0's binary reads freed memory while the process that loaded it exits
 # (docs/reliability.md, "pythonfmu 0.7.0 at process exit"): glibc then aborts the process
 # ("corrupted double-linked list", exit 134) after every test passed, once in a while. The

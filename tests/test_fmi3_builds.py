@@ -13,6 +13,7 @@ import pytest
 
 from cosim.master import simulate
 from cosim.ssp import load_system
+from conftest import LEAVE_AFTER_OUTPUT
 from legsea_tools.build import SLAVES3
 
 pytest.importorskip("pythonfmu3")
@@ -211,7 +212,7 @@ r3 = simulate_fmu(sys.argv[3], **kw)
 assert (r2 == r3).all()
 print(sys.modules["legsea_fmi.fmi2"].__file__)
 print(sys.modules["legsea_fmi.fmi3"].__file__)
-"""
+""" + LEAVE_AFTER_OUTPUT + "\n"
 
 
 def test_an_fmi3_build_after_an_fmi2_build_in_one_process_imports_its_own_bundle(built_fmus, tmp_path):

@@ -15,7 +15,7 @@ import zipfile
 import numpy as np
 import pytest
 
-from conftest import fmpy_like_the_c_host
+from conftest import LEAVE_AFTER_OUTPUT, fmpy_like_the_c_host
 
 from cosim.compare import read_result
 from legsea_tools.build import SLAVES3
@@ -183,7 +183,7 @@ def test_fmi3_shim_inside_a_python_host_loads_nothing(built_fmus, tmp_path):
     """In fmpy (a Python process) the FMI 3 shim finds the C API already there: no second libpython."""
     code = ("import sys, fmpy; r = fmpy.simulate_fmu(sys.argv[1], stop_time=0.01, output_interval=0.001,"
             " fmi_type='CoSimulation', logger=lambda *a: print(a[-1].decode() if isinstance(a[-1], bytes)"
-            " else a[-1]), debug_logging=True); print('rows', len(r))")
+            " else a[-1]), debug_logging=True); print('rows', len(r)); " + LEAVE_AFTER_OUTPUT)
     p = subprocess.run([sys.executable, "-c", code, str(_fmu3(built_fmus, "GaitReference"))],
                        capture_output=True, text=True, cwd=tmp_path,
                        env={**os.environ, "LEGSEA_PYSHIM_VERBOSE": "1"})

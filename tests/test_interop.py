@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from conftest import fmpy_like_the_c_host
+from conftest import LEAVE_AFTER_OUTPUT, fmpy_like_the_c_host
 
 from cosim import load_system, simulate
 from cosim.compare import compare_frames, read_result
@@ -218,7 +218,7 @@ def test_shim_inside_a_python_host_loads_nothing(built_fmus, tmp_path):
     """In fmpy (a Python process) the shim finds the C API already there: no second libpython."""
     code = ("import sys, fmpy; r = fmpy.simulate_fmu(sys.argv[1], stop_time=0.01, output_interval=0.001,"
             " logger=lambda *a: print(a[-1].decode() if isinstance(a[-1], bytes) else a[-1]),"
-            " debug_logging=True); print('rows', len(r))")
+            " debug_logging=True); print('rows', len(r)); " + LEAVE_AFTER_OUTPUT)
     p = subprocess.run([sys.executable, "-c", code, str(built_fmus / "GaitReference.fmu")],
                        capture_output=True, text=True, cwd=tmp_path,
                        env={**os.environ, "LEGSEA_PYSHIM_VERBOSE": "1"})

@@ -1,7 +1,7 @@
 """Slaves instantiated directly (no binary): adapters, feedthrough, state, errors."""
 import pytest
 
-from conftest import load_slave
+from conftest import LEAVE_AFTER_OUTPUT, load_slave
 from legsea_core import controller as ctl
 from legsea_core import plant as pl
 from legsea_core.params import ControllerParams, PlantParams
@@ -323,7 +323,7 @@ def test_many_instances_of_one_fmu_in_one_process(built_fmus, name):
         "    f.doStep(0.0, 1e-3)\n"
         "    f.terminate()\n"
         "    f.freeInstance()\n"
-        "print('instances ok')\n")
+        "print('instances ok')\n" + LEAVE_AFTER_OUTPUT + "\n")
     r = subprocess.run([sys.executable, "-c", code, str(built_fmus / f"{name}.fmu")], capture_output=True,
                        text=True, timeout=120)
     assert r.returncode == 0 and "instances ok" in r.stdout, (r.returncode, r.stderr[-500:])
