@@ -14,6 +14,15 @@ if TYPE_CHECKING:
     from .claims import Studies
 
 
+
+def _save(fig, path: Path) -> str:
+    """Lay out, write (100 dpi) and close ``fig``; its path as a str."""
+    import matplotlib.pyplot as plt
+    fig.tight_layout()
+    fig.savefig(str(path), dpi=100)
+    plt.close(fig)
+    return str(path)
+
 def figures(st: Studies, R, img: Path, claims_only: bool = False) -> Dict[str, str]:
     import matplotlib
     matplotlib.use("Agg")
@@ -38,10 +47,7 @@ def _study_figures(R, img: Path) -> Dict[str, str]:
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
     fig.suptitle(f"Monte Carlo, {len(mr)} plants (m, D, k, ζ) against the nominal controller model")
-    fig.tight_layout()
-    paths["mc_hist"] = str(img / "studies_mc_hist.png")
-    fig.savefig(paths["mc_hist"], dpi=100)
-    plt.close(fig)
+    paths["mc_hist"] = _save(fig, img / "studies_mc_hist.png")
 
     fig, axes = plt.subplots(1, 4, figsize=(14, 3.4), sharey=True)
     ok = mr[mr["status"] == "ok"]
@@ -50,10 +56,7 @@ def _study_figures(R, img: Path) -> Dict[str, str]:
         ax.set(xlabel=p)
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("MRAC max |x1 − xm1| after 2 s [rad]")
-    fig.tight_layout()
-    paths["mc_scatter"] = str(img / "studies_mc_scatter.png")
-    fig.savefig(paths["mc_scatter"], dpi=100)
-    plt.close(fig)
+    paths["mc_scatter"] = _save(fig, img / "studies_mc_scatter.png")
 
     oat = R["oat"].table
     mets = (("max_abs_e1_after", "max |e1| after 2 s"), (f"max_abs:{E1}@1:2", "max |e1| in [1, 2] s"),
@@ -76,10 +79,7 @@ def _study_figures(R, img: Path) -> Dict[str, str]:
         ax.grid(alpha=0.3)
     axes[0, 0].legend(fontsize=8)
     fig.suptitle("adaptation gains one at a time (x: run failed), walking + 0.3 N·m step at 5 s")
-    fig.tight_layout()
-    paths["oat"] = str(img / "studies_gains_oat.png")
-    fig.savefig(paths["oat"], dpi=100)
-    plt.close(fig)
+    paths["oat"] = _save(fig, img / "studies_gains_oat.png")
     return paths
 
 
@@ -100,10 +100,7 @@ def _claim_figures(st: Studies, R, img: Path) -> Dict[str, str]:
     for a in axes:
         a.grid(alpha=0.3)
     axes[0].set_title("periodic disturbance 0.2 sin(2π·2t) N·m, 30 s")
-    fig.tight_layout()
-    paths["periodic"] = str(img / "studies_periodic_theta.png")
-    fig.savefig(paths["periodic"], dpi=100)
-    plt.close(fig)
+    paths["periodic"] = _save(fig, img / "studies_periodic_theta.png")
 
     s = R["search"].table
     ok = s[s["status"] == "ok"]
@@ -115,8 +112,5 @@ def _claim_figures(st: Studies, R, img: Path) -> Dict[str, str]:
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("peak |τ_SEA| [N·m] (4 s runs)")
     axes[0].legend(fontsize=8)
-    fig.tight_layout()
-    paths["search"] = str(img / "claims_search_9Nm.png")
-    fig.savefig(paths["search"], dpi=100)
-    plt.close(fig)
+    paths["search"] = _save(fig, img / "claims_search_9Nm.png")
     return paths

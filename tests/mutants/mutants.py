@@ -45,6 +45,7 @@ EVENTS = "cosim/events.py"            # FMI 3 Event Mode
 ALG = "cosim/algorithms.py"           # the algorithms
 LOOP = "cosim/cosimulation.py"        # instantiate, initialize, the run loop
 DRIVER = "cosim/driver.py"            # simulate
+SSP = "cosim/ssp.py"                  # the system file's settings
 RT = "cosim/realtime.py"              # real-time pacing
 TYPES = "cosim/fmitypes.py"
 APPROX = "cosim/approximation.py"     # input approximation
@@ -300,7 +301,7 @@ MUTANTS = [
     _m("sequence.refresh_all_first_only", ALG, 'list(self.seq) if self.refresh == "all"',
        'list(self.seq)[:1] if self.refresh == "all"', "sequence"),
     _m("sequence.clock_sum_exact_step", LOOP, "advance(t, hk)", "advance(t, h)", "sequence"),
-    _m("sequence.annotation_clock_ignored", "cosim/ssp.py", '            spec.clock = s.get("clock")',
+    _m("sequence.annotation_clock_ignored", SSP, '            spec.clock = s.get("clock")',
        "            pass", "sequence"),
     # ------------------------------------------------------------------ coupling benchmarks (docs/benchmarks.md)
     _m("bench.s1_spring_sign", BENCH, '(v, x): f"-{k}/{m}"', '(v, x): f"{k}/{m}"', "benchmarks"),
