@@ -279,19 +279,21 @@ class ProxyInstance(Instance):
         if state is not None and not self.dead:
             self._rpc(self.fn["free_state"], None, "free_state", state)
 
-    def set_input_derivatives(self, order: int, values, t: Optional[float] = None) -> None:
-        if self.pending is not None:       # the values first, then their derivatives
+    def _send_pending(self, t: Optional[float]) -> None:
+        """The inputs set but not yet sent (they travel with the next step or read), now."""
+        if self.pending is not None:
             self._rpc(self.fn["set_real"], t, "set_inputs", self.pending)
             self.pending = None
+
+    def set_input_derivatives(self, order: int, values, t: Optional[float] = None) -> None:
+        self._send_pending(t)              # the values first, then their derivatives
         self._rpc(self.fn["set_input_derivatives"], t, "set_input_derivatives", order, list(values))
 
     def get_output_derivatives(self, order: int, t: Optional[float] = None) -> List[float]:
         return self._rpc(self.fn["get_output_derivatives"], t, "get_output_derivatives", order)
 
     def directional_derivative(self, outputs, inputs, seed, t: Optional[float] = None) -> List[float]:
-        if self.pending is not None:       # at the inputs as set
-            self._rpc(self.fn["set_real"], t, "set_inputs", self.pending)
-            self.pending = None
+        self._send_pending(t)              # at the inputs as set
         return self._rpc(self.fn["directional_derivative"], t, "directional_derivative",
                          list(outputs), list(inputs), list(seed))
 
