@@ -325,3 +325,21 @@ def test_a_step_event_resets_the_state(tmp_path):
             assert abs(x - 2 * (1 - math.exp(-(tk - te)))) < 1e-6
     g.terminate()
     g.free()
+
+
+def test_the_relative_tolerance_is_the_members_default_experiment_else_1e_6(pair, tmp_path):
+    """rtol: the smallest DefaultExperiment tolerance among the members, else 1e-6; an rtol given
+    (--tolerance, the annotation's tolerance) wins."""
+    from types import SimpleNamespace
+    conns = [("S1", "y", "S2", "u", K, 0.0), ("S2", "y", "S1", "u", 1.0, 0.0)]
+    ms = []
+    for name in ("S1", "S2"):
+        md, unzip = load(pair[name], str(tmp_path / f"{name}_tol"))
+        ms.append((name, md, unzip))
+    for _, md, _ in ms:
+        md.defaultExperiment = None
+    assert MEGroup(ms, conns).rtol == 1e-6
+    ms[0][1].defaultExperiment = SimpleNamespace(tolerance="1e-5")
+    ms[1][1].defaultExperiment = SimpleNamespace(tolerance="3e-7")
+    assert MEGroup(ms, conns).rtol == 3e-7
+    assert MEGroup(ms, conns, rtol=1e-9).rtol == 1e-9
