@@ -102,3 +102,51 @@ def test_cosim_run_checks_only_the_fmus_its_system_uses(tmp_path):
     other = tmp_path / "x.ssd"
     other.write_text((root / "walking.ssd").read_text().replace('source="../fmus/', f'source="{tmp_path}/'))
     assert plugin._project_fmus(load_system(str(other))) == []
+
+
+def _edited_fmu(src, dest, edit):
+    """A copy of the FMU ``src`` with its modelDescription.xml passed through ``edit``."""
+    import zipfile
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dest, "w") as zout:
+        for item in zin.infolist():
+            data = zin.read(item.filename)
+            if item.filename == "modelDescription.xml":
+                data = edit(data.decode()).encode()
+            zout.writestr(item, data)
+    return dest
+
+
+@pytest.mark.fmu
+def test_a_problem_tools_tolerate_is_one_warning_and_validate_lists_it(built_fmus, tmp_path):
+    """A unit used and never defined (what OpenModelica 1.13 exports do): fmpy's strict reading
+    refuses the file; cosim run reads it anyway with one warning naming kind and count, and
+    cosim validate still lists the problem (exit 1)."""
+    def edit(xml):
+        assert 'unit="Hz"' in xml
+        return xml.replace('unit="Hz"', 'unit="furlong"')
+    fmu = _edited_fmu(built_fmus / "SignalSourceNative.fmu", tmp_path / "undefined_unit.fmu", edit)
+    p = cosim("run", fmu, "--stop", "0.01", "--step", "0.001", "--out", tmp_path / "o.csv", "--no-plots")
+    assert p.returncode == 0, p.stderr
+    warned = [l for l in p.stderr.splitlines() if "that tools tolerate" in l]
+    assert warned == ["cosim: warning: component 'undefined_unit': the modelDescription of undefined_unit.fmu has "
+                      "1 problem that tools tolerate (1 undefined unit); read anyway (`cosim validate` lists them)"]
+    assert (tmp_path / "o.csv").is_file()
+    v = cosim("validate", fmu)
+    assert v.returncode == 1 and 'The unit "furlong" of variable "frequency"' in v.stdout, v.stdout
+
+
+@pytest.mark.fmu
+def test_a_guid_the_binary_refuses_is_exit_2_and_one_line(built_fmus, tmp_path):
+    import re
+
+    def edit(xml):
+        out, n = re.subn(r'guid="[^"]*"', 'guid="{00000000-0000-0000-0000-000000000000}"', xml)
+        assert n == 1
+        return out
+    fmu = _edited_fmu(built_fmus / "SignalSourceNative.fmu", tmp_path / "wrong_guid.fmu", edit)
+    p = cosim("run", fmu, "--stop", "0.01", "--step", "0.001", "--out", tmp_path / "g.csv", "--no-plots")
+    assert p.returncode == 2
+    _one_clean_line(p)
+    assert "component 'wrong_guid' failed in fmi2Instantiate: GUID {00000000-0000-0000-0000-000000000000} " \
+           "does not match this binary" in p.stderr
+    assert not (tmp_path / "g.csv").exists()
