@@ -44,6 +44,7 @@ import weakref
 from typing import List, Optional
 
 from .errors import ConfigError
+from .util import parse_key_values
 from .ssp_flatten import _flatten, _Leaf, _resolve_connections
 from .ssp_parse import _file_units, _parse_system
 from .ssp_spec import CLOCKS, ComponentSpec, ConnectionSpec, ConnectorSignal, SystemSpec, Value
@@ -144,7 +145,6 @@ def _our_settings(spec: SystemSpec, s, where: str, problems: List[str]) -> None:
     if s.get("algorithm"):
         spec.algorithm = s.get("algorithm")
     if s.get("algorithmOptions"):
-        from .util import parse_key_values
         try:
             spec.algorithm_options = parse_key_values(
                 [o for o in s.get("algorithmOptions").split(",") if o.strip()], f"{where}: algorithmOptions")
